@@ -1,0 +1,44 @@
+# aero — build and test.
+#   make            build the release library, header-compatible artefacts and the CLI
+#   make test       every test: Rust unit + integration (C ABI, sanitizers, valgrind, ONNX
+#                   Runtime), Python bindings; Mono and Blender when present (required under
+#                   AERO_TEST_ALL=1)
+#   make bench      criterion benches (figures go to BENCHMARKS.md by hand)
+
+CARGO  ?= cargo
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+
+.PHONY: all build test lint venv bench clean
+
+all: build
+
+build:
+	$(CARGO) build --release
+
+# Test-time Python packages: ONNX Runtime (its shared library serves the Rust tests too),
+# onnx's checker, numpy, pytest.
+venv: $(VENV)/.stamp
+$(VENV)/.stamp: tests/requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r tests/requirements.txt
+	touch $@
+
+ORT_LIB = $$($(PY) tests/ort_path.py)
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --release --all-targets -- -D warnings
+
+test: build venv lint
+	ORT_DYLIB_PATH=$(ORT_LIB) AERO_PYTHON=$(abspath $(PY)) $(CARGO) nextest run --release --no-fail-fast
+	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) test --release --doc
+
+bench:
+	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) bench
+
+clean:
+	$(CARGO) clean
+	rm -rf $(VENV)

@@ -1,0 +1,97 @@
+//! The `aero` command line. Each subcommand lives in its own module with its `Args`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod evaluate;
+mod export_onnx;
+mod reproduce;
+mod rl_check;
+mod train;
+mod voxelize;
+
+/// Optimise vehicle shapes in a voxel wind tunnel.
+#[derive(Parser, Debug)]
+#[command(name = "aero", version, about, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Measure a car in the wind tunnel.
+    Evaluate(evaluate::Args),
+    /// Optimise a car's shape (PPO, CMA-ES or random search).
+    Train(train::Args),
+    /// Re-run the paper's experiment: tables and figures.
+    Reproduce(reproduce::Args),
+    /// Convert a saved policy (.safetensors) to ONNX with the ML-Agents interface.
+    ExportOnnx(export_onnx::Args),
+    /// Turn an OBJ/STL mesh into a height-map PNG.
+    Voxelize(voxelize::Args),
+    /// Train PPO on a reference environment (CartPole, Pendulum) as a check.
+    RlCheck(rl_check::Args),
+}
+
+/// A failed command: the message printed on standard error and the exit code.
+#[derive(Debug)]
+pub struct CliError {
+    pub message: String,
+    pub code: u8,
+}
+
+impl CliError {
+    /// Bad input from the user (exit code 2).
+    pub fn usage(message: impl Into<String>) -> Self {
+        CliError {
+            message: message.into(),
+            code: 2,
+        }
+    }
+}
+
+impl From<crate::Error> for CliError {
+    fn from(err: crate::Error) -> Self {
+        let code = match err {
+            crate::Error::InvalidArgument(_) => 2,
+            _ => 1,
+        };
+        CliError {
+            message: err.to_string(),
+            code,
+        }
+    }
+}
+
+/// Result of a subcommand.
+pub type CliResult = std::result::Result<(), CliError>;
+
+/// Entry point of the `aero` binary.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Evaluate(args) => evaluate::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Reproduce(args) => reproduce::run(args),
+        Command::ExportOnnx(args) => export_onnx::run(args),
+        Command::Voxelize(args) => voxelize::run(args),
+        Command::RlCheck(args) => rl_check::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("aero: {}", err.message);
+            ExitCode::from(err.code)
+        }
+    }
+}
+
+/// Print `value` as one line of JSON on standard output.
+pub fn print_json<T: serde::Serialize>(value: &T) -> CliResult {
+    let text = serde_json::to_string(value)
+        .map_err(|e| CliError::from(crate::Error::invalid(e.to_string())))?;
+    println!("{text}");
+    Ok(())
+}

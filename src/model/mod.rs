@@ -1,0 +1,168 @@
+//! Voxel car models: a top-down height map of solid columns.
+//!
+//! Column `(i, j)` (i along the car, j across it) covers `[i·dx, (i+1)·dx) × [j·dx, (j+1)·dx)`
+//! and rises from the floor `z = 0` to its height. Heights are stored row-major `[ny][nx]` in
+//! metres. A model is read-only once built and may be shared between threads.
+
+use crate::{Error, Result};
+
+/// Largest accepted grid side, in columns. Guards against absurd sizes from files or callers.
+pub const MAX_GRID_SIDE: usize = 8192;
+
+/// A solid voxel car as a height map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VoxelModel {
+    name: String,
+    nx: usize,
+    ny: usize,
+    /// Column width and voxel edge, m.
+    voxel_size: f32,
+    /// Column heights, m, `[ny][nx]`.
+    heights: Vec<f32>,
+    /// Which columns an optimiser may change, `[ny][nx]`.
+    editable: Vec<bool>,
+}
+
+impl VoxelModel {
+    /// A model from row-major `[ny][nx]` heights in metres and a column width in metres.
+    ///
+    /// Every column whose height is above 0 is editable. Errors on an empty or oversized grid,
+    /// a length mismatch, a non-positive or non-finite voxel size, or a negative or non-finite
+    /// height (naming the first bad column).
+    pub fn from_heights(nx: usize, ny: usize, voxel_size: f32, heights: Vec<f32>) -> Result<Self> {
+        if nx == 0 || ny == 0 {
+            return Err(Error::invalid(format!("height map is empty ({nx} x {ny})")));
+        }
+        if nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE {
+            return Err(Error::invalid(format!(
+                "height map {nx} x {ny} exceeds the {MAX_GRID_SIDE}-column limit per side"
+            )));
+        }
+        if heights.len() != nx * ny {
+            return Err(Error::invalid(format!(
+                "height map has {} values, expected nx*ny = {nx}*{ny} = {}",
+                heights.len(),
+                nx * ny
+            )));
+        }
+        if !(voxel_size.is_finite() && voxel_size > 0.0) {
+            return Err(Error::invalid(format!(
+                "voxel size must be a positive number of metres, got {voxel_size}"
+            )));
+        }
+        check_heights(&heights, nx)?;
+        let editable = heights.iter().map(|&h| h > 0.0).collect();
+        Ok(VoxelModel {
+            name: "custom".to_string(),
+            nx,
+            ny,
+            voxel_size,
+            heights,
+            editable,
+        })
+    }
+
+    /// The same model under another name (presets, file stems).
+    pub fn with_name(mut self, name: impl Into<String>) -> Self {
+        self.name = name.into();
+        self
+    }
+
+    /// Replace the editable mask (`[ny][nx]`, true = may change).
+    pub fn with_editable(mut self, editable: Vec<bool>) -> Result<Self> {
+        if editable.len() != self.heights.len() {
+            return Err(Error::invalid(format!(
+                "editable mask has {} values, expected {} ({} x {})",
+                editable.len(),
+                self.heights.len(),
+                self.nx,
+                self.ny
+            )));
+        }
+        self.editable = editable;
+        Ok(self)
+    }
+
+    /// Name of the model (preset name, file stem or "custom").
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Columns along the car (flow direction x).
+    pub fn nx(&self) -> usize {
+        self.nx
+    }
+    /// Columns across the car (y).
+    pub fn ny(&self) -> usize {
+        self.ny
+    }
+    /// Column width and voxel edge, m.
+    pub fn voxel_size(&self) -> f32 {
+        self.voxel_size
+    }
+    /// Column heights, m, row-major `[ny][nx]`.
+    pub fn heights(&self) -> &[f32] {
+        &self.heights
+    }
+    /// Height of column `(i, j)`, m.
+    pub fn height(&self, i: usize, j: usize) -> f32 {
+        self.heights[j * self.nx + i]
+    }
+    /// Editable mask, row-major `[ny][nx]`.
+    pub fn editable(&self) -> &[bool] {
+        &self.editable
+    }
+    /// Length of the grid along x, m.
+    pub fn length(&self) -> f32 {
+        self.nx as f32 * self.voxel_size
+    }
+    /// Width of the grid along y, m.
+    pub fn width(&self) -> f32 {
+        self.ny as f32 * self.voxel_size
+    }
+    /// Tallest column, m.
+    pub fn max_height(&self) -> f32 {
+        self.heights.iter().copied().fold(0.0, f32::max)
+    }
+
+    /// Heights rounded to whole voxels, m (the `voxel` surface's view of the car).
+    pub fn voxel_heights(&self) -> Vec<f32> {
+        self.heights
+            .iter()
+            .map(|&h| round_to_voxels(h, self.voxel_size))
+            .collect()
+    }
+
+    /// The paper's height-map sum `H_s`, in voxel units (heights rounded to whole voxels).
+    pub fn heightmap_sum(&self) -> f64 {
+        heightmap_sum(&self.heights, self.voxel_size)
+    }
+}
+
+/// A height rounded to a whole number of voxels of edge `voxel_size`, m.
+pub fn round_to_voxels(height: f32, voxel_size: f32) -> f32 {
+    (height / voxel_size).round() * voxel_size
+}
+
+/// `H_s = Σ h / dx` over whole-voxel heights, in voxel units.
+pub fn heightmap_sum(heights: &[f32], voxel_size: f32) -> f64 {
+    heights
+        .iter()
+        .map(|&h| (h / voxel_size).round() as f64)
+        .sum()
+}
+
+/// Checks that every height is finite and non-negative; names the first bad column.
+pub fn check_heights(heights: &[f32], nx: usize) -> Result<()> {
+    if let Some((k, h)) = heights
+        .iter()
+        .enumerate()
+        .find(|(_, h)| !(h.is_finite() && **h >= 0.0))
+    {
+        return Err(Error::invalid(format!(
+            "height at column (i={}, j={}) is {h}; heights must be finite and >= 0 m",
+            k % nx,
+            k / nx
+        )));
+    }
+    Ok(())
+}

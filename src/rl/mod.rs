@@ -1,0 +1,1 @@
+//! Reinforcement learning: MLPs, Adam, PPO, reference environments (DESIGN.md §7).

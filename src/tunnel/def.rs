@@ -1,0 +1,182 @@
+//! `TunnelDef`: everything that configures a wind-tunnel evaluation.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// One mile per hour in m/s.
+pub const MPH: f64 = 0.44704;
+/// Accepted air-speed range at the interface, mph (the paper's 10–120 mph).
+pub const AIR_SPEED_RANGE_MPH: (f32, f32) = (10.0, 120.0);
+
+/// How the car's surface is represented.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Surface {
+    /// Union of axis-aligned voxel boxes, heights rounded to whole voxels (paper-faithful).
+    #[default]
+    Voxel,
+    /// Bilinear height-field surface through the column heights, normals from its gradient.
+    Smooth,
+}
+
+/// How particles move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Independent particles, traced one by one in parallel (constant memory).
+    #[default]
+    Free,
+    /// Hard-sphere particle–particle collisions, time-stepped on a uniform grid.
+    Collisional,
+}
+
+/// Configuration of a wind-tunnel evaluation. Defaults are documented per field.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TunnelDef {
+    /// Free-stream air speed, mph, within 10–120. Default 60.
+    pub air_speed_mph: f32,
+    /// Air density ρ, kg/m³. Default 1.225 (sea level, 15 °C).
+    pub air_density: f32,
+    /// Particles per burst (the paper's "air density" slider). Default 65 536.
+    pub particles: u32,
+    /// Bursts per evaluation; metrics are averaged over bursts. Default 4.
+    pub bursts: u32,
+    /// `b_c` in the collision-count normalisation `C = Σ v_c / (b · b_c)`. Default 1.
+    pub base_cycle_count: f32,
+    /// Particle radius, m; 0 = point particles. Default 0.
+    pub particle_radius: f32,
+    /// Normal restitution `e` of particle–wall (and particle–particle) contacts, 0–1. Default 0.5.
+    pub restitution: f32,
+    /// Fraction of tangential velocity removed at a wall contact, 0–1. Default 0.
+    pub friction: f32,
+    /// Surface representation. Default `voxel`.
+    pub surface: Surface,
+    /// Particle motion model. Default `free`.
+    pub solver: Solver,
+    /// Turbulence intensity: standard deviation of each inflow velocity component as a
+    /// fraction of the air speed. Default 0 (cold beam).
+    pub jitter: f32,
+    /// Yaw of the oncoming flow about z, degrees (positive turns the flow towards +y). Default 0.
+    pub yaw_deg: f32,
+    /// Time step of the stepped solvers, s; 0 = automatic (a particle crosses at most half a
+    /// voxel per step). Default 0.
+    pub time_step: f32,
+    /// Clear space upstream of the car, m. Default 1.
+    pub margin_upstream: f32,
+    /// Clear space downstream of the car, m. Default 2.
+    pub margin_downstream: f32,
+    /// Clear space at each side of the car, m. Default 0.5.
+    pub margin_side: f32,
+    /// Clear space above the car, m. Default 0.5.
+    pub margin_top: f32,
+    /// Seed of all random streams. Default 1.
+    pub seed: u64,
+    /// Worker threads; 0 = all cores. Results do not depend on it. Default 0.
+    pub threads: u32,
+}
+
+impl Default for TunnelDef {
+    fn default() -> Self {
+        TunnelDef {
+            air_speed_mph: 60.0,
+            air_density: 1.225,
+            particles: 65_536,
+            bursts: 4,
+            base_cycle_count: 1.0,
+            particle_radius: 0.0,
+            restitution: 0.5,
+            friction: 0.0,
+            surface: Surface::Voxel,
+            solver: Solver::Free,
+            jitter: 0.0,
+            yaw_deg: 0.0,
+            time_step: 0.0,
+            margin_upstream: 1.0,
+            margin_downstream: 2.0,
+            margin_side: 0.5,
+            margin_top: 0.5,
+            seed: 1,
+            threads: 0,
+        }
+    }
+}
+
+impl TunnelDef {
+    /// Free-stream air speed, m/s.
+    pub fn air_speed(&self) -> f64 {
+        self.air_speed_mph as f64 * MPH
+    }
+
+    /// Checks every field; the error names the field and the accepted range.
+    pub fn validate(&self) -> Result<()> {
+        let (lo, hi) = AIR_SPEED_RANGE_MPH;
+        if !(self.air_speed_mph >= lo && self.air_speed_mph <= hi) {
+            return Err(Error::invalid(format!(
+                "air_speed_mph must be within {lo}..{hi} mph, got {}",
+                self.air_speed_mph
+            )));
+        }
+        positive("air_density", self.air_density)?;
+        if self.particles == 0 {
+            return Err(Error::invalid("particles must be at least 1"));
+        }
+        if self.bursts == 0 {
+            return Err(Error::invalid("bursts must be at least 1"));
+        }
+        positive("base_cycle_count", self.base_cycle_count)?;
+        non_negative("particle_radius", self.particle_radius)?;
+        unit_interval("restitution", self.restitution)?;
+        unit_interval("friction", self.friction)?;
+        non_negative("jitter", self.jitter)?;
+        if self.jitter > 1.0 {
+            return Err(Error::invalid(format!(
+                "jitter is a fraction of the air speed and must be within 0..1, got {}",
+                self.jitter
+            )));
+        }
+        if !(self.yaw_deg.is_finite() && self.yaw_deg.abs() <= 45.0) {
+            return Err(Error::invalid(format!(
+                "yaw_deg must be within -45..45 degrees, got {}",
+                self.yaw_deg
+            )));
+        }
+        non_negative("time_step", self.time_step)?;
+        non_negative("margin_upstream", self.margin_upstream)?;
+        non_negative("margin_downstream", self.margin_downstream)?;
+        non_negative("margin_side", self.margin_side)?;
+        non_negative("margin_top", self.margin_top)?;
+        Ok(())
+    }
+}
+
+fn positive(name: &str, v: f32) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "{name} must be a positive number, got {v}"
+        )))
+    }
+}
+
+fn non_negative(name: &str, v: f32) -> Result<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "{name} must be finite and >= 0, got {v}"
+        )))
+    }
+}
+
+fn unit_interval(name: &str, v: f32) -> Result<()> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "{name} must be within 0..1, got {v}"
+        )))
+    }
+}

@@ -1,0 +1,40 @@
+//! `Metrics`: what one wind-tunnel evaluation measures (DESIGN.md §5).
+
+use serde::{Deserialize, Serialize};
+
+/// Results of an evaluation, averaged over bursts where it says so.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Metrics {
+    /// Momentum given to the car per unit time along x, N (burst mean).
+    pub drag_force: f64,
+    /// Same along z, N (burst mean).
+    pub lift_force: f64,
+    /// Same along y, N (burst mean).
+    pub side_force: f64,
+    /// Standard error of `drag_force` over bursts, N; NaN with fewer than 2 bursts.
+    pub drag_force_stderr: f64,
+    /// `2F / (ρ U² A)` with `A = frontal_area`.
+    pub drag_coefficient: f64,
+    /// Projected area of the (voxel) model on the y–z plane, m².
+    pub frontal_area: f64,
+    /// Σ ½ m v² of a burst's particles as they leave the domain, J (burst mean).
+    pub kinetic_energy: f64,
+    /// Outgoing over incoming kinetic energy (1 = nothing lost).
+    pub kinetic_energy_ratio: f64,
+    /// The paper's voxel collision count `C = Σ v_c / (b · b_c)`.
+    pub collision_count: f64,
+    /// Particle–car contacts over the evaluation.
+    pub collisions: u64,
+    /// Particles released over the evaluation.
+    pub particles_emitted: u64,
+    /// Particles that touched the car at least once.
+    pub particles_hit: u64,
+    /// Particles that left through the outlet, sides or top.
+    pub particles_exited: u64,
+    /// Particles that stopped or ran out of time inside the domain.
+    pub particles_absorbed: u64,
+    /// `H_s`, voxel units.
+    pub heightmap_sum: f64,
+    /// Simulated time over the evaluation, s.
+    pub simulated_time: f64,
+}
