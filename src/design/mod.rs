@@ -1,1 +1,33 @@
-//! See DESIGN.md.
+//! Design optimisation (DESIGN.md §6): the design environment, objectives, held-out
+//! re-measurement and the optimisation drivers (PPO, CMA-ES, random search).
+//!
+//! A design is a set of control-cell offsets (voxels) over the car's editable footprint. Every
+//! optimiser scores designs by the same potential `Φ` ([`Objective`]) computed from tunnel
+//! metrics as ratios to the original measured under the same particle seed (common random
+//! numbers). Final designs are re-measured on held-out seeds ([`compare_heldout`]).
+
+mod config;
+mod env;
+mod figures;
+mod grid;
+mod measure;
+mod objective;
+mod report;
+mod rng;
+mod search;
+
+pub use config::{default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig};
+pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
+pub use figures::{font_available, plot_curves, Series};
+pub use grid::ControlGrid;
+pub use measure::{
+    compare_heldout, heldout_seed, measure_on_seeds, mix64, training_seed, Comparison,
+    HeldOutMetrics, Improvement, Probe,
+};
+pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
+pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
+pub use rng::SplitMix;
+pub use search::{
+    cmaes_search, offsets_from_unit, random_search, CurvePoint, SearchResult, CMAES_SIGMA,
+    RANDOM_BATCH,
+};

@@ -1,0 +1,187 @@
+//! Configuration of a design run as data (TOML), with defaults that follow the paper.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::objective::Objective;
+use crate::tunnel::TunnelDef;
+use crate::{Error, Result};
+
+/// How the design environment edits a car (DESIGN.md §6). Heights are in voxels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Control cells along the car (x). Default 16.
+    pub grid_x: usize,
+    /// Control cells across the car (y). Default 8.
+    pub grid_y: usize,
+    /// Largest change of a cell's offset per step, voxels (action ±1 moves this much). Default 1.
+    pub max_step: f32,
+    /// Deepest cut below the original height, voxels. Default 4.
+    pub max_cut: f32,
+    /// Highest addition above the original height, voxels. Default 4.
+    pub max_add: f32,
+    /// Steps per episode before the design is reset to the original. Default 64 (paper).
+    pub time_horizon: usize,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            grid_x: 16,
+            grid_y: 8,
+            max_step: 1.0,
+            max_cut: 4.0,
+            max_add: 4.0,
+            time_horizon: 64,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// Checks ranges; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.grid_x == 0 || self.grid_y == 0 || self.grid_x > 256 || self.grid_y > 256 {
+            return Err(Error::invalid(format!(
+                "control grid must be 1..256 cells per side, got {} x {}",
+                self.grid_x, self.grid_y
+            )));
+        }
+        if !(self.max_step.is_finite() && self.max_step > 0.0) {
+            return Err(Error::invalid(format!(
+                "max_step must be a positive number of voxels, got {}",
+                self.max_step
+            )));
+        }
+        for (name, v) in [("max_cut", self.max_cut), ("max_add", self.max_add)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(format!(
+                    "{name} must be a finite number of voxels >= 0, got {v}"
+                )));
+            }
+        }
+        if self.max_cut + self.max_add <= 0.0 {
+            return Err(Error::invalid(
+                "max_cut and max_add are both 0: the design cannot change",
+            ));
+        }
+        if self.time_horizon == 0 {
+            return Err(Error::invalid("time_horizon must be at least 1 step"));
+        }
+        Ok(())
+    }
+}
+
+/// The tunnel settings used while optimising: fewer particles than the tunnel's own default so
+/// that one evaluation takes milliseconds; held-out re-measurement uses more seeds instead.
+pub fn default_training_tunnel() -> TunnelDef {
+    TunnelDef {
+        particles: 16_384,
+        bursts: 2,
+        ..TunnelDef::default()
+    }
+}
+
+/// How final designs are re-measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HeldOutConfig {
+    /// Held-out seeds (never used while optimising); one full evaluation each. Default 8.
+    pub seeds: usize,
+    /// Bursts per held-out evaluation. Default 4.
+    pub bursts: u32,
+}
+
+impl Default for HeldOutConfig {
+    fn default() -> Self {
+        HeldOutConfig {
+            seeds: 8,
+            bursts: 4,
+        }
+    }
+}
+
+/// Everything that configures a design run except the car, the method and the budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DesignConfig {
+    /// Design environment.
+    pub env: EnvConfig,
+    /// Objective weights.
+    pub objective: Objective,
+    /// Tunnel used for every optimisation evaluation (its `seed` is replaced per evaluation).
+    pub tunnel: TunnelDef,
+    /// Held-out re-measurement.
+    pub heldout: HeldOutConfig,
+}
+
+impl Default for DesignConfig {
+    fn default() -> Self {
+        DesignConfig {
+            env: EnvConfig::default(),
+            objective: Objective::default(),
+            tunnel: default_training_tunnel(),
+            heldout: HeldOutConfig::default(),
+        }
+    }
+}
+
+impl DesignConfig {
+    /// Checks every part.
+    pub fn validate(&self) -> Result<()> {
+        self.env.validate()?;
+        self.objective.validate()?;
+        self.tunnel.validate()?;
+        if self.heldout.seeds < 2 {
+            return Err(Error::invalid(
+                "heldout.seeds must be at least 2 (a standard error needs two measurements)",
+            ));
+        }
+        if self.heldout.bursts == 0 {
+            return Err(Error::invalid("heldout.bursts must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// Parses TOML text (missing tables and fields take their defaults) and validates it.
+    pub fn from_toml_str(text: &str) -> Result<DesignConfig> {
+        let config: DesignConfig =
+            toml::from_str(text).map_err(|e| Error::invalid(format!("design config: {e}")))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<DesignConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let config: DesignConfig =
+            toml::from_str(&text).map_err(|e| Error::format(path, e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_overrides_and_defaults() {
+        let c = DesignConfig::from_toml_str(
+            "[env]\ngrid_x = 4\n[objective]\nw_ke = 1.0\nw_df = 0.5\nw_vcc = 0.0\nw_h = 1.0\n",
+        )
+        .unwrap();
+        assert_eq!(c.env.grid_x, 4);
+        assert_eq!(c.env.grid_y, 8);
+        assert_eq!(c.objective.w_df, 0.5);
+        assert_eq!(c.tunnel.particles, default_training_tunnel().particles);
+    }
+
+    #[test]
+    fn bad_toml_is_an_error() {
+        assert!(DesignConfig::from_toml_str("[env]\ngrid_xx = 4\n").is_err());
+        assert!(DesignConfig::from_toml_str("[env]\nmax_step = -1.0\n").is_err());
+        assert!(DesignConfig::from_toml_str("[heldout]\nseeds = 1\n").is_err());
+    }
+}

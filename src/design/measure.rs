@@ -1,0 +1,287 @@
+//! Tunnel evaluations of designs: seed domains (training vs held-out), one cached tunnel per
+//! caller, and the held-out re-measurement with standard errors.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::config::HeldOutConfig;
+use crate::model::VoxelModel;
+use crate::tunnel::{Metrics, Tunnel, TunnelDef};
+use crate::Result;
+
+const HELDOUT_BIT: u64 = 1 << 63;
+
+/// SplitMix64 finaliser: a well-mixed 64-bit value from any input.
+pub fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Tunnel seed number `index` of an optimisation run seeded with `run_seed`. Training seeds have
+/// the top bit clear; held-out seeds ([`heldout_seed`]) have it set, so the two never meet.
+pub fn training_seed(run_seed: u64, index: u64) -> u64 {
+    mix64(mix64(run_seed) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03)) & !HELDOUT_BIT
+}
+
+/// Held-out tunnel seed number `index` (top bit set; never produced by [`training_seed`]).
+pub fn heldout_seed(index: u64) -> u64 {
+    mix64(index ^ 0x05EE_D0F4_E1D0_u64) | HELDOUT_BIT
+}
+
+/// Evaluates designs of one car, reusing its tunnel while the seed stays the same.
+pub struct Probe {
+    model: VoxelModel,
+    def: TunnelDef,
+    tunnel: Option<Tunnel>,
+    evaluations: u64,
+}
+
+impl Probe {
+    /// A probe for `model` with tunnel settings `def` (validated; `def.seed` is ignored).
+    pub fn new(model: &VoxelModel, def: &TunnelDef) -> Result<Probe> {
+        def.validate()?;
+        Ok(Probe {
+            model: model.clone(),
+            def: def.clone(),
+            tunnel: None,
+            evaluations: 0,
+        })
+    }
+
+    /// The car.
+    pub fn model(&self) -> &VoxelModel {
+        &self.model
+    }
+
+    /// Tunnel evaluations done so far.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// Metrics of the design with column heights `heights` (m, `[ny][nx]`) under tunnel `seed`.
+    pub fn measure(&mut self, heights: &[f32], seed: u64) -> Result<Metrics> {
+        let reuse = matches!(&self.tunnel, Some(t) if t.def().seed == seed);
+        if !reuse {
+            let def = TunnelDef {
+                seed,
+                ..self.def.clone()
+            };
+            self.tunnel = Some(Tunnel::new(&self.model, &def)?);
+        }
+        let tunnel = self.tunnel.as_mut().expect("tunnel just built");
+        tunnel.set_heights(heights)?;
+        let metrics = *tunnel.run()?;
+        self.evaluations += 1;
+        Ok(metrics)
+    }
+
+    /// Like [`Self::measure`], and also returns the collision heat map (`[ny][nx]`).
+    pub fn measure_with_heatmap(
+        &mut self,
+        heights: &[f32],
+        seed: u64,
+    ) -> Result<(Metrics, Vec<f32>)> {
+        let metrics = self.measure(heights, seed)?;
+        let heatmap = self.tunnel.as_ref().expect("measured").heatmap().to_vec();
+        Ok((metrics, heatmap))
+    }
+}
+
+/// Mean and standard error (over held-out seeds) of every metric.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeldOutMetrics {
+    /// Field-wise mean over seeds (counts rounded to the nearest integer).
+    pub mean: Metrics,
+    /// Field-wise standard error of the mean over seeds.
+    pub stderr: Metrics,
+    /// The measurement of each seed, in seed order.
+    pub per_seed: Vec<Metrics>,
+}
+
+/// Original and optimised designs measured on the same held-out seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    /// The held-out seeds used.
+    pub seeds: Vec<u64>,
+    /// The original design.
+    pub original: HeldOutMetrics,
+    /// The optimised design.
+    pub optimised: HeldOutMetrics,
+    /// `100·(optimised/original − 1)` of the means for drag, KE, VCC and H_s (negative = lower).
+    pub improvement_pct: Improvement,
+    /// Standard error of the per-seed (paired) percentage changes.
+    pub improvement_stderr_pct: Improvement,
+}
+
+/// Percentage changes of the four reported metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Improvement {
+    /// Drag force, %.
+    pub drag_force: f64,
+    /// Kinetic energy of the outgoing air, %.
+    pub kinetic_energy: f64,
+    /// Voxel collision count, %.
+    pub collision_count: f64,
+    /// Height-map sum, %.
+    pub heightmap_sum: f64,
+}
+
+fn pct(value: f64, reference: f64) -> f64 {
+    if reference.abs() > 0.0 {
+        100.0 * (value / reference - 1.0)
+    } else {
+        f64::NAN
+    }
+}
+
+fn improvement(design: &Metrics, original: &Metrics) -> Improvement {
+    Improvement {
+        drag_force: pct(design.drag_force, original.drag_force),
+        kinetic_energy: pct(design.kinetic_energy, original.kinetic_energy),
+        collision_count: pct(design.collision_count, original.collision_count),
+        heightmap_sum: pct(design.heightmap_sum, original.heightmap_sum),
+    }
+}
+
+fn mean_stderr(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, f64::NAN);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Applies `f` to the per-seed values of each metric field and builds a `Metrics` of results.
+fn fieldwise(samples: &[Metrics], f: impl Fn(&[f64]) -> f64) -> Metrics {
+    let col = |g: fn(&Metrics) -> f64| -> f64 {
+        let v: Vec<f64> = samples.iter().map(g).collect();
+        f(&v)
+    };
+    let count = |g: fn(&Metrics) -> u64| -> u64 {
+        let v: Vec<f64> = samples.iter().map(|m| g(m) as f64).collect();
+        f(&v).round().max(0.0) as u64
+    };
+    Metrics {
+        drag_force: col(|m| m.drag_force),
+        lift_force: col(|m| m.lift_force),
+        side_force: col(|m| m.side_force),
+        drag_force_stderr: col(|m| m.drag_force_stderr),
+        drag_coefficient: col(|m| m.drag_coefficient),
+        frontal_area: col(|m| m.frontal_area),
+        kinetic_energy: col(|m| m.kinetic_energy),
+        kinetic_energy_ratio: col(|m| m.kinetic_energy_ratio),
+        collision_count: col(|m| m.collision_count),
+        collisions: count(|m| m.collisions),
+        particles_emitted: count(|m| m.particles_emitted),
+        particles_hit: count(|m| m.particles_hit),
+        particles_exited: count(|m| m.particles_exited),
+        particles_absorbed: count(|m| m.particles_absorbed),
+        heightmap_sum: col(|m| m.heightmap_sum),
+        simulated_time: col(|m| m.simulated_time),
+    }
+}
+
+impl HeldOutMetrics {
+    /// Summary of per-seed measurements (at least one).
+    pub fn from_samples(per_seed: Vec<Metrics>) -> HeldOutMetrics {
+        HeldOutMetrics {
+            mean: fieldwise(&per_seed, |v| mean_stderr(v).0),
+            stderr: fieldwise(&per_seed, |v| mean_stderr(v).1),
+            per_seed,
+        }
+    }
+}
+
+/// Measures `heights` (m) of `model` on the given held-out seeds, in parallel.
+pub fn measure_on_seeds(
+    model: &VoxelModel,
+    def: &TunnelDef,
+    heights: &[f32],
+    seeds: &[u64],
+) -> Result<HeldOutMetrics> {
+    let per_seed = seeds
+        .par_iter()
+        .map(|&seed| Probe::new(model, def)?.measure(heights, seed))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(HeldOutMetrics::from_samples(per_seed))
+}
+
+/// Re-measures the original and an optimised design of `model` on `config.seeds` held-out
+/// seeds with `config.bursts` bursts each (the rest of the tunnel from `def`).
+pub fn compare_heldout(
+    model: &VoxelModel,
+    def: &TunnelDef,
+    config: &HeldOutConfig,
+    optimised_heights: &[f32],
+) -> Result<Comparison> {
+    let def = TunnelDef {
+        bursts: config.bursts,
+        ..def.clone()
+    };
+    let seeds: Vec<u64> = (0..config.seeds as u64).map(heldout_seed).collect();
+    let original = measure_on_seeds(model, &def, model.heights(), &seeds)?;
+    let optimised = measure_on_seeds(model, &def, optimised_heights, &seeds)?;
+    let paired: Vec<Improvement> = original
+        .per_seed
+        .iter()
+        .zip(&optimised.per_seed)
+        .map(|(o, d)| improvement(d, o))
+        .collect();
+    let se = |g: fn(&Improvement) -> f64| {
+        let v: Vec<f64> = paired.iter().map(g).collect();
+        mean_stderr(&v).1
+    };
+    Ok(Comparison {
+        improvement_pct: improvement(&optimised.mean, &original.mean),
+        improvement_stderr_pct: Improvement {
+            drag_force: se(|i| i.drag_force),
+            kinetic_energy: se(|i| i.kinetic_energy),
+            collision_count: se(|i| i.collision_count),
+            heightmap_sum: se(|i| i.heightmap_sum),
+        },
+        seeds,
+        original,
+        optimised,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_domains_are_disjoint() {
+        for run in 0..4 {
+            for k in 0..1000 {
+                assert_eq!(training_seed(run, k) & HELDOUT_BIT, 0);
+            }
+        }
+        for k in 0..1000 {
+            assert_ne!(heldout_seed(k) & HELDOUT_BIT, 0);
+        }
+        assert_ne!(training_seed(1, 0), training_seed(1, 1));
+        assert_ne!(training_seed(1, 0), training_seed(2, 0));
+    }
+
+    #[test]
+    fn summary_statistics() {
+        let a = Metrics {
+            drag_force: 1.0,
+            collisions: 3,
+            ..Metrics::default()
+        };
+        let b = Metrics {
+            drag_force: 3.0,
+            collisions: 5,
+            ..Metrics::default()
+        };
+        let h = HeldOutMetrics::from_samples(vec![a, b]);
+        assert_eq!(h.mean.drag_force, 2.0);
+        assert_eq!(h.mean.collisions, 4);
+        assert!((h.stderr.drag_force - 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,323 @@
+//! The report of a design run: `report.json`, `report.md` and `curves.csv`.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::measure::{Comparison, Improvement};
+use super::objective::Objective;
+use super::search::CurvePoint;
+use crate::tunnel::Metrics;
+use crate::{Error, Result};
+
+/// Everything `aero train` reports (the keys of `report.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Car name (preset or file stem).
+    pub car: String,
+    /// Objective name (`ke`, `ke+df`, `ke+df+vcc` or `custom`).
+    pub objective: String,
+    /// The objective's weights.
+    pub objective_weights: Objective,
+    /// `ppo`, `cmaes` or `random`.
+    pub method: String,
+    /// Optimisation steps taken: PPO environment steps; for the baselines, tunnel evaluations.
+    pub env_steps: u64,
+    /// Tunnel evaluations during optimisation (originals under each training seed included).
+    pub tunnel_evaluations: u64,
+    /// Wall time of the optimisation and the held-out re-measurement, s.
+    pub seconds: f64,
+    /// Seed of the run.
+    pub seed: u64,
+    /// False when the run was stopped before its budget was used.
+    pub completed: bool,
+    /// Original design, mean over held-out seeds.
+    pub original: Metrics,
+    /// Optimised (best) design, mean over the same held-out seeds.
+    pub optimised: Metrics,
+    /// Standard error of `original` over held-out seeds.
+    pub original_stderr: Metrics,
+    /// Standard error of `optimised` over held-out seeds.
+    pub optimised_stderr: Metrics,
+    /// `100·(optimised/original − 1)`; negative = lower.
+    pub improvement_pct: Improvement,
+    /// Standard error of the paired per-seed percentage changes.
+    pub improvement_stderr_pct: Improvement,
+    /// Number of held-out seeds.
+    pub heldout_seeds: usize,
+    /// `Φ − Φ₀` of the best design under the training seed it was found with.
+    pub best_training_improvement: f64,
+    /// `Φ − Φ₀` of the best design from the held-out means.
+    pub heldout_improvement: f64,
+}
+
+impl Report {
+    /// Fills the measured parts from a held-out comparison.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        car: &str,
+        objective: &Objective,
+        method: &str,
+        env_steps: u64,
+        tunnel_evaluations: u64,
+        seconds: f64,
+        seed: u64,
+        completed: bool,
+        best_training_improvement: f64,
+        comparison: &Comparison,
+    ) -> Report {
+        let ratios =
+            super::objective::Ratios::of(&comparison.optimised.mean, &comparison.original.mean);
+        Report {
+            car: car.to_string(),
+            objective: objective.name(),
+            objective_weights: *objective,
+            method: method.to_string(),
+            env_steps,
+            tunnel_evaluations,
+            seconds,
+            seed,
+            completed,
+            original: comparison.original.mean,
+            optimised: comparison.optimised.mean,
+            original_stderr: comparison.original.stderr,
+            optimised_stderr: comparison.optimised.stderr,
+            improvement_pct: comparison.improvement_pct,
+            improvement_stderr_pct: comparison.improvement_stderr_pct,
+            heldout_seeds: comparison.seeds.len(),
+            best_training_improvement,
+            heldout_improvement: objective.improvement(&ratios),
+        }
+    }
+
+    /// The report as pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("report serialises")
+    }
+
+    /// A Markdown summary: the settings and a table of the held-out metrics.
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# aero design report: {} / {} / {}\n",
+            self.car, self.objective, self.method
+        );
+        let _ = writeln!(
+            s,
+            "{} optimisation steps, {} tunnel evaluations, {:.1} s, seed {}{}.\n",
+            self.env_steps,
+            self.tunnel_evaluations,
+            self.seconds,
+            self.seed,
+            if self.completed {
+                ""
+            } else {
+                " (stopped early)"
+            }
+        );
+        let _ = writeln!(
+            s,
+            "Measured on {} held-out seeds never used while optimising; ± is one standard error.\n",
+            self.heldout_seeds
+        );
+        let _ = writeln!(s, "| metric | original | optimised | change % |");
+        let _ = writeln!(s, "|---|---|---|---|");
+        let rows: [(&str, f64, f64, f64, f64, f64, f64); 4] = [
+            (
+                "drag force (N)",
+                self.original.drag_force,
+                self.original_stderr.drag_force,
+                self.optimised.drag_force,
+                self.optimised_stderr.drag_force,
+                self.improvement_pct.drag_force,
+                self.improvement_stderr_pct.drag_force,
+            ),
+            (
+                "kinetic energy (J)",
+                self.original.kinetic_energy,
+                self.original_stderr.kinetic_energy,
+                self.optimised.kinetic_energy,
+                self.optimised_stderr.kinetic_energy,
+                self.improvement_pct.kinetic_energy,
+                self.improvement_stderr_pct.kinetic_energy,
+            ),
+            (
+                "voxel collision count",
+                self.original.collision_count,
+                self.original_stderr.collision_count,
+                self.optimised.collision_count,
+                self.optimised_stderr.collision_count,
+                self.improvement_pct.collision_count,
+                self.improvement_stderr_pct.collision_count,
+            ),
+            (
+                "height-map sum H_s (voxels)",
+                self.original.heightmap_sum,
+                self.original_stderr.heightmap_sum,
+                self.optimised.heightmap_sum,
+                self.optimised_stderr.heightmap_sum,
+                self.improvement_pct.heightmap_sum,
+                self.improvement_stderr_pct.heightmap_sum,
+            ),
+        ];
+        for (name, o, ose, d, dse, p, pse) in rows {
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {} | {} |",
+                pm(o, ose),
+                pm(d, dse),
+                pm_pct(p, pse)
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nObjective Φ − Φ₀: {:+.4} on the training seed, {:+.4} on the held-out means.",
+            self.best_training_improvement, self.heldout_improvement
+        );
+        s
+    }
+}
+
+fn pm(v: f64, se: f64) -> String {
+    if se.is_finite() {
+        format!("{} ± {}", sig(v), sig(se))
+    } else {
+        sig(v)
+    }
+}
+
+fn pm_pct(v: f64, se: f64) -> String {
+    if se.is_finite() {
+        format!("{v:+.2} ± {se:.2}")
+    } else {
+        format!("{v:+.2}")
+    }
+}
+
+/// Four significant digits without scientific notation for ordinary magnitudes.
+fn sig(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e6).contains(&a) {
+        format!("{v:.3e}")
+    } else if a >= 1000.0 {
+        format!("{v:.0}")
+    } else if a >= 10.0 {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.4}")
+    }
+}
+
+/// Header of `curves.csv`.
+pub const CURVES_HEADER: &str = "method,step,improvement,best_improvement,drag_ratio,ke_ratio,vcc_ratio,hs_ratio,drag_force,kinetic_energy,collision_count,heightmap_sum";
+
+/// Appends learning-curve rows for `method` to CSV text (no header).
+pub fn curves_csv_rows(method: &str, curve: &[CurvePoint], out: &mut String) {
+    for p in curve {
+        let _ = writeln!(
+            out,
+            "{method},{},{},{},{},{},{},{},{},{},{},{}",
+            p.step,
+            p.improvement,
+            p.best_improvement,
+            p.ratios.drag,
+            p.ratios.kinetic_energy,
+            p.ratios.collision_count,
+            p.ratios.heightmap_sum,
+            p.metrics.drag_force,
+            p.metrics.kinetic_energy,
+            p.metrics.collision_count,
+            p.metrics.heightmap_sum
+        );
+    }
+}
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
+    f.sync_all().map_err(|e| Error::io(&tmp, e))?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::measure::HeldOutMetrics;
+
+    #[test]
+    fn report_round_trips_and_renders() {
+        let o = Metrics {
+            drag_force: 2.0,
+            kinetic_energy: 10.0,
+            collision_count: 5.0,
+            heightmap_sum: 100.0,
+            ..Metrics::default()
+        };
+        let d = Metrics {
+            drag_force: 1.8,
+            kinetic_energy: 12.0,
+            collision_count: 4.0,
+            heightmap_sum: 101.0,
+            ..Metrics::default()
+        };
+        let cmp = Comparison {
+            seeds: vec![1, 2],
+            original: HeldOutMetrics::from_samples(vec![o, o]),
+            optimised: HeldOutMetrics::from_samples(vec![d, d]),
+            improvement_pct: Improvement {
+                drag_force: -10.0,
+                kinetic_energy: 20.0,
+                collision_count: -20.0,
+                heightmap_sum: 1.0,
+            },
+            improvement_stderr_pct: Improvement {
+                drag_force: 0.0,
+                kinetic_energy: 0.0,
+                collision_count: 0.0,
+                heightmap_sum: 0.0,
+            },
+        };
+        let r = Report::new(
+            "f1",
+            &Objective::default(),
+            "cmaes",
+            10,
+            11,
+            1.0,
+            3,
+            true,
+            0.4,
+            &cmp,
+        );
+        assert!((r.heldout_improvement - (0.2 + 0.1 + 0.2 - 0.02)).abs() < 1e-9);
+        let back: serde_json::Value = serde_json::from_str(&r.to_json()).unwrap();
+        for key in [
+            "car",
+            "objective",
+            "method",
+            "env_steps",
+            "seconds",
+            "seed",
+            "original",
+            "optimised",
+            "improvement_pct",
+        ] {
+            assert!(back.get(key).is_some(), "report.json lacks {key}");
+        }
+        assert_eq!(back["improvement_pct"]["drag_force"], -10.0);
+        let md = r.to_markdown();
+        assert!(
+            md.contains("| drag force (N) | 2.0000 ± 0.0000 | 1.8000 ± 0.0000 | -10.00 ± 0.00 |"),
+            "{md}"
+        );
+    }
+}
