@@ -5,14 +5,29 @@
 //! frame-by-frame hosts, the live particles of the stepped simulation. One tunnel is used by
 //! one thread at a time; the [`VoxelModel`] it was built from may be shared by many.
 
+mod body;
+mod collide;
 mod def;
+mod flight;
 mod metrics;
+mod rng;
+mod scene;
+mod smooth;
+mod solve;
+mod vec3;
+mod voxel;
+mod walk;
 
 pub use def::{Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, MPH};
 pub use metrics::Metrics;
 
+use std::sync::atomic::{AtomicU32, Ordering};
+
 use crate::model::VoxelModel;
 use crate::{Error, Result};
+use flight::Tally;
+use scene::Scene;
+use solve::Stepped;
 
 /// A wind tunnel around one car.
 pub struct Tunnel {
@@ -21,25 +36,47 @@ pub struct Tunnel {
     ny: usize,
     voxel_size: f32,
     heights: Vec<f32>,
+    scene: Scene,
+    pool: Option<rayon::ThreadPool>,
     metrics: Metrics,
+    heat: Vec<AtomicU32>,
     heatmap: Vec<f32>,
-    particles: Vec<[f32; 3]>,
+    stepped: Stepped,
+    positions: Vec<[f32; 3]>,
 }
 
 impl Tunnel {
     /// A tunnel around `model` configured by `def` (validated here).
     pub fn new(model: &VoxelModel, def: &TunnelDef) -> Result<Self> {
         def.validate()?;
-        Ok(Tunnel {
+        let pool = match def.threads {
+            0 => None,
+            n => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n as usize)
+                    .build()
+                    .map_err(|e| Error::invalid(format!("cannot start {n} threads: {e}")))?,
+            ),
+        };
+        let heights = model.heights().to_vec();
+        let scene = Scene::new(def, model.nx(), model.ny(), model.voxel_size(), &heights);
+        let columns = model.nx() * model.ny();
+        let mut tunnel = Tunnel {
             def: def.clone(),
             nx: model.nx(),
             ny: model.ny(),
             voxel_size: model.voxel_size(),
-            heights: model.heights().to_vec(),
+            heights,
+            scene,
+            pool,
             metrics: Metrics::default(),
-            heatmap: vec![0.0; model.nx() * model.ny()],
-            particles: Vec::new(),
-        })
+            heat: (0..columns).map(|_| AtomicU32::new(0)).collect(),
+            heatmap: vec![0.0; columns],
+            stepped: Stepped::default(),
+            positions: Vec::new(),
+        };
+        tunnel.reset();
+        Ok(tunnel)
     }
 
     /// The configuration.
@@ -67,32 +104,143 @@ impl Tunnel {
     pub fn set_heights(&mut self, heights: &[f32]) -> Result<()> {
         if heights.len() != self.heights.len() {
             return Err(Error::invalid(format!(
-                "heights has {} values, expected nx*ny = {}",
+                "heights has {} values, expected nx*ny = {}*{} = {}",
                 heights.len(),
+                self.nx,
+                self.ny,
                 self.heights.len()
             )));
         }
         crate::model::check_heights(heights, self.nx)?;
         self.heights.copy_from_slice(heights);
+        self.scene = Scene::new(&self.def, self.nx, self.ny, self.voxel_size, &self.heights);
         self.reset();
         Ok(())
     }
 
-    /// One full evaluation (`bursts` bursts) by the fastest path; returns its metrics.
-    pub fn run(&mut self) -> Result<&Metrics> {
-        Err(Error::Unsupported("tunnel solver not built yet".into()))
+    /// Time step of the stepped simulation, s: `time_step`, or half a voxel per step at the
+    /// air speed when it is 0.
+    pub fn time_step(&self) -> f64 {
+        if self.def.time_step > 0.0 {
+            self.def.time_step as f64
+        } else {
+            0.5 * self.voxel_size as f64 / self.def.air_speed()
+        }
     }
 
-    /// Advance the time-stepped simulation by `steps · dt`.
-    pub fn step(&mut self, _steps: u32) -> Result<()> {
-        Err(Error::Unsupported("tunnel solver not built yet".into()))
+    /// Radius used for particle–particle contacts by the collisional solver, m: the particle
+    /// radius, or a quarter voxel for point particles (points never meet).
+    pub fn contact_radius(&self) -> f64 {
+        match self.def.solver {
+            Solver::Free => 0.0,
+            Solver::Collisional if self.def.particle_radius > 0.0 => {
+                self.def.particle_radius as f64
+            }
+            Solver::Collisional => 0.25 * self.voxel_size as f64,
+        }
+    }
+
+    /// One full evaluation (`bursts` bursts) by the fastest path; returns its metrics.
+    ///
+    /// The free solver flies every particle to its end in parallel (constant memory); the
+    /// collisional solver steps the simulation until every burst has left the tunnel.
+    pub fn run(&mut self) -> Result<&Metrics> {
+        self.reset();
+        let bursts = self.def.bursts as usize;
+        let particles = self.def.particles as usize;
+        let tallies = match self.def.solver {
+            Solver::Free => {
+                let (scene, heat, seed) = (&self.scene, &self.heat, self.def.seed);
+                let work = || {
+                    (0..bursts as u64)
+                        .map(|b| solve::free_burst(scene, seed, b, particles, heat))
+                        .collect::<Vec<_>>()
+                };
+                match &self.pool {
+                    Some(pool) => pool.install(work),
+                    None => work(),
+                }
+            }
+            Solver::Collisional => {
+                let max_steps = self.max_steps();
+                let mut steps = 0u64;
+                while !self.stepped.done(bursts) {
+                    if steps >= max_steps {
+                        return Err(Error::Numerical(format!(
+                            "collisional run did not finish within {max_steps} steps"
+                        )));
+                    }
+                    self.advance();
+                    steps += 1;
+                }
+                std::mem::take(&mut self.stepped.finished)
+            }
+        };
+        let time = match self.def.solver {
+            Solver::Free => bursts as f64 * self.scene.burst_time,
+            Solver::Collisional => self.stepped.time,
+        };
+        self.metrics = self.assemble(&tallies, time);
+        self.stepped = Stepped::default();
+        self.sync_heatmap();
+        Ok(&self.metrics)
+    }
+
+    /// Advance the time-stepped simulation by `steps · dt`. Bursts are released one after the
+    /// other; once all have left, further steps change nothing. Metrics and the heat map
+    /// cover what has happened so far.
+    pub fn step(&mut self, steps: u32) -> Result<()> {
+        let bursts = self.def.bursts as usize;
+        for _ in 0..steps {
+            if self.stepped.done(bursts) {
+                break;
+            }
+            self.advance();
+        }
+        let mut tallies = self.stepped.finished.clone();
+        if self.stepped.current.emitted > 0 {
+            tallies.push(self.stepped.current);
+        }
+        self.metrics = self.assemble(&tallies, self.stepped.time);
+        self.positions.clear();
+        self.positions.extend(
+            self.stepped
+                .particles
+                .iter()
+                .map(|p| [p.pos.x as f32, p.pos.y as f32, p.pos.z as f32]),
+        );
+        self.sync_heatmap();
+        Ok(())
+    }
+
+    fn advance(&mut self) {
+        let dt = self.time_step();
+        let contact = self.contact_radius();
+        let (bursts, particles, seed) = (
+            self.def.bursts as usize,
+            self.def.particles as usize,
+            self.def.seed,
+        );
+        let (stepped, scene, heat) = (&mut self.stepped, &self.scene, &self.heat);
+        let mut work = || stepped.step(scene, seed, bursts, particles, dt, contact, heat);
+        match &self.pool {
+            Some(pool) => pool.install(work),
+            None => work(),
+        }
+    }
+
+    fn max_steps(&self) -> u64 {
+        let per_burst = (self.scene.time_limit / self.time_step()).ceil() as u64 + 1;
+        per_burst * self.def.bursts as u64
     }
 
     /// Clear the stepped simulation, the metrics and the heat map.
     pub fn reset(&mut self) {
-        self.metrics = Metrics::default();
+        self.stepped = Stepped::default();
+        self.positions.clear();
+        self.heat.iter().for_each(|c| c.store(0, Ordering::Relaxed));
         self.heatmap.iter_mut().for_each(|c| *c = 0.0);
-        self.particles.clear();
+        self.metrics = self.assemble(&[], 0.0);
     }
 
     /// Metrics of the last `run`, or of the stepped simulation so far.
@@ -100,13 +248,78 @@ impl Tunnel {
         &self.metrics
     }
 
-    /// Positions (m) of the live particles of the stepped simulation.
+    /// Positions (m) of the live particles of the stepped simulation after the last `step`.
     pub fn particles(&self) -> &[[f32; 3]] {
-        &self.particles
+        &self.positions
     }
 
     /// Collisions per column, `[ny][nx]`, of the last run or the stepped simulation so far.
     pub fn heatmap(&self) -> &[f32] {
         &self.heatmap
     }
+
+    fn sync_heatmap(&mut self) {
+        for (out, c) in self.heatmap.iter_mut().zip(&self.heat) {
+            *out = c.load(Ordering::Relaxed) as f32;
+        }
+    }
+
+    /// Metrics from per-burst sums (DESIGN.md §5).
+    fn assemble(&self, bursts: &[Tally], simulated_time: f64) -> Metrics {
+        let s = &self.scene;
+        let m = s.particle_mass;
+        let per_burst = |t: &Tally| {
+            (
+                m * t.impulse.x / s.burst_time,
+                m * t.impulse.y / s.burst_time,
+                m * t.impulse.z / s.burst_time,
+            )
+        };
+        let b = bursts.len().max(1) as f64;
+        let mut total = Tally::default();
+        bursts.iter().for_each(|t| total.add(t));
+        let drags: Vec<f64> = bursts.iter().map(|t| per_burst(t).0).collect();
+        let drag = drags.iter().sum::<f64>() / b;
+        let stderr = if drags.len() >= 2 {
+            let var =
+                drags.iter().map(|d| (d - drag).powi(2)).sum::<f64>() / (drags.len() - 1) as f64;
+            (var / drags.len() as f64).sqrt()
+        } else {
+            f64::NAN
+        };
+        let frontal_area = s.body.frontal_area();
+        let u = self.def.air_speed();
+        let q = 0.5 * self.def.air_density as f64 * u * u;
+        Metrics {
+            drag_force: drag,
+            lift_force: bursts.iter().map(|t| per_burst(t).2).sum::<f64>() / b,
+            side_force: bursts.iter().map(|t| per_burst(t).1).sum::<f64>() / b,
+            drag_force_stderr: stderr,
+            drag_coefficient: if frontal_area > 0.0 {
+                drag / (q * frontal_area)
+            } else {
+                0.0
+            },
+            frontal_area,
+            kinetic_energy: m * total.ke_out / b,
+            kinetic_energy_ratio: if total.ke_in > 0.0 {
+                total.ke_out / total.ke_in
+            } else {
+                0.0
+            },
+            collision_count: total.collisions as f64 / (b * self.def.base_cycle_count as f64),
+            collisions: total.collisions,
+            particles_emitted: total.emitted,
+            particles_hit: total.hit,
+            particles_exited: total.exited,
+            particles_absorbed: total.absorbed,
+            heightmap_sum: crate::model::heightmap_sum(&self.heights, self.voxel_size),
+            simulated_time,
+        }
+    }
+}
+
+/// Evaluate `model` once with `def`: a convenience for `Tunnel::new(..)?.run()`.
+pub fn evaluate(model: &VoxelModel, def: &TunnelDef) -> Result<Metrics> {
+    Ok(*Tunnel::new(model, def)?.run()?)
 }
