@@ -1,0 +1,81 @@
+//! CMA-ES and random search on the real tunnel: budget, best-design tracking, determinism,
+//! held-out re-measurement.
+
+mod design_common;
+
+use aero::design::{cmaes_search, compare_heldout, random_search, SearchResult};
+use design_common::{quick_config, small_car};
+
+fn check(result: &SearchResult, budget: u64) {
+    assert!(result.completed);
+    assert!(
+        result.evaluations <= budget,
+        "{} > {budget}",
+        result.evaluations
+    );
+    assert!(result.evaluations + 20 > budget, "budget left unused");
+    let best = result.best.as_ref().expect("a best design");
+    for p in &result.curve {
+        assert!(p.improvement <= best.improvement + 1e-12);
+        assert!(p.best_improvement <= best.improvement + 1e-12);
+    }
+    let steps: Vec<u64> = result.curve.iter().map(|p| p.step).collect();
+    assert!(steps.windows(2).all(|w| w[0] < w[1]));
+}
+
+#[test]
+fn random_search_uses_its_budget_and_repeats() {
+    let model = small_car(24);
+    let config = quick_config();
+    let a = random_search(&model, &config, 60, 9, &mut |_| true).unwrap();
+    check(&a, 60);
+    let b = random_search(&model, &config, 60, 9, &mut |_| true).unwrap();
+    assert_eq!(a.best, b.best);
+    let c = random_search(&model, &config, 60, 10, &mut |_| true).unwrap();
+    assert_ne!(a.best, c.best);
+}
+
+#[test]
+fn cmaes_uses_its_budget_repeats_and_stops_on_request() {
+    let model = small_car(24);
+    let config = quick_config();
+    let a = cmaes_search(&model, &config, 80, 4, &mut |_| true).unwrap();
+    check(&a, 80);
+    let b = cmaes_search(&model, &config, 80, 4, &mut |_| true).unwrap();
+    assert_eq!(a.best, b.best);
+    assert_eq!(a.curve, b.curve);
+    let mut calls = 0;
+    let stopped = cmaes_search(&model, &config, 80, 4, &mut |_| {
+        calls += 1;
+        calls < 2
+    })
+    .unwrap();
+    assert!(!stopped.completed);
+    assert_eq!(stopped.curve.len(), 2);
+}
+
+#[test]
+fn heldout_comparison_is_paired_and_honest() {
+    let model = small_car(24);
+    let config = quick_config();
+    let same = compare_heldout(&model, &config.tunnel, &config.heldout, model.heights()).unwrap();
+    assert_eq!(same.seeds.len(), 3);
+    assert_eq!(same.improvement_pct.drag_force, 0.0);
+    assert_eq!(same.improvement_stderr_pct.kinetic_energy, 0.0);
+    assert!(same.original.stderr.drag_force > 0.0, "seeds must differ");
+    // A taller car has more drag on held-out seeds.
+    let taller: Vec<f32> = model
+        .heights()
+        .iter()
+        .map(|&h| {
+            if h > 0.0 {
+                h + 2.0 * model.voxel_size()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let cmp = compare_heldout(&model, &config.tunnel, &config.heldout, &taller).unwrap();
+    assert!(cmp.improvement_pct.drag_force > 0.0);
+    assert!(cmp.improvement_pct.heightmap_sum > 0.0);
+}
