@@ -33,10 +33,11 @@ pub struct BestDesign {
 impl BestDesign {
     /// Keep `other` when it is better than `self`.
     pub fn keep_better(best: &mut Option<BestDesign>, other: &BestDesign) {
-        if best
-            .as_ref()
-            .map_or(true, |b| other.improvement > b.improvement)
-        {
+        let better = match best {
+            Some(b) => other.improvement > b.improvement,
+            None => true,
+        };
+        if better {
             *best = Some(other.clone());
         }
     }
@@ -254,10 +255,10 @@ impl Env for DesignEnv {
                 self.metrics
             )));
         }
-        let candidate_better = self
-            .best
-            .as_ref()
-            .map_or(true, |b| improvement > b.improvement);
+        let candidate_better = match &self.best {
+            Some(b) => improvement > b.improvement,
+            None => true,
+        };
         if candidate_better {
             self.best = Some(BestDesign {
                 improvement,
