@@ -27,11 +27,22 @@ fn check(result: &SearchResult, budget: u64) {
 fn random_search_uses_its_budget_and_repeats() {
     let model = small_car(24);
     let config = quick_config();
-    let a = random_search(&model, &config, 60, 9, &mut |_| true).unwrap();
+    let a = random_search(&model, &config, 60, 9, None, &mut |_| true).unwrap();
     check(&a, 60);
-    let b = random_search(&model, &config, 60, 9, &mut |_| true).unwrap();
+    let b = random_search(&model, &config, 60, 9, None, &mut |_| true).unwrap();
     assert_eq!(a.best, b.best);
-    let c = random_search(&model, &config, 60, 10, &mut |_| true).unwrap();
+    // An interrupted run resumed from its partial result ends exactly where the full one does.
+    let mut calls = 0;
+    let part = random_search(&model, &config, 60, 9, None, &mut |_| {
+        calls += 1;
+        calls < 2
+    })
+    .unwrap();
+    assert!(!part.completed);
+    let resumed = random_search(&model, &config, 60, 9, Some(part), &mut |_| true).unwrap();
+    assert_eq!(resumed.best, a.best);
+    assert_eq!(resumed.curve, a.curve);
+    let c = random_search(&model, &config, 60, 10, None, &mut |_| true).unwrap();
     assert_ne!(a.best, c.best);
 }
 
@@ -39,13 +50,13 @@ fn random_search_uses_its_budget_and_repeats() {
 fn cmaes_uses_its_budget_repeats_and_stops_on_request() {
     let model = small_car(24);
     let config = quick_config();
-    let a = cmaes_search(&model, &config, 80, 4, &mut |_| true).unwrap();
+    let a = cmaes_search(&model, &config, 80, 4, None, &mut |_| true).unwrap();
     check(&a, 80);
-    let b = cmaes_search(&model, &config, 80, 4, &mut |_| true).unwrap();
+    let b = cmaes_search(&model, &config, 80, 4, None, &mut |_| true).unwrap();
     assert_eq!(a.best, b.best);
     assert_eq!(a.curve, b.curve);
     let mut calls = 0;
-    let stopped = cmaes_search(&model, &config, 80, 4, &mut |_| {
+    let stopped = cmaes_search(&model, &config, 80, 4, None, &mut |_| {
         calls += 1;
         calls < 2
     })

@@ -14,6 +14,7 @@ mod measure;
 mod objective;
 mod report;
 mod rng;
+mod run;
 mod search;
 
 pub use config::{default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig};
@@ -27,6 +28,10 @@ pub use measure::{
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
 pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
 pub use rng::SplitMix;
+pub use run::{
+    evaluation_budget, run_baseline_design, write_report_files, Method, Progress, RunOutcome,
+    RunSpec, METHODS,
+};
 pub use search::{
     cmaes_search, offsets_from_unit, random_search, CurvePoint, SearchResult, CMAES_SIGMA,
     RANDOM_BATCH,

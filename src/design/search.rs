@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::config::{DesignConfig, EnvConfig};
 use super::env::BestDesign;
 use super::grid::ControlGrid;
-use super::measure::{training_seed, Probe};
+use super::measure::{mix64, training_seed, Probe};
 use super::objective::Ratios;
 use super::rng::SplitMix;
 use crate::model::VoxelModel;
@@ -173,24 +173,23 @@ pub const RANDOM_BATCH: usize = 16;
 /// Random search: `x` uniform in `[-1, 1]^K`, batches of [`RANDOM_BATCH`], until
 /// `budget` tunnel evaluations are used. `progress` is called after each batch; returning
 /// false stops early.
+///
+/// `start` continues an earlier, interrupted run with the same arguments exactly (each batch
+/// draws from its own stream).
 pub fn random_search(
     model: &VoxelModel,
     config: &DesignConfig,
     budget: u64,
     seed: u64,
+    start: Option<SearchResult>,
     progress: &mut dyn FnMut(&CurvePoint) -> bool,
 ) -> Result<SearchResult> {
     let scorer = Scorer::new(model, config)?;
     let cells = scorer.grid.cells();
-    let mut rng = SplitMix::new(seed ^ 0x5241_4E44_4F4D);
-    let mut result = SearchResult {
-        best: None,
-        curve: Vec::new(),
-        evaluations: 0,
-        completed: true,
-    };
-    let mut batch_index = 0u64;
+    let mut result = resume_from(start);
+    let mut batch_index = result.curve.len() as u64;
     while result.evaluations + 2 <= budget {
+        let mut rng = SplitMix::new(mix64(seed ^ 0x5241_4E44_4F4D) ^ mix64(batch_index));
         let size = (RANDOM_BATCH as u64).min(budget - result.evaluations - 1) as usize;
         let candidates: Vec<Vec<f64>> = (0..size)
             .map(|_| (0..cells).map(|_| rng.uniform(-1.0, 1.0)).collect())
@@ -254,11 +253,16 @@ impl CmaObjective<'_> {
 /// CMA-ES (the `cmaes` crate, default population `4 + ⌊3 ln K⌋`, step size [`CMAES_SIGMA`],
 /// restarted from the best design with half the step size if it stops early) until `budget`
 /// tunnel evaluations are used. Each generation shares one tunnel seed.
+///
+/// `start` continues an interrupted run: its best design, curve and evaluation count are kept
+/// and the search restarts from the best design (the distribution itself is not saved, so a
+/// resumed run is not identical to an uninterrupted one).
 pub fn cmaes_search(
     model: &VoxelModel,
     config: &DesignConfig,
     budget: u64,
     seed: u64,
+    start: Option<SearchResult>,
     progress: &mut dyn FnMut(&CurvePoint) -> bool,
 ) -> Result<SearchResult> {
     let scorer = Scorer::new(model, config)?;
@@ -271,16 +275,18 @@ pub fn cmaes_search(
         error: Mutex::new(None),
     };
     let evaluate = |x: &DVector<f64>| objective.evaluate(x);
-    let mut result = SearchResult {
-        best: None,
-        curve: Vec::new(),
-        evaluations: 0,
-        completed: true,
-    };
+    let resumed = start.is_some();
+    let mut result = resume_from(start);
     let mut mean = vec![0.0; cells];
     let mut sigma = CMAES_SIGMA;
-    let mut generation = 0u64;
+    let mut generation = result.curve.len() as u64;
     let mut restart = 0u64;
+    if resumed {
+        restart = 1 + generation;
+        if let Some(best) = &result.best {
+            mean = unit_from_offsets(&best.offsets, &config.env);
+        }
+    }
     'restarts: loop {
         let mut state = CMAESOptions::new(mean.clone(), sigma)
             .mode(Mode::Maximize)
@@ -330,27 +336,38 @@ pub fn cmaes_search(
         restart += 1;
         sigma *= 0.5;
         if let Some(best) = &result.best {
-            mean = best
-                .offsets
-                .iter()
-                .map(|&o| {
-                    let bound = if o >= 0.0 {
-                        config.env.max_add
-                    } else {
-                        config.env.max_cut
-                    };
-                    if bound > 0.0 {
-                        (o / bound) as f64
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
+            mean = unit_from_offsets(&best.offsets, &config.env);
         }
     }
     Ok(result)
 }
 
+/// Inverse of [`offsets_from_unit`].
+fn unit_from_offsets(offsets: &[f32], env: &EnvConfig) -> Vec<f64> {
+    offsets
+        .iter()
+        .map(|&o| {
+            let bound = if o >= 0.0 { env.max_add } else { env.max_cut };
+            if bound > 0.0 {
+                (o / bound) as f64
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+fn resume_from(start: Option<SearchResult>) -> SearchResult {
+    let mut result = start.unwrap_or(SearchResult {
+        best: None,
+        curve: Vec::new(),
+        evaluations: 0,
+        completed: true,
+    });
+    result.completed = true;
+    result
+}
+
 fn mix_restart(seed: u64, restart: u64) -> u64 {
-    super::measure::mix64(seed ^ restart.wrapping_mul(0xA24B_AED4_963E_E407))
+    mix64(seed ^ restart.wrapping_mul(0xA24B_AED4_963E_E407))
 }

@@ -1,0 +1,303 @@
+//! One design run end to end: optimise with the chosen method, re-measure the best design on
+//! held-out seeds, and write the outputs (report, curves, figures, design files, policy).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::config::DesignConfig;
+use super::env::BestDesign;
+use super::figures::{plot_curves, Series};
+use super::measure::{compare_heldout, heldout_seed, Comparison, Probe};
+use super::report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
+use super::search::{cmaes_search, random_search, CurvePoint, SearchResult};
+use crate::model::VoxelModel;
+use crate::{Error, Result};
+
+/// Optimisation method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// PPO on the design environment.
+    Ppo,
+    /// CMA-ES over the control-cell offsets.
+    Cmaes,
+    /// Uniform random search over the control-cell offsets.
+    Random,
+}
+
+/// Names accepted by [`Method::from_name`].
+pub const METHODS: [&str; 3] = ["ppo", "cmaes", "random"];
+
+impl Method {
+    /// `ppo`, `cmaes` or `random`.
+    pub fn from_name(name: &str) -> Result<Method> {
+        match name.trim().to_ascii_lowercase().as_str() {
+            "ppo" => Ok(Method::Ppo),
+            "cmaes" | "cma-es" => Ok(Method::Cmaes),
+            "random" => Ok(Method::Random),
+            _ => Err(Error::invalid(format!(
+                "unknown method {name:?}; expected one of {}",
+                METHODS.join(", ")
+            ))),
+        }
+    }
+
+    /// The method's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Ppo => "ppo",
+            Method::Cmaes => "cmaes",
+            Method::Random => "random",
+        }
+    }
+}
+
+/// Tunnel evaluations a PPO run of `steps` environment steps uses with episodes of
+/// `time_horizon` steps (one original per episode plus one per step); the baselines get the
+/// same budget.
+pub fn evaluation_budget(steps: u64, time_horizon: usize) -> u64 {
+    steps + steps.div_ceil(time_horizon.max(1) as u64)
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// Method.
+    pub method: Method,
+    /// PPO environment steps; the baselines use [`evaluation_budget`] of it.
+    pub steps: u64,
+    /// Seed of everything random in the run.
+    pub seed: u64,
+    /// Environment, objective, tunnel and held-out settings.
+    pub config: DesignConfig,
+    /// Where checkpoints go (`None`: no checkpoints).
+    pub checkpoint_dir: Option<PathBuf>,
+    /// Continue from the checkpoint in `checkpoint_dir`.
+    pub resume: bool,
+}
+
+/// Progress of a run, passed to the observer after each curve point.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    /// Steps (PPO) or evaluations (baselines) done.
+    pub done: u64,
+    /// Steps or evaluations in the whole run.
+    pub total: u64,
+    /// The newest curve point.
+    pub point: CurvePoint,
+}
+
+/// Everything a finished run produced.
+pub struct RunOutcome {
+    /// The report (held-out metrics).
+    pub report: Report,
+    /// Learning curve.
+    pub curve: Vec<CurvePoint>,
+    /// The best design seen (the original when nothing was better).
+    pub best: BestDesign,
+    /// Held-out comparison of original and best design.
+    pub comparison: Comparison,
+    /// Collision heat maps of the original and the best design (first held-out seed).
+    pub heatmap_before: Vec<f32>,
+    /// See `heatmap_before`.
+    pub heatmap_after: Vec<f32>,
+}
+
+/// Saved state of an interrupted baseline run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct BaselineCheckpoint {
+    method: Method,
+    steps: u64,
+    seed: u64,
+    seconds: f64,
+    result: SearchResult,
+}
+
+const BASELINE_CHECKPOINT: &str = "search.json";
+
+fn baseline_checkpoint_path(spec: &RunSpec) -> Option<PathBuf> {
+    spec.checkpoint_dir
+        .as_ref()
+        .map(|d| d.join(BASELINE_CHECKPOINT))
+}
+
+fn save_baseline(spec: &RunSpec, seconds: f64, result: &SearchResult) -> Result<()> {
+    if let Some(path) = baseline_checkpoint_path(spec) {
+        let dir = path.parent().expect("checkpoint file has a folder");
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let state = BaselineCheckpoint {
+            method: spec.method,
+            steps: spec.steps,
+            seed: spec.seed,
+            seconds,
+            result: result.clone(),
+        };
+        let text = serde_json::to_string(&state).map_err(|e| Error::invalid(e.to_string()))?;
+        write_atomic(&path, text.as_bytes())?;
+    }
+    Ok(())
+}
+
+fn load_baseline(spec: &RunSpec) -> Result<Option<(f64, SearchResult)>> {
+    if !spec.resume {
+        return Ok(None);
+    }
+    let path = baseline_checkpoint_path(spec)
+        .ok_or_else(|| Error::invalid("--resume needs a checkpoint folder"))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let state: BaselineCheckpoint =
+        serde_json::from_str(&text).map_err(|e| Error::format(&path, e.to_string()))?;
+    if state.method != spec.method || state.steps != spec.steps || state.seed != spec.seed {
+        return Err(Error::invalid(format!(
+            "{}: checkpoint is of a {} run with {} steps and seed {}, not of this {} run with {} \
+             steps and seed {}",
+            path.display(),
+            state.method.name(),
+            state.steps,
+            state.seed,
+            spec.method.name(),
+            spec.steps,
+            spec.seed
+        )));
+    }
+    Ok(Some((state.seconds, state.result)))
+}
+
+/// Runs a baseline (CMA-ES or random search). A stop request from the observer saves a
+/// checkpoint and returns `Err(Cancelled)`.
+fn run_baseline(
+    model: &VoxelModel,
+    spec: &RunSpec,
+    observer: &mut dyn FnMut(&Progress) -> bool,
+) -> Result<(SearchResult, f64)> {
+    let budget = evaluation_budget(spec.steps, spec.config.env.time_horizon);
+    let (previous_seconds, start) = match load_baseline(spec)? {
+        Some((s, r)) => (s, Some(r)),
+        None => (0.0, None),
+    };
+    let started = Instant::now();
+    let mut on_point = |p: &CurvePoint| {
+        observer(&Progress {
+            done: p.step,
+            total: budget,
+            point: *p,
+        })
+    };
+    let result = match spec.method {
+        Method::Cmaes => {
+            cmaes_search(model, &spec.config, budget, spec.seed, start, &mut on_point)?
+        }
+        Method::Random => {
+            random_search(model, &spec.config, budget, spec.seed, start, &mut on_point)?
+        }
+        Method::Ppo => {
+            return Err(Error::invalid("PPO is not a baseline method"));
+        }
+    };
+    let seconds = previous_seconds + started.elapsed().as_secs_f64();
+    save_baseline(spec, seconds, &result)?;
+    if !result.completed {
+        return Err(Error::Cancelled(format!(
+            "{} stopped after {} of {budget} evaluations; checkpoint saved, continue with --resume",
+            spec.method.name(),
+            result.evaluations
+        )));
+    }
+    Ok((result, seconds))
+}
+
+/// Held-out comparison, heat maps and report of a finished optimisation.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    model: &VoxelModel,
+    spec: &RunSpec,
+    best: Option<BestDesign>,
+    curve: Vec<CurvePoint>,
+    env_steps: u64,
+    evaluations: u64,
+    optimisation_seconds: f64,
+    completed: bool,
+) -> Result<RunOutcome> {
+    let started = Instant::now();
+    let best = best.unwrap_or_else(|| BestDesign {
+        improvement: 0.0,
+        offsets: Vec::new(),
+        heights: model.heights().to_vec(),
+        ratios: super::objective::Ratios::ONE,
+        seed: 0,
+    });
+    let comparison = compare_heldout(
+        model,
+        &spec.config.tunnel,
+        &spec.config.heldout,
+        &best.heights,
+    )?;
+    let mut probe = Probe::new(model, &spec.config.tunnel)?;
+    let (_, heatmap_before) = probe.measure_with_heatmap(model.heights(), heldout_seed(0))?;
+    let (_, heatmap_after) = probe.measure_with_heatmap(&best.heights, heldout_seed(0))?;
+    let seconds = optimisation_seconds + started.elapsed().as_secs_f64();
+    let report = Report::new(
+        model.name(),
+        &spec.config.objective,
+        spec.method.name(),
+        env_steps,
+        evaluations,
+        seconds,
+        spec.seed,
+        completed,
+        best.improvement,
+        &comparison,
+    );
+    Ok(RunOutcome {
+        report,
+        curve,
+        best,
+        comparison,
+        heatmap_before,
+        heatmap_after,
+    })
+}
+
+/// Runs a baseline method on `model` and re-measures its best design. `observer` sees every
+/// curve point; returning false stops the run (checkpoint saved, `Err(Cancelled)`).
+pub fn run_baseline_design(
+    model: &VoxelModel,
+    spec: &RunSpec,
+    observer: &mut dyn FnMut(&Progress) -> bool,
+) -> Result<RunOutcome> {
+    spec.config.validate()?;
+    let (result, seconds) = run_baseline(model, spec, observer)?;
+    finish(
+        model,
+        spec,
+        result.best,
+        result.curve,
+        result.evaluations,
+        result.evaluations,
+        seconds,
+        result.completed,
+    )
+}
+
+/// Writes `report.json`, `report.md`, `curves.csv` and `curves.png` of `outcome` to `dir`.
+pub fn write_report_files(dir: &Path, outcome: &RunOutcome) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let r = &outcome.report;
+    write_atomic(&dir.join("report.json"), r.to_json().as_bytes())?;
+    write_atomic(&dir.join("report.md"), r.to_markdown().as_bytes())?;
+    let mut csv = String::from(CURVES_HEADER);
+    csv.push('\n');
+    curves_csv_rows(&r.method, &outcome.curve, &mut csv);
+    write_atomic(&dir.join("curves.csv"), csv.as_bytes())?;
+    plot_curves(
+        &dir.join("curves.png"),
+        &format!("{} / {} / {}", r.car, r.objective, r.method),
+        &[Series {
+            label: &r.method,
+            points: &outcome.curve,
+        }],
+    )?;
+    Ok(())
+}
