@@ -1,12 +1,144 @@
-//! Placeholder until this subcommand is built.
+//! `aero voxelize`: an OBJ/STL mesh → a height-map PNG (and optionally an OBJ of the voxels).
 
-use super::{CliError, CliResult};
+use std::path::PathBuf;
+use std::str::FromStr;
 
+use super::{print_json, CliError, CliResult};
+use crate::model::mesh::{self, Axis, MeshOptions, Orientation, Reduce, Unit};
+use crate::model::{heightmap, obj, MAX_GRID_SIDE};
+
+/// Arguments of `aero voxelize`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Mesh file (.obj or .stl, binary or ASCII).
+    pub mesh: PathBuf,
+    /// Columns along the car, including one empty column at each end.
+    #[arg(long, default_value_t = 256)]
+    pub nx: usize,
+    /// Mesh axis the car's front points along: +x, -x, +y, -y, +z, -z (needs --up).
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        requires = "up",
+        conflicts_with = "from",
+        value_parser = parse::<Axis>
+    )]
+    pub forward: Option<Axis>,
+    /// Mesh axis pointing up (needs --forward).
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        requires = "forward",
+        conflicts_with = "from",
+        value_parser = parse::<Axis>
+    )]
+    pub up: Option<Axis>,
+    /// Axis convention of the tool the mesh comes from: blender (Z up, front -Y), unity (Y up,
+    /// front +Z), aero (Z up, front -X) or aero-obj (files from --obj).
+    #[arg(long, value_parser = Orientation::preset)]
+    pub from: Option<Orientation>,
+    /// Uniform scale applied after the unit conversion.
+    #[arg(long, default_value_t = 1.0)]
+    pub scale: f32,
+    /// Unit of the mesh coordinates: m, cm or mm.
+    #[arg(long, default_value = "m", value_parser = parse::<Unit>)]
+    pub unit: Unit,
+    /// Rays per column side (k x k rays per column), 1..=8.
+    #[arg(long, default_value_t = 1)]
+    pub supersample: usize,
+    /// How supersampled rays combine: max or mean.
+    #[arg(long, default_value = "max", value_parser = parse::<Reduce>)]
+    pub reduce: Reduce,
+    /// Output height map (16-bit PNG with the aero:voxel_size and aero:height_scale chunks).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the voxel model as an OBJ mesh (Y up, opens upright in Blender).
+    #[arg(long)]
+    pub obj: Option<PathBuf>,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: Args) -> CliResult {
-    Err(CliError::from(crate::Error::Unsupported(
-        "this command is not built yet".into(),
-    )))
+/// A value parser for clap from a `FromStr` with the library's error (clap names the flag).
+fn parse<T: FromStr<Err = crate::Error>>(text: &str) -> Result<T, String> {
+    text.parse::<T>().map_err(|e| match e {
+        crate::Error::InvalidArgument(m) => m,
+        other => other.to_string(),
+    })
+}
+
+/// Turns the arguments into voxeliser options, naming the flag of any bad value.
+pub fn options(args: &Args) -> Result<MeshOptions, CliError> {
+    if !(4..=MAX_GRID_SIDE).contains(&args.nx) {
+        return Err(CliError::usage(format!(
+            "--nx: {} is outside 4..={MAX_GRID_SIDE}",
+            args.nx
+        )));
+    }
+    let orientation = match (args.from, args.forward, args.up) {
+        (Some(preset), _, _) => preset,
+        (None, Some(forward), Some(up)) => Orientation::new(forward, up).map_err(|e| {
+            CliError::usage(format!(
+                "--up: {}",
+                e.to_string().trim_start_matches("invalid argument: ")
+            ))
+        })?,
+        _ => Orientation::AERO,
+    };
+    if !(args.scale.is_finite() && args.scale > 0.0) {
+        return Err(CliError::usage(format!(
+            "--scale: must be a positive number, got {}",
+            args.scale
+        )));
+    }
+    if !(1..=8).contains(&args.supersample) {
+        return Err(CliError::usage(format!(
+            "--supersample: {} is outside 1..=8",
+            args.supersample
+        )));
+    }
+    Ok(MeshOptions {
+        nx: args.nx,
+        orientation,
+        scale: args.scale,
+        unit: args.unit,
+        supersample: args.supersample,
+        reduce: args.reduce,
+        ..MeshOptions::default()
+    })
+}
+
+/// Runs `aero voxelize`.
+pub fn run(args: Args) -> CliResult {
+    let options = options(&args)?;
+    let loaded = mesh::load_mesh(&args.mesh)?;
+    let (model, report) = mesh::voxelize(&loaded, &options)?;
+    let model = model.with_name(crate::model::file_stem(&args.mesh));
+    heightmap::save_png(&model, &args.out)?;
+    if let Some(path) = &args.obj {
+        obj::save_obj(&model, path)?;
+    }
+    if args.json {
+        print_json(&report)
+    } else {
+        println!(
+            "{}: {} x {} columns of {:.4} m; car {:.3} m long, {:.3} m wide, {:.3} m high",
+            args.mesh.display(),
+            report.nx,
+            report.ny,
+            report.voxel_size,
+            report.length,
+            report.width,
+            report.height
+        );
+        println!(
+            "{} triangles ({} degenerate, skipped) in {:.3} s -> {}",
+            report.triangles,
+            report.degenerate_triangles,
+            report.seconds,
+            args.out.display()
+        );
+        Ok(())
+    }
 }

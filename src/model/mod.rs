@@ -4,7 +4,17 @@
 //! and rises from the floor `z = 0` to its height. Heights are stored row-major `[ny][nx]` in
 //! metres. A model is read-only once built and may be shared between threads.
 
+use std::path::Path;
+
 use crate::{Error, Result};
+
+pub mod heightmap;
+pub mod image;
+pub mod mesh;
+pub mod obj;
+mod preset;
+
+pub use preset::{NX_RANGE, PRESETS};
 
 /// Largest accepted grid side, in columns. Guards against absurd sizes from files or callers.
 pub const MAX_GRID_SIDE: usize = 8192;
@@ -136,6 +146,82 @@ impl VoxelModel {
     pub fn heightmap_sum(&self) -> f64 {
         heightmap_sum(&self.heights, self.voxel_size)
     }
+
+    /// Projected area of the voxel model on the y-z plane, m²: for each row `j` across the
+    /// car, the tallest whole-voxel column times the column width.
+    pub fn frontal_area(&self) -> f32 {
+        let dx = self.voxel_size;
+        self.heights
+            .chunks(self.nx)
+            .map(|row| {
+                row.iter()
+                    .map(|&h| round_to_voxels(h, dx))
+                    .fold(0.0f32, f32::max)
+                    * dx
+            })
+            .sum()
+    }
+
+    /// A built-in procedural car (see [`PRESETS`]) with `nx` columns along its length.
+    ///
+    /// The car fills the length with one empty column at each end and each side, its front
+    /// (nose) at low x, symmetric across y, heights in whole voxels. The editable mask is every
+    /// column with height above 0 except those whose height is set by a wheel. Errors on an
+    /// unknown name (listing the valid ones) or `nx` outside [`NX_RANGE`].
+    pub fn preset(name: &str, nx: usize) -> Result<VoxelModel> {
+        preset::build(name, nx)
+    }
+
+    /// Loads a model from a file, by extension (or PNG signature when the extension is
+    /// unknown): a `.png` height map (`voxel_size` in m, 0 = from the `aero:voxel_size` chunk),
+    /// or an `.obj` / `.stl` mesh voxelised with [`mesh::MeshOptions::default`] (`voxel_size`
+    /// is then the column width in m; 0 = chosen so the car spans 256 columns).
+    pub fn load(path: &Path, voxel_size: f32) -> Result<VoxelModel> {
+        if !(voxel_size.is_finite() && voxel_size >= 0.0) {
+            return Err(Error::invalid(format!(
+                "voxel size must be >= 0 m (0 = automatic), got {voxel_size}"
+            )));
+        }
+        let given = (voxel_size > 0.0).then_some(voxel_size);
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("png") => heightmap::load_png(path, given, None),
+            Some("obj") | Some("stl") => {
+                let mesh = mesh::load_mesh(path)?;
+                let options = mesh::MeshOptions {
+                    voxel_size: given,
+                    ..mesh::MeshOptions::default()
+                };
+                let (model, _) = mesh::voxelize(&mesh, &options)?;
+                Ok(model.with_name(file_stem(path)))
+            }
+            _ => {
+                let mut magic = [0u8; 8];
+                let is_png = std::fs::File::open(path)
+                    .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
+                    .map(|_| magic == heightmap::PNG_SIGNATURE)
+                    .map_err(|e| Error::io(path, e))?;
+                if is_png {
+                    heightmap::load_png(path, given, None)
+                } else {
+                    Err(Error::format(
+                        path,
+                        "unknown model file type (expected a .png height map or an .obj / .stl mesh)",
+                    ))
+                }
+            }
+        }
+    }
+}
+
+/// The file name without its extension, for model names.
+pub(crate) fn file_stem(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "custom".to_string())
 }
 
 /// A height rounded to a whole number of voxels of edge `voxel_size`, m.

@@ -1,0 +1,139 @@
+//! Reading triangle meshes from Wavefront OBJ and STL (binary or ASCII) files.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::Path;
+
+use super::Mesh;
+use crate::{Error, Result};
+
+/// Loads a triangle mesh from an `.obj` or `.stl` file (by extension; an unknown extension is
+/// tried as STL when it starts like one, else as OBJ). Polygons are triangulated; all objects
+/// of an OBJ file are merged. Errors name the file: missing or unreadable, not parseable,
+/// truncated, no triangles, indices out of range, or non-finite coordinates.
+pub fn load_mesh(path: &Path) -> Result<Mesh> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.len() == 0 {
+        return Err(Error::format(path, "file is empty"));
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    let mesh = match ext.as_deref() {
+        Some("stl") => load_stl(path)?,
+        Some("obj") => load_obj(path)?,
+        _ => {
+            let head = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            let text_start = String::from_utf8_lossy(&head[..head.len().min(256)]).to_string();
+            let looks_obj = text_start
+                .lines()
+                .any(|l| l.starts_with("v ") || l.starts_with("f ") || l.starts_with('#'));
+            if looks_obj {
+                load_obj(path)?
+            } else {
+                load_stl(path)?
+            }
+        }
+    };
+    check_mesh(&mesh).map_err(|message| Error::format(path, message))?;
+    Ok(mesh)
+}
+
+fn load_obj(path: &Path) -> Result<Mesh> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    // Materials are irrelevant to the shape; a missing .mtl file is not an error.
+    let (models, _materials) = tobj::load_obj(path, &options)
+        .map_err(|e| Error::format(path, format!("not a readable OBJ file ({e})")))?;
+    let mut mesh = Mesh::default();
+    for model in &models {
+        let m = &model.mesh;
+        if m.positions.len() % 3 != 0 {
+            return Err(Error::format(path, "vertex list is truncated"));
+        }
+        let base = mesh.vertices.len();
+        if base + m.positions.len() / 3 > u32::MAX as usize {
+            return Err(Error::format(path, "too many vertices"));
+        }
+        mesh.vertices
+            .extend(m.positions.chunks_exact(3).map(|p| [p[0], p[1], p[2]]));
+        let count = m.positions.len() / 3;
+        for tri in m.indices.chunks(3) {
+            if tri.len() < 3 {
+                return Err(Error::format(path, "face list is truncated"));
+            }
+            let mut t = [0u32; 3];
+            for (slot, &k) in t.iter_mut().zip(tri) {
+                if k as usize >= count {
+                    return Err(Error::format(
+                        path,
+                        format!("face refers to vertex {} of {count}", k as usize + 1),
+                    ));
+                }
+                *slot = (base + k as usize) as u32;
+            }
+            mesh.indices.push(t);
+        }
+    }
+    Ok(mesh)
+}
+
+fn load_stl(path: &Path) -> Result<Mesh> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = BufReader::new(file);
+    let indexed = stl_io::read_stl(&mut reader)
+        .map_err(|e| Error::format(path, format!("not a readable STL file ({e})")))?;
+    if indexed.vertices.len() > u32::MAX as usize {
+        return Err(Error::format(path, "too many vertices"));
+    }
+    let mut mesh = Mesh {
+        vertices: indexed.vertices.iter().map(|v| v.0).collect(),
+        indices: Vec::with_capacity(indexed.faces.len()),
+    };
+    for face in &indexed.faces {
+        let mut t = [0u32; 3];
+        for (slot, &k) in t.iter_mut().zip(&face.vertices) {
+            if k >= mesh.vertices.len() {
+                return Err(Error::format(path, "face refers to a missing vertex"));
+            }
+            *slot = k as u32;
+        }
+        mesh.indices.push(t);
+    }
+    Ok(mesh)
+}
+
+/// Checks a mesh for what no voxeliser can work with; returns the problem as text.
+pub(super) fn check_mesh(mesh: &Mesh) -> std::result::Result<(), String> {
+    if mesh.indices.is_empty() {
+        return Err("mesh contains no triangles".to_string());
+    }
+    if let Some(k) = mesh
+        .vertices
+        .iter()
+        .position(|v| !v.iter().all(|c| c.is_finite()))
+    {
+        return Err(format!(
+            "vertex {} has a non-finite coordinate {:?}",
+            k + 1,
+            mesh.vertices[k]
+        ));
+    }
+    let n = mesh.vertices.len();
+    if let Some(t) = mesh
+        .indices
+        .iter()
+        .position(|t| t.iter().any(|&k| k as usize >= n))
+    {
+        return Err(format!(
+            "triangle {} refers to a vertex beyond the {n} vertices",
+            t + 1
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,300 @@
+//! Ray-cast voxelisation: one vertical ray per column (or per sub-column) from above.
+
+use std::time::Instant;
+
+use parry3d::math::Vector;
+use parry3d::query::{Ray, RayCast};
+use parry3d::shape::TriMesh;
+use rayon::prelude::*;
+
+use super::load::check_mesh;
+use super::{Mesh, MeshOptions, MAX_COORDINATE, MAX_EXTENT};
+use crate::model::{VoxelModel, MAX_GRID_SIDE};
+use crate::{Error, Result};
+
+/// Summary of a voxelisation (the fields of `aero voxelize --json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct VoxelizeReport {
+    /// Columns along the car (x), including margins.
+    pub nx: usize,
+    /// Columns across the car (y), including margins.
+    pub ny: usize,
+    /// Column width, m.
+    pub voxel_size: f32,
+    /// Extent of the mesh along x (the flow), m.
+    pub length: f32,
+    /// Extent of the mesh along y, m.
+    pub width: f32,
+    /// Extent of the mesh along z (up), m.
+    pub height: f32,
+    /// Triangles in the input.
+    pub triangles: usize,
+    /// Triangles dropped as degenerate (repeated vertex or zero area).
+    pub degenerate_triangles: usize,
+    /// Wall-clock time of the voxelisation, s.
+    pub seconds: f64,
+}
+
+/// Voxelises a loaded mesh (see the module documentation of [`crate::model::mesh`]).
+pub fn voxelize(mesh: &Mesh, options: &MeshOptions) -> Result<(VoxelModel, VoxelizeReport)> {
+    voxelize_triangles(&mesh.vertices, &mesh.indices, options)
+}
+
+/// Voxelises raw triangles: `vertices` in the mesh's axes and units, `indices` into them.
+///
+/// Errors (all [`Error::InvalidArgument`]) on no triangles, out-of-range indices, non-finite
+/// or huge coordinates, a mesh flat in plan view or in height, only degenerate triangles, or
+/// options out of range. Deterministic for any thread count.
+pub fn voxelize_triangles(
+    vertices: &[[f32; 3]],
+    indices: &[[u32; 3]],
+    options: &MeshOptions,
+) -> Result<(VoxelModel, VoxelizeReport)> {
+    let start = Instant::now();
+    check_options(options)?;
+    let mesh = Mesh {
+        vertices: vertices.to_vec(),
+        indices: indices.to_vec(),
+    };
+    check_mesh(&mesh).map_err(Error::invalid)?;
+
+    // Into aero axes and metres.
+    let factor = options.scale * options.unit.metres();
+    let points: Vec<[f32; 3]> = mesh
+        .vertices
+        .iter()
+        .map(|&p| {
+            let q = options.orientation.to_aero(p);
+            [q[0] * factor, q[1] * factor, q[2] * factor]
+        })
+        .collect();
+    let used = used_vertices(&points, &mesh.indices);
+    let (lo, hi) = bounds(&points, &used);
+    if let Some(c) = lo
+        .iter()
+        .chain(hi.iter())
+        .find(|c| c.abs() > MAX_COORDINATE)
+    {
+        return Err(Error::invalid(format!(
+            "mesh coordinate {c} m is beyond ±{MAX_COORDINATE} m after scaling; check --unit / --scale"
+        )));
+    }
+    let extent = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+    if extent.iter().any(|&e| !e.is_finite() || e > MAX_EXTENT) {
+        return Err(Error::invalid(format!(
+            "mesh is {:.1} x {:.1} x {:.1} m after scaling, over the {MAX_EXTENT} m limit; check --unit / --scale",
+            extent[0], extent[1], extent[2]
+        )));
+    }
+    if extent[0] <= 0.0 || extent[1] <= 0.0 {
+        return Err(Error::invalid(format!(
+            "mesh has no extent in plan view ({} m long, {} m wide)",
+            extent[0], extent[1]
+        )));
+    }
+    if extent[2] <= 0.0 {
+        return Err(Error::invalid("mesh is flat: it has no height"));
+    }
+
+    // Drop degenerate triangles (repeated vertex, or zero area relative to the model size).
+    let scale = extent[0].max(extent[1]).max(extent[2]) as f64;
+    let area_floor = 1e-12 * scale * scale;
+    let good: Vec<[u32; 3]> = mesh
+        .indices
+        .iter()
+        .copied()
+        .filter(|t| !is_degenerate(&points, t, area_floor))
+        .collect();
+    let degenerate = mesh.indices.len() - good.len();
+    if good.is_empty() {
+        return Err(Error::invalid(format!(
+            "all {} triangles are degenerate",
+            mesh.indices.len()
+        )));
+    }
+
+    // The grid: length over nx − 2·margin columns (or a given column width), centred in x and y.
+    let margin = options.margin;
+    let dx = match options.voxel_size {
+        Some(v) => v,
+        None => extent[0] / (options.nx - 2 * margin) as f32,
+    };
+    let inner_x = match options.voxel_size {
+        Some(_) => ((extent[0] / dx - 1e-4).ceil() as usize).max(1),
+        None => options.nx - 2 * margin,
+    };
+    let inner_y = ((extent[1] / dx).round() as usize).max(1);
+    let (nx, ny) = (inner_x + 2 * margin, inner_y + 2 * margin);
+    if nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE {
+        return Err(Error::invalid(format!(
+            "a {:.3} x {:.3} m mesh at {dx} m columns needs {nx} x {ny} columns, over the {MAX_GRID_SIDE} limit",
+            extent[0], extent[1]
+        )));
+    }
+
+    let x_mid = 0.5 * (lo[0] as f64 + hi[0] as f64);
+    let y_mid = 0.5 * (lo[1] as f64 + hi[1] as f64);
+    let z_floor = lo[2] as f64;
+    let vertices: Vec<Vector> = points
+        .iter()
+        .map(|p| Vector::new(p[0], p[1], p[2]))
+        .collect();
+    let trimesh = TriMesh::new(vertices, good)
+        .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))?;
+
+    let k = options.supersample;
+    let ray_z = hi[2] + extent[2].max(1.0);
+    let max_toi = ray_z - lo[2] + extent[2].max(1.0);
+    let dxd = dx as f64;
+    let mut heights = vec![0.0f32; nx * ny];
+    heights.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+        for (i, cell) in row.iter_mut().enumerate() {
+            let mut best = 0.0f64;
+            let mut sum = 0.0f64;
+            for a in 0..k {
+                for b in 0..k {
+                    let x =
+                        x_mid + (i as f64 - nx as f64 / 2.0 + (a as f64 + 0.5) / k as f64) * dxd;
+                    let y =
+                        y_mid + (j as f64 - ny as f64 / 2.0 + (b as f64 + 0.5) / k as f64) * dxd;
+                    let h = cast_down(&trimesh, x, y, ray_z, max_toi)
+                        .map(|z| (z - z_floor).max(0.0))
+                        .unwrap_or(0.0);
+                    best = best.max(h);
+                    sum += h;
+                }
+            }
+            *cell = match options.reduce {
+                super::Reduce::Max => best as f32,
+                super::Reduce::Mean => (sum / (k * k) as f64) as f32,
+            };
+        }
+    });
+
+    let model = VoxelModel::from_heights(nx, ny, dx, heights)?.with_name("mesh");
+    let report = VoxelizeReport {
+        nx,
+        ny,
+        voxel_size: dx,
+        length: extent[0],
+        width: extent[1],
+        height: extent[2],
+        triangles: mesh.indices.len(),
+        degenerate_triangles: degenerate,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    Ok((model, report))
+}
+
+fn check_options(options: &MeshOptions) -> Result<()> {
+    options.orientation.check()?;
+    if !(options.scale.is_finite() && options.scale > 0.0) {
+        return Err(Error::invalid(format!(
+            "scale must be a positive number, got {}",
+            options.scale
+        )));
+    }
+    if !(1..=8).contains(&options.supersample) {
+        return Err(Error::invalid(format!(
+            "supersample must be 1..=8 rays per column side, got {}",
+            options.supersample
+        )));
+    }
+    if options.margin > 64 {
+        return Err(Error::invalid(format!(
+            "margin must be 0..=64 columns, got {}",
+            options.margin
+        )));
+    }
+    match options.voxel_size {
+        Some(v) if !(v.is_finite() && v > 0.0) => Err(Error::invalid(format!(
+            "voxel size must be a positive number of metres, got {v}"
+        ))),
+        Some(_) => Ok(()),
+        None => {
+            let min = 2 * options.margin + 1;
+            if options.nx < min.max(4) || options.nx > MAX_GRID_SIDE {
+                Err(Error::invalid(format!(
+                    "nx = {} must be {}..={MAX_GRID_SIDE}",
+                    options.nx,
+                    min.max(4)
+                )))
+            } else {
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Which vertices some triangle uses (stray vertices must not stretch the bounds).
+fn used_vertices(points: &[[f32; 3]], indices: &[[u32; 3]]) -> Vec<bool> {
+    let mut used = vec![false; points.len()];
+    for t in indices {
+        for &k in t {
+            used[k as usize] = true;
+        }
+    }
+    used
+}
+
+fn bounds(points: &[[f32; 3]], used: &[bool]) -> ([f32; 3], [f32; 3]) {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for (p, _) in points.iter().zip(used).filter(|(_, &u)| u) {
+        for c in 0..3 {
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    (lo, hi)
+}
+
+fn is_degenerate(points: &[[f32; 3]], t: &[u32; 3], area_floor: f64) -> bool {
+    if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+        return true;
+    }
+    let p = |k: u32| points[k as usize].map(|c| c as f64);
+    let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    let n = [
+        u[1] * v[2] - u[2] * v[1],
+        u[2] * v[0] - u[0] * v[2],
+        u[0] * v[1] - u[1] * v[0],
+    ];
+    (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() <= area_floor
+}
+
+/// Height of the first surface below `(x, y)` seen from `z = ray_z`, m, or `None` on a miss.
+///
+/// The hit height is recomputed in f64 on the plane of the triangle that was hit, so flat
+/// tops come out exactly at their vertices' height.
+fn cast_down(mesh: &TriMesh, x: f64, y: f64, ray_z: f32, max_toi: f32) -> Option<f64> {
+    let ray = Ray::new(
+        Vector::new(x as f32, y as f32, ray_z),
+        Vector::new(0.0, 0.0, -1.0),
+    );
+    let hit = mesh.cast_local_ray_and_get_normal(&ray, max_toi, false)?;
+    let by_toi = ray_z as f64 - hit.time_of_impact as f64;
+    let tri = mesh.indices().get(hit.subshape as usize)?;
+    let v = mesh.vertices();
+    let p = |k: u32| {
+        let q = v[k as usize];
+        [q.x as f64, q.y as f64, q.z as f64]
+    };
+    let (a, b, c) = (p(tri[0]), p(tri[1]), p(tri[2]));
+    // Barycentric coordinates of (x, y) in the triangle's plan-view projection.
+    let det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+    let z_lo = a[2].min(b[2]).min(c[2]);
+    let z_hi = a[2].max(b[2]).max(c[2]);
+    let span =
+        ((b[0] - a[0]).abs() + (c[0] - a[0]).abs() + (b[1] - a[1]).abs() + (c[1] - a[1]).abs())
+            .max(1e-30);
+    if det.abs() <= 1e-9 * span * span {
+        return Some(by_toi.clamp(z_lo, z_hi));
+    }
+    let wb = ((x - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (y - a[1])) / det;
+    let wc = ((b[0] - a[0]) * (y - a[1]) - (x - a[0]) * (b[1] - a[1])) / det;
+    let z = a[2] + wb * (b[2] - a[2]) + wc * (c[2] - a[2]);
+    Some(z.clamp(z_lo, z_hi))
+}
