@@ -29,6 +29,7 @@ pub(crate) struct ColumnGrid {
     pub max_height: f64,
     bnx: usize,
     bny: usize,
+    block_max: Vec<f64>,
     dilated_block_max: Vec<f64>,
 }
 
@@ -64,6 +65,7 @@ impl ColumnGrid {
             max_height,
             bnx,
             bny,
+            block_max,
             dilated_block_max: dilated,
         }
     }
@@ -77,11 +79,19 @@ impl ColumnGrid {
         }
     }
 
-    /// Highest column within one block of block `(bi, bj)` (indices clamped to the grid).
-    pub fn block_reach(&self, bi: i64, bj: i64) -> f64 {
-        let bi = bi.clamp(0, self.bnx as i64 - 1) as usize;
-        let bj = bj.clamp(0, self.bny as i64 - 1) as usize;
-        self.dilated_block_max[bj * self.bnx + bi]
+    /// Highest column a particle centred in block `(bi, bj)` can touch: the block's own
+    /// maximum when `dilated` is false (points in a voxel grid), else the maximum over the
+    /// block and its neighbours (spheres, or patches offset by half a column). 0 outside.
+    pub fn block_reach(&self, bi: i64, bj: i64, dilated: bool) -> f64 {
+        if dilated {
+            let bi = bi.clamp(0, self.bnx as i64 - 1) as usize;
+            let bj = bj.clamp(0, self.bny as i64 - 1) as usize;
+            self.dilated_block_max[bj * self.bnx + bi]
+        } else if bi < 0 || bj < 0 || bi >= self.bnx as i64 || bj >= self.bny as i64 {
+            0.0
+        } else {
+            self.block_max[bj as usize * self.bnx + bi as usize]
+        }
     }
 
     /// Length and width of the grid, m.

@@ -18,6 +18,24 @@ pub(crate) struct PairCollider {
 
 const CHUNK: usize = 2048;
 
+/// The own cell first, then 13 neighbours such that no cell's opposite is also listed.
+const HALF_SHELL: [[i64; 3]; 14] = [
+    [0, 0, 0],
+    [1, 0, 0],
+    [-1, 1, 0],
+    [0, 1, 0],
+    [1, 1, 0],
+    [-1, -1, 1],
+    [0, -1, 1],
+    [1, -1, 1],
+    [-1, 0, 1],
+    [0, 0, 1],
+    [1, 0, 1],
+    [-1, 1, 1],
+    [0, 1, 1],
+    [1, 1, 1],
+];
+
 impl PairCollider {
     /// Resolve contacts between spheres of `radius` with restitution `e`; returns how many.
     pub fn resolve(&mut self, particles: &mut [Particle], radius: f64, e: f64) -> u64 {
@@ -36,10 +54,10 @@ impl PairCollider {
             ]
         };
         let hash = |c: [i64; 3]| -> u32 {
-            let h = (c[0] as u64).wrapping_mul(0x9e37_79b1_85eb_ca87)
-                ^ (c[1] as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
-                ^ (c[2] as u64).wrapping_mul(0x1656_67b1_9e37_79f9);
-            ((h ^ (h >> 29)) & mask) as u32
+            let packed = (c[0] as u64 & 0x1f_ffff)
+                | (c[1] as u64 & 0x1f_ffff) << 21
+                | (c[2] as u64 & 0x1f_ffff) << 42;
+            (super::rng::mix(packed) & mask) as u32
         };
         self.bucket_of.clear();
         self.bucket_of
@@ -66,32 +84,21 @@ impl PairCollider {
             .into_par_iter()
             .map(|c| {
                 let mut out = Vec::new();
-                let mut seen = [u32::MAX; 27];
                 for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let pi = &view[i];
                     let k = key(pi);
-                    let mut nseen = 0;
-                    for dz in -1..=1 {
-                        for dy in -1..=1 {
-                            for dx in -1..=1 {
-                                let b = hash([k[0] + dx, k[1] + dy, k[2] + dz]);
-                                if seen[..nseen].contains(&b) {
-                                    continue;
-                                }
-                                seen[nseen] = b;
-                                nseen += 1;
-                                for &j in &sorted
-                                    [starts[b as usize] as usize..starts[b as usize + 1] as usize]
-                                {
-                                    if j as usize <= i {
-                                        continue;
-                                    }
-                                    let pj = &view[j as usize];
-                                    let d = pj.pos - pi.pos;
-                                    if d.norm_sq() < limit && (pj.vel - pi.vel).dot(d) < 0.0 {
-                                        out.push((i as u32, j));
-                                    }
-                                }
+                    // Own cell (partners after i) and the 13 cells of the forward half-shell:
+                    // every pair of neighbouring cells is visited from exactly one side.
+                    for (o, &[dx, dy, dz]) in HALF_SHELL.iter().enumerate() {
+                        let b = hash([k[0] + dx, k[1] + dy, k[2] + dz]) as usize;
+                        for &j in &sorted[starts[b] as usize..starts[b + 1] as usize] {
+                            if o == 0 && j as usize <= i {
+                                continue;
+                            }
+                            let pj = &view[j as usize];
+                            let d = pj.pos - pi.pos;
+                            if d.norm_sq() < limit && (pj.vel - pi.vel).dot(d) < 0.0 {
+                                out.push((i.min(j as usize) as u32, i.max(j as usize) as u32));
                             }
                         }
                     }

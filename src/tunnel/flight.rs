@@ -93,11 +93,12 @@ pub(crate) fn emit(
     }
 }
 
-/// Fly `p` for at most `budget` seconds (∞ = until it leaves or stops).
+/// Fly `p` for at most `budget` seconds (∞ = until it leaves or stops); a particle older
+/// than `time_limit` seconds counts as absorbed.
 pub(crate) fn fly(
     scene: &Scene,
     p: &mut Particle,
-    budget: f64,
+    (budget, time_limit): (f64, f64),
     tally: &mut Tally,
     heat: &[AtomicU32],
 ) -> Fate {
@@ -111,10 +112,7 @@ pub(crate) fn fly(
         } else {
             f64::INFINITY
         };
-        let horizon = t_exit
-            .min(t_floor)
-            .min(remaining)
-            .min(scene.time_limit - p.age);
+        let horizon = t_exit.min(t_floor).min(remaining).min(time_limit - p.age);
         let hit = scene.body.first_hit(p.pos, p.vel, horizon);
         let t = hit.map_or(horizon, |h| h.t);
         p.pos = p.pos.along(p.vel, t);
@@ -145,7 +143,7 @@ pub(crate) fn fly(
         } else if t >= t_floor {
             p.vel.z = -p.vel.z; // the tunnel floor is a mirror: no momentum to the car
             p.pos.z = scene.radius + eps;
-        } else if p.age >= scene.time_limit {
+        } else if p.age >= time_limit {
             tally.absorbed += 1;
             return Fate::Absorbed;
         } else {

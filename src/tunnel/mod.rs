@@ -43,6 +43,7 @@ pub struct Tunnel {
     heatmap: Vec<f32>,
     stepped: Stepped,
     positions: Vec<[f32; 3]>,
+    last_particle_steps: u64,
 }
 
 impl Tunnel {
@@ -74,6 +75,7 @@ impl Tunnel {
             heatmap: vec![0.0; columns],
             stepped: Stepped::default(),
             positions: Vec::new(),
+            last_particle_steps: 0,
         };
         tunnel.reset();
         Ok(tunnel)
@@ -146,6 +148,7 @@ impl Tunnel {
     /// collisional solver steps the simulation until every burst has left the tunnel.
     pub fn run(&mut self) -> Result<&Metrics> {
         self.reset();
+        self.last_particle_steps = 0;
         let bursts = self.def.bursts as usize;
         let particles = self.def.particles as usize;
         let tallies = match self.def.solver {
@@ -181,6 +184,7 @@ impl Tunnel {
             Solver::Collisional => self.stepped.time,
         };
         self.metrics = self.assemble(&tallies, time);
+        self.last_particle_steps = self.stepped.particle_steps;
         self.stepped = Stepped::default();
         self.sync_heatmap();
         Ok(&self.metrics)
@@ -230,8 +234,14 @@ impl Tunnel {
     }
 
     fn max_steps(&self) -> u64 {
-        let per_burst = (self.scene.time_limit / self.time_step()).ceil() as u64 + 1;
+        let per_burst = (self.scene.stepped_time_limit / self.time_step()).ceil() as u64 + 1;
         per_burst * self.def.bursts as u64
+    }
+
+    /// Particle-steps (live particles summed over steps) of the stepped simulation so far, or
+    /// of the last collisional `run`; 0 for a free `run`. The unit of work of stepping.
+    pub fn particle_steps(&self) -> u64 {
+        self.stepped.particle_steps.max(self.last_particle_steps)
     }
 
     /// Clear the stepped simulation, the metrics and the heat map.

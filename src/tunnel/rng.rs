@@ -2,7 +2,7 @@
 //! particle's draws do not depend on which thread computes it or in which order.
 
 /// SplitMix64 finaliser: a bijective 64-bit mix with good avalanche.
-fn mix(mut z: u64) -> u64 {
+pub(crate) fn mix(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     z ^ (z >> 31)

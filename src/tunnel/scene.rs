@@ -8,6 +8,14 @@ use super::voxel::VoxelBody;
 use super::{Surface, TunnelDef};
 use crate::model::round_to_voxels;
 
+/// In the stepped simulation, a particle still inside after this many slab-plus-tunnel
+/// crossing times at the air speed counts as absorbed (trapped, e.g. in a stagnation cushion
+/// of the collisional solver), so a burst ends in bounded time.
+pub(crate) const STEPPED_TIME_LIMIT_CROSSINGS: f64 = 4.0;
+/// The free solver costs nothing per unit of simulated time, so only a particle still inside
+/// after this many crossings (slow jittered ones wander long) counts as absorbed.
+pub(crate) const FREE_TIME_LIMIT_CROSSINGS: f64 = 1e6;
+
 /// The car in one of its two representations.
 pub(crate) enum Body {
     Voxel(VoxelBody),
@@ -68,8 +76,9 @@ pub(crate) struct Scene {
     pub burst_time: f64,
     /// Below this speed a particle counts as stopped (absorbed), m/s.
     pub stop_speed: f64,
-    /// A particle still inside after this long counts as absorbed, s.
-    pub time_limit: f64,
+    /// A particle still inside after this long counts as absorbed, s: free solver / stepped.
+    pub free_time_limit: f64,
+    pub stepped_time_limit: f64,
     /// Mass of one particle's parcel of air, kg.
     pub particle_mass: f64,
 }
@@ -135,7 +144,8 @@ impl Scene {
             slab_length,
             burst_time,
             stop_speed: 1e-3 * speed,
-            time_limit: 50.0 * crossing,
+            free_time_limit: FREE_TIME_LIMIT_CROSSINGS * crossing,
+            stepped_time_limit: STEPPED_TIME_LIMIT_CROSSINGS * crossing,
             particle_mass,
         }
     }

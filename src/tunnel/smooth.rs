@@ -86,7 +86,7 @@ impl SmoothBody {
             (t_in, t_out),
             |bi, bj, b0, b1| {
                 let z_low = (p.z + v.z * b0).min(p.z + v.z * b1);
-                if z_low - r <= g.block_reach(bi, bj) {
+                if z_low - r <= g.block_reach(bi, bj, true) {
                     super::walk::walk_cells(
                         (p.x, p.y),
                         (v.x, v.y),

@@ -27,7 +27,13 @@ pub(crate) fn free_burst(
             let mut tally = Tally::default();
             for k in c * CHUNK..((c + 1) * CHUNK).min(particles) {
                 let mut p = emit(scene, seed, burst, k as u64, false, &mut tally);
-                fly(scene, &mut p, f64::INFINITY, &mut tally, heat);
+                fly(
+                    scene,
+                    &mut p,
+                    (f64::INFINITY, scene.free_time_limit),
+                    &mut tally,
+                    heat,
+                );
             }
             tally
         })
@@ -52,6 +58,8 @@ pub(crate) struct Stepped {
     collider: PairCollider,
     /// Particle–particle contacts so far.
     pub pair_contacts: u64,
+    /// Σ live particles over the steps taken (the stepped solvers' unit of work).
+    pub particle_steps: u64,
 }
 
 impl Stepped {
@@ -79,6 +87,7 @@ impl Stepped {
                 .extend((0..particles as u64).map(|k| emit(scene, seed, burst, k, true, current)));
             self.in_burst = true;
         }
+        self.particle_steps += self.particles.len() as u64;
         self.fates.clear();
         self.fates.resize(self.particles.len(), Fate::Flying);
         let parts: Vec<Tally> = self
@@ -88,7 +97,7 @@ impl Stepped {
             .map(|(ps, fates)| {
                 let mut tally = Tally::default();
                 for (p, fate) in ps.iter_mut().zip(fates.iter_mut()) {
-                    *fate = fly(scene, p, dt, &mut tally, heat);
+                    *fate = fly(scene, p, (dt, scene.stepped_time_limit), &mut tally, heat);
                 }
                 tally
             })

@@ -8,6 +8,9 @@ use super::vec3::Vec3;
 
 pub(crate) struct VoxelBody {
     pub grid: ColumnGrid,
+    /// Running maximum of the heights along each row, `[ny][nx]`: the first column a
+    /// particle flying straight down a row meets is found by binary search.
+    row_prefix_max: Vec<f64>,
     /// Particle radius, m.
     radius: f64,
     /// Columns on each side that a sphere centred in a column can touch.
@@ -20,8 +23,15 @@ const CONTACT_TOL: f64 = 1e-9;
 impl VoxelBody {
     pub fn new(grid: ColumnGrid, radius: f64) -> Self {
         let reach = (radius / grid.dx).ceil() as i64;
+        let mut row_prefix_max = grid.heights.clone();
+        for row in row_prefix_max.chunks_mut(grid.nx) {
+            for i in 1..row.len() {
+                row[i] = row[i].max(row[i - 1]);
+            }
+        }
         VoxelBody {
             grid,
+            row_prefix_max,
             radius,
             reach,
         }
@@ -33,6 +43,11 @@ impl VoxelBody {
         let r = self.radius;
         if g.max_height <= 0.0 {
             return None;
+        }
+        if r == 0.0 && v.y == 0.0 && v.z == 0.0 {
+            if let Some(answer) = self.along_row(p, v, t_max) {
+                return answer;
+            }
         }
         let (len, wid) = g.extent();
         let span = clip_axis(p.x, v.x, -r, len + r, (0.0, t_max))
@@ -50,7 +65,7 @@ impl VoxelBody {
                     return false;
                 }
                 let z_low = (p.z + v.z * b0).min(p.z + v.z * b1);
-                if z_low - r <= g.block_reach(bi, bj) {
+                if z_low - r <= g.block_reach(bi, bj, r > 0.0) {
                     self.walk_columns(p, v, (b0, b1), &mut best);
                 }
                 !best.is_some_and(|h| h.t <= b1)
@@ -59,17 +74,56 @@ impl VoxelBody {
         best
     }
 
+    /// Exact shortcut for a point moving straight along x (the cold beam's first flight and
+    /// its rebound): `Some(answer)` when the row's running maximum decides it, `None` to
+    /// fall back to the general walk.
+    fn along_row(&self, p: Vec3, v: Vec3, t_max: f64) -> Option<Option<Hit>> {
+        let g = &self.grid;
+        let j = (p.y / g.dx).floor();
+        if j < 0.0 || j >= g.ny as f64 || p.z > g.max_height {
+            return Some(None);
+        }
+        let j = j as usize;
+        let row = &self.row_prefix_max[j * g.nx..(j + 1) * g.nx];
+        if v.x > 0.0 && p.x <= 0.0 {
+            // Upstream of the grid: the first column at least as tall as the particle's height.
+            let i = row.partition_point(|&h| h < p.z);
+            if i == g.nx {
+                return Some(None);
+            }
+            let t = (i as f64 * g.dx - p.x) / v.x;
+            return Some((t <= t_max).then_some(Hit {
+                t,
+                normal: Vec3::new(-1.0, 0.0, 0.0),
+                column: j * g.nx + i,
+            }));
+        }
+        if v.x < 0.0 {
+            // Flying back upstream: clear when every column up to here is lower.
+            let i = (p.x / g.dx).floor();
+            if i < 0.0 {
+                return Some(None);
+            }
+            if (i as usize) < g.nx && row[i as usize] < p.z {
+                return Some(None);
+            }
+        }
+        None
+    }
+
     fn walk_columns(&self, p: Vec3, v: Vec3, span: (f64, f64), best: &mut Option<Hit>) {
         let g = &self.grid;
         let k = self.reach;
-        super::walk::walk_cells((p.x, p.y), (v.x, v.y), (0.0, g.dx), span, |i, j, c0, _| {
+        let r = self.radius;
+        super::walk::walk_cells((p.x, p.y), (v.x, v.y), (0.0, g.dx), span, |i, j, c0, c1| {
             if best.is_some_and(|h| h.t <= c0) {
                 return false;
             }
+            let z_low = (p.z + v.z * c0).min(p.z + v.z * c1) - r;
             for nj in j - k..=j + k {
                 for ni in i - k..=i + k {
                     let h = g.height(ni, nj);
-                    if h <= 0.0 {
+                    if h <= 0.0 || z_low > h {
                         continue;
                     }
                     let t_limit = best.map_or(span.1, |b| b.t.min(span.1));
