@@ -38,7 +38,7 @@ pub struct Args {
     #[arg(long, value_parser = Orientation::preset)]
     pub from: Option<Orientation>,
     /// Uniform scale applied after the unit conversion.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub scale: f32,
     /// Unit of the mesh coordinates: m, cm or mm.
     #[arg(long, default_value = "m", value_parser = parse::<Unit>)]

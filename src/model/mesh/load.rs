@@ -84,6 +84,7 @@ fn load_obj(path: &Path) -> Result<Mesh> {
 }
 
 fn load_stl(path: &Path) -> Result<Mesh> {
+    check_binary_stl_size(path)?;
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = BufReader::new(file);
     let indexed = stl_io::read_stl(&mut reader)
@@ -106,6 +107,43 @@ fn load_stl(path: &Path) -> Result<Mesh> {
         mesh.indices.push(t);
     }
     Ok(mesh)
+}
+
+/// A binary STL (one not starting with `solid`) must hold the 50-byte records its header
+/// announces; a shorter file is reported as truncated rather than as a bare read error.
+fn check_binary_stl_size(path: &Path) -> Result<()> {
+    use std::io::Read;
+    let mut head = [0u8; 84];
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let mut got = 0;
+    while got < head.len() {
+        match file
+            .read(&mut head[got..])
+            .map_err(|e| Error::io(path, e))?
+        {
+            0 => break,
+            n => got += n,
+        }
+    }
+    if head[..got.min(5)].eq_ignore_ascii_case(b"solid") {
+        return Ok(());
+    }
+    if got < 84 {
+        return Err(Error::format(
+            path,
+            format!("truncated binary STL: {len} bytes, shorter than the 84-byte header"),
+        ));
+    }
+    let count = u32::from_le_bytes([head[80], head[81], head[82], head[83]]) as u64;
+    let needed = 84 + 50 * count;
+    if len < needed {
+        return Err(Error::format(
+            path,
+            format!("truncated binary STL: the header announces {count} triangles ({needed} bytes) but the file has {len} bytes"),
+        ));
+    }
+    Ok(())
 }
 
 /// Checks a mesh for what no voxeliser can work with; returns the problem as text.
