@@ -42,3 +42,8 @@ bench:
 clean:
 	$(CARGO) clean
 	rm -rf $(VENV)
+
+# Rewrite include/aero.h from src/ffi with the pinned cbindgen (tests/c_header.rs checks it).
+.PHONY: header
+header:
+	AERO_UPDATE_HEADER=1 $(CARGO) test --release --test c_header committed_header_matches_the_sources

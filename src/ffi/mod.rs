@@ -1,1 +1,73 @@
-//! See DESIGN.md.
+//! The stable C ABI (`include/aero.h`, DESIGN.md §9). Every `extern "C"` function of the
+//! library lives under this module and nowhere else.
+//!
+//! Conventions, shared by every export:
+//! - Each body runs inside [`call`] (or [`call_value`]): a panic becomes
+//!   [`AERO_ERROR_PANIC`], a library [`crate::Error`] becomes its [`AeroStatus`], and the
+//!   message of a failure is kept per thread for [`aero_last_error`].
+//! - Handles and out-parameters are taken as `Option<&T>` / `Option<&mut T>` (the same ABI
+//!   as a nullable C pointer) and checked with [`required`]; buffers come as a raw pointer
+//!   and an element count and are read through [`input_slice`] / written through
+//!   [`write_buffer`]. Out-parameters are written only once everything has succeeded.
+//! - Enumerations cross as plain `u32` so that any value from C is defined behaviour;
+//!   unknown values are rejected with [`AERO_ERROR_INVALID_ARGUMENT`].
+//!
+//! Functions that take a raw buffer or string pointer are `unsafe`: the caller promises the
+//! pointer is NULL or valid for the stated length. Everything else is checked.
+//!
+//! A typical export (then add its `mod` line here and run `make header`):
+//!
+//! ```text
+//! /// One line on what it does, then @param/@return with units, ownership, threads.
+//! #[no_mangle]
+//! pub extern "C" fn aero_model_dims(
+//!     m: Option<&AeroModel>,
+//!     nx: Option<&mut u32>,
+//!     ny: Option<&mut u32>,
+//!     voxel_size: Option<&mut f32>,
+//! ) -> AeroStatus {
+//!     call("aero_model_dims", || {
+//!         let model = &required(m, "m")?.model;
+//!         let (nx, ny) = (required(nx, "nx")?, required(ny, "ny")?);
+//!         let voxel_size = required(voxel_size, "voxel_size")?;
+//!         (*nx, *ny, *voxel_size) = (model.nx() as u32, model.ny() as u32, model.voxel_size());
+//!         Ok(())
+//!     })
+//! }
+//! ```
+//!
+//! Handles are boxed with [`into_handle`] as the last step (so `*out` is untouched on
+//! failure) and released by an `aero_*_free(Option<Box<T>>)` that wraps `drop` in
+//! [`call_value`]. A `crate::Error` converts into a failure with `?`; [`Failure`] builds the
+//! C-only ones (NULL pointer, short buffer, uninitialised def).
+
+// Version queries.
+mod version;
+
+// Conventions shared by every export: checked arguments, the panic boundary, statuses.
+mod args;
+mod boundary;
+mod status;
+
+// Voxel car models and the wind tunnel.
+mod model;
+
+mod def;
+mod metrics;
+mod tunnel;
+
+#[allow(unused_imports)] // for the exports that take names and paths
+pub(crate) use args::{c_path, c_str};
+pub(crate) use args::{input_slice, into_handle, required, write_buffer};
+pub use boundary::aero_last_error;
+pub(crate) use boundary::{call, call_value};
+pub use def::{
+    AeroSolver, AeroSurface, AeroTunnelDef, AERO_SOLVER_COLLISIONAL, AERO_SOLVER_FREE,
+    AERO_SURFACE_SMOOTH, AERO_SURFACE_VOXEL,
+};
+pub use metrics::AeroMetrics;
+pub use model::*;
+pub(crate) use status::Failure;
+pub use status::*;
+pub use tunnel::*;
+pub use version::*;

@@ -1,0 +1,119 @@
+//! `AeroModel`: a read-only voxel car shared by any number of tunnels and threads.
+
+use crate::model::{VoxelModel, MAX_GRID_SIDE};
+
+use super::{
+    call, call_value, input_slice, into_handle, required, write_buffer, AeroStatus, Failure,
+};
+
+/// A voxel car (height map). Immutable once built: one model may be used by many tunnels
+/// on many threads at the same time. Release it with `aero_model_free`.
+pub struct AeroModel {
+    pub(crate) model: VoxelModel,
+}
+
+impl AeroModel {
+    /// The library's model behind this handle.
+    pub fn model(&self) -> &VoxelModel {
+        &self.model
+    }
+}
+
+/// Grid side from C: 1..=MAX_GRID_SIDE columns.
+pub(crate) fn grid_side(value: u32, name: &str) -> Result<usize, Failure> {
+    let side = value as usize;
+    if side == 0 || side > MAX_GRID_SIDE {
+        return Err(Failure::invalid(format!(
+            "{name} is {value}; it must be within 1..={MAX_GRID_SIDE} columns"
+        )));
+    }
+    Ok(side)
+}
+
+/// Builds a model from a row-major `[ny][nx]` array of column heights in metres.
+///
+/// @param heights    `nx * ny` floats, m, finite and >= 0; copied, not kept.
+/// @param nx         columns along the car (flow direction x), 1..8192.
+/// @param ny         columns across the car (y), 1..8192.
+/// @param voxel_size column width and voxel edge, m, > 0.
+/// @param out        receives the new model on success (untouched on failure); free it with
+///                   `aero_model_free`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (heights or out NULL),
+///         `AERO_ERROR_INVALID_ARGUMENT` (dimensions, voxel size, a negative or non-finite
+///         height). Thread-safe.
+///
+/// # Safety
+/// `heights` must be NULL or point to `nx * ny` readable floats.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_from_heights(
+    heights: *const f32,
+    nx: u32,
+    ny: u32,
+    voxel_size: f32,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call("aero_model_from_heights", || {
+        let out = required(out, "out")?;
+        let (nx, ny) = (grid_side(nx, "nx")?, grid_side(ny, "ny")?);
+        // SAFETY: the caller passes nx * ny readable floats (header contract).
+        let heights = unsafe { input_slice(heights, nx * ny, "heights") }?;
+        let model = VoxelModel::from_heights(nx, ny, voxel_size, heights.to_vec())?;
+        into_handle(out, AeroModel { model });
+        Ok(())
+    })
+}
+
+/// Grid size and column width of a model.
+///
+/// @param m          the model.
+/// @param nx         receives the columns along x.
+/// @param ny         receives the columns along y.
+/// @param voxel_size receives the column width, m.
+/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (any argument NULL; nothing written).
+///         Thread-safe.
+#[no_mangle]
+pub extern "C" fn aero_model_dims(
+    m: Option<&AeroModel>,
+    nx: Option<&mut u32>,
+    ny: Option<&mut u32>,
+    voxel_size: Option<&mut f32>,
+) -> AeroStatus {
+    call("aero_model_dims", || {
+        let model = &required(m, "m")?.model;
+        let (nx, ny) = (required(nx, "nx")?, required(ny, "ny")?);
+        let voxel_size = required(voxel_size, "voxel_size")?;
+        // Grid sides are at most MAX_GRID_SIDE, so they fit in u32.
+        (*nx, *ny, *voxel_size) = (model.nx() as u32, model.ny() as u32, model.voxel_size());
+        Ok(())
+    })
+}
+
+/// Copies a model's column heights, m, row-major `[ny][nx]`, into `out`.
+///
+/// @param m   the model.
+/// @param out buffer of `len` floats.
+/// @param len its length in floats, at least `nx * ny` (extra elements are left as they are).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
+///         written). Thread-safe.
+///
+/// # Safety
+/// `out` must be NULL or point to `len` writable floats.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_heights(
+    m: Option<&AeroModel>,
+    out: *mut f32,
+    len: usize,
+) -> AeroStatus {
+    call("aero_model_heights", || {
+        let model = &required(m, "m")?.model;
+        // SAFETY: the caller passes `len` writable floats (header contract).
+        unsafe { write_buffer(out, len, "out", model.heights()) }
+    })
+}
+
+/// Releases a model. NULL is a no-op. Tunnels made from it keep working (they copy what
+/// they need). Must not race with other calls that use the same model.
+#[no_mangle]
+pub extern "C" fn aero_model_free(m: Option<Box<AeroModel>>) {
+    call_value((), || drop(m))
+}

@@ -1,0 +1,46 @@
+//! The C example programs under `examples_c/` and the arguments the tests run them with:
+//! the one list to extend when an example is added.
+
+use std::path::{Path, PathBuf};
+use std::process::Output;
+
+use super::{repo_root, run, Build, Runner};
+
+/// One example program: `examples_c/<name>.c`, run with `args`.
+#[derive(Debug, Clone, Copy)]
+pub struct Example {
+    pub name: &'static str,
+    /// Command-line arguments. `{out}` becomes the run's scratch directory and `{root}` the
+    /// repository root. Keep scenes small: every example also runs under valgrind.
+    pub args: &'static [&'static str],
+}
+
+/// Every example, with arguments that keep a run (also under valgrind) to seconds.
+pub const EXAMPLES: &[Example] = &[];
+
+impl Example {
+    /// `examples_c/<name>.c`.
+    pub fn source(&self) -> PathBuf {
+        repo_root()
+            .join("examples_c")
+            .join(format!("{}.c", self.name))
+    }
+
+    /// The arguments with `{out}` and `{root}` filled in.
+    pub fn args_in(&self, out: &Path) -> Vec<String> {
+        let root = repo_root();
+        self.args
+            .iter()
+            .map(|a| {
+                a.replace("{out}", &out.display().to_string())
+                    .replace("{root}", &root.display().to_string())
+            })
+            .collect()
+    }
+
+    /// Compiles the example with `build` into `dir` and runs it there with `runner`.
+    pub fn build_and_run(&self, build: &Build, dir: &Path, runner: Runner) -> Output {
+        let exe = build.compile(&[self.source()], dir, self.name);
+        run(&exe, &self.args_in(dir), dir, runner)
+    }
+}
