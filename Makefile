@@ -47,3 +47,11 @@ clean:
 .PHONY: header
 header:
 	AERO_UPDATE_HEADER=1 $(CARGO) test --release --test c_header committed_header_matches_the_sources
+
+# pkg-config file for linking from this build tree: target/release/aero.pc
+# (PKG_CONFIG_PATH=target/release pkg-config --cflags --libs aero).
+AERO_VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -n 1)
+build: target/release/aero.pc
+target/release/aero.pc: aero.pc.in Cargo.toml
+	@mkdir -p $(@D)
+	sed -e 's|@PREFIX@|$(abspath .)|' -e 's|@VERSION@|$(AERO_VERSION)|' aero.pc.in > $@

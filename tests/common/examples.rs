@@ -16,7 +16,16 @@ pub struct Example {
 }
 
 /// Every example, with arguments that keep a run (also under valgrind) to seconds.
-pub const EXAMPLES: &[Example] = &[];
+pub const EXAMPLES: &[Example] = &[
+    Example {
+        name: "custom_heights",
+        args: &["3000", "2"],
+    },
+    Example {
+        name: "stream",
+        args: &["{out}/particles.csv", "30", "4", "400"],
+    },
+];
 
 impl Example {
     /// `examples_c/<name>.c`.

@@ -99,14 +99,23 @@ impl Sanitizer {
         }
     }
 
-    fn env(self) -> &'static [(&'static str, &'static str)] {
+    fn env(self) -> Vec<(&'static str, String)> {
         match self {
-            Sanitizer::None => &[],
-            Sanitizer::AddressUndefined => &[
-                ("ASAN_OPTIONS", "detect_leaks=1:exitcode=86"),
-                ("UBSAN_OPTIONS", "print_stacktrace=1:halt_on_error=1"),
+            Sanitizer::None => Vec::new(),
+            Sanitizer::AddressUndefined => vec![
+                ("ASAN_OPTIONS", "detect_leaks=1:exitcode=86".into()),
+                ("UBSAN_OPTIONS", "print_stacktrace=1:halt_on_error=1".into()),
             ],
-            Sanitizer::Thread => &[("TSAN_OPTIONS", "halt_on_error=1:exitcode=86")],
+            Sanitizer::Thread => {
+                let suppressions = c_test_source("tsan.supp");
+                vec![(
+                    "TSAN_OPTIONS",
+                    format!(
+                        "halt_on_error=1:exitcode=86:suppressions={}",
+                        suppressions.display()
+                    ),
+                )]
+            }
         }
     }
 
@@ -222,7 +231,7 @@ pub fn run(exe: &Path, args: &[String], cwd: &Path, runner: Runner) -> Output {
     let mut cmd = match runner {
         Runner::Direct(sanitizer) => {
             let mut cmd = Command::new(exe);
-            cmd.envs(sanitizer.env().iter().copied());
+            cmd.envs(sanitizer.env());
             cmd
         }
         Runner::Valgrind => {

@@ -4,6 +4,7 @@
  */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "aero.h"
@@ -199,6 +200,26 @@ static void check_tunnels(const AeroModel *model, const float *heights) {
     EXPECT_TRUE(count == 12345);
     EXPECT(aero_tunnel_particles(tunnel, NULL, 0, &count), AERO_OK);
     EXPECT_TRUE(count == 0);
+
+    /* With particles in flight, a buffer one float short is refused and nothing is written. */
+    EXPECT(aero_tunnel_step(tunnel, 3), AERO_OK);
+    EXPECT(aero_tunnel_particles(tunnel, NULL, 0, &count), AERO_OK);
+    EXPECT_TRUE(count > 0);
+    {
+        size_t live = count, again = 777;
+        float *buffer = (float *)malloc(3 * live * sizeof(float));
+        EXPECT_TRUE(buffer != NULL);
+        if (buffer != NULL) {
+            buffer[0] = -5.0f;
+            EXPECT(aero_tunnel_particles(tunnel, buffer, 3 * live - 1, &again),
+                   AERO_ERROR_BUFFER_TOO_SMALL);
+            EXPECT_TRUE(again == 777 && buffer[0] == -5.0f);
+            EXPECT(aero_tunnel_particles(tunnel, buffer, 3 * live, &again), AERO_OK);
+            EXPECT_TRUE(again == live && buffer[0] != -5.0f);
+            free(buffer);
+        }
+    }
+    EXPECT(aero_tunnel_reset(tunnel), AERO_OK);
 
     for (k = 0; k < N; k++) heat[k] = -1.0f;
     EXPECT(aero_tunnel_heatmap(NULL, heat, N), AERO_ERROR_NULL_POINTER);
