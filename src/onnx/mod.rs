@@ -1,1 +1,17 @@
-//! See DESIGN.md.
+//! ONNX: export policies with the Unity ML-Agents model interface (version 3) and run ONNX
+//! policies through ONNX Runtime (DESIGN.md §8).
+//!
+//! * [`export`] writes a `ModelProto` (messages in [`proto`], built with a small graph
+//!   builder) from a [`PolicyView`] — no Python, no protoc.
+//! * `runtime` (cargo feature `onnxruntime`) loads ONNX Runtime at run time and runs
+//!   ML-Agents-interface models, with recurrent memory carried between calls.
+
+mod builder;
+pub mod export;
+pub mod proto;
+#[cfg(feature = "onnxruntime")]
+pub mod runtime;
+mod view;
+
+pub use export::{policy_model, policy_onnx_bytes, write_policy_onnx};
+pub use view::{HiddenActivation, LayerView, PolicyView};

@@ -1,0 +1,249 @@
+//! Shared helpers of the ONNX integration tests: external tools (skip, or fail under
+//! `AERO_TEST_ALL=1`), random policies with a plain-Rust reference forward pass, f32 files.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use aero::onnx::{HiddenActivation, LayerView, PolicyView};
+use aero::rl::ActionSpace;
+
+/// True when missing tools must fail the test instead of skipping it.
+pub fn test_all() -> bool {
+    std::env::var("AERO_TEST_ALL").is_ok_and(|v| v == "1")
+}
+
+/// Report a missing prerequisite: panic under `AERO_TEST_ALL=1`, else print and return None.
+pub fn missing<T>(what: &str) -> Option<T> {
+    if test_all() {
+        panic!("AERO_TEST_ALL=1 but {what}");
+    }
+    eprintln!("skipping: {what}");
+    None
+}
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The Python interpreter with onnx, onnxruntime and numpy (`$AERO_PYTHON`, else the
+/// repository's `.venv`), or None (skip) when there is none.
+pub fn python() -> Option<PathBuf> {
+    let candidate = match std::env::var_os("AERO_PYTHON") {
+        Some(p) if !p.is_empty() => PathBuf::from(p),
+        _ => repo().join(".venv/bin/python"),
+    };
+    if !candidate.exists() {
+        return missing("no Python with onnx/onnxruntime: set AERO_PYTHON (make venv)");
+    }
+    let ok = Command::new(&candidate)
+        .args(["-c", "import onnx, onnxruntime, numpy"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        return missing(&format!(
+            "{} lacks onnx/onnxruntime/numpy",
+            candidate.display()
+        ));
+    }
+    Some(candidate)
+}
+
+/// Run `tests/onnx/SCRIPT` with `args`; panics with its output when it fails.
+pub fn run_python(python: &Path, script: &str, args: &[&str]) -> String {
+    let out = Command::new(python)
+        .arg(repo().join("tests/onnx").join(script))
+        .args(args)
+        .output()
+        .expect("run python");
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{script} failed:\n{stdout}\n{stderr}");
+    stdout
+}
+
+/// A reference model of ML-Agents (3DBall.onnx, Hallway.onnx), or None (skip) when the
+/// shared test data is absent.
+pub fn mlagents_model(name: &str) -> Option<PathBuf> {
+    let path = repo().join("../shared/testdata/mlagents").join(name);
+    if path.exists() {
+        Some(path)
+    } else {
+        missing(&format!("{} not found", path.display()))
+    }
+}
+
+/// A scratch directory for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+pub fn write_f32(path: &Path, values: &[f32]) {
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(path, bytes).unwrap();
+}
+
+pub fn read_f32(path: &Path) -> Vec<f32> {
+    std::fs::read(path)
+        .unwrap()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
+/// xorshift64* — a small deterministic generator for test data.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
+        let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
+        lo + (hi - lo) * u
+    }
+
+    pub fn vec(&mut self, n: usize, lo: f32, hi: f32) -> Vec<f32> {
+        (0..n).map(|_| self.uniform(lo, hi)).collect()
+    }
+}
+
+/// A policy owning its parameters, for tests.
+pub struct TestPolicy {
+    pub observation_size: usize,
+    pub action_space: ActionSpace,
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+    /// `(inputs, outputs, weight, bias)` per layer.
+    pub layers: Vec<(usize, usize, Vec<f32>, Vec<f32>)>,
+    pub activation: HiddenActivation,
+    pub log_std: Vec<f32>,
+    pub config_json: String,
+}
+
+impl TestPolicy {
+    /// Random parameters: `hidden` widths between the observation and the head.
+    pub fn random(
+        seed: u64,
+        observation_size: usize,
+        hidden: &[usize],
+        action_space: ActionSpace,
+        activation: HiddenActivation,
+    ) -> Self {
+        let mut rng = Rng::new(seed);
+        let head = match &action_space {
+            ActionSpace::Continuous(n) => *n,
+            ActionSpace::Discrete(b) => b.iter().sum(),
+        };
+        let mut widths = vec![observation_size];
+        widths.extend_from_slice(hidden);
+        widths.push(head);
+        let layers = widths
+            .windows(2)
+            .map(|w| {
+                let scale = 1.5 / (w[0] as f32).sqrt();
+                (
+                    w[0],
+                    w[1],
+                    rng.vec(w[0] * w[1], -scale, scale),
+                    rng.vec(w[1], -0.2, 0.2),
+                )
+            })
+            .collect();
+        let log_std = match &action_space {
+            ActionSpace::Continuous(n) => rng.vec(*n, -1.5, 0.5),
+            ActionSpace::Discrete(_) => Vec::new(),
+        };
+        TestPolicy {
+            observation_size,
+            action_space,
+            mean: rng.vec(observation_size, -1.0, 1.0),
+            std: rng.vec(observation_size, 0.5, 2.0),
+            layers,
+            activation,
+            log_std,
+            config_json: format!("{{\"seed\":{seed},\"hidden\":{hidden:?}}}"),
+        }
+    }
+
+    pub fn view(&self) -> PolicyView<'_> {
+        PolicyView {
+            observation_size: self.observation_size,
+            action_space: self.action_space.clone(),
+            normaliser_mean: &self.mean,
+            normaliser_std: &self.std,
+            layers: self
+                .layers
+                .iter()
+                .map(|(inputs, outputs, weight, bias)| LayerView {
+                    inputs: *inputs,
+                    outputs: *outputs,
+                    weight,
+                    bias,
+                })
+                .collect(),
+            activation: self.activation,
+            log_std: &self.log_std,
+            config_json: &self.config_json,
+        }
+    }
+
+    /// Plain forward pass: deterministic action as the ML-Agents interface defines it.
+    pub fn reference_act(&self, obs: &[f32]) -> Vec<f32> {
+        let mut x: Vec<f32> = obs
+            .iter()
+            .zip(self.mean.iter().zip(&self.std))
+            .map(|(o, (m, s))| ((o - m) / s).clamp(-5.0, 5.0))
+            .collect();
+        let last = self.layers.len() - 1;
+        for (k, (inputs, outputs, weight, bias)) in self.layers.iter().enumerate() {
+            let mut y = bias.clone();
+            for (j, yj) in y.iter_mut().enumerate().take(*outputs) {
+                let row = &weight[j * inputs..(j + 1) * inputs];
+                *yj += row.iter().zip(&x).map(|(w, v)| w * v).sum::<f32>();
+            }
+            if k != last {
+                for v in &mut y {
+                    *v = match self.activation {
+                        HiddenActivation::Tanh => v.tanh(),
+                        HiddenActivation::Swish => *v / (1.0 + (-*v).exp()),
+                    };
+                }
+            }
+            x = y;
+        }
+        match &self.action_space {
+            ActionSpace::Continuous(_) => x.iter().map(|m| m.clamp(-3.0, 3.0) / 3.0).collect(),
+            ActionSpace::Discrete(branches) => {
+                let mut start = 0;
+                branches
+                    .iter()
+                    .map(|&size| {
+                        let logits = &x[start..start + size];
+                        start += size;
+                        let mut best = 0;
+                        for (i, v) in logits.iter().enumerate() {
+                            if *v > logits[best] {
+                                best = i;
+                            }
+                        }
+                        best as f32
+                    })
+                    .collect()
+            }
+        }
+    }
+}
