@@ -8,6 +8,7 @@
 
 mod builder;
 pub mod export;
+pub mod inspect;
 pub mod proto;
 #[cfg(feature = "onnxruntime")]
 pub mod runtime;

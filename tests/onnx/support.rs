@@ -247,3 +247,78 @@ impl TestPolicy {
         }
     }
 }
+
+/// The ONNX Runtime shared library: `$ORT_DYLIB_PATH`, else the one in the Python wheel
+/// (`tests/ort_path.py`); None (skip) when there is none.
+pub fn ort_library() -> Option<PathBuf> {
+    if let Some(path) = std::env::var_os("ORT_DYLIB_PATH").filter(|p| !p.is_empty()) {
+        return Some(PathBuf::from(path));
+    }
+    let python = python()?;
+    let out = Command::new(&python)
+        .arg(repo().join("tests/ort_path.py"))
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return missing("tests/ort_path.py found no ONNX Runtime library");
+    }
+    Some(PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()))
+}
+
+/// Load ONNX Runtime into this process; None (skip) when it is not available.
+#[cfg(feature = "onnxruntime")]
+pub fn init_ort() -> Option<PathBuf> {
+    let library = ort_library()?;
+    Some(aero::onnx::runtime::init(Some(&library)).expect("load ONNX Runtime"))
+}
+
+/// Deterministic actions of `model` for `obs` rows computed by ONNX Runtime in Python
+/// (`tests/onnx/ort_reference.py`).
+pub fn python_actions(
+    python: &Path,
+    dir: &Path,
+    model: &Path,
+    obs: &[f32],
+    batch: usize,
+    carry_memory: bool,
+) -> Vec<f32> {
+    python_actions_memory(python, dir, model, obs, batch, carry_memory).0
+}
+
+/// As [`python_actions`], with the recurrent memory after every run (empty without memory).
+pub fn python_actions_memory(
+    python: &Path,
+    dir: &Path,
+    model: &Path,
+    obs: &[f32],
+    batch: usize,
+    carry_memory: bool,
+) -> (Vec<f32>, Vec<f32>) {
+    let obs_path = dir.join("ref_obs.f32");
+    let out_path = dir.join("ref_out.f32");
+    write_f32(&obs_path, obs);
+    let spec = serde_json::json!({
+        "model": model, "obs_path": obs_path, "out_path": out_path,
+        "batch": batch, "carry_memory": carry_memory,
+    });
+    let spec_path = dir.join("ref_spec.json");
+    std::fs::write(&spec_path, spec.to_string()).unwrap();
+    run_python(python, "ort_reference.py", &[spec_path.to_str().unwrap()]);
+    let memory_path = dir.join("ref_out.f32.memory");
+    let memory = if memory_path.exists() {
+        read_f32(&memory_path)
+    } else {
+        Vec::new()
+    };
+    let _ = std::fs::remove_file(&memory_path);
+    (read_f32(&out_path), memory)
+}
+
+/// Largest absolute difference of two equally long slices.
+pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
+}

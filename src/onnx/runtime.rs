@@ -1,1 +1,0 @@
-//! ONNX Runtime inference (in progress).
