@@ -1,0 +1,498 @@
+//! Multi-layer perceptrons: dense layers, activations, orthogonal initialisation, and batched
+//! forward and backward passes over preallocated buffers.
+
+use super::kernels::{linear_backward_input, linear_backward_params, linear_forward};
+use super::rng::Rng;
+
+/// Hidden-layer activation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// `tanh(x)`.
+    Tanh,
+    /// `swish(x) = x · sigmoid(x)` (ML-Agents' default).
+    Swish,
+}
+
+impl Activation {
+    /// Apply to one value.
+    #[inline]
+    pub fn apply(self, x: f32) -> f32 {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::Swish => x / (1.0 + (-x).exp()),
+        }
+    }
+
+    /// Derivative with respect to the input, from the input `x` and output `y`.
+    #[inline]
+    fn derivative(self, x: f32, y: f32) -> f32 {
+        match self {
+            Activation::Tanh => 1.0 - y * y,
+            Activation::Swish => {
+                let s = 1.0 / (1.0 + (-x).exp());
+                s * (1.0 + x * (1.0 - s))
+            }
+        }
+    }
+
+    /// Name used in metadata (`"tanh"`, `"swish"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Activation::Tanh => "tanh",
+            Activation::Swish => "swish",
+        }
+    }
+
+    /// Parse a metadata name.
+    pub fn from_name(name: &str) -> crate::Result<Self> {
+        match name {
+            "tanh" => Ok(Activation::Tanh),
+            "swish" => Ok(Activation::Swish),
+            other => Err(crate::Error::invalid(format!(
+                "unknown activation {other:?} (expected tanh or swish)"
+            ))),
+        }
+    }
+}
+
+/// A fully connected layer `y = W x + b`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dense {
+    /// Input width.
+    pub inputs: usize,
+    /// Output width.
+    pub outputs: usize,
+    /// `[outputs][inputs]`, row-major.
+    pub weight: Vec<f32>,
+    /// `[outputs]`.
+    pub bias: Vec<f32>,
+}
+
+impl Dense {
+    /// A layer of zeros.
+    pub fn zeros(inputs: usize, outputs: usize) -> Self {
+        Dense {
+            inputs,
+            outputs,
+            weight: vec![0.0; inputs * outputs],
+            bias: vec![0.0; outputs],
+        }
+    }
+
+    /// Orthogonal weights scaled by `gain` (rows or columns orthonormal, whichever is fewer),
+    /// zero bias.
+    pub fn orthogonal(inputs: usize, outputs: usize, gain: f32, rng: &mut Rng) -> Self {
+        let mut layer = Dense::zeros(inputs, outputs);
+        // Orthonormalise the `k` short vectors of length `n` (Gram–Schmidt in f64).
+        let (k, n) = (inputs.min(outputs), inputs.max(outputs));
+        let mut q: Vec<f64> = (0..k * n).map(|_| rng.normal()).collect();
+        for a in 0..k {
+            for b in 0..a {
+                let (head, tail) = q.split_at_mut(a * n);
+                let qb = &head[b * n..(b + 1) * n];
+                let qa = &mut tail[..n];
+                let proj: f64 = qa.iter().zip(qb).map(|(x, y)| x * y).sum();
+                for (x, y) in qa.iter_mut().zip(qb) {
+                    *x -= proj * y;
+                }
+            }
+            let qa = &mut q[a * n..(a + 1) * n];
+            let norm = qa.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+            for x in qa.iter_mut() {
+                *x /= norm;
+            }
+        }
+        for o in 0..outputs {
+            for i in 0..inputs {
+                // Short vectors are rows when outputs ≤ inputs, else columns.
+                let value = if outputs <= inputs {
+                    q[o * n + i]
+                } else {
+                    q[i * n + o]
+                };
+                layer.weight[o * inputs + i] = (value * gain as f64) as f32;
+            }
+        }
+        layer
+    }
+
+    /// Number of parameters.
+    pub fn parameter_count(&self) -> usize {
+        self.weight.len() + self.bias.len()
+    }
+
+    fn check(&self) -> crate::Result<()> {
+        if self.inputs == 0 || self.outputs == 0 {
+            return Err(crate::Error::invalid("dense layer with zero width"));
+        }
+        if self.weight.len() != self.inputs * self.outputs || self.bias.len() != self.outputs {
+            return Err(crate::Error::invalid(format!(
+                "dense layer {}→{} has {} weights and {} biases",
+                self.inputs,
+                self.outputs,
+                self.weight.len(),
+                self.bias.len()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A stack of dense layers; `activation` follows every layer except the last (linear head).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mlp {
+    /// The layers, input first.
+    pub layers: Vec<Dense>,
+    /// Hidden activation.
+    pub activation: Activation,
+}
+
+/// Gradients of an [`Mlp`]'s parameters, laid out like its layers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlpGrad {
+    /// One zeroed-shape copy per layer.
+    pub layers: Vec<Dense>,
+}
+
+impl MlpGrad {
+    /// Set every gradient to zero.
+    pub fn zero(&mut self) {
+        for l in &mut self.layers {
+            l.weight.fill(0.0);
+            l.bias.fill(0.0);
+        }
+    }
+}
+
+/// Activations kept by a batched forward pass for the backward pass, sized for `capacity` rows.
+#[derive(Debug, Clone)]
+pub struct MlpCache {
+    capacity: usize,
+    rows: usize,
+    /// Pre-activation outputs per layer, `[rows][outputs]`.
+    pre: Vec<Vec<f32>>,
+    /// Post-activation outputs per hidden layer (the head's output is `pre.last()`).
+    post: Vec<Vec<f32>>,
+    /// Backward deltas per layer.
+    delta: Vec<Vec<f32>>,
+}
+
+impl MlpCache {
+    /// Rows this cache can hold.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Output of the last forward pass, `[rows][outputs]`.
+    pub fn output(&self) -> &[f32] {
+        let last = self.pre.last().expect("an MLP has at least one layer");
+        &last[..self.rows * (last.len() / self.capacity)]
+    }
+}
+
+impl Mlp {
+    /// Layer widths `sizes = [input, hidden.., output]` with orthogonal initialisation:
+    /// gain `hidden_gain` on hidden layers and `head_gain` on the last layer.
+    pub fn orthogonal(
+        sizes: &[usize],
+        activation: Activation,
+        hidden_gain: f32,
+        head_gain: f32,
+        rng: &mut Rng,
+    ) -> crate::Result<Self> {
+        if sizes.len() < 2 || sizes.contains(&0) {
+            return Err(crate::Error::invalid(format!(
+                "MLP sizes {sizes:?}: need at least input and output, all non-zero"
+            )));
+        }
+        let n = sizes.len() - 1;
+        let layers = (0..n)
+            .map(|k| {
+                let gain = if k + 1 == n { head_gain } else { hidden_gain };
+                Dense::orthogonal(sizes[k], sizes[k + 1], gain, rng)
+            })
+            .collect();
+        Ok(Mlp { layers, activation })
+    }
+
+    /// Check that the layer shapes chain and the buffers have the right lengths.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.layers.is_empty() {
+            return Err(crate::Error::invalid("MLP has no layers"));
+        }
+        for l in &self.layers {
+            l.check()?;
+        }
+        for w in self.layers.windows(2) {
+            if w[0].outputs != w[1].inputs {
+                return Err(crate::Error::invalid(format!(
+                    "MLP layers do not chain: {} outputs into {} inputs",
+                    w[0].outputs, w[1].inputs
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Input width.
+    pub fn input_size(&self) -> usize {
+        self.layers[0].inputs
+    }
+
+    /// Output width.
+    pub fn output_size(&self) -> usize {
+        self.layers[self.layers.len() - 1].outputs
+    }
+
+    /// Widths `[input, hidden.., output]`.
+    pub fn sizes(&self) -> Vec<usize> {
+        let mut s = vec![self.input_size()];
+        s.extend(self.layers.iter().map(|l| l.outputs));
+        s
+    }
+
+    /// Widest layer output.
+    pub fn max_width(&self) -> usize {
+        self.layers.iter().map(|l| l.outputs).max().unwrap_or(0)
+    }
+
+    /// Number of parameters.
+    pub fn parameter_count(&self) -> usize {
+        self.layers.iter().map(Dense::parameter_count).sum()
+    }
+
+    /// True when every parameter is finite.
+    pub fn is_finite(&self) -> bool {
+        self.layers
+            .iter()
+            .all(|l| l.weight.iter().chain(&l.bias).all(|v| v.is_finite()))
+    }
+
+    /// A zero gradient of this network's shape.
+    pub fn zero_grad(&self) -> MlpGrad {
+        MlpGrad {
+            layers: self
+                .layers
+                .iter()
+                .map(|l| Dense::zeros(l.inputs, l.outputs))
+                .collect(),
+        }
+    }
+
+    /// A cache for batched passes of up to `capacity` rows.
+    pub fn cache(&self, capacity: usize) -> MlpCache {
+        let capacity = capacity.max(1);
+        let per_layer = || {
+            self.layers
+                .iter()
+                .map(|l| vec![0.0; capacity * l.outputs])
+                .collect::<Vec<_>>()
+        };
+        MlpCache {
+            capacity,
+            rows: 0,
+            pre: per_layer(),
+            post: per_layer(),
+            delta: per_layer(),
+        }
+    }
+
+    /// Forward one input row into `output` using two scratch buffers of at least
+    /// [`Mlp::max_width`] floats each (no allocation).
+    pub fn forward_one(&self, input: &[f32], output: &mut [f32], a: &mut [f32], b: &mut [f32]) {
+        let n = self.layers.len();
+        let mut src: &mut [f32] = a;
+        let mut dst: &mut [f32] = b;
+        for (k, layer) in self.layers.iter().enumerate() {
+            let x: &[f32] = if k == 0 { input } else { &src[..layer.inputs] };
+            let y: &mut [f32] = if k + 1 == n {
+                &mut output[..layer.outputs]
+            } else {
+                &mut dst[..layer.outputs]
+            };
+            linear_forward(
+                x,
+                1,
+                layer.inputs,
+                &layer.weight,
+                &layer.bias,
+                layer.outputs,
+                y,
+            );
+            if k + 1 < n {
+                for v in y.iter_mut() {
+                    *v = self.activation.apply(*v);
+                }
+                std::mem::swap(&mut src, &mut dst);
+            }
+        }
+    }
+
+    /// Forward `rows` rows of `input` (`[rows][input_size]`), keeping activations in `cache`;
+    /// the result is [`MlpCache::output`].
+    pub fn forward(&self, input: &[f32], rows: usize, cache: &mut MlpCache) {
+        assert!(rows <= cache.capacity, "MLP cache too small");
+        cache.rows = rows;
+        let n = self.layers.len();
+        for (k, layer) in self.layers.iter().enumerate() {
+            let (done, rest) = cache.post.split_at_mut(k);
+            let x: &[f32] = if k == 0 { input } else { &done[k - 1] };
+            let pre = &mut cache.pre[k];
+            linear_forward(
+                x,
+                rows,
+                layer.inputs,
+                &layer.weight,
+                &layer.bias,
+                layer.outputs,
+                pre,
+            );
+            if k + 1 < n {
+                let post = &mut rest[0];
+                let act = self.activation;
+                for (p, &z) in post[..rows * layer.outputs]
+                    .iter_mut()
+                    .zip(&pre[..rows * layer.outputs])
+                {
+                    *p = act.apply(z);
+                }
+            }
+        }
+    }
+
+    /// Backward pass after [`Mlp::forward`] on the same `input`: `d_output` is the loss
+    /// gradient with respect to the output (`[rows][output_size]`); parameter gradients are
+    /// added to `grad`.
+    pub fn backward(
+        &self,
+        input: &[f32],
+        d_output: &[f32],
+        cache: &mut MlpCache,
+        grad: &mut MlpGrad,
+    ) {
+        let rows = cache.rows;
+        let n = self.layers.len();
+        let out = self.output_size();
+        cache.delta[n - 1][..rows * out].copy_from_slice(&d_output[..rows * out]);
+        for k in (0..n).rev() {
+            let layer = &self.layers[k];
+            let x: &[f32] = if k == 0 { input } else { &cache.post[k - 1] };
+            let g = &mut grad.layers[k];
+            linear_backward_params(
+                &cache.delta[k],
+                x,
+                rows,
+                layer.inputs,
+                layer.outputs,
+                &mut g.weight,
+                &mut g.bias,
+            );
+            if k > 0 {
+                let (lower, upper) = cache.delta.split_at_mut(k);
+                let d_prev = &mut lower[k - 1];
+                linear_backward_input(
+                    &upper[0],
+                    rows,
+                    layer.outputs,
+                    &layer.weight,
+                    layer.inputs,
+                    d_prev,
+                );
+                let width = layer.inputs;
+                let act = self.activation;
+                for ((d, &z), &y) in d_prev[..rows * width]
+                    .iter_mut()
+                    .zip(&cache.pre[k - 1][..rows * width])
+                    .zip(&cache.post[k - 1][..rows * width])
+                {
+                    *d *= act.derivative(z, y);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orthogonal_rows_or_columns() {
+        let mut rng = Rng::new(5);
+        for &(i, o) in &[(8, 3), (3, 8), (6, 6)] {
+            let l = Dense::orthogonal(i, o, 2.0, &mut rng);
+            let k = i.min(o);
+            for a in 0..k {
+                for b in 0..k {
+                    let d: f32 = if o <= i {
+                        (0..i)
+                            .map(|c| l.weight[a * i + c] * l.weight[b * i + c])
+                            .sum()
+                    } else {
+                        (0..o)
+                            .map(|r| l.weight[r * i + a] * l.weight[r * i + b])
+                            .sum()
+                    };
+                    let want = if a == b { 4.0 } else { 0.0 };
+                    assert!((d - want).abs() < 1e-4, "{i}x{o}: {d}");
+                }
+            }
+        }
+    }
+
+    fn loss(mlp: &Mlp, x: &[f32], rows: usize) -> f64 {
+        let mut c = mlp.cache(rows);
+        mlp.forward(x, rows, &mut c);
+        c.output()
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k as f64 * 0.37).sin() * *v as f64)
+            .sum()
+    }
+
+    #[test]
+    fn gradients_match_finite_differences() {
+        for act in [Activation::Tanh, Activation::Swish] {
+            let mut rng = Rng::new(11);
+            let mut mlp = Mlp::orthogonal(&[3, 5, 4, 2], act, 1.4, 0.5, &mut rng).unwrap();
+            let rows = 4;
+            let x: Vec<f32> = (0..rows * 3).map(|k| (k as f32 * 0.9).sin()).collect();
+            let mut c = mlp.cache(rows);
+            mlp.forward(&x, rows, &mut c);
+            let d: Vec<f32> = (0..rows * 2).map(|k| (k as f32 * 0.37).sin()).collect();
+            let mut g = mlp.zero_grad();
+            mlp.backward(&x, &d, &mut c, &mut g);
+            for layer in 0..3 {
+                for idx in [0usize, 3, 7] {
+                    let idx = idx % mlp.layers[layer].weight.len();
+                    let h = 1e-2f32;
+                    let orig = mlp.layers[layer].weight[idx];
+                    mlp.layers[layer].weight[idx] = orig + h;
+                    let lp = loss(&mlp, &x, rows);
+                    mlp.layers[layer].weight[idx] = orig - h;
+                    let lm = loss(&mlp, &x, rows);
+                    mlp.layers[layer].weight[idx] = orig;
+                    let fd = (lp - lm) / (2.0 * h as f64);
+                    let an = g.layers[layer].weight[idx] as f64;
+                    assert!(
+                        (fd - an).abs() < 2e-3,
+                        "{act:?} layer {layer}: {fd} vs {an}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn forward_one_matches_batch() {
+        let mut rng = Rng::new(2);
+        let mlp = Mlp::orthogonal(&[7, 16, 16, 3], Activation::Swish, 1.4, 1.0, &mut rng).unwrap();
+        let x: Vec<f32> = (0..14).map(|k| k as f32 * 0.1 - 0.5).collect();
+        let mut c = mlp.cache(2);
+        mlp.forward(&x, 2, &mut c);
+        let (mut a, mut b, mut y) = (vec![0.0; 16], vec![0.0; 16], vec![0.0; 3]);
+        mlp.forward_one(&x[7..], &mut y, &mut a, &mut b);
+        assert_eq!(&c.output()[3..], &y[..]);
+    }
+}

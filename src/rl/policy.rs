@@ -1,0 +1,327 @@
+//! The trained policy: observation normaliser + actor MLP + log-std, with inference and
+//! safetensors save/load.
+
+use std::path::Path;
+
+use super::env::ActionSpace;
+use super::mlp::{Activation, Dense, Mlp};
+use super::normaliser::Normaliser;
+use super::tensor_file::{TensorReader, TensorWriter};
+
+/// Value of the `format` metadata entry of a policy file.
+pub const POLICY_FORMAT: &str = "aero.policy";
+/// Version of the policy file layout.
+pub const POLICY_FORMAT_VERSION: u32 = 1;
+/// Continuous actions are clamped to `[-ACTION_CLIP, ACTION_CLIP]` and divided by it.
+pub const ACTION_CLIP: f32 = 3.0;
+
+/// A policy for inference and export.
+///
+/// File layout (safetensors): tensors `actor.{k}.weight` `[outputs, inputs]`,
+/// `actor.{k}.bias` `[outputs]`, `log_std` `[n]` (continuous only), `normaliser.mean` and
+/// `normaliser.var` `[observation_size]`; metadata `format` = `aero.policy`,
+/// `format_version`, `observation_size`, `action_space` (JSON), `activation`, `actor_sizes`
+/// (JSON array), `normaliser_count`, `config` (the training configuration as JSON).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Policy {
+    /// Observation length.
+    pub observation_size: usize,
+    /// Action shape.
+    pub action_space: ActionSpace,
+    /// Observation normaliser applied before the actor.
+    pub normaliser: Normaliser,
+    /// Continuous: `n` outputs = action mean; discrete: `Σ branches` logits.
+    pub actor: Mlp,
+    /// Continuous: `n` state-independent log standard deviations; discrete: empty.
+    pub log_std: Vec<f32>,
+    /// The training configuration, as JSON (metadata).
+    pub config_json: String,
+}
+
+/// Number of actor outputs an action space needs.
+pub fn actor_outputs(space: &ActionSpace) -> usize {
+    match space {
+        ActionSpace::Continuous(n) => *n,
+        ActionSpace::Discrete(b) => b.iter().sum(),
+    }
+}
+
+/// Write `mlp`'s layers as `{prefix}.{k}.weight` / `{prefix}.{k}.bias`.
+pub(crate) fn write_mlp(w: &mut TensorWriter, prefix: &str, mlp: &Mlp) {
+    for (k, l) in mlp.layers.iter().enumerate() {
+        w.f32(
+            format!("{prefix}.{k}.weight"),
+            &[l.outputs, l.inputs],
+            &l.weight,
+        );
+        w.f32(format!("{prefix}.{k}.bias"), &[l.outputs], &l.bias);
+    }
+}
+
+/// Read an MLP of widths `sizes` written by [`write_mlp`].
+pub(crate) fn read_mlp(
+    r: &TensorReader,
+    prefix: &str,
+    sizes: &[usize],
+    activation: Activation,
+) -> crate::Result<Mlp> {
+    let layers = sizes
+        .windows(2)
+        .enumerate()
+        .map(|(k, w)| {
+            Ok(Dense {
+                inputs: w[0],
+                outputs: w[1],
+                weight: r.f32(&format!("{prefix}.{k}.weight"), &[w[1], w[0]])?,
+                bias: r.f32(&format!("{prefix}.{k}.bias"), &[w[1]])?,
+            })
+        })
+        .collect::<crate::Result<Vec<_>>>()?;
+    Ok(Mlp { layers, activation })
+}
+
+impl Policy {
+    /// A freshly initialised policy: actor widths `[observation_size, hidden.., outputs]`,
+    /// orthogonal weights (gain √2 hidden, 0.01 head), log-std 0, identity normaliser.
+    pub fn init(
+        observation_size: usize,
+        action_space: ActionSpace,
+        hidden: &[usize],
+        activation: Activation,
+        seed: u64,
+    ) -> crate::Result<Policy> {
+        let mut sizes = vec![observation_size];
+        sizes.extend_from_slice(hidden);
+        sizes.push(actor_outputs(&action_space));
+        let mut rng = super::rng::Rng::new(seed);
+        let actor = Mlp::orthogonal(&sizes, activation, std::f32::consts::SQRT_2, 0.01, &mut rng)?;
+        let log_std = match action_space {
+            ActionSpace::Continuous(n) => vec![0.0; n],
+            ActionSpace::Discrete(_) => Vec::new(),
+        };
+        let policy = Policy {
+            observation_size,
+            action_space,
+            normaliser: Normaliser::new(observation_size),
+            actor,
+            log_std,
+            config_json: "{}".into(),
+        };
+        policy.validate()?;
+        Ok(policy)
+    }
+
+    /// Check that every size agrees and every parameter is finite.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.observation_size == 0 {
+            return Err(crate::Error::invalid("policy with empty observations"));
+        }
+        let outputs = actor_outputs(&self.action_space);
+        match &self.action_space {
+            ActionSpace::Continuous(0) => {
+                return Err(crate::Error::invalid("policy with no actions"));
+            }
+            ActionSpace::Discrete(b) if b.is_empty() || b.contains(&0) => {
+                return Err(crate::Error::invalid(format!(
+                    "discrete branches {b:?} must be non-empty and non-zero"
+                )));
+            }
+            _ => {}
+        }
+        self.actor.validate()?;
+        if self.actor.input_size() != self.observation_size {
+            return Err(crate::Error::invalid(format!(
+                "actor takes {} inputs, observations have {}",
+                self.actor.input_size(),
+                self.observation_size
+            )));
+        }
+        if self.actor.output_size() != outputs {
+            return Err(crate::Error::invalid(format!(
+                "actor has {} outputs, the action space needs {outputs}",
+                self.actor.output_size()
+            )));
+        }
+        let want_log_std = match self.action_space {
+            ActionSpace::Continuous(n) => n,
+            ActionSpace::Discrete(_) => 0,
+        };
+        if self.log_std.len() != want_log_std {
+            return Err(crate::Error::invalid(format!(
+                "policy has {} log-std values, expected {want_log_std}",
+                self.log_std.len()
+            )));
+        }
+        self.normaliser.validate(self.observation_size)?;
+        if !self.actor.is_finite() || !self.log_std.iter().all(|v| v.is_finite()) {
+            return Err(crate::Error::Numerical(
+                "policy parameters are not finite".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Raw actor output for one observation: continuous → action mean (before clamping),
+    /// discrete → logits. Errors on wrong lengths or non-finite input.
+    pub fn actor_output(&self, obs: &[f32], out: &mut [f32]) -> crate::Result<()> {
+        if obs.len() != self.observation_size {
+            return Err(crate::Error::invalid(format!(
+                "observation has {} values, the policy expects {}",
+                obs.len(),
+                self.observation_size
+            )));
+        }
+        let outputs = self.actor.output_size();
+        if out.len() != outputs {
+            return Err(crate::Error::invalid(format!(
+                "actor output buffer has {} values, expected {outputs}",
+                out.len()
+            )));
+        }
+        if let Some(k) = obs.iter().position(|v| !v.is_finite()) {
+            return Err(crate::Error::invalid(format!(
+                "observation[{k}] = {} is not finite",
+                obs[k]
+            )));
+        }
+        let mut x = vec![0.0; self.observation_size];
+        self.normaliser.normalise(obs, &mut x);
+        let width = self.actor.max_width();
+        let (mut a, mut b) = (vec![0.0; width], vec![0.0; width]);
+        self.actor.forward_one(&x, out, &mut a, &mut b);
+        Ok(())
+    }
+
+    /// Deterministic action: continuous → `clamp(mean, -3, 3) / 3` (ML-Agents' convention);
+    /// discrete → argmax index per branch, as f32. Errors on wrong lengths / NaN input.
+    pub fn act_deterministic(&self, obs: &[f32], action: &mut [f32]) -> crate::Result<()> {
+        if action.len() != self.action_space.len() {
+            return Err(crate::Error::invalid(format!(
+                "action buffer has {} values, the policy produces {}",
+                action.len(),
+                self.action_space.len()
+            )));
+        }
+        let mut out = vec![0.0; self.actor.output_size()];
+        self.actor_output(obs, &mut out)?;
+        match &self.action_space {
+            ActionSpace::Continuous(_) => {
+                for (a, m) in action.iter_mut().zip(&out) {
+                    *a = m.clamp(-ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP;
+                }
+            }
+            ActionSpace::Discrete(branches) => {
+                let mut start = 0;
+                for (a, &n) in action.iter_mut().zip(branches) {
+                    let logits = &out[start..start + n];
+                    let mut best = 0;
+                    for (k, &v) in logits.iter().enumerate() {
+                        if v > logits[best] {
+                            best = k;
+                        }
+                    }
+                    *a = best as f32;
+                    start += n;
+                }
+            }
+        }
+        if action.iter().any(|v| !v.is_finite()) {
+            return Err(crate::Error::Numerical(
+                "policy produced a non-finite action".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Write the policy as safetensors with JSON metadata (atomically).
+    pub fn save(&self, path: &Path) -> crate::Result<()> {
+        self.validate()?;
+        let mut w = TensorWriter::new();
+        self.write_into(&mut w)?;
+        w.write_atomic(path)
+    }
+
+    pub(crate) fn write_into(&self, w: &mut TensorWriter) -> crate::Result<()> {
+        w.meta("format", POLICY_FORMAT);
+        w.meta("format_version", POLICY_FORMAT_VERSION.to_string());
+        w.meta("observation_size", self.observation_size.to_string());
+        w.meta(
+            "action_space",
+            serde_json::to_string(&self.action_space)
+                .map_err(|e| crate::Error::invalid(e.to_string()))?,
+        );
+        w.meta("activation", self.actor.activation.name());
+        w.meta(
+            "actor_sizes",
+            serde_json::to_string(&self.actor.sizes())
+                .map_err(|e| crate::Error::invalid(e.to_string()))?,
+        );
+        w.meta("normaliser_count", format!("{:?}", self.normaliser.count));
+        w.meta("config", self.config_json.clone());
+        write_mlp(w, "actor", &self.actor);
+        if !self.log_std.is_empty() {
+            w.f32("log_std", &[self.log_std.len()], &self.log_std);
+        }
+        let n = self.observation_size;
+        w.f32("normaliser.mean", &[n], &self.normaliser.mean);
+        w.f32("normaliser.var", &[n], &self.normaliser.var);
+        Ok(())
+    }
+
+    /// Read a policy written by [`Policy::save`]; corrupt, truncated or inconsistent files are
+    /// [`crate::Error::Format`].
+    pub fn load(path: &Path) -> crate::Result<Policy> {
+        let r = TensorReader::open(path)?;
+        Self::read_from(&r, path)
+    }
+
+    pub(crate) fn read_from(r: &TensorReader, path: &Path) -> crate::Result<Policy> {
+        let format = r.meta("format")?;
+        if format != POLICY_FORMAT {
+            return Err(crate::Error::format(
+                path,
+                format!("format is {format:?}, expected {POLICY_FORMAT:?}"),
+            ));
+        }
+        let version: u32 = r.meta_parse("format_version")?;
+        if version != POLICY_FORMAT_VERSION {
+            return Err(crate::Error::format(
+                path,
+                format!("policy format version {version} is not supported"),
+            ));
+        }
+        let observation_size: usize = r.meta_parse("observation_size")?;
+        let action_space: ActionSpace = r.meta_json("action_space")?;
+        let activation = Activation::from_name(r.meta("activation")?)
+            .map_err(|e| crate::Error::format(path, e.to_string()))?;
+        let sizes: Vec<usize> = r.meta_json("actor_sizes")?;
+        if sizes.len() < 2 || sizes.contains(&0) || sizes.iter().any(|&s| s > 1 << 20) {
+            return Err(crate::Error::format(
+                path,
+                format!("actor sizes {sizes:?} are not valid"),
+            ));
+        }
+        let actor = read_mlp(r, "actor", &sizes, activation)?;
+        let log_std = match action_space {
+            ActionSpace::Continuous(n) => r.f32("log_std", &[n])?,
+            ActionSpace::Discrete(_) => Vec::new(),
+        };
+        let normaliser = Normaliser {
+            mean: r.f32("normaliser.mean", &[observation_size])?,
+            var: r.f32("normaliser.var", &[observation_size])?,
+            count: r.meta_parse("normaliser_count")?,
+        };
+        let policy = Policy {
+            observation_size,
+            action_space,
+            normaliser,
+            actor,
+            log_std,
+            config_json: r.meta("config")?.to_string(),
+        };
+        policy
+            .validate()
+            .map_err(|e| crate::Error::format(path, e.to_string()))?;
+        Ok(policy)
+    }
+}
