@@ -5,17 +5,19 @@
 #[path = "onnx/support.rs"]
 mod support;
 
-use aero::onnx::{write_policy_onnx, HiddenActivation};
-use aero::rl::ActionSpace;
-use support::{python, read_f32, run_python, scratch, write_f32, Rng, TestPolicy};
+use aero::onnx::write_policy_onnx;
+use aero::rl::{ActionSpace, Activation, Policy};
+use support::{
+    python, random_policy, read_f32, reference_act, run_python, scratch, write_f32, Rng,
+};
 
 const OBSERVATIONS: usize = 1024;
 
-fn check(name: &str, policy: &TestPolicy) {
+fn check(name: &str, policy: &Policy) {
     let Some(python) = python() else { return };
     let dir = scratch(&format!("onnx_export_{name}"));
     let model = dir.join("policy.onnx");
-    write_policy_onnx(&policy.view(), &model).unwrap();
+    write_policy_onnx(policy, &model).unwrap();
 
     let mut rng = Rng::new(99);
     let obs = rng.vec(OBSERVATIONS * policy.observation_size, -4.0, 4.0);
@@ -45,7 +47,13 @@ fn check(name: &str, policy: &TestPolicy) {
     let act = policy.action_space.len();
     assert_eq!(ort_actions.len(), OBSERVATIONS * act);
     for (row, o) in obs.chunks(policy.observation_size).enumerate() {
-        let expected = policy.reference_act(o);
+        let expected = reference_act(policy, o);
+        let mut native = vec![0.0; act];
+        policy.act_deterministic(o, &mut native).unwrap();
+        assert!(
+            support::max_abs_diff(&expected, &native) <= 1e-5,
+            "{name} row {row}: reference vs native"
+        );
         let got = &ort_actions[row * act..(row + 1) * act];
         for (e, g) in expected.iter().zip(got) {
             assert!(
@@ -58,107 +66,76 @@ fn check(name: &str, policy: &TestPolicy) {
 
 #[test]
 fn continuous_swish_small() {
-    let p = TestPolicy::random(
+    let p = random_policy(
         1,
         8,
         &[16, 16],
         ActionSpace::Continuous(2),
-        HiddenActivation::Swish,
+        Activation::Swish,
     );
     check("continuous_swish_small", &p);
 }
 
 #[test]
 fn continuous_tanh_paper_size() {
-    let p = TestPolicy::random(
+    let p = random_policy(
         2,
         133,
         &[128, 128],
         ActionSpace::Continuous(128),
-        HiddenActivation::Tanh,
+        Activation::Tanh,
     );
     check("continuous_tanh_paper", &p);
 }
 
 #[test]
 fn continuous_single_layer() {
-    let p = TestPolicy::random(
-        3,
-        5,
-        &[],
-        ActionSpace::Continuous(3),
-        HiddenActivation::Tanh,
-    );
+    let p = random_policy(3, 5, &[], ActionSpace::Continuous(3), Activation::Tanh);
     check("continuous_single_layer", &p);
 }
 
 #[test]
 fn discrete_one_branch() {
-    let p = TestPolicy::random(
+    let p = random_policy(
         4,
         6,
         &[32],
         ActionSpace::Discrete(vec![4]),
-        HiddenActivation::Swish,
+        Activation::Swish,
     );
     check("discrete_one_branch", &p);
 }
 
 #[test]
 fn discrete_three_branches() {
-    let p = TestPolicy::random(
+    let p = random_policy(
         5,
         20,
         &[64, 64],
         ActionSpace::Discrete(vec![3, 1, 5]),
-        HiddenActivation::Tanh,
+        Activation::Tanh,
     );
     check("discrete_three_branches", &p);
 }
 
 #[test]
 fn invalid_policies_are_rejected() {
-    let mut p = TestPolicy::random(
-        6,
-        4,
-        &[8],
-        ActionSpace::Continuous(2),
-        HiddenActivation::Tanh,
-    );
+    let mut p = random_policy(6, 4, &[8], ActionSpace::Continuous(2), Activation::Tanh);
     p.log_std.push(0.0);
-    let err = aero::onnx::policy_model(&p.view()).unwrap_err();
+    let err = aero::onnx::policy_model(&p).unwrap_err();
     assert!(matches!(err, aero::Error::InvalidArgument(_)), "{err}");
 
-    let mut p = TestPolicy::random(
-        6,
-        4,
-        &[8],
-        ActionSpace::Continuous(2),
-        HiddenActivation::Tanh,
-    );
-    p.layers[0].2[3] = f32::NAN;
-    let err = aero::onnx::policy_model(&p.view()).unwrap_err();
-    assert!(err.to_string().contains("NaN"), "{err}");
+    let mut p = random_policy(6, 4, &[8], ActionSpace::Continuous(2), Activation::Tanh);
+    p.actor.layers[0].weight[3] = f32::NAN;
+    let err = aero::onnx::policy_model(&p).unwrap_err();
+    assert!(matches!(err, aero::Error::Numerical(_)), "{err}");
 
-    let mut p = TestPolicy::random(
-        6,
-        4,
-        &[8],
-        ActionSpace::Continuous(2),
-        HiddenActivation::Tanh,
-    );
-    p.layers.remove(0);
-    let err = aero::onnx::policy_model(&p.view()).unwrap_err();
-    assert!(err.to_string().contains("layer 0"), "{err}");
+    let mut p = random_policy(6, 4, &[8], ActionSpace::Continuous(2), Activation::Tanh);
+    p.actor.layers.remove(0);
+    let err = aero::onnx::policy_model(&p).unwrap_err();
+    assert!(matches!(err, aero::Error::InvalidArgument(_)), "{err}");
 
-    let p = TestPolicy::random(
-        6,
-        4,
-        &[8],
-        ActionSpace::Continuous(2),
-        HiddenActivation::Tanh,
-    );
-    let err =
-        write_policy_onnx(&p.view(), std::path::Path::new("/nonexistent-dir/x.onnx")).unwrap_err();
+    let p = random_policy(6, 4, &[8], ActionSpace::Continuous(2), Activation::Tanh);
+    let err = write_policy_onnx(&p, std::path::Path::new("/nonexistent-dir/x.onnx")).unwrap_err();
     assert!(matches!(err, aero::Error::Io { .. }), "{err}");
 }

@@ -7,8 +7,8 @@
 mod support;
 
 use aero::onnx::runtime::{init, OnnxPolicy};
-use aero::onnx::{policy_onnx_bytes, write_policy_onnx, HiddenActivation};
-use aero::rl::ActionSpace;
+use aero::onnx::{policy_onnx_bytes, write_policy_onnx};
+use aero::rl::{ActionSpace, Activation};
 use support::*;
 
 /// Runtime, Python and a scratch directory, or None (skip).
@@ -126,31 +126,31 @@ fn exported_policies_run_in_rust() {
         return;
     };
     let cases = [
-        TestPolicy::random(
+        random_policy(
             21,
             133,
             &[128, 128],
             ActionSpace::Continuous(128),
-            HiddenActivation::Tanh,
+            Activation::Tanh,
         ),
-        TestPolicy::random(
+        random_policy(
             22,
             10,
             &[32],
             ActionSpace::Discrete(vec![2, 4]),
-            HiddenActivation::Swish,
+            Activation::Swish,
         ),
     ];
     for (k, test_policy) in cases.iter().enumerate() {
         let path = dir.join(format!("policy{k}.onnx"));
-        write_policy_onnx(&test_policy.view(), &path).unwrap();
+        write_policy_onnx(test_policy, &path).unwrap();
         let mut policy = OnnxPolicy::load(&path).unwrap();
         assert_eq!(policy.observation_size(), test_policy.observation_size);
         assert_eq!(policy.action_space(), test_policy.action_space);
         let obs = Rng::new(5).vec(256 * test_policy.observation_size, -4.0, 4.0);
         let expected: Vec<f32> = obs
             .chunks(test_policy.observation_size)
-            .flat_map(|o| test_policy.reference_act(o))
+            .flat_map(|o| reference_act(test_policy, o))
             .collect();
         assert!(max_abs_diff(&act_rows(&mut policy, &obs, 1), &expected) <= 1e-5);
         assert!(max_abs_diff(&act_rows(&mut policy, &obs, 64), &expected) <= 1e-5);
@@ -168,14 +168,8 @@ fn bad_models_and_input_are_errors() {
     let err = OnnxPolicy::load(&garbage).unwrap_err();
     assert!(matches!(err, aero::Error::Format { .. }), "{err}");
 
-    let test_policy = TestPolicy::random(
-        31,
-        6,
-        &[8],
-        ActionSpace::Continuous(2),
-        HiddenActivation::Tanh,
-    );
-    let bytes = policy_onnx_bytes(&test_policy.view()).unwrap();
+    let test_policy = random_policy(31, 6, &[8], ActionSpace::Continuous(2), Activation::Tanh);
+    let bytes = policy_onnx_bytes(&test_policy).unwrap();
     for cut in [bytes.len() / 3, bytes.len() - 7] {
         let err = OnnxPolicy::from_bytes(&bytes[..cut], "truncated.onnx").unwrap_err();
         assert!(matches!(err, aero::Error::Format { .. }), "{err}");

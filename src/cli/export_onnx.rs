@@ -1,12 +1,37 @@
-//! Placeholder until this subcommand is built.
+//! `aero export-onnx POLICY.safetensors OUT.onnx`: convert a saved policy to ONNX with the
+//! Unity ML-Agents model interface (version 3).
 
-use super::{CliError, CliResult};
+use std::path::PathBuf;
+
+use super::{print_json, CliResult};
 
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Policy saved by training (`.safetensors`).
+    pub policy: PathBuf,
+    /// ONNX model to write.
+    pub output: PathBuf,
+}
 
-pub fn run(_args: Args) -> CliResult {
-    Err(CliError::from(crate::Error::Unsupported(
-        "this command is not built yet".into(),
-    )))
+/// What was written, printed as one line of JSON.
+#[derive(serde::Serialize)]
+struct Summary<'a> {
+    output: &'a std::path::Path,
+    observation_size: usize,
+    action_space: &'a crate::rl::ActionSpace,
+    bytes: u64,
+}
+
+pub fn run(args: Args) -> CliResult {
+    let policy = crate::rl::Policy::load(&args.policy)?;
+    crate::onnx::write_policy_onnx(&policy, &args.output)?;
+    let bytes = std::fs::metadata(&args.output)
+        .map_err(|e| crate::Error::io(&args.output, e))?
+        .len();
+    print_json(&Summary {
+        output: &args.output,
+        observation_size: policy.observation_size,
+        action_space: &policy.action_space,
+        bytes,
+    })
 }

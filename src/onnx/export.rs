@@ -23,8 +23,7 @@ use super::proto::{
     Dimension, ModelProto, OperatorSetIdProto, StringStringEntryProto, ValueInfoProto,
     DATA_TYPE_FLOAT, DATA_TYPE_INT64,
 };
-use super::view::{HiddenActivation, PolicyView};
-use crate::rl::ActionSpace;
+use crate::rl::{ActionSpace, Activation, Policy};
 
 /// ONNX operator set of exported models.
 pub const OPSET_VERSION: i64 = 9;
@@ -32,17 +31,19 @@ pub const OPSET_VERSION: i64 = 9;
 pub const IR_VERSION: i64 = 4;
 /// ML-Agents model interface version.
 pub const MLAGENTS_API_VERSION: f32 = 3.0;
-/// Normalised observations are clipped to `±OBS_CLIP` (ML-Agents' normaliser).
+/// Normalised observations are clipped to `±OBS_CLIP` (as in [`crate::rl::Normaliser`]).
 pub const OBS_CLIP: f32 = 5.0;
 /// Continuous actions are clipped to `±ACTION_CLIP` and divided by it.
-pub const ACTION_CLIP: f32 = 3.0;
+pub const ACTION_CLIP: f32 = crate::rl::ACTION_CLIP;
 /// Logit penalty of a masked-out discrete action.
 const MASK_PENALTY: f32 = 1e8;
 /// Name of the dynamic batch dimension.
 const BATCH: &str = "batch";
 
-/// Build the ONNX model of `policy`.
-pub fn policy_model(policy: &PolicyView) -> crate::Result<ModelProto> {
+/// Build the ONNX model of `policy` (validated first: inconsistent sizes are
+/// [`Error::InvalidArgument`](crate::Error::InvalidArgument), non-finite parameters
+/// [`Error::Numerical`](crate::Error::Numerical)).
+pub fn policy_model(policy: &Policy) -> crate::Result<ModelProto> {
     policy.validate()?;
     let mut g = GraphBuilder::new("aero_policy");
     let obs_size = policy.observation_size as i64;
@@ -53,20 +54,21 @@ pub fn policy_model(policy: &PolicyView) -> crate::Result<ModelProto> {
     ));
 
     // Observation normaliser: clip((x - mean) / std, -5, 5).
-    let mean = g.float_initializer("normaliser.mean", &[obs_size], policy.normaliser_mean);
-    let std = g.float_initializer("normaliser.std", &[obs_size], policy.normaliser_std);
+    // std = sqrt(max(var, 1e-8)) in f32, exactly as the Rust normaliser computes it.
+    let mean = g.float_initializer("normaliser.mean", &[obs_size], &policy.normaliser.mean);
+    let std = g.float_initializer("normaliser.std", &[obs_size], &policy.normaliser.std());
     let centred = g.node("Sub", &[&obs, &mean], &[]);
     let scaled = g.node("Div", &[&centred, &std], &[]);
     let mut x = g.node("Clip", &[&scaled], &clip_attrs(OBS_CLIP));
 
-    let last = policy.layers.len() - 1;
-    for (k, layer) in policy.layers.iter().enumerate() {
+    let last = policy.actor.layers.len() - 1;
+    for (k, layer) in policy.actor.layers.iter().enumerate() {
         let dims = [layer.outputs as i64, layer.inputs as i64];
-        let w = g.float_initializer(&format!("actor.{k}.weight"), &dims, layer.weight);
+        let w = g.float_initializer(&format!("actor.{k}.weight"), &dims, &layer.weight);
         let b = g.float_initializer(
             &format!("actor.{k}.bias"),
             &[layer.outputs as i64],
-            layer.bias,
+            &layer.bias,
         );
         let gemm_attrs = [
             ("alpha", Attr::Float(1.0)),
@@ -75,9 +77,9 @@ pub fn policy_model(policy: &PolicyView) -> crate::Result<ModelProto> {
         ];
         x = g.node("Gemm", &[&x, &w, &b], &gemm_attrs);
         if k != last {
-            x = match policy.activation {
-                HiddenActivation::Tanh => g.node("Tanh", &[&x], &[]),
-                HiddenActivation::Swish => {
+            x = match policy.actor.activation {
+                Activation::Tanh => g.node("Tanh", &[&x], &[]),
+                Activation::Swish => {
                     let s = g.node("Sigmoid", &[&x], &[]);
                     g.node("Mul", &[&x, &s], &[])
                 }
@@ -89,7 +91,7 @@ pub fn policy_model(policy: &PolicyView) -> crate::Result<ModelProto> {
     constant_output(&mut g, "version_number", &[1], &[MLAGENTS_API_VERSION]);
     constant_output(&mut g, "memory_size", &[1], &[0.0]);
     match &policy.action_space {
-        ActionSpace::Continuous(n) => continuous_head(&mut g, &head, *n, policy.log_std),
+        ActionSpace::Continuous(n) => continuous_head(&mut g, &head, *n, &policy.log_std),
         ActionSpace::Discrete(branches) => discrete_head(&mut g, &head, branches),
     }
 
@@ -131,13 +133,13 @@ pub fn policy_model(policy: &PolicyView) -> crate::Result<ModelProto> {
 }
 
 /// The serialised ONNX model of `policy`.
-pub fn policy_onnx_bytes(policy: &PolicyView) -> crate::Result<Vec<u8>> {
+pub fn policy_onnx_bytes(policy: &Policy) -> crate::Result<Vec<u8>> {
     Ok(policy_model(policy)?.encode_to_vec())
 }
 
 /// Write the ONNX model of `policy` to `path` (through a temporary file renamed into place,
 /// so a failed write never leaves a truncated model).
-pub fn write_policy_onnx(policy: &PolicyView, path: &Path) -> crate::Result<()> {
+pub fn write_policy_onnx(policy: &Policy, path: &Path) -> crate::Result<()> {
     let bytes = policy_onnx_bytes(policy)?;
     let file_name = path
         .file_name()

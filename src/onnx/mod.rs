@@ -2,7 +2,7 @@
 //! policies through ONNX Runtime (DESIGN.md §8).
 //!
 //! * [`export`] writes a `ModelProto` (messages in [`proto`], built with a small graph
-//!   builder) from a [`PolicyView`] — no Python, no protoc.
+//!   builder) from a [`crate::rl::Policy`] — no Python, no protoc.
 //! * `runtime` (cargo feature `onnxruntime`) loads ONNX Runtime at run time and runs
 //!   ML-Agents-interface models, with recurrent memory carried between calls.
 
@@ -12,7 +12,5 @@ pub mod inspect;
 pub mod proto;
 #[cfg(feature = "onnxruntime")]
 pub mod runtime;
-mod view;
 
 pub use export::{policy_model, policy_onnx_bytes, write_policy_onnx};
-pub use view::{HiddenActivation, LayerView, PolicyView};

@@ -5,8 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use aero::onnx::{HiddenActivation, LayerView, PolicyView};
-use aero::rl::ActionSpace;
+use aero::rl::{ActionSpace, Activation, Dense, Mlp, Normaliser, Policy};
 
 /// True when missing tools must fail the test instead of skipping it.
 pub fn test_all() -> bool {
@@ -121,129 +120,95 @@ impl Rng {
     }
 }
 
-/// A policy owning its parameters, for tests.
-pub struct TestPolicy {
-    pub observation_size: usize,
-    pub action_space: ActionSpace,
-    pub mean: Vec<f32>,
-    pub std: Vec<f32>,
-    /// `(inputs, outputs, weight, bias)` per layer.
-    pub layers: Vec<(usize, usize, Vec<f32>, Vec<f32>)>,
-    pub activation: HiddenActivation,
-    pub log_std: Vec<f32>,
-    pub config_json: String,
+/// A policy with random parameters: `hidden` widths between the observation and the head,
+/// a non-trivial normaliser and (continuous) log-std.
+pub fn random_policy(
+    seed: u64,
+    observation_size: usize,
+    hidden: &[usize],
+    action_space: ActionSpace,
+    activation: Activation,
+) -> Policy {
+    let mut rng = Rng::new(seed);
+    let head = aero::rl::actor_outputs(&action_space);
+    let mut widths = vec![observation_size];
+    widths.extend_from_slice(hidden);
+    widths.push(head);
+    let layers = widths
+        .windows(2)
+        .map(|w| {
+            let scale = 1.5 / (w[0] as f32).sqrt();
+            Dense {
+                inputs: w[0],
+                outputs: w[1],
+                weight: rng.vec(w[0] * w[1], -scale, scale),
+                bias: rng.vec(w[1], -0.2, 0.2),
+            }
+        })
+        .collect();
+    let log_std = match &action_space {
+        ActionSpace::Continuous(n) => rng.vec(*n, -1.5, 0.5),
+        ActionSpace::Discrete(_) => Vec::new(),
+    };
+    let std = rng.vec(observation_size, 0.5, 2.0);
+    Policy {
+        observation_size,
+        action_space,
+        normaliser: Normaliser {
+            mean: rng.vec(observation_size, -1.0, 1.0),
+            var: std.iter().map(|s| s * s).collect(),
+            count: 100.0,
+        },
+        actor: Mlp { layers, activation },
+        log_std,
+        config_json: format!("{{\"seed\":{seed},\"hidden\":{hidden:?}}}"),
+    }
 }
 
-impl TestPolicy {
-    /// Random parameters: `hidden` widths between the observation and the head.
-    pub fn random(
-        seed: u64,
-        observation_size: usize,
-        hidden: &[usize],
-        action_space: ActionSpace,
-        activation: HiddenActivation,
-    ) -> Self {
-        let mut rng = Rng::new(seed);
-        let head = match &action_space {
-            ActionSpace::Continuous(n) => *n,
-            ActionSpace::Discrete(b) => b.iter().sum(),
-        };
-        let mut widths = vec![observation_size];
-        widths.extend_from_slice(hidden);
-        widths.push(head);
-        let layers = widths
-            .windows(2)
-            .map(|w| {
-                let scale = 1.5 / (w[0] as f32).sqrt();
-                (
-                    w[0],
-                    w[1],
-                    rng.vec(w[0] * w[1], -scale, scale),
-                    rng.vec(w[1], -0.2, 0.2),
-                )
-            })
-            .collect();
-        let log_std = match &action_space {
-            ActionSpace::Continuous(n) => rng.vec(*n, -1.5, 0.5),
-            ActionSpace::Discrete(_) => Vec::new(),
-        };
-        TestPolicy {
-            observation_size,
-            action_space,
-            mean: rng.vec(observation_size, -1.0, 1.0),
-            std: rng.vec(observation_size, 0.5, 2.0),
-            layers,
-            activation,
-            log_std,
-            config_json: format!("{{\"seed\":{seed},\"hidden\":{hidden:?}}}"),
+/// Plain forward pass written out here: the deterministic action as the ML-Agents interface
+/// defines it (an independent check of both the exporter and `Policy::act_deterministic`).
+pub fn reference_act(policy: &Policy, obs: &[f32]) -> Vec<f32> {
+    let n = &policy.normaliser;
+    let mut x: Vec<f32> = obs
+        .iter()
+        .zip(n.mean.iter().zip(&n.var))
+        .map(|(o, (m, v))| ((o - m) / v.max(1e-8).sqrt()).clamp(-5.0, 5.0))
+        .collect();
+    let last = policy.actor.layers.len() - 1;
+    for (k, layer) in policy.actor.layers.iter().enumerate() {
+        let mut y = layer.bias.clone();
+        for (j, yj) in y.iter_mut().enumerate() {
+            let row = &layer.weight[j * layer.inputs..(j + 1) * layer.inputs];
+            *yj += row.iter().zip(&x).map(|(w, v)| w * v).sum::<f32>();
         }
+        if k != last {
+            for v in &mut y {
+                *v = match policy.actor.activation {
+                    Activation::Tanh => v.tanh(),
+                    Activation::Swish => *v / (1.0 + (-*v).exp()),
+                };
+            }
+        }
+        x = y;
     }
-
-    pub fn view(&self) -> PolicyView<'_> {
-        PolicyView {
-            observation_size: self.observation_size,
-            action_space: self.action_space.clone(),
-            normaliser_mean: &self.mean,
-            normaliser_std: &self.std,
-            layers: self
-                .layers
+    match &policy.action_space {
+        ActionSpace::Continuous(_) => x.iter().map(|m| m.clamp(-3.0, 3.0) / 3.0).collect(),
+        ActionSpace::Discrete(branches) => {
+            let mut start = 0;
+            branches
                 .iter()
-                .map(|(inputs, outputs, weight, bias)| LayerView {
-                    inputs: *inputs,
-                    outputs: *outputs,
-                    weight,
-                    bias,
-                })
-                .collect(),
-            activation: self.activation,
-            log_std: &self.log_std,
-            config_json: &self.config_json,
-        }
-    }
-
-    /// Plain forward pass: deterministic action as the ML-Agents interface defines it.
-    pub fn reference_act(&self, obs: &[f32]) -> Vec<f32> {
-        let mut x: Vec<f32> = obs
-            .iter()
-            .zip(self.mean.iter().zip(&self.std))
-            .map(|(o, (m, s))| ((o - m) / s).clamp(-5.0, 5.0))
-            .collect();
-        let last = self.layers.len() - 1;
-        for (k, (inputs, outputs, weight, bias)) in self.layers.iter().enumerate() {
-            let mut y = bias.clone();
-            for (j, yj) in y.iter_mut().enumerate().take(*outputs) {
-                let row = &weight[j * inputs..(j + 1) * inputs];
-                *yj += row.iter().zip(&x).map(|(w, v)| w * v).sum::<f32>();
-            }
-            if k != last {
-                for v in &mut y {
-                    *v = match self.activation {
-                        HiddenActivation::Tanh => v.tanh(),
-                        HiddenActivation::Swish => *v / (1.0 + (-*v).exp()),
-                    };
-                }
-            }
-            x = y;
-        }
-        match &self.action_space {
-            ActionSpace::Continuous(_) => x.iter().map(|m| m.clamp(-3.0, 3.0) / 3.0).collect(),
-            ActionSpace::Discrete(branches) => {
-                let mut start = 0;
-                branches
-                    .iter()
-                    .map(|&size| {
-                        let logits = &x[start..start + size];
-                        start += size;
-                        let mut best = 0;
-                        for (i, v) in logits.iter().enumerate() {
-                            if *v > logits[best] {
-                                best = i;
-                            }
+                .map(|&size| {
+                    let logits = &x[start..start + size];
+                    start += size;
+                    let mut best = 0;
+                    for (i, v) in logits.iter().enumerate() {
+                        if *v > logits[best] {
+                            best = i;
                         }
-                        best as f32
-                    })
-                    .collect()
-            }
+                    }
+                    best as f32
+                })
+                .collect()
         }
     }
 }
