@@ -1,12 +1,204 @@
-//! Placeholder until this subcommand is built.
+//! `aero train`: optimise a car's shape and write the report, figures and design files.
 
-use super::{CliError, CliResult};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
-#[derive(clap::Args, Debug)]
-pub struct Args {}
+use indicatif::{ProgressBar, ProgressStyle};
 
-pub fn run(_args: Args) -> CliResult {
-    Err(CliError::from(crate::Error::Unsupported(
-        "this command is not built yet".into(),
-    )))
+use super::{print_json, CliError, CliResult};
+use crate::design::{self, DesignConfig, Method, Objective, Progress, RunOutcome, RunSpec};
+use crate::model::VoxelModel;
+use crate::Error;
+
+/// Default environment steps of `aero train` (PPO; the baselines get the same tunnel budget).
+pub const DEFAULT_STEPS: u64 = 32_768;
+
+/// Arguments of `aero train`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Args {
+    /// Built-in car: f1, duesen-bayern, corvette-c8.
+    #[arg(long, conflicts_with_all = ["heightmap", "mesh"])]
+    pub car: Option<String>,
+    /// Height-map PNG of the car (8- or 16-bit grayscale).
+    #[arg(long, conflicts_with = "mesh")]
+    pub heightmap: Option<PathBuf>,
+    /// OBJ/STL mesh of the car, voxelised on load.
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// Columns along a built-in car.
+    #[arg(long, default_value_t = 64)]
+    pub nx: usize,
+    /// Column width of a height map or mesh, m (0 = from the file / automatic).
+    #[arg(long, default_value_t = 0.0)]
+    pub voxel_size: f32,
+    /// Objective: ke, ke+df or ke+df+vcc (default: the config file's, else ke+df+vcc).
+    #[arg(long)]
+    pub objective: Option<String>,
+    /// PPO environment steps (the baselines get the same number of tunnel evaluations).
+    #[arg(long, default_value_t = DEFAULT_STEPS)]
+    pub steps: u64,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Optimiser: ppo, cmaes or random.
+    #[arg(long, default_value = "ppo")]
+    pub method: String,
+    /// TOML configuration (tables env, objective, tunnel, heldout, ppo).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Editable-mask PNG (non-zero = may change), same size as the height map.
+    #[arg(long)]
+    pub mask: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue an interrupted run from `OUT/checkpoint/`.
+    #[arg(long)]
+    pub resume: bool,
+    /// Print report.json on standard output.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Loads the car named by the arguments, with the mask applied.
+pub fn load_car(args: &Args) -> Result<VoxelModel, CliError> {
+    let model = match (&args.car, &args.heightmap, &args.mesh) {
+        (Some(name), None, None) => VoxelModel::preset(name, args.nx)?,
+        (None, Some(path), None) => {
+            let size = (args.voxel_size > 0.0).then_some(args.voxel_size);
+            crate::model::heightmap::load_png(path, size, None)?
+        }
+        (None, None, Some(path)) => VoxelModel::load(path, args.voxel_size)?,
+        _ => {
+            return Err(CliError::usage(
+                "give exactly one of --car NAME, --heightmap FILE.png or --mesh FILE",
+            ))
+        }
+    };
+    match &args.mask {
+        Some(path) => {
+            let mask = crate::model::heightmap::load_mask_png(path, model.nx(), model.ny())?;
+            Ok(model.with_editable(mask)?)
+        }
+        None => Ok(model),
+    }
+}
+
+/// The design configuration from `--config` and `--objective`.
+pub fn load_config(
+    config: Option<&Path>,
+    objective: Option<&str>,
+) -> Result<DesignConfig, CliError> {
+    let mut c = match config {
+        Some(path) => DesignConfig::load(path)?,
+        None => DesignConfig::default(),
+    };
+    if let Some(name) = objective {
+        c.objective = Objective::preset(name)?;
+    }
+    c.validate()?;
+    Ok(c)
+}
+
+/// Creates `dir` and checks that files can be written in it.
+pub fn prepare_out_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, format!("cannot create: {e}")))?;
+    let probe = dir.join(".aero-write-test");
+    std::fs::write(&probe, b"").map_err(|e| Error::io(dir, format!("not writable: {e}")))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// A flag set by Ctrl-C (the handler is installed once per process).
+pub fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = Arc::new(AtomicBool::new(false));
+        let handler_flag = flag.clone();
+        // If another handler is already installed, Ctrl-C keeps its default behaviour.
+        let _ = ctrlc::set_handler(move || handler_flag.store(true, Ordering::SeqCst));
+        flag
+    })
+    .clone()
+}
+
+/// A progress bar on a terminal, hidden otherwise.
+pub fn progress_bar(total: u64, label: &str) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    let style = ProgressStyle::with_template(
+        "{prefix} [{elapsed_precise}] {wide_bar} {pos}/{len} ({eta}) {msg}",
+    )
+    .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.set_prefix(label.to_string());
+    bar
+}
+
+/// Runs one optimisation (any method) with a progress bar and Ctrl-C handling.
+pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> crate::Result<RunOutcome> {
+    let stop = interrupt_flag();
+    let bar = progress_bar(0, label);
+    let mut observer = |p: &Progress| {
+        bar.set_length(p.total);
+        bar.set_position(p.done);
+        bar.set_message(format!(
+            "drag {:.3} KE {:.3} VCC {:.3} best {:+.4}",
+            p.point.ratios.drag,
+            p.point.ratios.kinetic_energy,
+            p.point.ratios.collision_count,
+            p.point.best_improvement
+        ));
+        !stop.load(Ordering::SeqCst)
+    };
+    let outcome = match spec.method {
+        Method::Ppo => Err(Error::Unsupported(
+            "PPO design training needs the PPO trainer, which this build lacks".into(),
+        )),
+        Method::Cmaes | Method::Random => design::run_baseline_design(model, spec, &mut observer),
+    };
+    bar.finish_and_clear();
+    outcome
+}
+
+/// Entry point of `aero train`.
+pub fn run(args: Args) -> CliResult {
+    let method = Method::from_name(&args.method)?;
+    let config = load_config(args.config.as_deref(), args.objective.as_deref())?;
+    let model = load_car(&args)?;
+    if args.steps == 0 {
+        return Err(CliError::usage("--steps must be at least 1"));
+    }
+    prepare_out_dir(&args.out)?;
+    let spec = RunSpec {
+        method,
+        steps: args.steps,
+        seed: args.seed,
+        config,
+        checkpoint_dir: Some(args.out.join("checkpoint")),
+        resume: args.resume,
+    };
+    let outcome = optimise(&model, &spec, model.name()).map_err(|e| match e {
+        Error::Cancelled(m) => CliError {
+            message: format!("interrupted: {m}"),
+            code: 130,
+        },
+        other => CliError::from(other),
+    })?;
+    design::write_report_files(&args.out, &outcome)?;
+    design::write_design_files(&args.out, &model, &outcome)?;
+    if let Some(policy) = &outcome.policy {
+        design::write_policy_files(&args.out, policy)?;
+    }
+    if args.json {
+        print_json(&outcome.report)?;
+    } else {
+        eprint!("{}", outcome.report.to_markdown());
+        eprintln!("outputs in {}", args.out.display());
+    }
+    Ok(())
 }

@@ -29,8 +29,8 @@ pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS}
 pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
 pub use rng::SplitMix;
 pub use run::{
-    evaluation_budget, run_baseline_design, write_report_files, Method, Progress, RunOutcome,
-    RunSpec, METHODS,
+    evaluation_budget, run_baseline_design, write_design_files, write_policy_files,
+    write_report_files, Method, Progress, RunOutcome, RunSpec, METHODS,
 };
 pub use search::{
     cmaes_search, offsets_from_unit, random_search, CurvePoint, SearchResult, CMAES_SIGMA,

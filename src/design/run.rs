@@ -103,6 +103,8 @@ pub struct RunOutcome {
     pub heatmap_before: Vec<f32>,
     /// See `heatmap_before`.
     pub heatmap_after: Vec<f32>,
+    /// The trained policy (PPO only).
+    pub policy: Option<crate::rl::Policy>,
 }
 
 /// Saved state of an interrupted baseline run.
@@ -210,7 +212,7 @@ fn run_baseline(
 
 /// Held-out comparison, heat maps and report of a finished optimisation.
 #[allow(clippy::too_many_arguments)]
-fn finish(
+pub(super) fn finish(
     model: &VoxelModel,
     spec: &RunSpec,
     best: Option<BestDesign>,
@@ -257,6 +259,7 @@ fn finish(
         comparison,
         heatmap_before,
         heatmap_after,
+        policy: None,
     })
 }
 
@@ -300,4 +303,43 @@ pub fn write_report_files(dir: &Path, outcome: &RunOutcome) -> Result<()> {
         }],
     )?;
     Ok(())
+}
+
+/// Writes the design files of `outcome` to `dir`: `best_heights.png` (16-bit height map),
+/// `best_model.obj`, `heatmap_before.png` / `heatmap_after.png` and `heights_before.png` /
+/// `heights_after.png`.
+pub fn write_design_files(dir: &Path, model: &VoxelModel, outcome: &RunOutcome) -> Result<()> {
+    use crate::model::{heightmap, image, obj};
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let best = VoxelModel::from_heights(
+        model.nx(),
+        model.ny(),
+        model.voxel_size(),
+        outcome.best.heights.clone(),
+    )?
+    .with_name(format!("{}-optimised", model.name()))
+    .with_editable(model.editable().to_vec())?;
+    heightmap::save_png(&best, &dir.join("best_heights.png"))?;
+    obj::save_obj(&best, &dir.join("best_model.obj"))?;
+    image::save_heatmap_png(
+        &dir.join("heatmap_before.png"),
+        model.nx(),
+        model.ny(),
+        &outcome.heatmap_before,
+    )?;
+    image::save_heatmap_png(
+        &dir.join("heatmap_after.png"),
+        model.nx(),
+        model.ny(),
+        &outcome.heatmap_after,
+    )?;
+    image::save_heights_png(model, &dir.join("heights_before.png"))?;
+    image::save_heights_png(&best, &dir.join("heights_after.png"))?;
+    Ok(())
+}
+
+/// Writes `policy.safetensors` and `policy.onnx` (ML-Agents interface) to `dir`.
+pub fn write_policy_files(dir: &Path, policy: &crate::rl::Policy) -> Result<()> {
+    policy.save(&dir.join("policy.safetensors"))?;
+    crate::onnx::write_policy_onnx(policy, &dir.join("policy.onnx"))
 }
