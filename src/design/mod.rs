@@ -15,6 +15,7 @@ mod objective;
 mod report;
 mod rng;
 mod run;
+mod transfer;
 mod search;
 
 pub use config::{default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig};
@@ -36,3 +37,4 @@ pub use search::{
     cmaes_search, offsets_from_unit, random_search, CurvePoint, SearchResult, CMAES_SIGMA,
     RANDOM_BATCH,
 };
+pub use transfer::apply_policy;
