@@ -1,12 +1,141 @@
-//! Placeholder until this subcommand is built.
+//! `aero rl-check`: train PPO on a reference environment and report the learning result.
 
-use super::{CliError, CliResult};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use super::{print_json, CliError, CliResult};
+use crate::rl::{CartPole, Env, Pendulum, Trainer, TrainerConfig, UpdateStats};
+
+/// Reference environments.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RefEnv {
+    /// gymnasium CartPole-v1 (discrete).
+    Cartpole,
+    /// gymnasium Pendulum-v1 (continuous).
+    Pendulum,
+}
+
+impl RefEnv {
+    fn name(self) -> &'static str {
+        match self {
+            RefEnv::Cartpole => "cartpole",
+            RefEnv::Pendulum => "pendulum",
+        }
+    }
+}
 
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Reference environment.
+    #[arg(long, value_enum)]
+    pub env: RefEnv,
+    /// Hyperparameter preset (paper, cartpole, pendulum); default: the environment's own.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Environment steps to train for (all envs together); linear schedules decay over them.
+    #[arg(long)]
+    pub steps: u64,
+    /// Seed of the whole run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Parallel environments.
+    #[arg(long, default_value_t = 8)]
+    pub envs: usize,
+    /// Save the trained policy (.safetensors).
+    #[arg(long)]
+    pub save_policy: Option<PathBuf>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
 
-pub fn run(_args: Args) -> CliResult {
-    Err(CliError::from(crate::Error::Unsupported(
-        "this command is not built yet".into(),
-    )))
+/// The JSON report.
+#[derive(serde::Serialize, Debug)]
+pub struct Report {
+    pub env: &'static str,
+    pub steps: u64,
+    pub mean_return_last_100: f64,
+    pub episodes: u64,
+    pub steps_per_second: f64,
+    pub seconds: f64,
+}
+
+fn train<E: Env>(args: &Args, config: TrainerConfig, make: fn() -> E) -> Result<Report, CliError> {
+    if args.envs == 0 {
+        return Err(CliError::usage("--envs must be at least 1"));
+    }
+    let envs = (0..args.envs).map(|_| make()).collect();
+    let start = Instant::now();
+    let mut trainer = Trainer::new(config, envs, args.seed)?;
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(args.steps);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} steps {msg}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        Some(bar)
+    } else {
+        None
+    };
+    let mut on_update = |s: &UpdateStats| {
+        if let Some(bar) = &bar {
+            bar.set_position(s.env_steps.min(args.steps));
+            bar.set_message(format!(
+                "return {:.1}, {:.0} steps/s",
+                s.mean_episode_return, s.steps_per_second
+            ));
+        }
+        true
+    };
+    trainer.train(args.steps, &mut on_update)?;
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    if let Some(path) = &args.save_policy {
+        trainer.policy().save(path)?;
+    }
+    Ok(Report {
+        env: args.env.name(),
+        steps: trainer.env_steps(),
+        mean_return_last_100: trainer.mean_episode_return(),
+        episodes: trainer.episodes(),
+        steps_per_second: trainer.env_steps() as f64 / seconds.max(1e-9),
+        seconds,
+    })
+}
+
+pub fn run(args: Args) -> CliResult {
+    if args.steps == 0 {
+        return Err(CliError::usage("--steps must be positive"));
+    }
+    let preset = args
+        .preset
+        .clone()
+        .unwrap_or_else(|| args.env.name().to_string());
+    let mut config = TrainerConfig::preset(&preset)?;
+    config.max_steps = args.steps;
+    let report = match args.env {
+        RefEnv::Cartpole => train(&args, config, CartPole::new)?,
+        RefEnv::Pendulum => train(&args, config, Pendulum::new)?,
+    };
+    if args.json {
+        print_json(&report)
+    } else {
+        println!(
+            "{}: {} steps, {} episodes, mean return of the last 100 episodes {:.1}, \
+             {:.1} s ({:.0} steps/s)",
+            report.env,
+            report.steps,
+            report.episodes,
+            report.mean_return_last_100,
+            report.seconds,
+            report.steps_per_second
+        );
+        Ok(())
+    }
 }

@@ -46,4 +46,17 @@ pub trait Env: Send {
     fn reset(&mut self, seed: u64, observation: &mut [f32]) -> crate::Result<()>;
     /// Apply `action`, write the next observation and return the transition.
     fn step(&mut self, action: &[f32], observation: &mut [f32]) -> crate::Result<Transition>;
+
+    /// Snapshot of the environment's internal state, for exact checkpoint resume. `None`
+    /// (the default) means the environment cannot be saved: a resumed trainer then starts
+    /// fresh episodes instead.
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Restore a snapshot made by [`Env::save_state`].
+    fn load_state(&mut self, _state: &[u8]) -> crate::Result<()> {
+        Err(crate::Error::Unsupported(
+            "this environment cannot restore a saved state".into(),
+        ))
+    }
 }

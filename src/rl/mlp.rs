@@ -1,7 +1,9 @@
 //! Multi-layer perceptrons: dense layers, activations, orthogonal initialisation, and batched
 //! forward and backward passes over preallocated buffers.
 
-use super::kernels::{linear_backward_input, linear_backward_params, linear_forward};
+use super::kernels::{
+    linear_backward_input, linear_backward_params, linear_forward, linear_forward_t, transpose,
+};
 use super::rng::Rng;
 
 /// Hidden-layer activation.
@@ -14,13 +16,52 @@ pub enum Activation {
     Swish,
 }
 
+/// tanh as a rational function (odd degree 13 over even degree 6), accurate to a few ulp in
+/// f32; about ten times faster than libm's `tanhf` and branch-free, so loops over it vectorise.
+#[inline]
+pub fn fast_tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    let x = x.clamp(-CLAMP, CLAMP);
+    let x2 = x * x;
+    let mut p = -2.760_768_5e-16f32;
+    p = p * x2 + 2.000_188e-13;
+    p = p * x2 - 8.604_672e-11;
+    p = p * x2 + 5.122_297e-8;
+    p = p * x2 + 1.485_722_4e-5;
+    p = p * x2 + 6.372_619_3e-4;
+    p = p * x2 + 4.893_524_6e-3;
+    p *= x;
+    let mut q = 1.198_258_4e-6f32;
+    q = q * x2 + 1.185_347_1e-4;
+    q = q * x2 + 2.268_434_6e-3;
+    q = q * x2 + 4.893_525e-3;
+    p / q
+}
+
 impl Activation {
     /// Apply to one value.
     #[inline]
     pub fn apply(self, x: f32) -> f32 {
         match self {
-            Activation::Tanh => x.tanh(),
+            Activation::Tanh => fast_tanh(x),
             Activation::Swish => x / (1.0 + (-x).exp()),
+        }
+    }
+
+    /// Apply to every value of `src`, writing `dst` (a loop per activation, so it vectorises).
+    #[inline]
+    pub fn apply_slice(self, src: &[f32], dst: &mut [f32]) {
+        match self {
+            Activation::Tanh => {
+                for (d, &x) in dst.iter_mut().zip(src) {
+                    *d = fast_tanh(x);
+                }
+            }
+            Activation::Swish => {
+                for (d, &x) in dst.iter_mut().zip(src) {
+                    *d = x / (1.0 + (-x).exp());
+                }
+            }
         }
     }
 
@@ -176,6 +217,8 @@ pub struct MlpCache {
     post: Vec<Vec<f32>>,
     /// Backward deltas per layer.
     delta: Vec<Vec<f32>>,
+    /// Transposed weights per layer, `[inputs][outputs]`.
+    wt: Vec<Vec<f32>>,
 }
 
 impl MlpCache {
@@ -295,6 +338,7 @@ impl Mlp {
             pre: per_layer(),
             post: per_layer(),
             delta: per_layer(),
+            wt: self.transposed_weights(),
         }
     }
 
@@ -329,6 +373,48 @@ impl Mlp {
         }
     }
 
+    /// Every layer's weight transposed to `[inputs][outputs]` (for [`Mlp::forward_one_t`]).
+    pub fn transposed_weights(&self) -> Vec<Vec<f32>> {
+        self.layers
+            .iter()
+            .map(|l| {
+                let mut t = vec![0.0; l.weight.len()];
+                transpose(&l.weight, l.outputs, l.inputs, &mut t);
+                t
+            })
+            .collect()
+    }
+
+    /// [`Mlp::forward_one`] with weights pre-transposed by [`Mlp::transposed_weights`]; gives
+    /// the same bits as the row would get inside a batched [`Mlp::forward`].
+    pub fn forward_one_t(
+        &self,
+        wt: &[Vec<f32>],
+        input: &[f32],
+        output: &mut [f32],
+        a: &mut [f32],
+        b: &mut [f32],
+    ) {
+        let n = self.layers.len();
+        let mut src: &mut [f32] = a;
+        let mut dst: &mut [f32] = b;
+        for (k, layer) in self.layers.iter().enumerate() {
+            let x: &[f32] = if k == 0 { input } else { &src[..layer.inputs] };
+            let y: &mut [f32] = if k + 1 == n {
+                &mut output[..layer.outputs]
+            } else {
+                &mut dst[..layer.outputs]
+            };
+            linear_forward_t(x, 1, layer.inputs, &wt[k], &layer.bias, layer.outputs, y);
+            if k + 1 < n {
+                for v in y.iter_mut() {
+                    *v = self.activation.apply(*v);
+                }
+                std::mem::swap(&mut src, &mut dst);
+            }
+        }
+    }
+
     /// Forward `rows` rows of `input` (`[rows][input_size]`), keeping activations in `cache`;
     /// the result is [`MlpCache::output`].
     pub fn forward(&self, input: &[f32], rows: usize, cache: &mut MlpCache) {
@@ -339,24 +425,13 @@ impl Mlp {
             let (done, rest) = cache.post.split_at_mut(k);
             let x: &[f32] = if k == 0 { input } else { &done[k - 1] };
             let pre = &mut cache.pre[k];
-            linear_forward(
-                x,
-                rows,
-                layer.inputs,
-                &layer.weight,
-                &layer.bias,
-                layer.outputs,
-                pre,
-            );
+            let wt = &mut cache.wt[k];
+            transpose(&layer.weight, layer.outputs, layer.inputs, wt);
+            linear_forward_t(x, rows, layer.inputs, wt, &layer.bias, layer.outputs, pre);
             if k + 1 < n {
-                let post = &mut rest[0];
-                let act = self.activation;
-                for (p, &z) in post[..rows * layer.outputs]
-                    .iter_mut()
-                    .zip(&pre[..rows * layer.outputs])
-                {
-                    *p = act.apply(z);
-                }
+                let len = rows * layer.outputs;
+                self.activation
+                    .apply_slice(&pre[..len], &mut rest[0][..len]);
             }
         }
     }
@@ -400,13 +475,22 @@ impl Mlp {
                     d_prev,
                 );
                 let width = layer.inputs;
-                let act = self.activation;
-                for ((d, &z), &y) in d_prev[..rows * width]
-                    .iter_mut()
-                    .zip(&cache.pre[k - 1][..rows * width])
-                    .zip(&cache.post[k - 1][..rows * width])
-                {
-                    *d *= act.derivative(z, y);
+                let (d_prev, pre, post) = (
+                    &mut d_prev[..rows * width],
+                    &cache.pre[k - 1][..rows * width],
+                    &cache.post[k - 1][..rows * width],
+                );
+                match self.activation {
+                    Activation::Tanh => {
+                        for (d, &y) in d_prev.iter_mut().zip(post) {
+                            *d *= 1.0 - y * y;
+                        }
+                    }
+                    Activation::Swish => {
+                        for ((d, &z), &y) in d_prev.iter_mut().zip(pre).zip(post) {
+                            *d *= Activation::Swish.derivative(z, y);
+                        }
+                    }
                 }
             }
         }
@@ -416,6 +500,19 @@ impl Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_tanh_is_accurate() {
+        let mut worst = 0.0f64;
+        for k in -200_000..=200_000 {
+            let x = k as f32 * 1e-4;
+            let err = (fast_tanh(x) as f64 - (x as f64).tanh()).abs();
+            worst = worst.max(err);
+        }
+        assert!(worst < 1e-6, "max error {worst}");
+        assert_eq!(fast_tanh(100.0), fast_tanh(7.905_311));
+        assert!((fast_tanh(100.0) - 1.0).abs() < 1e-6);
+    }
 
     #[test]
     fn orthogonal_rows_or_columns() {
@@ -492,7 +589,12 @@ mod tests {
         let mut c = mlp.cache(2);
         mlp.forward(&x, 2, &mut c);
         let (mut a, mut b, mut y) = (vec![0.0; 16], vec![0.0; 16], vec![0.0; 3]);
-        mlp.forward_one(&x[7..], &mut y, &mut a, &mut b);
+        mlp.forward_one_t(&mlp.transposed_weights(), &x[7..], &mut y, &mut a, &mut b);
         assert_eq!(&c.output()[3..], &y[..]);
+        let mut z = vec![0.0; 3];
+        mlp.forward_one(&x[7..], &mut z, &mut a, &mut b);
+        for (p, q) in y.iter().zip(&z) {
+            assert!((p - q).abs() < 1e-5);
+        }
     }
 }

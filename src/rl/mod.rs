@@ -1,16 +1,36 @@
 //! Reinforcement learning: MLPs, Adam, PPO, reference environments (DESIGN.md §7).
+//!
+//! [`Trainer`] runs PPO over parallel copies of an [`Env`] and yields a [`Policy`] (normaliser +
+//! actor) that saves to safetensors. [`CartPole`] and [`Pendulum`] are ports of gymnasium's
+//! CartPole-v1 and Pendulum-v1 used to check the trainer.
 
+mod adam;
+pub mod cartpole;
+mod checkpoint;
+mod config;
+mod distribution;
 mod env;
 mod kernels;
 mod mlp;
 mod normaliser;
+pub mod pendulum;
 mod policy;
 mod rng;
 mod tensor_file;
+mod trainer;
 
+pub use adam::{clip_global_norm, global_norm, Adam, ADAM_EPSILON};
+pub use cartpole::CartPole;
+pub use checkpoint::CHECKPOINT_FORMAT;
+pub use config::{
+    Schedule, TrainerConfig, BETA_FLOOR, EPSILON_FLOOR, LEARNING_RATE_FLOOR, PRESETS,
+};
+pub use distribution::{gaussian_entropy, gaussian_log_prob, log_softmax};
 pub use env::{ActionSpace, Env, Transition};
 pub use kernels::{dot, linear_backward_input, linear_backward_params, linear_forward};
 pub use mlp::{Activation, Dense, Mlp, MlpCache, MlpGrad};
 pub use normaliser::Normaliser;
+pub use pendulum::Pendulum;
 pub use policy::{actor_outputs, Policy, ACTION_CLIP, POLICY_FORMAT, POLICY_FORMAT_VERSION};
 pub use rng::Rng;
+pub use trainer::{Trainer, UpdateStats, RETURN_WINDOW};

@@ -26,7 +26,6 @@ impl TensorWriter {
     }
 
     /// Add a byte tensor (1-D).
-    #[allow(dead_code)] // for checkpoints
     pub fn bytes(&mut self, name: impl Into<String>, values: &[u8]) {
         self.tensors
             .push((name.into(), Dtype::U8, vec![values.len()], values.to_vec()));
@@ -164,6 +163,11 @@ impl TensorReader {
             .ok_or_else(|| self.err(format!("tensor {name:?} runs past the end of the file")))
     }
 
+    /// Whether a tensor named `name` exists.
+    pub fn has(&self, name: &str) -> bool {
+        self.metadata.info(name).is_some()
+    }
+
     /// An f32 tensor that must have `shape`.
     pub fn f32(&self, name: &str, shape: &[usize]) -> crate::Result<Vec<f32>> {
         let raw = self.raw(name, Dtype::F32, shape)?;
@@ -174,7 +178,6 @@ impl TensorReader {
     }
 
     /// A 1-D byte tensor of any length.
-    #[allow(dead_code)] // for checkpoints
     pub fn bytes(&self, name: &str) -> crate::Result<Vec<u8>> {
         let info = self
             .metadata

@@ -1,0 +1,986 @@
+//! PPO trainer: parallel rollouts over N environments, GAE, clipped-surrogate updates with
+//! Adam, running observation normalisation and per-update statistics.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::adam::{clip_global_norm, Adam};
+use super::config::TrainerConfig;
+use super::distribution::{gaussian_entropy, gaussian_log_prob, log_softmax, sample_categorical};
+use super::env::{ActionSpace, Env};
+use super::mlp::{Mlp, MlpCache, MlpGrad};
+use super::normaliser::Normaliser;
+use super::policy::{actor_outputs, Policy, ACTION_CLIP};
+use super::rng::Rng;
+
+/// Completed episodes averaged in [`UpdateStats::mean_episode_return`].
+pub const RETURN_WINDOW: usize = 100;
+
+/// Statistics of one PPO update (losses averaged over every minibatch of every epoch).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct UpdateStats {
+    /// Updates done so far, this one included.
+    pub update: u64,
+    /// Environment steps taken so far (all envs).
+    pub env_steps: u64,
+    /// Mean (unscaled) reward per step in this update's buffer.
+    pub mean_reward: f64,
+    /// Mean undiscounted return of the last 100 completed episodes (NaN if none yet).
+    pub mean_episode_return: f64,
+    /// Episodes completed so far.
+    pub episodes: u64,
+    /// Clipped-surrogate loss.
+    pub policy_loss: f64,
+    /// Value loss `½ mean(max((V − R)², (V_clip − R)²))`.
+    pub value_loss: f64,
+    /// Mean policy entropy (nats).
+    pub entropy: f64,
+    /// Mean of `(r − 1) − ln r` over samples (approximate KL to the rollout policy).
+    pub approx_kl: f64,
+    /// Fraction of samples whose ratio left `[1 − ε, 1 + ε]`.
+    pub clip_fraction: f64,
+    /// `1 − Var(R − V) / Var(R)` over the buffer, before the update.
+    pub explained_variance: f64,
+    /// Learning rate used in this update.
+    pub learning_rate: f64,
+    /// Environment steps of this update divided by its wall time (rollout + update), 1/s.
+    pub steps_per_second: f64,
+}
+
+/// Actor, critic and log-std.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Networks {
+    pub actor: Mlp,
+    pub critic: Mlp,
+    pub log_std: Vec<f32>,
+}
+
+impl Networks {
+    pub fn tensor_lengths(&self) -> Vec<usize> {
+        let mut v = Vec::new();
+        for l in self.actor.layers.iter().chain(&self.critic.layers) {
+            v.push(l.weight.len());
+            v.push(l.bias.len());
+        }
+        if !self.log_std.is_empty() {
+            v.push(self.log_std.len());
+        }
+        v
+    }
+}
+
+/// One environment's rollout segment (`steps` consecutive steps).
+#[derive(Debug, Clone)]
+struct Segment {
+    obs_raw: Vec<f32>,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    log_probs: Vec<f32>,
+    values: Vec<f32>,
+    rewards: Vec<f32>,
+    /// 0 running, 1 terminated, 2 truncated.
+    ends: Vec<u8>,
+    next_values: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+    completed: Vec<f64>,
+    reward_sum: f64,
+}
+
+impl Segment {
+    fn new(steps: usize, obs: usize, act: usize) -> Self {
+        Segment {
+            obs_raw: vec![0.0; steps * obs],
+            obs: vec![0.0; steps * obs],
+            actions: vec![0.0; steps * act],
+            log_probs: vec![0.0; steps],
+            values: vec![0.0; steps],
+            rewards: vec![0.0; steps],
+            ends: vec![0; steps],
+            next_values: vec![0.0; steps],
+            advantages: vec![0.0; steps],
+            returns: vec![0.0; steps],
+            completed: Vec::new(),
+            reward_sum: 0.0,
+        }
+    }
+}
+
+/// Per-environment state that lives across updates (checkpointed) plus scratch buffers.
+#[derive(Debug, Clone)]
+pub(super) struct Worker {
+    pub rng: Rng,
+    /// Current raw observation.
+    pub obs: Vec<f32>,
+    pub episode_return: f64,
+    pub episode_length: u64,
+    segment: Segment,
+    norm: Vec<f32>,
+    out: Vec<f32>,
+    scratch_a: Vec<f32>,
+    scratch_b: Vec<f32>,
+    env_action: Vec<f32>,
+    log_probs: Vec<f32>,
+}
+
+/// Minibatch buffers and gradients.
+struct UpdateWorkspace {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    old_log_probs: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+    old_values: Vec<f32>,
+    d_actor: Vec<f32>,
+    d_critic: Vec<f32>,
+    log_softmax: Vec<f32>,
+    actor_cache: MlpCache,
+    critic_cache: MlpCache,
+    actor_grad: MlpGrad,
+    critic_grad: MlpGrad,
+    log_std_grad: Vec<f32>,
+    indices: Vec<u32>,
+}
+
+/// PPO trainer over a set of environments of one kind. One trainer is used by one thread at a
+/// time; it steps its environments in parallel with rayon (one task per environment).
+pub struct Trainer<E: Env> {
+    pub(super) config: TrainerConfig,
+    pub(super) envs: Vec<E>,
+    pub(super) seed: u64,
+    pub(super) observation_size: usize,
+    pub(super) action_space: ActionSpace,
+    pub(super) nets: Networks,
+    pub(super) adam: Adam,
+    pub(super) normaliser: Normaliser,
+    pub(super) workers: Vec<Worker>,
+    pub(super) rng: Rng,
+    pub(super) env_steps: u64,
+    pub(super) updates: u64,
+    pub(super) episodes: u64,
+    pub(super) recent_returns: VecDeque<f64>,
+    steps_per_env: usize,
+    workspace: UpdateWorkspace,
+}
+
+/// Everything the rollout of one environment reads.
+struct RolloutModel<'a> {
+    nets: &'a Networks,
+    actor_wt: Vec<Vec<f32>>,
+    critic_wt: Vec<Vec<f32>>,
+    normaliser: &'a Normaliser,
+    normalize: bool,
+    action_space: &'a ActionSpace,
+    reward_scale: f32,
+}
+
+impl RolloutModel<'_> {
+    fn normalise(&self, raw: &[f32], out: &mut [f32]) {
+        if self.normalize {
+            self.normaliser.normalise(raw, out);
+        } else {
+            out.copy_from_slice(raw);
+        }
+    }
+
+    fn value(&self, norm_obs: &[f32], a: &mut [f32], b: &mut [f32]) -> f32 {
+        let mut v = [0.0f32];
+        self.nets
+            .critic
+            .forward_one_t(&self.critic_wt, norm_obs, &mut v, a, b);
+        v[0]
+    }
+}
+
+pub(super) fn hidden_sizes(config: &TrainerConfig, input: usize, output: usize) -> Vec<usize> {
+    let mut s = vec![input];
+    s.extend(std::iter::repeat(config.hidden_units).take(config.num_layers));
+    s.push(output);
+    s
+}
+
+impl<E: Env> Trainer<E> {
+    /// A trainer for `envs` (at least one, all with the same observation size and action
+    /// space), initialised from `seed`. Resets every environment.
+    pub fn new(config: TrainerConfig, mut envs: Vec<E>, seed: u64) -> crate::Result<Self> {
+        config.validate()?;
+        let first = envs
+            .first()
+            .ok_or_else(|| crate::Error::invalid("the trainer needs at least one environment"))?;
+        let observation_size = first.observation_size();
+        let action_space = first.action_space();
+        if observation_size == 0 {
+            return Err(crate::Error::invalid("environment has empty observations"));
+        }
+        match &action_space {
+            ActionSpace::Continuous(0) => {
+                return Err(crate::Error::invalid("environment has no actions"))
+            }
+            ActionSpace::Discrete(b) if b.is_empty() || b.contains(&0) => {
+                return Err(crate::Error::invalid(format!(
+                    "discrete branches {b:?} must be non-empty and non-zero"
+                )))
+            }
+            _ => {}
+        }
+        for (k, e) in envs.iter().enumerate() {
+            if e.observation_size() != observation_size || e.action_space() != action_space {
+                return Err(crate::Error::invalid(format!(
+                    "environment {k} has a different observation size or action space"
+                )));
+            }
+        }
+        let outputs = actor_outputs(&action_space);
+        let mut init_rng = Rng::stream(seed, u64::MAX);
+        let actor = Mlp::orthogonal(
+            &hidden_sizes(&config, observation_size, outputs),
+            config.activation,
+            std::f32::consts::SQRT_2,
+            0.01,
+            &mut init_rng,
+        )?;
+        let critic = Mlp::orthogonal(
+            &hidden_sizes(&config, observation_size, 1),
+            config.activation,
+            std::f32::consts::SQRT_2,
+            1.0,
+            &mut init_rng,
+        )?;
+        let log_std = match action_space {
+            ActionSpace::Continuous(n) => vec![config.initial_log_std as f32; n],
+            ActionSpace::Discrete(_) => Vec::new(),
+        };
+        let nets = Networks {
+            actor,
+            critic,
+            log_std,
+        };
+        let adam = Adam::new(&nets.tensor_lengths());
+        let n_envs = envs.len();
+        let steps_per_env = config.buffer_size.div_ceil(n_envs);
+        let workers = (0..n_envs)
+            .map(|k| {
+                Worker::new(
+                    Rng::stream(seed, k as u64),
+                    &nets,
+                    observation_size,
+                    &action_space,
+                    steps_per_env,
+                )
+            })
+            .collect::<Vec<_>>();
+        let workspace = UpdateWorkspace::new(
+            &config,
+            &nets,
+            observation_size,
+            &action_space,
+            steps_per_env * n_envs,
+        );
+        let mut trainer = Trainer {
+            config,
+            envs: Vec::new(),
+            seed,
+            observation_size,
+            action_space,
+            nets,
+            adam,
+            normaliser: Normaliser::new(observation_size),
+            workers,
+            rng: Rng::stream(seed, u64::MAX - 1),
+            env_steps: 0,
+            updates: 0,
+            episodes: 0,
+            recent_returns: VecDeque::with_capacity(RETURN_WINDOW),
+            steps_per_env,
+            workspace,
+        };
+        for (env, w) in envs.iter_mut().zip(&mut trainer.workers) {
+            w.reset_episode(env)?;
+        }
+        trainer.envs = envs;
+        Ok(trainer)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrainerConfig {
+        &self.config
+    }
+
+    /// The environments.
+    pub fn envs(&self) -> &[E] {
+        &self.envs
+    }
+
+    /// The environments, mutably (changing their state between updates is the caller's call).
+    pub fn envs_mut(&mut self) -> &mut [E] {
+        &mut self.envs
+    }
+
+    /// Environment steps taken so far (all envs).
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+
+    /// PPO updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// Steps collected per update (`ceil(buffer_size / envs) × envs`).
+    pub fn steps_per_update(&self) -> u64 {
+        (self.steps_per_env * self.envs.len()) as u64
+    }
+
+    /// Mean return of the last 100 completed episodes (NaN if none).
+    pub fn mean_episode_return(&self) -> f64 {
+        if self.recent_returns.is_empty() {
+            f64::NAN
+        } else {
+            self.recent_returns.iter().sum::<f64>() / self.recent_returns.len() as f64
+        }
+    }
+
+    /// Episodes completed so far.
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    /// A snapshot of the current policy, for inference or export.
+    pub fn policy(&self) -> Policy {
+        let mut normaliser = self.normaliser.clone();
+        if !self.config.normalize {
+            normaliser = Normaliser::new(self.observation_size);
+        }
+        Policy {
+            observation_size: self.observation_size,
+            action_space: self.action_space.clone(),
+            normaliser,
+            actor: self.nets.actor.clone(),
+            log_std: self.nets.log_std.clone(),
+            config_json: self.config.to_json(),
+        }
+    }
+
+    /// Train until `env_steps` total environment steps have been taken (the last update may
+    /// overshoot by less than one buffer). After each PPO update `progress` is called with its
+    /// statistics; returning false stops cleanly (→ `Ok`, state consistent). An environment
+    /// error or a non-finite value stops training with the error.
+    pub fn train(
+        &mut self,
+        env_steps: u64,
+        progress: &mut dyn FnMut(&UpdateStats) -> bool,
+    ) -> crate::Result<()> {
+        while self.env_steps < env_steps {
+            let stats = self.update_once()?;
+            if !progress(&stats) {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Collect one buffer and run one PPO update.
+    pub fn update_once(&mut self) -> crate::Result<UpdateStats> {
+        let start = Instant::now();
+        self.collect()?;
+        let explained_variance = self.compute_advantages();
+        let mut stats = self.optimise()?;
+        if self.config.normalize {
+            for w in &self.workers {
+                self.normaliser
+                    .update(&w.segment.obs_raw, self.steps_per_env);
+            }
+        }
+        let steps = self.steps_per_update();
+        self.updates += 1;
+        stats.update = self.updates;
+        stats.env_steps = self.env_steps;
+        stats.mean_reward = self
+            .workers
+            .iter()
+            .map(|w| w.segment.reward_sum)
+            .sum::<f64>()
+            / steps as f64;
+        stats.mean_episode_return = self.mean_episode_return();
+        stats.episodes = self.episodes;
+        stats.explained_variance = explained_variance;
+        stats.steps_per_second = steps as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        Ok(stats)
+    }
+
+    fn collect(&mut self) -> crate::Result<()> {
+        let model = RolloutModel {
+            nets: &self.nets,
+            actor_wt: self.nets.actor.transposed_weights(),
+            critic_wt: self.nets.critic.transposed_weights(),
+            normaliser: &self.normaliser,
+            normalize: self.config.normalize,
+            action_space: &self.action_space,
+            reward_scale: self.config.reward_scale as f32,
+        };
+        let steps = self.steps_per_env;
+        let results: Vec<crate::Result<()>> = self
+            .envs
+            .par_iter_mut()
+            .zip(self.workers.par_iter_mut())
+            .enumerate()
+            .map(|(k, (env, w))| {
+                w.rollout(env, &model, steps).map_err(|e| match e {
+                    crate::Error::Numerical(m) => {
+                        crate::Error::Numerical(format!("environment {k}: {m}"))
+                    }
+                    other => other,
+                })
+            })
+            .collect();
+        for r in results {
+            r?;
+        }
+        for w in &mut self.workers {
+            for &ret in &w.segment.completed {
+                if self.recent_returns.len() == RETURN_WINDOW {
+                    self.recent_returns.pop_front();
+                }
+                self.recent_returns.push_back(ret);
+                self.episodes += 1;
+            }
+        }
+        self.env_steps += self.steps_per_update();
+        Ok(())
+    }
+
+    /// GAE(γ, λ) per segment; returns the explained variance of the values.
+    fn compute_advantages(&mut self) -> f64 {
+        let gamma = self.config.gamma as f32;
+        let lambda = self.config.lambd as f32;
+        let horizon = self.config.time_horizon;
+        let steps = self.steps_per_env;
+        for w in &mut self.workers {
+            let s = &mut w.segment;
+            let mut last = 0.0f32;
+            for t in (0..steps).rev() {
+                let delta = s.rewards[t] + gamma * s.next_values[t] - s.values[t];
+                let continues = s.ends[t] == 0 && (t + 1) % horizon != 0 && t + 1 < steps;
+                last = delta
+                    + if continues {
+                        gamma * lambda * last
+                    } else {
+                        0.0
+                    };
+                s.advantages[t] = last;
+                s.returns[t] = last + s.values[t];
+            }
+        }
+        let (mut n, mut sr, mut sr2, mut se, mut se2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        for w in &self.workers {
+            for (&r, &v) in w.segment.returns.iter().zip(&w.segment.values) {
+                let (r, e) = (r as f64, (r - v) as f64);
+                n += 1.0;
+                sr += r;
+                sr2 += r * r;
+                se += e;
+                se2 += e * e;
+            }
+        }
+        let var_r = sr2 / n - (sr / n).powi(2);
+        let var_e = se2 / n - (se / n).powi(2);
+        if var_r <= 0.0 {
+            f64::NAN
+        } else {
+            1.0 - var_e / var_r
+        }
+    }
+
+    fn optimise(&mut self) -> crate::Result<UpdateStats> {
+        let cfg = &self.config;
+        let lr = cfg.learning_rate_at(self.env_steps);
+        let epsilon = cfg.epsilon_at(self.env_steps) as f32;
+        let beta = cfg.beta_at(self.env_steps) as f32;
+        let batch = cfg.batch_size;
+        let total = self.steps_per_env * self.envs.len();
+        let ws = &mut self.workspace;
+        let mut sums = LossSums::default();
+        for _ in 0..cfg.num_epoch {
+            // A fresh permutation of the identity each epoch: no order carried between
+            // updates, so a resumed run shuffles exactly like an uninterrupted one.
+            for (k, i) in ws.indices.iter_mut().enumerate() {
+                *i = k as u32;
+            }
+            self.rng.shuffle(&mut ws.indices);
+            for mb in 0..total / batch {
+                ws.gather(
+                    mb * batch..(mb + 1) * batch,
+                    &self.workers,
+                    self.steps_per_env,
+                    self.observation_size,
+                    self.action_space.len(),
+                );
+                let mb_sums =
+                    ws.gradients(&self.nets, &self.action_space, cfg, epsilon, beta, batch);
+                if !(mb_sums.policy_loss.is_finite() && mb_sums.value_loss.is_finite()) {
+                    return Err(crate::Error::Numerical(format!(
+                        "training diverged at update {}: loss is not finite",
+                        self.updates + 1
+                    )));
+                }
+                sums.add(&mb_sums);
+                let nets = &mut self.nets;
+                let mut grads: Vec<&mut [f32]> = Vec::new();
+                for l in ws
+                    .actor_grad
+                    .layers
+                    .iter_mut()
+                    .chain(ws.critic_grad.layers.iter_mut())
+                {
+                    grads.push(&mut l.weight);
+                    grads.push(&mut l.bias);
+                }
+                if !nets.log_std.is_empty() {
+                    grads.push(&mut ws.log_std_grad);
+                }
+                if let Some(max) = cfg.max_grad_norm {
+                    clip_global_norm(&mut grads, max);
+                }
+                let grads: Vec<&[f32]> = grads.into_iter().map(|g| &*g).collect();
+                let mut params: Vec<&mut [f32]> = Vec::new();
+                for l in nets
+                    .actor
+                    .layers
+                    .iter_mut()
+                    .chain(nets.critic.layers.iter_mut())
+                {
+                    params.push(&mut l.weight);
+                    params.push(&mut l.bias);
+                }
+                if !nets.log_std.is_empty() {
+                    params.push(&mut nets.log_std);
+                }
+                self.adam.step(&mut params, &grads, lr as f32);
+            }
+        }
+        if !(self.nets.actor.is_finite()
+            && self.nets.critic.is_finite()
+            && self.nets.log_std.iter().all(|v| v.is_finite()))
+        {
+            return Err(crate::Error::Numerical(format!(
+                "training diverged at update {}: parameters are not finite",
+                self.updates + 1
+            )));
+        }
+        let n = sums.minibatches.max(1) as f64;
+        Ok(UpdateStats {
+            update: 0,
+            env_steps: 0,
+            mean_reward: 0.0,
+            mean_episode_return: f64::NAN,
+            episodes: 0,
+            policy_loss: sums.policy_loss / n,
+            value_loss: sums.value_loss / n,
+            entropy: sums.entropy / n,
+            approx_kl: sums.approx_kl / n,
+            clip_fraction: sums.clip_fraction / n,
+            explained_variance: f64::NAN,
+            learning_rate: lr,
+            steps_per_second: 0.0,
+        })
+    }
+
+    pub(super) fn rebuild_scratch(&mut self) {
+        let n_envs = self.envs.len();
+        self.steps_per_env = self.config.buffer_size.div_ceil(n_envs);
+        for w in &mut self.workers {
+            w.resize(
+                &self.nets,
+                self.observation_size,
+                &self.action_space,
+                self.steps_per_env,
+            );
+        }
+        self.workspace = UpdateWorkspace::new(
+            &self.config,
+            &self.nets,
+            self.observation_size,
+            &self.action_space,
+            self.steps_per_env * n_envs,
+        );
+    }
+}
+
+#[derive(Default)]
+struct LossSums {
+    minibatches: u64,
+    policy_loss: f64,
+    value_loss: f64,
+    entropy: f64,
+    approx_kl: f64,
+    clip_fraction: f64,
+}
+
+impl LossSums {
+    fn add(&mut self, o: &LossSums) {
+        self.minibatches += o.minibatches;
+        self.policy_loss += o.policy_loss;
+        self.value_loss += o.value_loss;
+        self.entropy += o.entropy;
+        self.approx_kl += o.approx_kl;
+        self.clip_fraction += o.clip_fraction;
+    }
+}
+
+impl Worker {
+    pub(super) fn new(
+        rng: Rng,
+        nets: &Networks,
+        obs: usize,
+        space: &ActionSpace,
+        steps: usize,
+    ) -> Self {
+        let mut w = Worker {
+            rng,
+            obs: vec![0.0; obs],
+            episode_return: 0.0,
+            episode_length: 0,
+            segment: Segment::new(0, 0, 0),
+            norm: Vec::new(),
+            out: Vec::new(),
+            scratch_a: Vec::new(),
+            scratch_b: Vec::new(),
+            env_action: Vec::new(),
+            log_probs: Vec::new(),
+        };
+        w.resize(nets, obs, space, steps);
+        w
+    }
+
+    fn resize(&mut self, nets: &Networks, obs: usize, space: &ActionSpace, steps: usize) {
+        let width = nets.actor.max_width().max(nets.critic.max_width());
+        let outputs = actor_outputs(space);
+        self.segment = Segment::new(steps, obs, space.len());
+        self.norm = vec![0.0; obs];
+        self.out = vec![0.0; outputs];
+        self.scratch_a = vec![0.0; width];
+        self.scratch_b = vec![0.0; width];
+        self.env_action = vec![0.0; space.len()];
+        self.log_probs = vec![0.0; outputs];
+    }
+
+    /// Start a new episode with a seed from this worker's stream.
+    pub(super) fn reset_episode<E: Env>(&mut self, env: &mut E) -> crate::Result<()> {
+        let seed = self.rng.next_u64();
+        env.reset(seed, &mut self.obs)?;
+        check_finite(&self.obs, "reset observation")?;
+        self.episode_return = 0.0;
+        self.episode_length = 0;
+        Ok(())
+    }
+
+    fn rollout<E: Env>(
+        &mut self,
+        env: &mut E,
+        model: &RolloutModel,
+        steps: usize,
+    ) -> crate::Result<()> {
+        let obs_size = self.obs.len();
+        let act_len = self.env_action.len();
+        self.segment.completed.clear();
+        self.segment.reward_sum = 0.0;
+        for t in 0..steps {
+            let s = &mut self.segment;
+            s.obs_raw[t * obs_size..(t + 1) * obs_size].copy_from_slice(&self.obs);
+            model.normalise(&self.obs, &mut self.norm);
+            s.obs[t * obs_size..(t + 1) * obs_size].copy_from_slice(&self.norm);
+            model.nets.actor.forward_one_t(
+                &model.actor_wt,
+                &self.norm,
+                &mut self.out,
+                &mut self.scratch_a,
+                &mut self.scratch_b,
+            );
+            s.values[t] = model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+            let action = &mut s.actions[t * act_len..(t + 1) * act_len];
+            match model.action_space {
+                ActionSpace::Continuous(_) => {
+                    for (k, a) in action.iter_mut().enumerate() {
+                        let std = model.nets.log_std[k].exp();
+                        *a = self.out[k] + std * self.rng.normal() as f32;
+                        self.env_action[k] = a.clamp(-ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP;
+                    }
+                    s.log_probs[t] = gaussian_log_prob(action, &self.out, &model.nets.log_std);
+                }
+                ActionSpace::Discrete(branches) => {
+                    let mut start = 0;
+                    let mut lp = 0.0f32;
+                    for (k, &n) in branches.iter().enumerate() {
+                        let logp = &mut self.log_probs[start..start + n];
+                        log_softmax(&self.out[start..start + n], logp);
+                        let choice = sample_categorical(logp, self.rng.uniform());
+                        lp += logp[choice];
+                        action[k] = choice as f32;
+                        self.env_action[k] = choice as f32;
+                        start += n;
+                    }
+                    s.log_probs[t] = lp;
+                }
+            }
+            if !s.log_probs[t].is_finite() || !s.values[t].is_finite() {
+                return Err(crate::Error::Numerical(
+                    "policy or value output is not finite".into(),
+                ));
+            }
+            let tr = env.step(&self.env_action, &mut self.obs)?;
+            if !tr.reward.is_finite() {
+                return Err(crate::Error::Numerical(format!(
+                    "reward {} is not finite",
+                    tr.reward
+                )));
+            }
+            check_finite(&self.obs, "observation")?;
+            s.rewards[t] = tr.reward * model.reward_scale;
+            s.reward_sum += tr.reward as f64;
+            self.episode_return += tr.reward as f64;
+            self.episode_length += 1;
+            if tr.terminated {
+                s.ends[t] = 1;
+                s.next_values[t] = 0.0;
+            } else if tr.truncated {
+                s.ends[t] = 2;
+                model.normalise(&self.obs, &mut self.norm);
+                s.next_values[t] =
+                    model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+            } else {
+                s.ends[t] = 0;
+            }
+            if t > 0 && s.ends[t - 1] == 0 {
+                s.next_values[t - 1] = s.values[t];
+            }
+            if tr.terminated || tr.truncated {
+                s.completed.push(self.episode_return);
+                self.reset_episode(env)?;
+            }
+        }
+        if steps > 0 && self.segment.ends[steps - 1] == 0 {
+            model.normalise(&self.obs, &mut self.norm);
+            self.segment.next_values[steps - 1] =
+                model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+        }
+        Ok(())
+    }
+}
+
+fn check_finite(values: &[f32], what: &str) -> crate::Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(k) => Err(crate::Error::Numerical(format!(
+            "{what}[{k}] = {} is not finite",
+            values[k]
+        ))),
+        None => Ok(()),
+    }
+}
+
+impl UpdateWorkspace {
+    fn new(
+        cfg: &TrainerConfig,
+        nets: &Networks,
+        obs: usize,
+        space: &ActionSpace,
+        total: usize,
+    ) -> Self {
+        let b = cfg.batch_size;
+        let outputs = actor_outputs(space);
+        UpdateWorkspace {
+            obs: vec![0.0; b * obs],
+            actions: vec![0.0; b * space.len()],
+            old_log_probs: vec![0.0; b],
+            advantages: vec![0.0; b],
+            returns: vec![0.0; b],
+            old_values: vec![0.0; b],
+            d_actor: vec![0.0; b * outputs],
+            d_critic: vec![0.0; b],
+            log_softmax: vec![0.0; outputs],
+            actor_cache: nets.actor.cache(b),
+            critic_cache: nets.critic.cache(b),
+            actor_grad: nets.actor.zero_grad(),
+            critic_grad: nets.critic.zero_grad(),
+            log_std_grad: vec![0.0; nets.log_std.len()],
+            indices: (0..total as u32).collect(),
+        }
+    }
+
+    fn gather(
+        &mut self,
+        range: std::ops::Range<usize>,
+        workers: &[Worker],
+        steps: usize,
+        obs: usize,
+        act: usize,
+    ) {
+        for row in 0..range.len() {
+            let i = self.indices[range.start + row];
+            let (e, t) = (i as usize / steps, i as usize % steps);
+            let s = &workers[e].segment;
+            self.obs[row * obs..(row + 1) * obs].copy_from_slice(&s.obs[t * obs..(t + 1) * obs]);
+            self.actions[row * act..(row + 1) * act]
+                .copy_from_slice(&s.actions[t * act..(t + 1) * act]);
+            self.old_log_probs[row] = s.log_probs[t];
+            self.advantages[row] = s.advantages[t];
+            self.returns[row] = s.returns[t];
+            self.old_values[row] = s.values[t];
+        }
+    }
+
+    /// Forward, loss and backward for one minibatch; gradients land in the `*_grad` fields.
+    #[allow(clippy::too_many_arguments)]
+    fn gradients(
+        &mut self,
+        nets: &Networks,
+        space: &ActionSpace,
+        cfg: &TrainerConfig,
+        epsilon: f32,
+        beta: f32,
+        rows: usize,
+    ) -> LossSums {
+        // Per-minibatch advantage normalisation.
+        let n = rows as f64;
+        let mean = self.advantages[..rows]
+            .iter()
+            .map(|&a| a as f64)
+            .sum::<f64>()
+            / n;
+        let var = self.advantages[..rows]
+            .iter()
+            .map(|&a| (a as f64 - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0).max(1.0);
+        let std = var.sqrt() + 1e-8;
+        for a in &mut self.advantages[..rows] {
+            *a = ((*a as f64 - mean) / std) as f32;
+        }
+        nets.actor.forward(&self.obs, rows, &mut self.actor_cache);
+        nets.critic.forward(&self.obs, rows, &mut self.critic_cache);
+        let outputs = nets.actor.output_size();
+        let act = space.len();
+        let inv_rows = 1.0 / rows as f32;
+        let mut sums = LossSums {
+            minibatches: 1,
+            ..LossSums::default()
+        };
+        self.log_std_grad.fill(0.0);
+        let (mut pl, mut vl, mut ent, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let out_all = self.actor_cache.output();
+        let values = self.critic_cache.output();
+        let inv_std: Vec<f32> = nets.log_std.iter().map(|ls| (-ls).exp()).collect();
+        for i in 0..rows {
+            let out = &out_all[i * outputs..(i + 1) * outputs];
+            let action = &self.actions[i * act..(i + 1) * act];
+            let d = &mut self.d_actor[i * outputs..(i + 1) * outputs];
+            let adv = self.advantages[i];
+            let (logp, entropy) = match space {
+                ActionSpace::Continuous(_) => (
+                    gaussian_log_prob(action, out, &nets.log_std),
+                    gaussian_entropy(&nets.log_std),
+                ),
+                ActionSpace::Discrete(branches) => {
+                    let mut start = 0;
+                    let (mut lp, mut h) = (0.0f32, 0.0f32);
+                    for (k, &nb) in branches.iter().enumerate() {
+                        let lsm = &mut self.log_softmax[start..start + nb];
+                        log_softmax(&out[start..start + nb], lsm);
+                        lp += lsm[action[k] as usize];
+                        h -= lsm.iter().map(|&l| l.exp() * l).sum::<f32>();
+                        start += nb;
+                    }
+                    (lp, h)
+                }
+            };
+            let ratio = (logp - self.old_log_probs[i]).exp();
+            let clipped = ratio.clamp(1.0 - epsilon, 1.0 + epsilon);
+            let surrogate = (ratio * adv).min(clipped * adv);
+            pl -= surrogate as f64;
+            ent += entropy as f64;
+            kl += ((ratio - 1.0) - (logp - self.old_log_probs[i])) as f64;
+            if (ratio - 1.0).abs() > epsilon {
+                cf += 1.0;
+            }
+            let inactive =
+                (adv > 0.0 && ratio > 1.0 + epsilon) || (adv < 0.0 && ratio < 1.0 - epsilon);
+            // dL/dlogp for this sample.
+            let g = if inactive {
+                0.0
+            } else {
+                -adv * ratio * inv_rows
+            };
+            match space {
+                ActionSpace::Continuous(_) => {
+                    for k in 0..act {
+                        let z = (action[k] - out[k]) * inv_std[k];
+                        d[k] = g * z * inv_std[k];
+                        self.log_std_grad[k] += g * (z * z - 1.0);
+                    }
+                }
+                ActionSpace::Discrete(branches) => {
+                    let mut start = 0;
+                    let bscale = beta * inv_rows;
+                    for (k, &nb) in branches.iter().enumerate() {
+                        let lsm = &mut self.log_softmax[start..start + nb];
+                        log_softmax(&out[start..start + nb], lsm);
+                        let h_b = -lsm.iter().map(|&l| l.exp() * l).sum::<f32>();
+                        let chosen = action[k] as usize;
+                        for j in 0..nb {
+                            let p = lsm[j].exp();
+                            let indicator = if j == chosen { 1.0 } else { 0.0 };
+                            d[start + j] = g * (indicator - p) + bscale * p * (lsm[j] + h_b);
+                        }
+                        start += nb;
+                    }
+                }
+            }
+            // Value loss ½ max((v − R)², (v_clip − R)²), weighted by value_coef.
+            let v = values[i];
+            let r = self.returns[i];
+            let (loss, dv) = if cfg.clip_value_loss {
+                let vo = self.old_values[i];
+                let delta = v - vo;
+                let vc = vo + delta.clamp(-epsilon, epsilon);
+                let (l1, l2) = ((v - r) * (v - r), (vc - r) * (vc - r));
+                if l1 >= l2 {
+                    (l1, 2.0 * (v - r))
+                } else if delta.abs() < epsilon {
+                    (l2, 2.0 * (vc - r))
+                } else {
+                    (l2, 0.0)
+                }
+            } else {
+                ((v - r) * (v - r), 2.0 * (v - r))
+            };
+            vl += 0.5 * loss as f64;
+            self.d_critic[i] = cfg.value_coef as f32 * 0.5 * dv * inv_rows;
+        }
+        if let ActionSpace::Continuous(_) = space {
+            for g in &mut self.log_std_grad {
+                *g -= beta;
+            }
+        }
+        self.actor_grad.zero();
+        self.critic_grad.zero();
+        nets.actor.backward(
+            &self.obs,
+            &self.d_actor,
+            &mut self.actor_cache,
+            &mut self.actor_grad,
+        );
+        nets.critic.backward(
+            &self.obs,
+            &self.d_critic,
+            &mut self.critic_cache,
+            &mut self.critic_grad,
+        );
+        sums.policy_loss = pl / n;
+        sums.value_loss = vl / n;
+        sums.entropy = ent / n;
+        sums.approx_kl = kl / n;
+        sums.clip_fraction = cf / n;
+        sums
+    }
+}
