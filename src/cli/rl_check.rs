@@ -33,6 +33,10 @@ pub struct Args {
     /// Hyperparameter preset (paper, cartpole, pendulum); default: the environment's own.
     #[arg(long)]
     pub preset: Option<String>,
+    /// Full configuration as TOML (fields not given take the paper defaults); replaces
+    /// `--preset`.
+    #[arg(long, conflicts_with = "preset")]
+    pub config: Option<PathBuf>,
     /// Environment steps to train for (all envs together); linear schedules decay over them.
     #[arg(long)]
     pub steps: u64,
@@ -113,11 +117,21 @@ pub fn run(args: Args) -> CliResult {
     if args.steps == 0 {
         return Err(CliError::usage("--steps must be positive"));
     }
-    let preset = args
-        .preset
-        .clone()
-        .unwrap_or_else(|| args.env.name().to_string());
-    let mut config = TrainerConfig::preset(&preset)?;
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::from(crate::Error::io(path, e)))?;
+            toml::from_str::<TrainerConfig>(&text)
+                .map_err(|e| CliError::from(crate::Error::format(path, e.to_string())))?
+        }
+        None => {
+            let preset = args
+                .preset
+                .clone()
+                .unwrap_or_else(|| args.env.name().to_string());
+            TrainerConfig::preset(&preset)?
+        }
+    };
     config.max_steps = args.steps;
     let report = match args.env {
         RefEnv::Cartpole => train(&args, config, CartPole::new)?,

@@ -121,11 +121,14 @@ pub const PRESETS: &[&str] = &["paper", "cartpole", "pendulum"];
 impl TrainerConfig {
     /// A named preset:
     /// - `paper`: Table I of the paper (= `Default`).
-    /// - `cartpole`: CartPole-v1 — 8 envs × 32 steps per update (buffer 256), minibatch 256,
-    ///   10 epochs, 2 × 64 tanh, lr 1e-3 → linear, γ 0.98, λ 0.8, no entropy bonus,
-    ///   no value clipping.
-    /// - `pendulum`: Pendulum-v1 — buffer 4096, minibatch 256, 10 epochs, 2 × 64 tanh,
-    ///   lr 1e-3 → linear, γ 0.9, λ 0.95, no entropy bonus, rewards × 0.1, gradient clip 0.5.
+    /// - `cartpole`: CartPole-v1 (after rl-baselines3-zoo's tuned PPO, with a smaller net) —
+    ///   buffer 256 (8 envs × 32 steps), minibatch 256, 20 epochs, 2 × 32 tanh, lr 1e-3
+    ///   linear, ε 0.2 linear, γ 0.98, λ 0.8, no entropy bonus, no value clipping, no
+    ///   observation normalisation, gradient-norm clip 0.5.
+    /// - `pendulum`: Pendulum-v1 — buffer 4096 (8 envs × 512 steps), minibatch 256,
+    ///   10 epochs, 2 × 64 tanh, lr 1e-3 linear, ε 0.2 constant, γ 0.9, λ 0.95, no entropy
+    ///   bonus, no value clipping, observation normalisation, rewards × 0.1, gradient-norm
+    ///   clip 0.5.
     pub fn preset(name: &str) -> crate::Result<Self> {
         let base = TrainerConfig::default();
         match name {
@@ -141,14 +144,15 @@ impl TrainerConfig {
                 epsilon_schedule: Schedule::Linear,
                 lambd: 0.8,
                 gamma: 0.98,
-                num_epoch: 10,
+                num_epoch: 20,
                 num_layers: 2,
-                hidden_units: 64,
+                hidden_units: 32,
                 activation: super::Activation::Tanh,
                 time_horizon: 32,
                 max_steps: 100_000,
                 normalize: false,
                 clip_value_loss: false,
+                max_grad_norm: Some(0.5),
                 ..base
             }),
             "pendulum" => Ok(TrainerConfig {

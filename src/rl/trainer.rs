@@ -125,7 +125,7 @@ pub(super) struct Worker {
     log_probs: Vec<f32>,
 }
 
-/// Minibatch buffers and gradients.
+/// Minibatch buffers, per-chunk work areas and the summed gradients.
 struct UpdateWorkspace {
     obs: Vec<f32>,
     actions: Vec<f32>,
@@ -133,6 +133,18 @@ struct UpdateWorkspace {
     advantages: Vec<f32>,
     returns: Vec<f32>,
     old_values: Vec<f32>,
+    /// Rows per chunk (the last chunk may be shorter); fixed by the batch size alone, so
+    /// gradients are identical whatever the thread count.
+    chunk_rows: usize,
+    chunks: Vec<ChunkWork>,
+    actor_grad: MlpGrad,
+    critic_grad: MlpGrad,
+    log_std_grad: Vec<f32>,
+    indices: Vec<u32>,
+}
+
+/// Forward/backward buffers and partial gradients for one chunk of a minibatch.
+struct ChunkWork {
     d_actor: Vec<f32>,
     d_critic: Vec<f32>,
     log_softmax: Vec<f32>,
@@ -141,7 +153,28 @@ struct UpdateWorkspace {
     actor_grad: MlpGrad,
     critic_grad: MlpGrad,
     log_std_grad: Vec<f32>,
-    indices: Vec<u32>,
+}
+
+/// One chunk's slice of the minibatch.
+struct ChunkData<'a> {
+    obs: &'a [f32],
+    actions: &'a [f32],
+    old_log_probs: &'a [f32],
+    advantages: &'a [f32],
+    returns: &'a [f32],
+    old_values: &'a [f32],
+}
+
+/// Loss settings of one update.
+struct LossParams<'a> {
+    nets: &'a Networks,
+    space: &'a ActionSpace,
+    epsilon: f32,
+    beta: f32,
+    value_coef: f32,
+    clip_value_loss: bool,
+    /// `1 / batch_size`.
+    inv_batch: f32,
 }
 
 /// PPO trainer over a set of environments of one kind. One trainer is used by one thread at a
@@ -788,7 +821,21 @@ impl UpdateWorkspace {
         total: usize,
     ) -> Self {
         let b = cfg.batch_size;
+        let chunk_rows = b.div_ceil(4).max(32).min(b);
+        let n_chunks = b.div_ceil(chunk_rows);
         let outputs = actor_outputs(space);
+        let chunks = (0..n_chunks)
+            .map(|_| ChunkWork {
+                d_actor: vec![0.0; chunk_rows * outputs],
+                d_critic: vec![0.0; chunk_rows],
+                log_softmax: vec![0.0; outputs],
+                actor_cache: nets.actor.cache(chunk_rows),
+                critic_cache: nets.critic.cache(chunk_rows),
+                actor_grad: nets.actor.zero_grad(),
+                critic_grad: nets.critic.zero_grad(),
+                log_std_grad: vec![0.0; nets.log_std.len()],
+            })
+            .collect();
         UpdateWorkspace {
             obs: vec![0.0; b * obs],
             actions: vec![0.0; b * space.len()],
@@ -796,11 +843,8 @@ impl UpdateWorkspace {
             advantages: vec![0.0; b],
             returns: vec![0.0; b],
             old_values: vec![0.0; b],
-            d_actor: vec![0.0; b * outputs],
-            d_critic: vec![0.0; b],
-            log_softmax: vec![0.0; outputs],
-            actor_cache: nets.actor.cache(b),
-            critic_cache: nets.critic.cache(b),
+            chunk_rows,
+            chunks,
             actor_grad: nets.actor.zero_grad(),
             critic_grad: nets.critic.zero_grad(),
             log_std_grad: vec![0.0; nets.log_std.len()],
@@ -830,8 +874,8 @@ impl UpdateWorkspace {
         }
     }
 
-    /// Forward, loss and backward for one minibatch; gradients land in the `*_grad` fields.
-    #[allow(clippy::too_many_arguments)]
+    /// Loss gradients of the gathered minibatch into `actor_grad`, `critic_grad` and
+    /// `log_std_grad`: chunks run in parallel, their gradients are summed in chunk order.
     fn gradients(
         &mut self,
         nets: &Networks,
@@ -857,15 +901,97 @@ impl UpdateWorkspace {
         for a in &mut self.advantages[..rows] {
             *a = ((*a as f64 - mean) / std) as f32;
         }
-        nets.actor.forward(&self.obs, rows, &mut self.actor_cache);
-        nets.critic.forward(&self.obs, rows, &mut self.critic_cache);
-        let outputs = nets.actor.output_size();
+        let params = LossParams {
+            nets,
+            space,
+            epsilon,
+            beta,
+            value_coef: cfg.value_coef as f32,
+            clip_value_loss: cfg.clip_value_loss,
+            inv_batch: 1.0 / rows as f32,
+        };
+        let obs_size = nets.actor.input_size();
         let act = space.len();
-        let inv_rows = 1.0 / rows as f32;
+        let cr = self.chunk_rows;
+        let (obs, actions) = (&self.obs, &self.actions);
+        let (olp, adv, ret, ov) = (
+            &self.old_log_probs,
+            &self.advantages,
+            &self.returns,
+            &self.old_values,
+        );
+        let parts: Vec<LossSums> = self
+            .chunks
+            .par_iter_mut()
+            .enumerate()
+            .map(|(c, work)| {
+                let (a, b) = (c * cr, ((c + 1) * cr).min(rows));
+                let data = ChunkData {
+                    obs: &obs[a * obs_size..b * obs_size],
+                    actions: &actions[a * act..b * act],
+                    old_log_probs: &olp[a..b],
+                    advantages: &adv[a..b],
+                    returns: &ret[a..b],
+                    old_values: &ov[a..b],
+                };
+                work.gradients(&params, &data, b - a)
+            })
+            .collect();
+        self.actor_grad.zero();
+        self.critic_grad.zero();
+        self.log_std_grad.fill(0.0);
         let mut sums = LossSums {
             minibatches: 1,
             ..LossSums::default()
         };
+        for (work, part) in self.chunks.iter().zip(&parts) {
+            add_grad(&mut self.actor_grad, &work.actor_grad);
+            add_grad(&mut self.critic_grad, &work.critic_grad);
+            for (t, g) in self.log_std_grad.iter_mut().zip(&work.log_std_grad) {
+                *t += g;
+            }
+            sums.policy_loss += part.policy_loss;
+            sums.value_loss += part.value_loss;
+            sums.entropy += part.entropy;
+            sums.approx_kl += part.approx_kl;
+            sums.clip_fraction += part.clip_fraction;
+        }
+        if let ActionSpace::Continuous(_) = space {
+            // Entropy of the Gaussian depends on log-std only: d(−β·H)/d log σ = −β.
+            for g in &mut self.log_std_grad {
+                *g -= beta;
+            }
+        }
+        sums.policy_loss /= n;
+        sums.value_loss /= n;
+        sums.entropy /= n;
+        sums.approx_kl /= n;
+        sums.clip_fraction /= n;
+        sums
+    }
+}
+
+fn add_grad(total: &mut MlpGrad, part: &MlpGrad) {
+    for (t, p) in total.layers.iter_mut().zip(&part.layers) {
+        for (a, b) in t.weight.iter_mut().zip(&p.weight) {
+            *a += b;
+        }
+        for (a, b) in t.bias.iter_mut().zip(&p.bias) {
+            *a += b;
+        }
+    }
+}
+
+impl ChunkWork {
+    /// Forward, loss and backward for `rows` rows; returns sums (not means) of the losses.
+    fn gradients(&mut self, p: &LossParams, data: &ChunkData, rows: usize) -> LossSums {
+        let nets = p.nets;
+        let (epsilon, beta) = (p.epsilon, p.beta);
+        nets.actor.forward(data.obs, rows, &mut self.actor_cache);
+        nets.critic.forward(data.obs, rows, &mut self.critic_cache);
+        let outputs = nets.actor.output_size();
+        let act = p.space.len();
+        let inv_rows = p.inv_batch;
         self.log_std_grad.fill(0.0);
         let (mut pl, mut vl, mut ent, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let out_all = self.actor_cache.output();
@@ -873,10 +999,10 @@ impl UpdateWorkspace {
         let inv_std: Vec<f32> = nets.log_std.iter().map(|ls| (-ls).exp()).collect();
         for i in 0..rows {
             let out = &out_all[i * outputs..(i + 1) * outputs];
-            let action = &self.actions[i * act..(i + 1) * act];
+            let action = &data.actions[i * act..(i + 1) * act];
             let d = &mut self.d_actor[i * outputs..(i + 1) * outputs];
-            let adv = self.advantages[i];
-            let (logp, entropy) = match space {
+            let adv = data.advantages[i];
+            let (logp, entropy) = match p.space {
                 ActionSpace::Continuous(_) => (
                     gaussian_log_prob(action, out, &nets.log_std),
                     gaussian_entropy(&nets.log_std),
@@ -894,24 +1020,21 @@ impl UpdateWorkspace {
                     (lp, h)
                 }
             };
-            let ratio = (logp - self.old_log_probs[i]).exp();
+            let log_ratio = logp - data.old_log_probs[i];
+            let ratio = log_ratio.exp();
             let clipped = ratio.clamp(1.0 - epsilon, 1.0 + epsilon);
             let surrogate = (ratio * adv).min(clipped * adv);
             pl -= surrogate as f64;
             ent += entropy as f64;
-            kl += ((ratio - 1.0) - (logp - self.old_log_probs[i])) as f64;
+            kl += ((ratio - 1.0) - log_ratio) as f64;
             if (ratio - 1.0).abs() > epsilon {
                 cf += 1.0;
             }
-            let inactive =
-                (adv > 0.0 && ratio > 1.0 + epsilon) || (adv < 0.0 && ratio < 1.0 - epsilon);
-            // dL/dlogp for this sample.
-            let g = if inactive {
-                0.0
-            } else {
-                -adv * ratio * inv_rows
-            };
-            match space {
+            // The clipped branch is selected and flat: no gradient through the ratio.
+            let flat = (adv > 0.0 && ratio > 1.0 + epsilon) || (adv < 0.0 && ratio < 1.0 - epsilon);
+            // dL/d log π for this sample.
+            let g = if flat { 0.0 } else { -adv * ratio * inv_rows };
+            match p.space {
                 ActionSpace::Continuous(_) => {
                     for k in 0..act {
                         let z = (action[k] - out[k]) * inv_std[k];
@@ -928,9 +1051,10 @@ impl UpdateWorkspace {
                         let h_b = -lsm.iter().map(|&l| l.exp() * l).sum::<f32>();
                         let chosen = action[k] as usize;
                         for j in 0..nb {
-                            let p = lsm[j].exp();
+                            let prob = lsm[j].exp();
                             let indicator = if j == chosen { 1.0 } else { 0.0 };
-                            d[start + j] = g * (indicator - p) + bscale * p * (lsm[j] + h_b);
+                            // Surrogate term plus the entropy bonus −β·H.
+                            d[start + j] = g * (indicator - prob) + bscale * prob * (lsm[j] + h_b);
                         }
                         start += nb;
                     }
@@ -938,9 +1062,9 @@ impl UpdateWorkspace {
             }
             // Value loss ½ max((v − R)², (v_clip − R)²), weighted by value_coef.
             let v = values[i];
-            let r = self.returns[i];
-            let (loss, dv) = if cfg.clip_value_loss {
-                let vo = self.old_values[i];
+            let r = data.returns[i];
+            let (loss, dv) = if p.clip_value_loss {
+                let vo = data.old_values[i];
                 let delta = v - vo;
                 let vc = vo + delta.clamp(-epsilon, epsilon);
                 let (l1, l2) = ((v - r) * (v - r), (vc - r) * (vc - r));
@@ -955,32 +1079,29 @@ impl UpdateWorkspace {
                 ((v - r) * (v - r), 2.0 * (v - r))
             };
             vl += 0.5 * loss as f64;
-            self.d_critic[i] = cfg.value_coef as f32 * 0.5 * dv * inv_rows;
-        }
-        if let ActionSpace::Continuous(_) = space {
-            for g in &mut self.log_std_grad {
-                *g -= beta;
-            }
+            self.d_critic[i] = p.value_coef * 0.5 * dv * inv_rows;
         }
         self.actor_grad.zero();
         self.critic_grad.zero();
         nets.actor.backward(
-            &self.obs,
+            data.obs,
             &self.d_actor,
             &mut self.actor_cache,
             &mut self.actor_grad,
         );
         nets.critic.backward(
-            &self.obs,
+            data.obs,
             &self.d_critic,
             &mut self.critic_cache,
             &mut self.critic_grad,
         );
-        sums.policy_loss = pl / n;
-        sums.value_loss = vl / n;
-        sums.entropy = ent / n;
-        sums.approx_kl = kl / n;
-        sums.clip_fraction = cf / n;
-        sums
+        LossSums {
+            minibatches: 1,
+            policy_loss: pl,
+            value_loss: vl,
+            entropy: ent,
+            approx_kl: kl,
+            clip_fraction: cf,
+        }
     }
 }
