@@ -75,7 +75,12 @@ fn train_writes_every_output_and_json() {
     assert_eq!(report["car"], "f1");
     assert_eq!(report["method"], "random");
     assert_eq!(report["objective"], "ke+df+vcc");
-    for key in ["drag_force", "kinetic_energy", "collision_count", "heightmap_sum"] {
+    for key in [
+        "drag_force",
+        "kinetic_energy",
+        "collision_count",
+        "heightmap_sum",
+    ] {
         assert!(report["improvement_pct"][key].is_number(), "{key}");
     }
     for file in [
@@ -110,7 +115,15 @@ fn bad_input_gives_clear_messages() {
     let o = aero(&["train", "--car", "f2", "--out", out]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("f1"), "{}", stderr(&o));
-    let o = aero(&["train", "--car", "f1", "--objective", "ke+dff", "--out", out]);
+    let o = aero(&[
+        "train",
+        "--car",
+        "f1",
+        "--objective",
+        "ke+dff",
+        "--out",
+        out,
+    ]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("ke+df+vcc"), "{}", stderr(&o));
     let o = aero(&["train", "--car", "f1", "--method", "sgd", "--out", out]);

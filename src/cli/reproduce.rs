@@ -228,9 +228,16 @@ pub fn run(args: Args) -> CliResult {
         let model = VoxelModel::preset(car, nx)?;
         let mut curves = Vec::new();
         for objective in OBJECTIVE_PRESETS {
-            let outcome =
-                run_one(&model, &config, objective, Method::Ppo, steps, args.seed, &args.out)
-                    .map_err(cancelled)?;
+            let outcome = run_one(
+                &model,
+                &config,
+                objective,
+                Method::Ppo,
+                steps,
+                args.seed,
+                &args.out,
+            )
+            .map_err(cancelled)?;
             if objective == full {
                 curves.push(("ppo", outcome.curve.clone()));
                 if *car == "f1" {

@@ -156,9 +156,7 @@ pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> crate::Resul
         !stop.load(Ordering::SeqCst)
     };
     let outcome = match spec.method {
-        Method::Ppo => Err(Error::Unsupported(
-            "PPO design training needs the PPO trainer, which this build lacks".into(),
-        )),
+        Method::Ppo => design::run_ppo_design(model, spec, &mut observer),
         Method::Cmaes | Method::Random => design::run_baseline_design(model, spec, &mut observer),
     };
     bar.finish_and_clear();

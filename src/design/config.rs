@@ -114,6 +114,8 @@ pub struct DesignConfig {
     pub tunnel: TunnelDef,
     /// Held-out re-measurement.
     pub heldout: HeldOutConfig,
+    /// PPO trainer settings (ignored by the baselines).
+    pub ppo: super::ppo::PpoSettings,
 }
 
 impl Default for DesignConfig {
@@ -123,6 +125,7 @@ impl Default for DesignConfig {
             objective: Objective::default(),
             tunnel: default_training_tunnel(),
             heldout: HeldOutConfig::default(),
+            ppo: super::ppo::PpoSettings::default(),
         }
     }
 }
@@ -141,7 +144,7 @@ impl DesignConfig {
         if self.heldout.bursts == 0 {
             return Err(Error::invalid("heldout.bursts must be at least 1"));
         }
-        Ok(())
+        self.ppo.validate()
     }
 
     /// Parses TOML text (missing tables and fields take their defaults) and validates it.

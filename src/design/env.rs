@@ -6,6 +6,7 @@ use super::config::{DesignConfig, EnvConfig};
 use super::grid::ControlGrid;
 use super::measure::{training_seed, Probe};
 use super::objective::{Objective, Ratios};
+use super::snapshot::{Reader, Writer};
 use crate::model::VoxelModel;
 use crate::rl::{ActionSpace, Env, Transition};
 use crate::tunnel::Metrics;
@@ -185,7 +186,71 @@ impl DesignEnv {
     }
 }
 
+/// Tag at the start of a snapshot (format version 1).
+const SNAPSHOT_TAG: u64 = 0x4145_524F_4445_5631;
+
 impl Env for DesignEnv {
+    fn save_state(&self) -> Option<Vec<u8>> {
+        let mut w = Writer::default();
+        w.u64(SNAPSHOT_TAG);
+        w.f32s(&self.offsets);
+        w.f32s(&self.heights);
+        w.u64(self.episode_seed);
+        w.metrics(&self.original);
+        w.u64(self.original_seed.map_or(0, |_| 1));
+        w.u64(self.original_seed.unwrap_or(0));
+        w.metrics(&self.metrics);
+        w.ratios(&self.ratios);
+        w.f64(self.potential);
+        w.u64(self.elapsed as u64);
+        w.u64(self.started as u64);
+        w.best(&self.best);
+        w.u64(self.completed.len() as u64);
+        for c in &self.completed {
+            w.summary(c);
+        }
+        Some(w.0)
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> Result<()> {
+        let mut r = Reader::new(state);
+        if r.u64()? != SNAPSHOT_TAG {
+            return Err(Error::invalid("not a design environment snapshot"));
+        }
+        let cells = self.offsets.len();
+        let columns = self.heights.len();
+        let offsets = r.f32s(cells)?;
+        let heights = r.f32s(columns)?;
+        let episode_seed = r.u64()?;
+        let original = r.metrics()?;
+        let has_original = r.u64()? == 1;
+        let original_seed = r.u64()?;
+        let metrics = r.metrics()?;
+        let ratios = r.ratios()?;
+        let potential = r.f64()?;
+        let elapsed = r.u64()? as usize;
+        let started = r.u64()? == 1;
+        let best = r.best(cells, columns)?;
+        let n = r.u64()? as usize;
+        let completed = (0..n.min(1 << 20))
+            .map(|_| r.summary())
+            .collect::<Result<Vec<_>>>()?;
+        r.finish()?;
+        self.offsets = offsets;
+        self.heights = heights;
+        self.episode_seed = episode_seed;
+        self.original = original;
+        self.original_seed = has_original.then_some(original_seed);
+        self.metrics = metrics;
+        self.ratios = ratios;
+        self.potential = potential;
+        self.elapsed = elapsed;
+        self.started = started;
+        self.best = best;
+        self.completed = completed;
+        Ok(())
+    }
+
     fn observation_size(&self) -> usize {
         self.grid.cells() + OBSERVATION_EXTRAS
     }

@@ -12,11 +12,13 @@ mod figures;
 mod grid;
 mod measure;
 mod objective;
+mod ppo;
 mod report;
 mod rng;
 mod run;
-mod transfer;
 mod search;
+mod snapshot;
+mod transfer;
 
 pub use config::{default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig};
 pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
@@ -27,6 +29,7 @@ pub use measure::{
     HeldOutMetrics, Improvement, Probe,
 };
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
+pub use ppo::{design_trainer, run_ppo_design, trainer_preset, PpoSettings, PPO_PRESETS};
 pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
 pub use rng::SplitMix;
 pub use run::{

@@ -1,18 +1,18 @@
 //! PPO on the design environment: trainer presets, parallel environments, curves from finished
 //! episodes, best-design tracking and exact checkpoint resume.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
 use super::env::{BestDesign, DesignEnv};
+use super::objective::Ratios;
 use super::report::write_atomic;
 use super::run::{finish, Method, Progress, RunOutcome, RunSpec};
 use super::search::CurvePoint;
-use super::objective::Ratios;
 use crate::model::VoxelModel;
-use crate::rl::{Policy, Trainer, TrainerConfig};
+use crate::rl::{Trainer, TrainerConfig};
 use crate::tunnel::Metrics;
 use crate::{Error, Result};
 
@@ -42,6 +42,11 @@ impl Default for PpoSettings {
 }
 
 impl PpoSettings {
+    /// Checks the preset name, the environment count and an explicit trainer configuration.
+    pub fn validate(&self) -> Result<()> {
+        self.trainer_config(1, 64).map(|_| ())
+    }
+
     /// The trainer configuration for a run of `steps` environment steps with episodes of
     /// `time_horizon` steps.
     pub fn trainer_config(&self, steps: u64, time_horizon: usize) -> Result<TrainerConfig> {
@@ -138,10 +143,7 @@ fn best_of(trainer: &Trainer<DesignEnv>, best: &mut Option<BestDesign>) {
 }
 
 /// Mean of the finished episodes' final designs since the last call.
-fn curve_point(
-    trainer: &mut Trainer<DesignEnv>,
-    best: &Option<BestDesign>,
-) -> Option<CurvePoint> {
+fn curve_point(trainer: &mut Trainer<DesignEnv>, best: &Option<BestDesign>) -> Option<CurvePoint> {
     let step = trainer.env_steps();
     let done: Vec<_> = trainer
         .envs_mut()

@@ -11,7 +11,11 @@ use crate::{Error, Result};
 /// `model` under a held-out tunnel seed and returns the final column heights (m, `[ny][nx]`).
 /// Errors when the policy's observation or action size does not fit the environment (the
 /// control grid must match the one it was trained with).
-pub fn apply_policy(model: &VoxelModel, config: &DesignConfig, policy: &Policy) -> Result<Vec<f32>> {
+pub fn apply_policy(
+    model: &VoxelModel,
+    config: &DesignConfig,
+    policy: &Policy,
+) -> Result<Vec<f32>> {
     let mut env = DesignEnv::new(model, config, 0)?;
     if policy.observation_size != env.observation_size()
         || policy.action_space != env.action_space()
