@@ -1,0 +1,100 @@
+//! PPO on the design environment: a short run, exact resume after an interruption, and the
+//! transfer of a policy to another car.
+
+mod design_common;
+
+use aero::design::{apply_policy, run_ppo_design, Method, RunSpec};
+use aero::Error;
+use design_common::{quick_config, small_car};
+
+fn spec(dir: &std::path::Path, resume: bool) -> RunSpec {
+    let mut config = quick_config();
+    config.ppo.envs = 2;
+    config.ppo.trainer = Some(aero::rl::TrainerConfig {
+        batch_size: 16,
+        buffer_size: 32,
+        num_epoch: 2,
+        hidden_units: 16,
+        time_horizon: 4,
+        max_steps: 96,
+        ..aero::rl::TrainerConfig::default()
+    });
+    RunSpec {
+        method: Method::Ppo,
+        steps: 96,
+        seed: 3,
+        config,
+        checkpoint_dir: Some(dir.to_path_buf()),
+        resume,
+    }
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn interrupted_ppo_resumes_exactly() {
+    let model = small_car(24);
+    let full = run_ppo_design(&model, &spec(&scratch("ppo_full"), false), &mut |_| true).unwrap();
+    assert_eq!(full.report.env_steps, 96);
+    assert_eq!(full.curve.len(), 3);
+    assert!(full.policy.is_some());
+    assert!(full.report.tunnel_evaluations > 96);
+
+    let dir = scratch("ppo_resume");
+    let mut calls = 0;
+    let err = run_ppo_design(&model, &spec(&dir, false), &mut |_| {
+        calls += 1;
+        calls < 2
+    })
+    .err()
+    .expect("stopped");
+    assert!(matches!(err, Error::Cancelled(_)), "{err}");
+    assert!(dir.join("trainer.ckpt").exists());
+    let resumed = run_ppo_design(&model, &spec(&dir, true), &mut |_| true).unwrap();
+    // The curve and best design saved as JSON round-trip to within an ulp or so; the policy,
+    // the environments and the designs themselves resume bit for bit.
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
+    assert_eq!(resumed.curve.len(), full.curve.len());
+    for (a, b) in resumed.curve.iter().zip(&full.curve) {
+        assert_eq!(a.step, b.step);
+        assert!(close(a.improvement, b.improvement), "{a:?} vs {b:?}");
+        assert!(close(a.ratios.drag, b.ratios.drag), "{a:?} vs {b:?}");
+    }
+    assert_eq!(resumed.best.heights, full.best.heights);
+    assert!(close(resumed.best.improvement, full.best.improvement));
+    assert_eq!(
+        resumed.policy.as_ref().unwrap().actor.layers[0].weight,
+        full.policy.as_ref().unwrap().actor.layers[0].weight
+    );
+    assert_eq!(resumed.report.optimised, full.report.optimised);
+    assert_eq!(
+        resumed.report.tunnel_evaluations,
+        full.report.tunnel_evaluations
+    );
+
+    // The trained policy drives another car of the same control grid without retraining.
+    let other = small_car(32);
+    let policy = full.policy.as_ref().unwrap();
+    let heights = apply_policy(&other, &spec(&dir, false).config, policy).unwrap();
+    assert_eq!(heights.len(), other.nx() * other.ny());
+    let mut wrong = spec(&dir, false).config;
+    wrong.env.grid_x = 3;
+    assert!(apply_policy(&other, &wrong, policy).is_err());
+}
+
+#[test]
+fn resume_of_another_run_is_refused() {
+    let model = small_car(24);
+    let dir = scratch("ppo_mismatch");
+    run_ppo_design(&model, &spec(&dir, false), &mut |_| true).unwrap();
+    let mut other = spec(&dir, true);
+    other.seed = 4;
+    let err = run_ppo_design(&model, &other, &mut |_| true).err().unwrap();
+    assert!(err.to_string().contains("seed"), "{err}");
+    let missing = spec(&scratch("ppo_missing"), true);
+    assert!(run_ppo_design(&model, &missing, &mut |_| true).is_err());
+}
