@@ -48,6 +48,13 @@
 typedef struct AeroModel AeroModel;
 
 /**
+ * A policy for deterministic inference. One policy is used by one thread at a time (it
+ * keeps scratch buffers and, for recurrent ONNX models, memory); different policies may be
+ * used on different threads. Release it with `aero_policy_free`.
+ */
+typedef struct AeroPolicy AeroPolicy;
+
+/**
  * A wind tunnel around one car: its own copy of the heights, the last metrics, the heat
  * map and the live particles of the stepped simulation. Use one tunnel from one thread at
  * a time (different tunnels may run on different threads at once). Release it with
@@ -515,6 +522,119 @@ AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t le
  * Releases a tunnel. NULL is a no-op.
  */
 void aero_tunnel_free(struct AeroTunnel *t);
+
+/**
+ * Loads ONNX Runtime for ONNX policies. Optional: without it, the first `.onnx` load uses
+ * the library named by the environment variable `ORT_DYLIB_PATH`.
+ *
+ * @param library_path path of the ONNX Runtime shared library (`libonnxruntime.so.*`), or
+ *                     NULL to use `ORT_DYLIB_PATH`.
+ * @return `AERO_OK` (also when the same library is already loaded),
+ *         `AERO_ERROR_UNSUPPORTED` (no such file, not ONNX Runtime, too old, a different
+ *         library already loaded, or a build without ONNX Runtime support; the message names
+ *         the path tried), `AERO_ERROR_INVALID_ARGUMENT` (path not UTF-8). Thread-safe; one
+ *         ONNX Runtime per process.
+ *
+ * # Safety
+ * `library_path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_ort_init(const char *library_path);
+
+/**
+ * Loads a policy: `.safetensors` (saved by training; runs natively) or `.onnx` (a model with
+ * the Unity ML-Agents interface, e.g. exported by aero or by ML-Agents; runs in ONNX
+ * Runtime, see `aero_ort_init`). Other extensions are recognised by content.
+ *
+ * @param path policy file (UTF-8).
+ * @param out  receives the new policy on success (untouched on failure); free it with
+ *             `aero_policy_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO` (cannot read),
+ *         `AERO_ERROR_FORMAT` (corrupt or truncated file, not an ML-Agents policy),
+ *         `AERO_ERROR_UNSUPPORTED` (ONNX Runtime missing, unsupported model features such
+ *         as visual observations). Thread-safe.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_policy_load(const char *path, struct AeroPolicy **out);
+
+/**
+ * Observation and action lengths of a policy.
+ *
+ * @param p   the policy.
+ * @param obs receives the floats in one observation.
+ * @param act receives the floats in one action: continuous actions in [-1, 1], or one
+ *            chosen index per discrete branch (as a float).
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ */
+AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t *act);
+
+/**
+ * Deterministic actions: continuous `clamp(mean, -3, 3) / 3`, discrete the most likely
+ * index per branch (all actions allowed). Several observations may be passed at once
+ * (a batch, row after row). Recurrent ONNX policies carry their memory from call to call
+ * (per batch row; a change of batch size restarts it) until `aero_policy_reset`.
+ *
+ * @param p          the policy.
+ * @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
+ * @param obs_len    a positive multiple of the observation size.
+ * @param action     receives `batch` actions of the policy's action size.
+ * @param action_len exactly `batch * act` floats.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
+ *         not a multiple, action_len too long, NaN or infinite observation),
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
+ *         failure nothing is written and memory is unchanged. Not thread-safe per policy.
+ *
+ * # Safety
+ * `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to
+ * `action_len` writable floats.
+ */
+AeroStatus aero_policy_act(struct AeroPolicy *p,
+                           const float *obs,
+                           size_t obs_len,
+                           float *action,
+                           size_t action_len);
+
+/**
+ * Clears a policy's recurrent memory (start of a new episode). No-op for policies without
+ * memory.
+ *
+ * @param p the policy.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. Not thread-safe per policy.
+ */
+AeroStatus aero_policy_reset(struct AeroPolicy *p);
+
+/**
+ * Saves a native policy as safetensors (the format training writes), atomically.
+ *
+ * @param p    the policy.
+ * @param path file to write (UTF-8).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`,
+ *         `AERO_ERROR_UNSUPPORTED` (the policy was loaded from ONNX).
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_policy_save(const struct AeroPolicy *p, const char *path);
+
+/**
+ * Writes a policy as ONNX with the Unity ML-Agents model interface (version 3, opset 9,
+ * observation normaliser inside the graph). A policy loaded from ONNX writes its model file
+ * back unchanged.
+ *
+ * @param p    the policy.
+ * @param path file to write (UTF-8).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_policy_export_onnx(const struct AeroPolicy *p, const char *path);
+
+/**
+ * Releases a policy. NULL is a no-op.
+ */
+void aero_policy_free(struct AeroPolicy *p);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -56,6 +56,9 @@ mod def;
 mod metrics;
 mod tunnel;
 
+// Trained policies (native and ONNX Runtime).
+mod policy;
+
 #[allow(unused_imports)] // for the exports that take names and paths
 pub(crate) use args::{c_path, c_str};
 pub(crate) use args::{input_slice, into_handle, required, write_buffer};
@@ -67,6 +70,7 @@ pub use def::{
 };
 pub use metrics::AeroMetrics;
 pub use model::*;
+pub use policy::*;
 pub(crate) use status::Failure;
 pub use status::*;
 pub use tunnel::*;

@@ -25,6 +25,14 @@ pub const EXAMPLES: &[Example] = &[
         name: "stream",
         args: &["{out}/particles.csv", "30", "4", "400"],
     },
+    Example {
+        name: "act",
+        args: &[
+            "{root}/tests/onnx/act_policy.safetensors",
+            "5",
+            "{out}/act_policy.onnx",
+        ],
+    },
 ];
 
 impl Example {
