@@ -5,7 +5,7 @@
 use std::ffi::c_char;
 use std::path::Path;
 
-use crate::rl::{ActionSpace, Policy, ACTION_CLIP};
+use crate::rl::{ActionSpace, MlpCache, Policy, ACTION_CLIP};
 
 use super::{c_path, call, call_value, input_slice, into_handle, required, write_buffer};
 use super::{AeroStatus, Failure};
@@ -29,13 +29,19 @@ enum PolicyKind {
     },
 }
 
-/// A native policy with the scratch buffers of its forward pass (no allocation per call).
+/// A native policy with the scratch buffers of its forward pass (allocation-free once a
+/// batch size has been seen).
 struct NativePolicy {
     policy: Policy,
+    /// Normalised observations, `[rows][observation_size]`.
     normalised: Vec<f32>,
+    /// Actor output of one row (single-observation path).
     head: Vec<f32>,
     a: Vec<f32>,
     b: Vec<f32>,
+    /// Batched forward pass (rows computed independently, so the result per row is the
+    /// same as the single-row path and does not depend on the thread count).
+    cache: MlpCache,
 }
 
 impl NativePolicy {
@@ -47,44 +53,69 @@ impl NativePolicy {
             head: vec![0.0; policy.actor.output_size()],
             a: vec![0.0; width],
             b: vec![0.0; width],
+            cache: policy.actor.cache(1),
             policy,
         })
     }
 
-    /// Deterministic action of one observation (as [`Policy::act_deterministic`]).
-    fn act_one(&mut self, obs: &[f32], action: &mut [f32]) -> crate::Result<()> {
-        if let Some(k) = obs.iter().position(|v| !v.is_finite()) {
+    /// Deterministic actions (as [`Policy::act_deterministic`]) of the rows of
+    /// `observations` into `actions` (lengths checked by the caller).
+    fn act(&mut self, observations: &[f32], actions: &mut [f32]) -> crate::Result<()> {
+        if let Some(k) = observations.iter().position(|v| !v.is_finite()) {
             return Err(crate::Error::invalid(format!(
                 "observation value {k} is {}",
-                obs[k]
+                observations[k]
             )));
         }
         let p = &self.policy;
-        p.normaliser.normalise(obs, &mut self.normalised);
-        p.actor
-            .forward_one(&self.normalised, &mut self.head, &mut self.a, &mut self.b);
-        match &p.action_space {
-            ActionSpace::Continuous(_) => {
-                for (a, m) in action.iter_mut().zip(&self.head) {
-                    *a = m.clamp(-ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP;
-                }
+        let (obs_size, act_size) = (p.observation_size, p.action_space.len());
+        let rows = observations.len() / obs_size;
+        self.normalised.resize(observations.len(), 0.0);
+        for (obs, x) in observations
+            .chunks_exact(obs_size)
+            .zip(self.normalised.chunks_exact_mut(obs_size))
+        {
+            p.normaliser.normalise(obs, x);
+        }
+        let head: &[f32] = if rows == 1 {
+            p.actor
+                .forward_one(&self.normalised, &mut self.head, &mut self.a, &mut self.b);
+            &self.head
+        } else {
+            if self.cache.capacity() < rows {
+                self.cache = p.actor.cache(rows);
             }
-            ActionSpace::Discrete(branches) => {
-                let mut start = 0;
-                for (a, &n) in action.iter_mut().zip(branches) {
-                    let logits = &self.head[start..start + n];
-                    let mut best = 0;
-                    for (k, &v) in logits.iter().enumerate() {
-                        if v > logits[best] {
-                            best = k;
-                        }
+            p.actor.forward(&self.normalised, rows, &mut self.cache);
+            self.cache.output()
+        };
+        let head_size = p.actor.output_size();
+        for (out, action) in head
+            .chunks_exact(head_size)
+            .zip(actions.chunks_exact_mut(act_size))
+        {
+            match &p.action_space {
+                ActionSpace::Continuous(_) => {
+                    for (a, m) in action.iter_mut().zip(out) {
+                        *a = m.clamp(-ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP;
                     }
-                    *a = best as f32;
-                    start += n;
+                }
+                ActionSpace::Discrete(branches) => {
+                    let mut start = 0;
+                    for (a, &n) in action.iter_mut().zip(branches) {
+                        let logits = &out[start..start + n];
+                        let mut best = 0;
+                        for (k, &v) in logits.iter().enumerate() {
+                            if v > logits[best] {
+                                best = k;
+                            }
+                        }
+                        *a = best as f32;
+                        start += n;
+                    }
                 }
             }
         }
-        if action.iter().any(|v| !v.is_finite()) {
+        if actions.iter().any(|v| !v.is_finite()) {
             return Err(crate::Error::Numerical(
                 "policy produced a non-finite action".into(),
             ));
@@ -206,14 +237,7 @@ impl AeroPolicy {
         }
         self.actions.resize(needed, 0.0);
         match &mut self.kind {
-            PolicyKind::Native(native) => {
-                for (obs, action) in observations
-                    .chunks_exact(obs_size)
-                    .zip(self.actions.chunks_exact_mut(act_size))
-                {
-                    native.act_one(obs, action)?;
-                }
-            }
+            PolicyKind::Native(native) => native.act(observations, &mut self.actions)?,
             #[cfg(feature = "onnxruntime")]
             PolicyKind::Onnx { policy, .. } => policy.act(observations, &mut self.actions)?,
         }
