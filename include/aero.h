@@ -343,6 +343,68 @@ const char *aero_last_error(void);
 const char *aero_status_string(AeroStatus status);
 
 /**
+ * Builds one of the built-in procedural cars: `"f1"`, `"duesen-bayern"` or `"corvette-c8"`.
+ *
+ * @param name NUL-terminated UTF-8 preset name.
+ * @param nx   columns along the car, 16..2048 (the car fills the length with one empty
+ *             column at each end and side; the voxel size follows from the car's length).
+ * @param out  receives the new model on success (untouched on failure); free it with
+ *             `aero_model_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
+ *         listing the valid ones; non-UTF-8 name; nx out of range).
+ *         Thread-safe.
+ *
+ * # Safety
+ * `name` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_model_preset(const char *name, uint32_t nx, struct AeroModel **out);
+
+/**
+ * Loads a model from a file, chosen by extension: a `.png` height map (8- or 16-bit
+ * grayscale; pixel value x height scale = column height) or an `.obj` / `.stl` mesh
+ * (x = car length, y = width, z = up, metres), voxelised from above.
+ *
+ * @param path       NUL-terminated UTF-8 path.
+ * @param voxel_size column width, m; 0 = from the PNG's `aero:voxel_size` text chunk, or
+ *                   for a mesh chosen so that the car spans 256 columns.
+ * @param out        receives the new model on success (untouched on failure).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (non-UTF-8 or
+ *         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
+ *         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_model_load(const char *path, float voxel_size, struct AeroModel **out);
+
+/**
+ * Voxelises a triangle mesh given in memory (for example by a modelling tool's add-on)
+ * into a height map of `nx` columns along the car, one empty column kept at each end and
+ * side. Each column's height is the highest surface above its centre.
+ *
+ * @param vertices       `3 * vertex_count` floats: x, y, z of each vertex, m, with x the car
+ *                       length (flow direction), y its width and z up.
+ * @param vertex_count   number of vertices.
+ * @param indices        `3 * triangle_count` vertex indices, three per triangle.
+ * @param triangle_count number of triangles, >= 1.
+ * @param nx             columns along x including the margins, 4..8192.
+ * @param out            receives the new model on success (untouched on failure).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no triangles,
+ *         an index out of range, non-finite coordinates, a mesh flat in plan view or in
+ *         height, nx out of range). Thread-safe.
+ *
+ * # Safety
+ * `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
+ * to `3 * triangle_count` readable integers.
+ */
+AeroStatus aero_model_from_mesh(const float *vertices,
+                                size_t vertex_count,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                uint32_t nx,
+                                struct AeroModel **out);
+
+/**
  * Builds a model from a row-major `[ny][nx]` array of column heights in metres.
  *
  * @param heights    `nx * ny` floats, m, finite and >= 0; copied, not kept.

@@ -32,9 +32,18 @@ fn run_all(test: &str, sanitizer: Sanitizer, runner: Runner, tools: &[&str]) {
     }
     let dir = scratch_dir(test);
     let build = Build::c99().sanitized(sanitizer);
-    for example in EXAMPLES {
-        example.build_and_run(&build, &dir, runner);
-    }
+    // Examples are independent; running them side by side hides valgrind's start-up time.
+    std::thread::scope(|scope| {
+        let runs: Vec<_> = EXAMPLES
+            .iter()
+            .map(|example| scope.spawn(|| example.build_and_run(&build, &dir, runner)))
+            .collect();
+        for run in runs {
+            if let Err(panic) = run.join() {
+                std::panic::resume_unwind(panic);
+            }
+        }
+    });
 }
 
 #[test]

@@ -75,7 +75,6 @@ fn check_buffer<T>(data: *const T, len: usize, name: &str) -> Result<(), Failure
 ///
 /// # Safety
 /// A non-NULL `text` must point to a NUL-terminated string valid for `'a`.
-#[allow(dead_code)] // used by the exports that take names and paths
 pub(crate) unsafe fn c_str<'a>(text: *const c_char, name: &str) -> Result<&'a str, Failure> {
     if text.is_null() {
         return Err(Failure::null(name));
@@ -95,7 +94,6 @@ pub(crate) unsafe fn c_str<'a>(text: *const c_char, name: &str) -> Result<&'a st
 ///
 /// # Safety
 /// As for [`c_str`].
-#[allow(dead_code)] // used by the exports that take paths
 pub(crate) unsafe fn c_path(text: *const c_char, name: &str) -> Result<PathBuf, Failure> {
     // SAFETY: forwarded contract.
     let text = unsafe { c_str(text, name) }?;

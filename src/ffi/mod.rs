@@ -56,7 +56,6 @@ mod def;
 mod metrics;
 mod tunnel;
 
-#[allow(unused_imports)] // for the exports that take names and paths
 pub(crate) use args::{c_path, c_str};
 pub(crate) use args::{input_slice, into_handle, required, write_buffer};
 pub use boundary::aero_last_error;

@@ -1,9 +1,13 @@
 //! `AeroModel`: a read-only voxel car shared by any number of tunnels and threads.
 
+use std::ffi::c_char;
+
+use crate::model::mesh::{voxelize_triangles, MeshOptions};
 use crate::model::{VoxelModel, MAX_GRID_SIDE};
 
 use super::{
-    call, call_value, input_slice, into_handle, required, write_buffer, AeroStatus, Failure,
+    c_path, c_str, call, call_value, input_slice, into_handle, required, write_buffer, AeroStatus,
+    Failure,
 };
 
 /// A voxel car (height map). Immutable once built: one model may be used by many tunnels
@@ -28,6 +32,111 @@ pub(crate) fn grid_side(value: u32, name: &str) -> Result<usize, Failure> {
         )));
     }
     Ok(side)
+}
+
+/// Builds one of the built-in procedural cars: `"f1"`, `"duesen-bayern"` or `"corvette-c8"`.
+///
+/// @param name NUL-terminated UTF-8 preset name.
+/// @param nx   columns along the car, 16..2048 (the car fills the length with one empty
+///             column at each end and side; the voxel size follows from the car's length).
+/// @param out  receives the new model on success (untouched on failure); free it with
+///             `aero_model_free`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
+///         listing the valid ones; non-UTF-8 name; nx out of range).
+///         Thread-safe.
+///
+/// # Safety
+/// `name` must be NULL or a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_preset(
+    name: *const c_char,
+    nx: u32,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call("aero_model_preset", || {
+        let out = required(out, "out")?;
+        // SAFETY: the caller passes a NUL-terminated string (header contract).
+        let name = unsafe { c_str(name, "name") }?;
+        let model = VoxelModel::preset(name, nx as usize)?;
+        into_handle(out, AeroModel { model });
+        Ok(())
+    })
+}
+
+/// Loads a model from a file, chosen by extension: a `.png` height map (8- or 16-bit
+/// grayscale; pixel value x height scale = column height) or an `.obj` / `.stl` mesh
+/// (x = car length, y = width, z = up, metres), voxelised from above.
+///
+/// @param path       NUL-terminated UTF-8 path.
+/// @param voxel_size column width, m; 0 = from the PNG's `aero:voxel_size` text chunk, or
+///                   for a mesh chosen so that the car spans 256 columns.
+/// @param out        receives the new model on success (untouched on failure).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (non-UTF-8 or
+///         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
+///         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
+///
+/// # Safety
+/// `path` must be NULL or a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_load(
+    path: *const c_char,
+    voxel_size: f32,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call("aero_model_load", || {
+        let out = required(out, "out")?;
+        // SAFETY: the caller passes a NUL-terminated string (header contract).
+        let path = unsafe { c_path(path, "path") }?;
+        let model = VoxelModel::load(&path, voxel_size)?;
+        into_handle(out, AeroModel { model });
+        Ok(())
+    })
+}
+
+/// Voxelises a triangle mesh given in memory (for example by a modelling tool's add-on)
+/// into a height map of `nx` columns along the car, one empty column kept at each end and
+/// side. Each column's height is the highest surface above its centre.
+///
+/// @param vertices       `3 * vertex_count` floats: x, y, z of each vertex, m, with x the car
+///                       length (flow direction), y its width and z up.
+/// @param vertex_count   number of vertices.
+/// @param indices        `3 * triangle_count` vertex indices, three per triangle.
+/// @param triangle_count number of triangles, >= 1.
+/// @param nx             columns along x including the margins, 4..8192.
+/// @param out            receives the new model on success (untouched on failure).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no triangles,
+///         an index out of range, non-finite coordinates, a mesh flat in plan view or in
+///         height, nx out of range). Thread-safe.
+///
+/// # Safety
+/// `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
+/// to `3 * triangle_count` readable integers.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_from_mesh(
+    vertices: *const f32,
+    vertex_count: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    nx: u32,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call("aero_model_from_mesh", || {
+        let out = required(out, "out")?;
+        // SAFETY: the caller passes 3 * vertex_count floats and 3 * triangle_count indices;
+        // [f32; 3] and [u32; 3] have the alignment of their elements and no padding.
+        let vertices =
+            unsafe { input_slice(vertices.cast::<[f32; 3]>(), vertex_count, "vertices") }?;
+        // SAFETY: as above.
+        let indices =
+            unsafe { input_slice(indices.cast::<[u32; 3]>(), triangle_count, "indices") }?;
+        let options = MeshOptions {
+            nx: nx as usize,
+            ..MeshOptions::default()
+        };
+        let (model, _report) = voxelize_triangles(vertices, indices, &options)?;
+        into_handle(out, AeroModel { model });
+        Ok(())
+    })
 }
 
 /// Builds a model from a row-major `[ny][nx]` array of column heights in metres.

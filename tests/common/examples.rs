@@ -18,12 +18,20 @@ pub struct Example {
 /// Every example, with arguments that keep a run (also under valgrind) to seconds.
 pub const EXAMPLES: &[Example] = &[
     Example {
+        name: "evaluate",
+        args: &["f1", "48", "3000", "2"],
+    },
+    Example {
         name: "custom_heights",
         args: &["3000", "2"],
     },
     Example {
         name: "stream",
         args: &["{out}/particles.csv", "30", "4", "400"],
+    },
+    Example {
+        name: "timing",
+        args: &["corvette-c8", "32", "500", "1", "3", "1000"],
     },
 ];
 

@@ -109,6 +109,68 @@ static void check_models(const float *heights) {
     aero_model_free(good);
 }
 
+static void check_named_models(void) {
+    AeroModel *model = SENTINEL_MODEL;
+    /* A unit cube: 8 corners, 12 triangles. */
+    static const float cube[8 * 3] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0,
+                                      0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
+    static const uint32_t faces[12 * 3] = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4,
+                                           1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    uint32_t bad_faces[12 * 3];
+    float bad_cube[8 * 3];
+    FILE *junk;
+
+    EXPECT(aero_model_preset(NULL, 64, &model), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_preset("f1", 64, NULL), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_preset("tesla", 64, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT_TRUE(strstr(aero_last_error(), "corvette-c8") != NULL);
+    EXPECT(aero_model_preset("", 64, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_preset("f1\xff\xfe", 64, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT_TRUE(strstr(aero_last_error(), "UTF-8") != NULL);
+    EXPECT(aero_model_preset("f1", 0, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_preset("f1", 5, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_preset("f1", 0xFFFFFFFFu, &model), AERO_ERROR_INVALID_ARGUMENT);
+
+    EXPECT(aero_model_load(NULL, 0.1f, &model), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_load("car.png", 0.1f, NULL), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_load("", 0.1f, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_load("no-such-dir/car.png", 0.1f, &model), AERO_ERROR_IO);
+    EXPECT_TRUE(strstr(aero_last_error(), "no-such-dir/car.png") != NULL);
+    EXPECT(aero_model_load("no-such-dir/car.obj", 0.1f, &model), AERO_ERROR_IO);
+    EXPECT(aero_model_load("car\xff.png", 0.1f, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_load("car.png", (float)NAN, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_load("car.png", -1.0f, &model), AERO_ERROR_INVALID_ARGUMENT);
+    junk = fopen("junk.png", "wb");
+    EXPECT_TRUE(junk != NULL);
+    if (junk != NULL) {
+        fputs("this is not a PNG file", junk);
+        fclose(junk);
+        EXPECT(aero_model_load("junk.png", 0.1f, &model), AERO_ERROR_FORMAT);
+        remove("junk.png");
+    }
+
+    EXPECT(aero_model_from_mesh(NULL, 8, faces, 12, 32, &model), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_from_mesh(cube, 8, NULL, 12, 32, &model), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_from_mesh(cube, 8, faces, 12, 32, NULL), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_from_mesh(cube, 8, faces, 0, 32, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_from_mesh(cube, 8, faces, 12, 0, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_from_mesh(cube, 8, faces, 12, 100000u, &model),
+           AERO_ERROR_INVALID_ARGUMENT);
+    /* Fewer vertices than the indices use. */
+    EXPECT(aero_model_from_mesh(cube, 6, faces, 12, 32, &model), AERO_ERROR_INVALID_ARGUMENT);
+    memcpy(bad_faces, faces, sizeof bad_faces);
+    bad_faces[7] = 8;
+    EXPECT(aero_model_from_mesh(cube, 8, bad_faces, 12, 32, &model), AERO_ERROR_INVALID_ARGUMENT);
+    memcpy(bad_cube, cube, sizeof bad_cube);
+    bad_cube[4] = (float)NAN;
+    EXPECT(aero_model_from_mesh(bad_cube, 8, faces, 12, 32, &model), AERO_ERROR_INVALID_ARGUMENT);
+    /* Flat in height: every z = 0. */
+    memcpy(bad_cube, cube, sizeof bad_cube);
+    bad_cube[14] = bad_cube[17] = bad_cube[20] = bad_cube[23] = 0.0f;
+    EXPECT(aero_model_from_mesh(bad_cube, 8, faces, 12, 32, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT_TRUE(model == SENTINEL_MODEL);
+}
+
 static void check_defs(const AeroModel *model) {
     AeroTunnel *tunnel = SENTINEL_TUNNEL;
     AeroTunnelDef def;
@@ -242,6 +304,7 @@ int main(void) {
 
     check_statuses();
     check_models(heights);
+    check_named_models();
     EXPECT(aero_model_from_heights(heights, NX, NY, 0.1f, &model), AERO_OK);
     check_defs(model);
     check_tunnels(model, heights);
