@@ -1,14 +1,17 @@
 //! The panic boundary every export runs behind, and the per-thread last-error message.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
 use std::ffi::{c_char, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use super::status::{AeroStatus, Failure, AERO_ERROR_PANIC, AERO_OK};
 
 thread_local! {
-    /// Detail of the last status-returning call on this thread; empty after a success.
+    /// Detail of the last failed status-returning call on this thread.
     static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+    /// Whether `LAST_ERROR` is current, i.e. the last status-returning call failed. A plain
+    /// flag, so the success path costs one thread-local load and no allocation.
+    static HAS_ERROR: Cell<bool> = const { Cell::new(false) };
 }
 
 /// Runs the body of a status-returning export: clears this thread's last error, maps
@@ -49,12 +52,7 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 fn clear_last_error() {
-    // Avoids touching the allocator on the success path when there is nothing to clear.
-    LAST_ERROR.with(|last| {
-        if !last.borrow().is_empty() {
-            *last.borrow_mut() = CString::default();
-        }
-    });
+    HAS_ERROR.set(false);
 }
 
 /// Stores `"function: message"` as this thread's last error (NUL bytes become spaces).
@@ -62,6 +60,7 @@ fn set_last_error(function: &str, message: &str) {
     let text = format!("{function}: {message}").replace('\0', " ");
     let text = CString::new(text).unwrap_or_default();
     LAST_ERROR.with(|last| *last.borrow_mut() = text);
+    HAS_ERROR.set(true);
 }
 
 /// Detail of the last failure on the calling thread, for example
@@ -75,7 +74,11 @@ fn set_last_error(function: &str, message: &str) {
 #[no_mangle]
 pub extern "C" fn aero_last_error() -> *const c_char {
     call_value(c"".as_ptr(), || {
-        LAST_ERROR.with(|last| last.borrow().as_ptr())
+        if HAS_ERROR.get() {
+            LAST_ERROR.with(|last| last.borrow().as_ptr())
+        } else {
+            c"".as_ptr()
+        }
     })
 }
 
