@@ -491,7 +491,7 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
  * @param len     must equal `nx * ny` of the model the tunnel was made from.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
- *         mismatch, bad height; the tunnel is unchanged).
+ *         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
  *
  * # Safety
  * `heights` must be NULL or point to `len` readable floats.
@@ -505,7 +505,8 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  *
  * @param t the tunnel.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
- *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build).
+ *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
+ *         time per tunnel; the worker threads are the library's own.
  */
 AeroStatus aero_tunnel_run(struct AeroTunnel *t);
 
@@ -516,7 +517,7 @@ AeroStatus aero_tunnel_run(struct AeroTunnel *t);
  * @param t     the tunnel.
  * @param steps number of time steps (0 does nothing).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
- *         `AERO_ERROR_UNSUPPORTED`.
+ *         `AERO_ERROR_UNSUPPORTED`. One thread at a time per tunnel.
  */
 AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
 
@@ -524,7 +525,7 @@ AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
  * Clears the stepped simulation, the metrics and the heat map (heights are kept).
  *
  * @param t the tunnel.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. One thread at a time per tunnel.
  */
 AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
 
@@ -534,7 +535,8 @@ AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
  *
  * @param t   the tunnel.
  * @param out receives the metrics.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written). May run on several
+ *         threads at once, but not alongside a call that changes the same tunnel.
  */
 AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
 
@@ -548,7 +550,8 @@ AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
  * @param capacity length of `xyz` in floats (3 per particle).
  * @param count    receives the number of particles (not floats).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (t or count NULL),
- *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched).
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
+ *         a call that changes the same tunnel.
  *
  * # Safety
  * `xyz` must be NULL or point to `capacity` writable floats.
@@ -566,7 +569,7 @@ AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
  * @param out buffer of `len` floats.
  * @param len its length, at least `nx * ny` (extra elements are left as they are).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
- *         written).
+ *         written). Not alongside a call that changes the same tunnel.
  *
  * # Safety
  * `out` must be NULL or point to `len` writable floats.
@@ -574,7 +577,8 @@ AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
 AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t len);
 
 /**
- * Releases a tunnel. NULL is a no-op.
+ * Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
+ * calls on the same tunnel.
  */
 void aero_tunnel_free(struct AeroTunnel *t);
 

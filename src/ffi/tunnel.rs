@@ -54,7 +54,7 @@ pub extern "C" fn aero_tunnel_new(
 /// @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
 /// @param len     must equal `nx * ny` of the model the tunnel was made from.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
-///         mismatch, bad height; the tunnel is unchanged).
+///         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
 ///
 /// # Safety
 /// `heights` must be NULL or point to `len` readable floats.
@@ -78,7 +78,8 @@ pub unsafe extern "C" fn aero_tunnel_set_heights(
 ///
 /// @param t the tunnel.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
-///         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build).
+///         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
+///         time per tunnel; the worker threads are the library's own.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_run(t: Option<&mut AeroTunnel>) -> AeroStatus {
     call("aero_tunnel_run", || {
@@ -93,7 +94,7 @@ pub extern "C" fn aero_tunnel_run(t: Option<&mut AeroTunnel>) -> AeroStatus {
 /// @param t     the tunnel.
 /// @param steps number of time steps (0 does nothing).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
-///         `AERO_ERROR_UNSUPPORTED`.
+///         `AERO_ERROR_UNSUPPORTED`. One thread at a time per tunnel.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_step(t: Option<&mut AeroTunnel>, steps: u32) -> AeroStatus {
     call("aero_tunnel_step", || {
@@ -104,7 +105,7 @@ pub extern "C" fn aero_tunnel_step(t: Option<&mut AeroTunnel>, steps: u32) -> Ae
 /// Clears the stepped simulation, the metrics and the heat map (heights are kept).
 ///
 /// @param t the tunnel.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`.
+/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. One thread at a time per tunnel.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_reset(t: Option<&mut AeroTunnel>) -> AeroStatus {
     call("aero_tunnel_reset", || {
@@ -118,7 +119,8 @@ pub extern "C" fn aero_tunnel_reset(t: Option<&mut AeroTunnel>) -> AeroStatus {
 ///
 /// @param t   the tunnel.
 /// @param out receives the metrics.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written). May run on several
+///         threads at once, but not alongside a call that changes the same tunnel.
 #[no_mangle]
 pub extern "C" fn aero_metrics(
     t: Option<&AeroTunnel>,
@@ -140,7 +142,8 @@ pub extern "C" fn aero_metrics(
 /// @param capacity length of `xyz` in floats (3 per particle).
 /// @param count    receives the number of particles (not floats).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (t or count NULL),
-///         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched).
+///         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
+///         a call that changes the same tunnel.
 ///
 /// # Safety
 /// `xyz` must be NULL or point to `capacity` writable floats.
@@ -171,7 +174,7 @@ pub unsafe extern "C" fn aero_tunnel_particles(
 /// @param out buffer of `len` floats.
 /// @param len its length, at least `nx * ny` (extra elements are left as they are).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
-///         written).
+///         written). Not alongside a call that changes the same tunnel.
 ///
 /// # Safety
 /// `out` must be NULL or point to `len` writable floats.
@@ -188,7 +191,8 @@ pub unsafe extern "C" fn aero_tunnel_heatmap(
     })
 }
 
-/// Releases a tunnel. NULL is a no-op.
+/// Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
+/// calls on the same tunnel.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_free(t: Option<Box<AeroTunnel>>) {
     call_value((), || drop(t))
