@@ -4,11 +4,13 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod car;
 mod evaluate;
 mod export_onnx;
 mod reproduce;
 mod rl_check;
 mod train;
+pub mod tunnel_args;
 mod voxelize;
 
 /// Optimise vehicle shapes in a voxel wind tunnel.
@@ -70,7 +72,26 @@ pub type CliResult = std::result::Result<(), CliError>;
 
 /// Entry point of the `aero` binary.
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(err) if err.use_stderr() => {
+            // One line naming the flag; the usage text is one `--help` away.
+            let text = err.render().to_string();
+            let message: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("tip:"))
+                .collect();
+            let message = message.join(" ");
+            eprintln!(
+                "aero: {} (see 'aero --help')",
+                message.trim_start_matches("error: ")
+            );
+            return ExitCode::from(2);
+        }
+        Err(err) => err.exit(),
+    };
     let result = match cli.command {
         Command::Evaluate(args) => evaluate::run(args),
         Command::Train(args) => train::run(args),

@@ -1,0 +1,97 @@
+//! Where a command's car comes from: a preset, a height-map PNG or a mesh.
+
+use std::path::PathBuf;
+
+use super::CliError;
+use crate::model::{heightmap, VoxelModel, PRESETS};
+
+/// The car of a command: exactly one of `--car`, `--heightmap`, `--mesh`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct CarArgs {
+    /// Built-in car: f1, duesen-bayern or corvette-c8.
+    #[arg(long, required_unless_present_any = ["heightmap", "mesh"], conflicts_with_all = ["heightmap", "mesh"])]
+    pub car: Option<String>,
+    /// Height-map PNG (8- or 16-bit grayscale; pixel x height scale = column height).
+    #[arg(long, conflicts_with = "mesh")]
+    pub heightmap: Option<PathBuf>,
+    /// Triangle mesh (.obj or .stl), voxelised with aero's axes (Z up, front towards -X).
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// Column width for --heightmap / --mesh, m (default: the PNG's aero:voxel_size chunk; for
+    /// a mesh, what makes the car --nx columns long).
+    #[arg(long)]
+    pub voxel_size: Option<f32>,
+    /// Metres per pixel value for --heightmap (default: the aero:height_scale chunk, else the
+    /// voxel size).
+    #[arg(long)]
+    pub height_scale: Option<f32>,
+    /// Columns along the car for --car and --mesh.
+    #[arg(long, default_value_t = 256)]
+    pub nx: usize,
+}
+
+impl CarArgs {
+    /// Builds or loads the model, naming the flag of any bad value.
+    pub fn load(&self) -> Result<VoxelModel, CliError> {
+        for (flag, value) in [
+            ("--voxel-size", self.voxel_size),
+            ("--height-scale", self.height_scale),
+        ] {
+            if let Some(v) = value {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(CliError::usage(format!(
+                        "{flag}: must be a positive number of metres, got {v}"
+                    )));
+                }
+            }
+        }
+        if let Some(name) = &self.car {
+            if !PRESETS.contains(&name.as_str()) {
+                return Err(CliError::usage(format!(
+                    "--car: unknown car '{name}'; choose one of {}",
+                    PRESETS.join(", ")
+                )));
+            }
+            return VoxelModel::preset(name, self.nx).map_err(|e| flag_error("--nx", e));
+        }
+        if let Some(path) = &self.heightmap {
+            return Ok(heightmap::load_png(
+                path,
+                self.voxel_size,
+                self.height_scale,
+            )?);
+        }
+        if let Some(path) = &self.mesh {
+            let mesh = crate::model::mesh::load_mesh(path)?;
+            let options = crate::model::mesh::MeshOptions {
+                nx: self.nx,
+                voxel_size: self.voxel_size,
+                ..crate::model::mesh::MeshOptions::default()
+            };
+            let (model, _) = crate::model::mesh::voxelize(&mesh, &options)?;
+            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+            return Ok(model.with_name(name.unwrap_or_else(|| "mesh".into())));
+        }
+        Err(CliError::usage("give one of --car, --heightmap or --mesh"))
+    }
+
+    /// A short name for reports: the preset name or the file name.
+    pub fn label(&self) -> String {
+        if let Some(name) = &self.car {
+            return name.clone();
+        }
+        self.heightmap
+            .as_ref()
+            .or(self.mesh.as_ref())
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
+    }
+}
+
+/// An invalid-argument error re-worded to name `flag`; other errors pass through.
+pub fn flag_error(flag: &str, err: crate::Error) -> CliError {
+    match err {
+        crate::Error::InvalidArgument(m) => CliError::usage(format!("{flag}: {m}")),
+        other => other.into(),
+    }
+}

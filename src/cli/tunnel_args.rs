@@ -1,0 +1,161 @@
+//! Wind-tunnel flags shared by the commands that run the tunnel, layered over defaults and
+//! an optional TOML file.
+
+use std::path::{Path, PathBuf};
+
+use super::CliError;
+use crate::tunnel::{Solver, Surface, TunnelDef};
+
+/// Tunnel settings; each flag overrides the same field of `--config`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct TunnelArgs {
+    /// Air speed, mph (10..120).
+    #[arg(long, allow_negative_numbers = true)]
+    pub speed_mph: Option<f32>,
+    /// Particles per burst.
+    #[arg(long)]
+    pub particles: Option<u32>,
+    /// Bursts per evaluation.
+    #[arg(long)]
+    pub bursts: Option<u32>,
+    /// Particle radius, m (0 = points).
+    #[arg(long, allow_negative_numbers = true)]
+    pub radius: Option<f32>,
+    /// Restitution of wall contacts, 0..1.
+    #[arg(long, allow_negative_numbers = true)]
+    pub restitution: Option<f32>,
+    /// Tangential friction of wall contacts, 0..1.
+    #[arg(long, allow_negative_numbers = true)]
+    pub friction: Option<f32>,
+    /// Turbulence intensity, fraction of the air speed, 0..1.
+    #[arg(long, allow_negative_numbers = true)]
+    pub jitter: Option<f32>,
+    /// Yaw of the oncoming flow, degrees (-45..45).
+    #[arg(long, allow_negative_numbers = true)]
+    pub yaw_deg: Option<f32>,
+    /// Surface: voxel (paper's cubes) or smooth (bilinear).
+    #[arg(long, value_parser = parse_surface)]
+    pub surface: Option<Surface>,
+    /// Solver: free (independent particles) or collisional (particles collide).
+    #[arg(long, value_parser = parse_solver)]
+    pub solver: Option<Solver>,
+    /// Seed of the particle streams.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (0 = all cores); results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<u32>,
+    /// TOML file with tunnel fields (top level or under [tunnel]); flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+fn parse_surface(text: &str) -> Result<Surface, String> {
+    match text {
+        "voxel" => Ok(Surface::Voxel),
+        "smooth" => Ok(Surface::Smooth),
+        _ => Err(format!("'{text}' is not a surface; use voxel or smooth")),
+    }
+}
+
+fn parse_solver(text: &str) -> Result<Solver, String> {
+    match text {
+        "free" => Ok(Solver::Free),
+        "collisional" => Ok(Solver::Collisional),
+        _ => Err(format!("'{text}' is not a solver; use free or collisional")),
+    }
+}
+
+/// Reads a `TunnelDef` from TOML: the `[tunnel]` table if there is one, else the top level.
+pub fn load_tunnel_config(path: &Path) -> Result<TunnelDef, CliError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| CliError::from(crate::Error::io(path, e)))?;
+    let value: toml::Table = text
+        .parse()
+        .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;
+    let table = match value.get("tunnel") {
+        Some(toml::Value::Table(t)) => t.clone(),
+        _ => value,
+    };
+    table
+        .try_into()
+        .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))
+}
+
+impl TunnelArgs {
+    /// Defaults, then `--config`, then the flags; validated, naming the flag at fault.
+    pub fn to_def(&self) -> Result<TunnelDef, CliError> {
+        let mut def = match &self.config {
+            Some(path) => load_tunnel_config(path)?,
+            None => TunnelDef::default(),
+        };
+        if let Err(err) = def.validate() {
+            return Err(CliError::usage(format!(
+                "--config {}: {}",
+                self.config
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+                err
+            )));
+        }
+        let flags: [(&str, Option<f32>, &mut f32); 6] = [
+            // (flag, value, field)
+            ("--speed-mph", self.speed_mph, &mut def.air_speed_mph),
+            ("--radius", self.radius, &mut def.particle_radius),
+            ("--restitution", self.restitution, &mut def.restitution),
+            ("--friction", self.friction, &mut def.friction),
+            ("--jitter", self.jitter, &mut def.jitter),
+            ("--yaw-deg", self.yaw_deg, &mut def.yaw_deg),
+        ];
+        for (_, value, field) in flags {
+            if let Some(v) = value {
+                *field = v;
+            }
+        }
+        if let Some(v) = self.particles {
+            def.particles = v;
+        }
+        if let Some(v) = self.bursts {
+            def.bursts = v;
+        }
+        if let Some(v) = self.surface {
+            def.surface = v;
+        }
+        if let Some(v) = self.solver {
+            def.solver = v;
+        }
+        if let Some(v) = self.seed {
+            def.seed = v;
+        }
+        if let Some(v) = self.threads {
+            def.threads = v;
+        }
+        def.validate().map_err(|err| {
+            let text = err.to_string();
+            let text = text.trim_start_matches("invalid argument: ");
+            let flag = FIELD_FLAGS
+                .iter()
+                .find(|(field, _)| text.starts_with(field))
+                .map(|(_, flag)| *flag)
+                .unwrap_or("--config");
+            CliError::usage(format!("{flag}: {text}"))
+        })?;
+        Ok(def)
+    }
+}
+
+/// `TunnelDef` field → the flag that sets it (for error messages).
+const FIELD_FLAGS: [(&str, &str); 11] = [
+    ("air_speed_mph", "--speed-mph"),
+    ("particles", "--particles"),
+    ("bursts", "--bursts"),
+    ("particle_radius", "--radius"),
+    ("restitution", "--restitution"),
+    ("friction", "--friction"),
+    ("jitter", "--jitter"),
+    ("yaw_deg", "--yaw-deg"),
+    ("air_density", "--config"),
+    ("base_cycle_count", "--config"),
+    ("time_step", "--config"),
+];

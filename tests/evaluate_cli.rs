@@ -1,0 +1,184 @@
+//! `aero evaluate` as a user runs it: JSON keys, readable output, bad flags → exit code 2.
+
+use std::process::Command;
+
+fn aero(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_aero"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+const METRIC_KEYS: [&str; 16] = [
+    "drag_force",
+    "lift_force",
+    "side_force",
+    "drag_force_stderr",
+    "drag_coefficient",
+    "frontal_area",
+    "kinetic_energy",
+    "kinetic_energy_ratio",
+    "collision_count",
+    "collisions",
+    "particles_emitted",
+    "particles_hit",
+    "particles_exited",
+    "particles_absorbed",
+    "heightmap_sum",
+    "simulated_time",
+];
+
+#[test]
+fn json_has_every_metric_and_the_speed() {
+    for car in ["f1", "duesen-bayern", "corvette-c8"] {
+        let out = aero(&[
+            "evaluate",
+            "--car",
+            car,
+            "--nx",
+            "64",
+            "--particles",
+            "5000",
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for key in METRIC_KEYS.iter().chain(["particles_per_second"].iter()) {
+            assert!(v.get(*key).is_some(), "{car}: missing {key} in {v}");
+        }
+        assert!(v["drag_force"].as_f64().unwrap() > 0.0);
+        assert_eq!(v["particles_emitted"].as_u64().unwrap(), 5000 * 4);
+    }
+}
+
+#[test]
+fn flags_reach_the_tunnel_and_the_heat_map_is_written() {
+    let dir = std::env::temp_dir().join(format!("aero-eval-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let heat = dir.join("heat.png");
+    let slow = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--nx",
+        "64",
+        "--particles",
+        "4000",
+        "--speed-mph",
+        "30",
+        "--json",
+    ]);
+    let fast = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--nx",
+        "64",
+        "--particles",
+        "4000",
+        "--speed-mph",
+        "60",
+        "--surface",
+        "smooth",
+        "--jitter",
+        "0.1",
+        "--yaw-deg",
+        "-5",
+        "--radius",
+        "0.01",
+        "--heatmap",
+        heat.to_str().unwrap(),
+        "--json",
+    ]);
+    let drag = |o: &std::process::Output| {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["drag_force"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(drag(&fast) > 2.0 * drag(&slow));
+    assert_eq!(&std::fs::read(&heat).unwrap()[..4], b"\x89PNG");
+    let table = aero(&[
+        "evaluate",
+        "--car",
+        "corvette-c8",
+        "--nx",
+        "48",
+        "--particles",
+        "2000",
+    ]);
+    let text = String::from_utf8(table.stdout).unwrap();
+    assert!(text.contains("drag_force") && text.contains(" N"), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_values_exit_2_naming_the_flag() {
+    for (args, flag) in [
+        (vec!["--car", "f1", "--speed-mph", "500"], "--speed-mph"),
+        (vec!["--car", "f1", "--speed-mph", "0"], "--speed-mph"),
+        (vec!["--car", "f1", "--radius", "-1"], "--radius"),
+        (vec!["--car", "f1", "--restitution", "2"], "--restitution"),
+        (vec!["--car", "f1", "--surface", "lumpy"], "--surface"),
+        (vec!["--car", "f1", "--solver", "magic"], "--solver"),
+        (vec!["--car", "f1", "--particles", "0"], "--particles"),
+        (vec!["--car", "bus"], "--car"),
+        (vec!["--car", "f1", "--nx", "3"], "--nx"),
+        (vec!["--heightmap", "/nonexistent/car.png"], "car.png"),
+        (
+            vec!["--car", "f1", "--config", "/nonexistent/x.toml"],
+            "x.toml",
+        ),
+    ] {
+        let mut full = vec!["evaluate"];
+        full.extend(args.iter());
+        let out = aero(&full);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_ne!(out.status.code(), Some(0), "{args:?}");
+        assert!(err.contains(flag), "{args:?}: {err}");
+        if flag.starts_with("--") {
+            assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        }
+        assert_eq!(err.trim().lines().count(), 1, "one-line message: {err}");
+    }
+}
+
+#[test]
+fn config_file_sets_fields_and_flags_override_it() {
+    let dir = std::env::temp_dir().join(format!("aero-eval-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tunnel.toml");
+    std::fs::write(
+        &cfg,
+        "[tunnel]\nparticles = 3000\nbursts = 2\nair_speed_mph = 40\n",
+    )
+    .unwrap();
+    let out = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--nx",
+        "48",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--bursts",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["particles_emitted"].as_u64(), Some(9000));
+    std::fs::write(&cfg, "partikles = 3\n").unwrap();
+    let out = aero(&["evaluate", "--car", "f1", "--config", cfg.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("partikles"));
+    std::fs::remove_dir_all(&dir).ok();
+}
