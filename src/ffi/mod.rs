@@ -59,7 +59,6 @@ mod tunnel;
 // Trained policies (native and ONNX Runtime).
 mod policy;
 
-#[allow(unused_imports)] // for the exports that take names and paths
 pub(crate) use args::{c_path, c_str};
 pub(crate) use args::{input_slice, into_handle, required, write_buffer};
 pub use boundary::aero_last_error;
