@@ -110,9 +110,13 @@ impl Stepped {
             fates[k - 1] == Fate::Flying
         });
         if contact_radius > 0.0 {
-            self.pair_contacts +=
-                self.collider
-                    .resolve(&mut self.particles, contact_radius, scene.restitution);
+            self.pair_contacts += self.collider.resolve(
+                &mut self.particles,
+                contact_radius,
+                scene.restitution,
+                (scene.min.y, scene.max.y),
+                (scene.min.z, scene.max.z),
+            );
         }
         self.time += dt;
         if self.particles.is_empty() {
