@@ -232,8 +232,16 @@ fn units_and_scale_convert_to_metres() {
 
 #[test]
 fn sphere_matches_the_analytic_top_profile() {
+    // The finer sphere has enough triangles to be split into several BVH slabs across y.
+    for (segments, rings) in [(96, 48), (320, 160)] {
+        check_sphere(segments, rings);
+    }
+}
+
+fn check_sphere(segments: usize, rings: usize) {
     let r = 1.0f32;
-    let mesh = uv_sphere([3.0, 1.0, -2.0], r, 96, 48);
+    let mesh = uv_sphere([3.0, 1.0, -2.0], r, segments, rings);
+    assert_eq!(mesh.indices.len(), 2 * segments * (rings - 1));
     let (model, _) = voxelize(&mesh, &options(66)).unwrap();
     let dx = model.voxel_size();
     let (cx, cy) = (model.nx() as f32 / 2.0, model.ny() as f32 / 2.0);
@@ -502,7 +510,7 @@ fn raw_triangle_input_is_checked() {
 
 #[test]
 fn result_does_not_depend_on_the_thread_count() {
-    let mesh = uv_sphere([0.0, 0.0, 0.0], 1.0, 64, 32);
+    let mesh = uv_sphere([0.0, 0.0, 0.0], 1.0, 256, 128);
     let opts = MeshOptions {
         supersample: 2,
         reduce: Reduce::Mean,

@@ -139,8 +139,7 @@ pub fn voxelize_triangles(
         .iter()
         .map(|p| Vector::new(p[0], p[1], p[2]))
         .collect();
-    let trimesh = TriMesh::new(vertices, good)
-        .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))?;
+    let slabs = Slabs::build(vertices, &good, lo[1], extent[1])?;
 
     let k = options.supersample;
     let ray_z = hi[2] + extent[2].max(1.0);
@@ -157,7 +156,9 @@ pub fn voxelize_triangles(
                         x_mid + (i as f64 - nx as f64 / 2.0 + (a as f64 + 0.5) / k as f64) * dxd;
                     let y =
                         y_mid + (j as f64 - ny as f64 / 2.0 + (b as f64 + 0.5) / k as f64) * dxd;
-                    let h = cast_down(&trimesh, x, y, ray_z, max_toi)
+                    let h = slabs
+                        .mesh_at(y as f32)
+                        .and_then(|mesh| cast_down(mesh, x, y, ray_z, max_toi))
                         .map(|z| (z - z_floor).max(0.0))
                         .unwrap_or(0.0);
                     best = best.max(h);
@@ -184,6 +185,76 @@ pub fn voxelize_triangles(
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok((model, report))
+}
+
+/// Triangles per BVH slab; fixed so the split (and so every result) is the same for any
+/// thread count.
+const TRIANGLES_PER_SLAB: usize = 25_000;
+/// Most slabs a mesh is split into.
+const MAX_SLABS: usize = 16;
+
+/// The mesh split into slabs across y, one parry3d `TriMesh` (with its BVH) each, built in
+/// parallel. A triangle belongs to every slab its y-range touches, so the slab holding a
+/// ray's y holds every triangle the vertical ray can meet.
+struct Slabs {
+    meshes: Vec<Option<TriMesh>>,
+    count: usize,
+    y_lo: f32,
+    slab_width: f32,
+}
+
+impl Slabs {
+    fn build(
+        vertices: Vec<Vector>,
+        triangles: &[[u32; 3]],
+        y_lo: f32,
+        width: f32,
+    ) -> Result<Slabs> {
+        let count = triangles
+            .len()
+            .div_ceil(TRIANGLES_PER_SLAB)
+            .clamp(1, MAX_SLABS);
+        let mut slabs = Slabs {
+            meshes: Vec::new(),
+            count,
+            y_lo,
+            slab_width: width / count as f32,
+        };
+        let mut members: Vec<Vec<[u32; 3]>> = vec![Vec::new(); count];
+        for t in triangles {
+            let ys = t.map(|k| vertices[k as usize].y);
+            let first = slabs.index(ys[0].min(ys[1]).min(ys[2]));
+            let last = slabs.index(ys[0].max(ys[1]).max(ys[2]));
+            for slab in &mut members[first..=last] {
+                slab.push(*t);
+            }
+        }
+        slabs.meshes = members
+            .into_par_iter()
+            .map(|m| {
+                if m.is_empty() {
+                    return Ok(None);
+                }
+                TriMesh::new(vertices.clone(), m)
+                    .map(Some)
+                    .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(slabs)
+    }
+
+    fn index(&self, y: f32) -> usize {
+        let s = ((y - self.y_lo) / self.slab_width).floor();
+        if s.is_nan() || s < 0.0 {
+            0
+        } else {
+            (s as usize).min(self.count - 1)
+        }
+    }
+
+    fn mesh_at(&self, y: f32) -> Option<&TriMesh> {
+        self.meshes.get(self.index(y)).and_then(|m| m.as_ref())
+    }
 }
 
 fn check_options(options: &MeshOptions) -> Result<()> {
@@ -297,4 +368,42 @@ fn cast_down(mesh: &TriMesh, x: f64, y: f64, ray_z: f32, max_toi: f32) -> Option
     let wc = ((b[0] - a[0]) * (y - a[1]) - (x - a[0]) * (b[1] - a[1])) / det;
     let z = a[2] + wb * (b[2] - a[2]) + wc * (c[2] - a[2]);
     Some(z.clamp(z_lo, z_hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_triangle_under_a_ray_is_in_its_slab() {
+        // A strip of thin triangles across y, some spanning several slabs.
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        for k in 0..60_000u32 {
+            let y0 = (k % 997) as f32 * 0.01;
+            let span = if k % 7 == 0 { 3.0 } else { 0.02 };
+            let base = vertices.len() as u32;
+            vertices.push(Vector::new(k as f32, y0, 0.0));
+            vertices.push(Vector::new(k as f32 + 0.5, y0 + span, 0.0));
+            vertices.push(Vector::new(k as f32, y0 + span, 1.0));
+            triangles.push([base, base + 1, base + 2]);
+        }
+        let width = 9.96 + 3.0;
+        let slabs = Slabs::build(vertices.clone(), &triangles, 0.0, width).unwrap();
+        assert!(slabs.count > 1);
+        for probe in 0..100 {
+            let y = probe as f32 * width / 100.0;
+            let mesh = slabs.mesh_at(y).unwrap();
+            let held: std::collections::HashSet<[u32; 3]> =
+                mesh.indices().iter().copied().collect();
+            for t in &triangles {
+                let ys = t.map(|k| vertices[k as usize].y);
+                if ys.iter().copied().fold(f32::MAX, f32::min) <= y
+                    && ys.iter().copied().fold(f32::MIN, f32::max) >= y
+                {
+                    assert!(held.contains(t), "triangle {t:?} missing at y = {y}");
+                }
+            }
+        }
+    }
 }
