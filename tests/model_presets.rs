@@ -164,3 +164,30 @@ fn preset_errors_are_clear() {
         }
     }
 }
+
+#[test]
+fn height_limits_and_column_bounds() {
+    let m = VoxelModel::from_heights(3, 2, 0.5, vec![0.0, 1.0, 0.5, 0.5, 0.0, 1.5]).unwrap();
+    assert!(m.height_limits().is_none());
+    assert_eq!(m.column_bounds(2, 1), ([1.0, 0.5, 0.0], [1.5, 1.0, 1.5]));
+    let lower = vec![0.0; 6];
+    let upper = vec![2.0; 6];
+    let limited = m
+        .clone()
+        .with_height_limits(lower.clone(), upper.clone())
+        .unwrap();
+    assert_eq!(
+        limited.height_limits(),
+        Some((lower.as_slice(), upper.as_slice()))
+    );
+    assert!(m
+        .clone()
+        .with_height_limits(vec![0.0; 5], upper.clone())
+        .is_err());
+    assert!(m
+        .clone()
+        .with_height_limits(vec![3.0; 6], upper.clone())
+        .is_err());
+    assert!(m.clone().with_height_limits(vec![-1.0; 6], upper).is_err());
+    assert!(m.with_height_limits(lower, vec![f32::NAN; 6]).is_err());
+}

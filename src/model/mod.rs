@@ -31,6 +31,8 @@ pub struct VoxelModel {
     heights: Vec<f32>,
     /// Which columns an optimiser may change, `[ny][nx]`.
     editable: Vec<bool>,
+    /// Optional per-column height limits `(lower, upper)`, m, `[ny][nx]` each.
+    limits: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl VoxelModel {
@@ -69,6 +71,7 @@ impl VoxelModel {
             voxel_size,
             heights,
             editable,
+            limits: None,
         })
     }
 
@@ -91,6 +94,51 @@ impl VoxelModel {
         }
         self.editable = editable;
         Ok(self)
+    }
+
+    /// Sets per-column height limits, m (`[ny][nx]` each): an optimiser keeps column `k`
+    /// within `lower[k]..=upper[k]`. Errors on a length mismatch, a negative or non-finite
+    /// limit, or `lower > upper` (naming the first bad column).
+    pub fn with_height_limits(mut self, lower: Vec<f32>, upper: Vec<f32>) -> Result<Self> {
+        let n = self.heights.len();
+        if lower.len() != n || upper.len() != n {
+            return Err(Error::invalid(format!(
+                "height limits have {} and {} values, expected {n} ({} x {})",
+                lower.len(),
+                upper.len(),
+                self.nx,
+                self.ny
+            )));
+        }
+        check_heights(&lower, self.nx)?;
+        check_heights(&upper, self.nx)?;
+        if let Some(k) = (0..n).find(|&k| lower[k] > upper[k]) {
+            return Err(Error::invalid(format!(
+                "height limits at column (i={}, j={}): lower {} m > upper {} m",
+                k % self.nx,
+                k / self.nx,
+                lower[k],
+                upper[k]
+            )));
+        }
+        self.limits = Some((lower, upper));
+        Ok(self)
+    }
+
+    /// Per-column height limits `(lower, upper)`, m, if set.
+    pub fn height_limits(&self) -> Option<(&[f32], &[f32])> {
+        self.limits
+            .as_ref()
+            .map(|(lo, hi)| (lo.as_slice(), hi.as_slice()))
+    }
+
+    /// Axis-aligned box of column `(i, j)`, m: `([x0, y0, 0], [x1, y1, h])`.
+    pub fn column_bounds(&self, i: usize, j: usize) -> ([f32; 3], [f32; 3]) {
+        let dx = self.voxel_size;
+        (
+            [i as f32 * dx, j as f32 * dx, 0.0],
+            [(i + 1) as f32 * dx, (j + 1) as f32 * dx, self.height(i, j)],
+        )
     }
 
     /// Name of the model (preset name, file stem or "custom").
