@@ -82,6 +82,27 @@ fn sixteen_bit_round_trip_is_exact_with_chunks() {
 }
 
 #[test]
+fn nearly_whole_heights_are_stored_as_voxel_counts() {
+    let dx = 0.1f32;
+    // Heights reached by repeated steps carry float noise; they still store as whole voxels.
+    let mut h = 0.0f32;
+    let heights: Vec<f32> = (0..6)
+        .map(|_| {
+            h += dx;
+            h
+        })
+        .collect();
+    let model = VoxelModel::from_heights(3, 2, dx, heights.clone()).unwrap();
+    let path = temp("nearly-whole.png");
+    save_png(&model, &path).unwrap();
+    let back = load_png(&path, None, None).unwrap();
+    for (k, (&a, &b)) in back.heights().iter().zip(&heights).enumerate() {
+        assert_eq!(a, (k + 1) as f32 * dx);
+        assert!((a - b).abs() < 1e-5);
+    }
+}
+
+#[test]
 fn fractional_heights_round_trip_within_the_16_bit_step() {
     let heights: Vec<f32> = (0..40).map(|k| 0.0137 * k as f32).collect();
     let model = VoxelModel::from_heights(8, 5, 0.05, heights).unwrap();

@@ -441,6 +441,14 @@ fn broken_files_give_clear_errors() {
     std::fs::write(&nan, "v 0 0 0\nv nan 0 0\nv 0 1 1\nf 1 2 3\n").unwrap();
     expect_format(&nan, "non-finite");
 
+    // OBJ files cut off in the middle of a vertex or a face.
+    let cut_vertex = temp("cut-vertex.obj");
+    std::fs::write(&cut_vertex, "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\nv 0.5 0.").unwrap();
+    expect_format(&cut_vertex, "OBJ");
+    let cut_face = temp("cut-face.obj");
+    std::fs::write(&cut_face, "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2").unwrap();
+    expect_format(&cut_face, "no triangles");
+
     let bad_index = temp("bad-index.obj");
     std::fs::write(&bad_index, "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 9\n").unwrap();
     assert!(matches!(load_mesh(&bad_index), Err(Error::Format { .. })));

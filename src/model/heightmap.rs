@@ -79,14 +79,16 @@ pub fn load_png(
 
 /// Saves `model` as a 16-bit grayscale PNG with both text chunks.
 ///
-/// When every height is a whole number of voxels (and the tallest fits in 16 bits) the height
-/// scale is the voxel size, so such heights load back bit for bit; otherwise the scale spreads
-/// the tallest column over the full 16-bit range (resolution `max height / 65535`).
+/// When every height is a whole number of voxels (within 1e-4 voxel, and the tallest fits in
+/// 16 bits) the height scale is the voxel size and pixels count voxels, so such heights load
+/// back as exactly `k · voxel_size`; otherwise the scale spreads the tallest column over the
+/// full 16-bit range (resolution `max height / 65535`).
 pub fn save_png(model: &VoxelModel, path: &Path) -> Result<()> {
     let dx = model.voxel_size();
+    // Whole voxels up to float noise (heights edited in steps of dx may be off by an ulp).
     let whole = model.heights().iter().all(|&h| {
-        let v = (h / dx).round();
-        v <= u16::MAX as f32 && v * dx == h
+        let v = h / dx;
+        v.round() <= u16::MAX as f32 && (v - v.round()).abs() <= 1e-4
     });
     let scale = if whole || model.max_height() == 0.0 {
         dx
