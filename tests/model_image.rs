@@ -3,7 +3,9 @@
 use std::fs::File;
 use std::path::PathBuf;
 
-use aero::model::image::{save_heatmap_png, save_heights_png, upscale_factor, viridis};
+use aero::model::image::{
+    save_heatmap_png, save_heatmap_png_with, save_heights_png, upscale_factor, viridis, HeatScale,
+};
 use aero::model::VoxelModel;
 
 fn temp(name: &str) -> PathBuf {
@@ -82,4 +84,20 @@ fn heights_picture_writes_for_every_preset() {
         let centre = ((h / 2) * w + w / 2) * 3;
         assert_ne!(&px[centre..centre + 3], &[225, 225, 225]);
     }
+}
+
+#[test]
+fn log_scale_lifts_the_faint_tail() {
+    let values = [0.0, 1.0, 10.0, 1000.0];
+    let (lin, log) = (temp("lin.png"), temp("log.png"));
+    save_heatmap_png_with(&lin, 4, 1, &values, HeatScale::Linear).unwrap();
+    save_heatmap_png_with(&log, 4, 1, &values, HeatScale::Log).unwrap();
+    let (w, _, a) = read_rgb(&lin);
+    let (_, _, b) = read_rgb(&log);
+    let s = w / 4;
+    let px = |p: &[u8], i: usize| [p[i * s * 3], p[i * s * 3 + 1], p[i * s * 3 + 2]];
+    assert_eq!(px(&a, 2), viridis(10.0 / 1000.0));
+    assert_eq!(px(&b, 2), viridis(11.0f32.ln() / 1001.0f32.ln()));
+    assert_eq!(px(&b, 0), viridis(0.0));
+    assert_eq!(px(&b, 3), viridis(1.0));
 }

@@ -49,11 +49,34 @@ pub fn viridis(t: f32) -> [u8; 3] {
     rgb
 }
 
-/// Saves a per-column field (`[ny][nx]`, e.g. collisions per column) as a colour PNG.
-///
-/// Linear scale: 0 (or the minimum, if negative) is dark purple, the maximum bright yellow;
-/// an all-zero field is drawn in the low colour. Values must be finite.
+/// How field values map onto the colour map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeatScale {
+    /// Linear from 0 (or the minimum, if negative) to the maximum.
+    #[default]
+    Linear,
+    /// `ln(1 + v − low)` over `ln(1 + max − low)`: shows the faint tail of skewed fields
+    /// such as collision counts next to a few hot columns.
+    Log,
+}
+
+/// Saves a per-column field (`[ny][nx]`, e.g. collisions per column) as a colour PNG on a
+/// linear scale (see [`save_heatmap_png_with`]).
 pub fn save_heatmap_png(path: &Path, nx: usize, ny: usize, values: &[f32]) -> Result<()> {
+    save_heatmap_png_with(path, nx, ny, values, HeatScale::Linear)
+}
+
+/// Saves a per-column field as a colour PNG on the chosen scale.
+///
+/// The low end (0, or the minimum if negative) is dark purple, the maximum bright yellow;
+/// an all-zero field is drawn in the low colour. Values must be finite.
+pub fn save_heatmap_png_with(
+    path: &Path,
+    nx: usize,
+    ny: usize,
+    values: &[f32],
+    scale: HeatScale,
+) -> Result<()> {
     check_grid(nx, ny, values.len())?;
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
         return Err(Error::invalid(format!(
@@ -65,10 +88,16 @@ pub fn save_heatmap_png(path: &Path, nx: usize, ny: usize, values: &[f32]) -> Re
     }
     let low = values.iter().copied().fold(0.0f32, f32::min);
     let high = values.iter().copied().fold(low, f32::max);
-    let span = high - low;
+    let map = |v: f32| -> f32 {
+        match scale {
+            HeatScale::Linear => v - low,
+            HeatScale::Log => (v - low).ln_1p(),
+        }
+    };
+    let span = map(high);
     let colours: Vec<[u8; 3]> = values
         .iter()
-        .map(|&v| viridis(if span > 0.0 { (v - low) / span } else { 0.0 }))
+        .map(|&v| viridis(if span > 0.0 { map(v) / span } else { 0.0 }))
         .collect();
     write_rgb(path, nx, ny, &colours)
 }

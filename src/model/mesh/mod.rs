@@ -263,3 +263,52 @@ impl Default for MeshOptions {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const AXES: [Axis; 6] = [
+        Axis::PosX,
+        Axis::NegX,
+        Axis::PosY,
+        Axis::NegY,
+        Axis::PosZ,
+        Axis::NegZ,
+    ];
+
+    #[test]
+    fn every_perpendicular_pair_is_a_proper_rotation() {
+        let mut count = 0;
+        for forward in AXES {
+            for up in AXES {
+                let Ok(o) = Orientation::new(forward, up) else {
+                    continue;
+                };
+                count += 1;
+                let m = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].map(|e| o.to_aero(e));
+                // Columns are the images of the file axes; determinant +1 means no mirroring.
+                let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                    - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                    + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+                assert_eq!(det, 1.0, "{o:?}");
+                // The nose direction goes to −x, up to +z.
+                assert_eq!(o.to_aero(forward.vector()), [-1.0, 0.0, 0.0]);
+                assert_eq!(o.to_aero(up.vector()), [0.0, 0.0, 1.0]);
+            }
+        }
+        assert_eq!(count, 24);
+    }
+
+    #[test]
+    fn names_parse() {
+        for a in AXES {
+            assert_eq!(a.to_string().parse::<Axis>().unwrap(), a);
+        }
+        assert_eq!("X".parse::<Axis>().unwrap(), Axis::PosX);
+        assert!("w".parse::<Axis>().is_err());
+        assert_eq!("cm".parse::<Unit>().unwrap().metres(), 0.01);
+        assert!("km".parse::<Unit>().is_err());
+        assert_eq!("mean".parse::<Reduce>().unwrap(), Reduce::Mean);
+    }
+}
