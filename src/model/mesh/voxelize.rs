@@ -119,18 +119,21 @@ pub fn voxelize_triangles(
         Some(v) => v,
         None => extent[0] / (options.nx - 2 * margin) as f32,
     };
-    let inner_x = match options.voxel_size {
-        Some(_) => ((extent[0] / dx - 1e-4).ceil() as usize).max(1),
-        None => options.nx - 2 * margin,
+    // Column counts in f64 first, so absurd ratios are reported rather than overflowing.
+    let columns_x = match options.voxel_size {
+        Some(_) => (extent[0] as f64 / dx as f64 - 1e-4).ceil().max(1.0),
+        None => (options.nx - 2 * margin) as f64,
     };
-    let inner_y = ((extent[1] / dx).round() as usize).max(1);
-    let (nx, ny) = (inner_x + 2 * margin, inner_y + 2 * margin);
-    if nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE {
+    let columns_y = (extent[1] as f64 / dx as f64).round().max(1.0);
+    let limit = (MAX_GRID_SIDE - 2 * margin) as f64;
+    if columns_x > limit || columns_y > limit {
         return Err(Error::invalid(format!(
-            "a {:.3} x {:.3} m mesh at {dx} m columns needs {nx} x {ny} columns, over the {MAX_GRID_SIDE} limit",
-            extent[0], extent[1]
+            "a {:.3} x {:.3} m mesh at {dx} m columns needs {} x {} columns plus margins, over the {MAX_GRID_SIDE} limit",
+            extent[0], extent[1], columns_x, columns_y
         )));
     }
+    let (inner_x, inner_y) = (columns_x as usize, columns_y as usize);
+    let (nx, ny) = (inner_x + 2 * margin, inner_y + 2 * margin);
 
     let x_mid = 0.5 * (lo[0] as f64 + hi[0] as f64);
     let y_mid = 0.5 * (lo[1] as f64 + hi[1] as f64);
