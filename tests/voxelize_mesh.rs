@@ -37,7 +37,7 @@ fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> Mesh {
         indices.push([q[0], q[1], q[2]]);
         indices.push([q[0], q[2], q[3]]);
     }
-    Mesh { vertices, indices }
+    Mesh::new(vertices, indices)
 }
 
 /// A UV sphere of radius `r` centred at `c`.
@@ -68,7 +68,7 @@ fn uv_sphere(c: [f32; 3], r: f32, segments: usize, rings: usize) -> Mesh {
             indices.push([at(ring, s), at(ring + 1, s + 1), at(ring + 1, s)]);
         }
     }
-    Mesh { vertices, indices }
+    Mesh::new(vertices, indices)
 }
 
 /// A wedge pointing forward (low nose at x = 0 rising to the tail at x = 3) with a fin on the
@@ -106,10 +106,10 @@ fn wedge_aero() -> Mesh {
 }
 
 fn with_vertices(mesh: &Mesh, f: impl Fn([f32; 3]) -> [f32; 3]) -> Mesh {
-    Mesh {
-        vertices: mesh.vertices.iter().map(|&p| f(p)).collect(),
-        indices: mesh.indices.clone(),
-    }
+    Mesh::new(
+        mesh.vertices.iter().map(|&p| f(p)).collect(),
+        mesh.indices.clone(),
+    )
 }
 
 fn write_obj(mesh: &Mesh, path: &Path) {
@@ -272,6 +272,7 @@ fn exported_presets_voxelise_back_to_the_same_heights() {
             let path = temp(&format!("roundtrip-{name}-{nx}.obj"));
             obj::save_obj(&model, &path).unwrap();
             let mesh = load_mesh(&path).unwrap();
+            assert_eq!(mesh.orientation, Some(Orientation::AERO_OBJ));
             let opts = MeshOptions {
                 orientation: Orientation::AERO_OBJ,
                 ..options(nx)
@@ -296,6 +297,32 @@ fn exported_presets_voxelise_back_to_the_same_heights() {
             }
         }
     }
+}
+
+#[test]
+fn exported_obj_loads_back_upright_without_options() {
+    let model = VoxelModel::preset("corvette-c8", 256).unwrap();
+    let voxels = |m: &VoxelModel| -> Vec<u32> {
+        m.heights()
+            .iter()
+            .map(|h| (h / m.voxel_size()).round() as u32)
+            .collect()
+    };
+    for up in [obj::ObjUp::Y, obj::ObjUp::Z] {
+        let path = temp(&format!("upright-{up:?}.obj"));
+        obj::save_obj_with(&model, &path, up).unwrap();
+        let back = VoxelModel::load(&path, 0.0).unwrap();
+        assert_eq!((back.nx(), back.ny()), (256, model.ny()), "{up:?}");
+        assert_eq!(voxels(&back), voxels(&model), "{up:?}");
+    }
+    // Files without the comment are read in aero axes; a bad preset name is a format error.
+    let bad = temp("bad-orientation.obj");
+    std::fs::write(
+        &bad,
+        "# aero-orientation: sideways\nv 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n",
+    )
+    .unwrap();
+    expect_format(&bad, "aero-orientation");
 }
 
 #[test]

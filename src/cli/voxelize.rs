@@ -34,7 +34,8 @@ pub struct Args {
     )]
     pub up: Option<Axis>,
     /// Axis convention of the tool the mesh comes from: blender (Z up, front -Y), unity (Y up,
-    /// front +Z), aero (Z up, front -X) or aero-obj (files from --obj).
+    /// front +Z), aero (Z up, front -X) or aero-obj (files from --obj). Default: the axes the
+    /// file records (aero's OBJ export does), else aero.
     #[arg(long, value_parser = Orientation::preset)]
     pub from: Option<Orientation>,
     /// Uniform scale applied after the unit conversion.
@@ -111,8 +112,14 @@ pub fn options(args: &Args) -> Result<MeshOptions, CliError> {
 
 /// Runs `aero voxelize`.
 pub fn run(args: Args) -> CliResult {
-    let options = options(&args)?;
+    let mut options = options(&args)?;
     let loaded = mesh::load_mesh(&args.mesh)?;
+    // Files that record their axes (aero's own OBJ export) need no orientation flags.
+    if args.from.is_none() && args.forward.is_none() {
+        if let Some(recorded) = loaded.orientation {
+            options.orientation = recorded;
+        }
+    }
     let (model, report) = mesh::voxelize(&loaded, &options)?;
     let model = model.with_name(crate::model::file_stem(&args.mesh));
     heightmap::save_png(&model, &args.out)?;

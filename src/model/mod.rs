@@ -223,7 +223,9 @@ impl VoxelModel {
     /// Loads a model from a file, by extension (or PNG signature when the extension is
     /// unknown): a `.png` height map (`voxel_size` in m, 0 = from the `aero:voxel_size` chunk),
     /// or an `.obj` / `.stl` mesh voxelised with [`mesh::MeshOptions::default`] (`voxel_size`
-    /// is then the column width in m; 0 = chosen so the car spans 256 columns).
+    /// is then the column width in m; 0 = chosen so the car spans 256 columns). Meshes are
+    /// read in aero axes (Z up, front towards −X) unless the file records its orientation
+    /// (OBJ files written by [`obj::save_obj`] do), so an exported model loads back upright.
     pub fn load(path: &Path, voxel_size: f32) -> Result<VoxelModel> {
         if !(voxel_size.is_finite() && voxel_size >= 0.0) {
             return Err(Error::invalid(format!(
@@ -241,6 +243,7 @@ impl VoxelModel {
                 let mesh = mesh::load_mesh(path)?;
                 let options = mesh::MeshOptions {
                     voxel_size: given,
+                    orientation: mesh.orientation.unwrap_or_default(),
                     ..mesh::MeshOptions::default()
                 };
                 let (model, _) = mesh::voxelize(&mesh, &options)?;

@@ -50,6 +50,11 @@ fn write_obj(model: &VoxelModel, up: ObjUp, out: &mut impl Write) -> std::io::Re
         model.nx(),
         model.ny()
     )?;
+    let preset = match up {
+        ObjUp::Y => "aero-obj",
+        ObjUp::Z => "aero",
+    };
+    writeln!(out, "{} {preset}", super::mesh::ORIENTATION_COMMENT)?;
     match up {
         ObjUp::Y => writeln!(
             out,

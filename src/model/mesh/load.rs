@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
-use super::Mesh;
+use super::{Mesh, Orientation, ORIENTATION_COMMENT};
 use crate::{Error, Result};
 
 /// Loads a triangle mesh from an `.obj` or `.stl` file (by extension; an unknown extension is
@@ -50,7 +50,10 @@ fn load_obj(path: &Path) -> Result<Mesh> {
     // Materials are irrelevant to the shape; a missing .mtl file is not an error.
     let (models, _materials) = tobj::load_obj(path, &options)
         .map_err(|e| Error::format(path, format!("not a readable OBJ file ({e})")))?;
-    let mut mesh = Mesh::default();
+    let mut mesh = Mesh {
+        orientation: orientation_comment(path)?,
+        ..Mesh::default()
+    };
     for model in &models {
         let m = &model.mesh;
         if m.positions.len() % 3 != 0 {
@@ -83,6 +86,27 @@ fn load_obj(path: &Path) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// The orientation preset named by an `# aero-orientation: NAME` line among the leading
+/// comments of an OBJ file, if any.
+fn orientation_comment(path: &Path) -> Result<Option<Orientation>> {
+    use std::io::BufRead;
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    for line in BufReader::new(file).lines().take(16) {
+        let Ok(line) = line else {
+            break;
+        };
+        if let Some(name) = line.trim().strip_prefix(ORIENTATION_COMMENT) {
+            return Orientation::preset(name)
+                .map(Some)
+                .map_err(|e| Error::format(path, format!("bad {ORIENTATION_COMMENT} line: {e}")));
+        }
+        if !line.starts_with('#') && !line.trim().is_empty() {
+            break;
+        }
+    }
+    Ok(None)
+}
+
 fn load_stl(path: &Path) -> Result<Mesh> {
     check_binary_stl_size(path)?;
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
@@ -95,6 +119,7 @@ fn load_stl(path: &Path) -> Result<Mesh> {
     let mut mesh = Mesh {
         vertices: indexed.vertices.iter().map(|v| v.0).collect(),
         indices: Vec::with_capacity(indexed.faces.len()),
+        orientation: None,
     };
     for face in &indexed.faces {
         let mut t = [0u32; 3];

@@ -29,7 +29,24 @@ pub struct Mesh {
     pub vertices: Vec<[f32; 3]>,
     /// Triangles as indices into `vertices`.
     pub indices: Vec<[u32; 3]>,
+    /// Axes recorded in the file by aero's own OBJ export (a `# aero-orientation: NAME`
+    /// comment line), so such files voxelise upright without options; `None` otherwise.
+    pub orientation: Option<Orientation>,
 }
+
+impl Mesh {
+    /// A mesh from vertices and triangles, with no recorded orientation.
+    pub fn new(vertices: Vec<[f32; 3]>, indices: Vec<[u32; 3]>) -> Mesh {
+        Mesh {
+            vertices,
+            indices,
+            orientation: None,
+        }
+    }
+}
+
+/// Comment prefix with which OBJ files record their orientation preset.
+pub const ORIENTATION_COMMENT: &str = "# aero-orientation:";
 
 /// A signed coordinate axis of the mesh file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -35,7 +35,9 @@ pub struct VoxelizeReport {
     pub seconds: f64,
 }
 
-/// Voxelises a loaded mesh (see the module documentation of [`crate::model::mesh`]).
+/// Voxelises a loaded mesh (see the module documentation of [`crate::model::mesh`]) with
+/// `options.orientation` (the mesh's own recorded orientation is not consulted here; callers
+/// choose, as [`crate::model::VoxelModel::load`] and `aero voxelize` do).
 pub fn voxelize(mesh: &Mesh, options: &MeshOptions) -> Result<(VoxelModel, VoxelizeReport)> {
     voxelize_triangles(&mesh.vertices, &mesh.indices, options)
 }
@@ -55,6 +57,7 @@ pub fn voxelize_triangles(
     let mesh = Mesh {
         vertices: vertices.to_vec(),
         indices: indices.to_vec(),
+        orientation: None,
     };
     check_mesh(&mesh).map_err(Error::invalid)?;
 
