@@ -3,6 +3,23 @@
 //! Column `(i, j)` (i along the car, j across it) covers `[i·dx, (i+1)·dx) × [j·dx, (j+1)·dx)`
 //! and rises from the floor `z = 0` to its height. Heights are stored row-major `[ny][nx]` in
 //! metres. A model is read-only once built and may be shared between threads.
+//!
+//! Sources: the built-in presets ([`VoxelModel::preset`], [`PRESETS`]), height-map PNGs
+//! ([`heightmap`]), OBJ/STL meshes ([`mesh`]) or any of these by file ([`VoxelModel::load`]).
+//! Outputs: height-map PNGs, OBJ meshes ([`obj`]) and colour pictures ([`image`]).
+//!
+//! ```
+//! use aero::model::{heightmap, VoxelModel};
+//!
+//! let car = VoxelModel::preset("f1", 128)?;
+//! assert_eq!(car.nx(), 128);
+//! let path = std::env::temp_dir().join(format!("aero-doc-f1-{}.png", std::process::id()));
+//! heightmap::save_png(&car, &path)?; // 16-bit, voxel size and height scale in text chunks
+//! let back = heightmap::load_png(&path, None, None)?;
+//! assert_eq!(back.heights(), car.heights());
+//! # std::fs::remove_file(&path).ok();
+//! # Ok::<(), aero::Error>(())
+//! ```
 
 use std::path::Path;
 

@@ -51,11 +51,17 @@ pub const ORIENTATION_COMMENT: &str = "# aero-orientation:";
 /// A signed coordinate axis of the mesh file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Axis {
+    /// +X of the file.
     PosX,
+    /// −X of the file.
     NegX,
+    /// +Y of the file.
     PosY,
+    /// −Y of the file.
     NegY,
+    /// +Z of the file.
     PosZ,
+    /// −Z of the file.
     NegZ,
 }
 
@@ -191,9 +197,12 @@ impl Default for Orientation {
 /// Length unit of the mesh file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Unit {
+    /// `m`.
     #[default]
     Metre,
+    /// `cm`.
     Centimetre,
+    /// `mm`.
     Millimetre,
 }
 
