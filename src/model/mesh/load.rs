@@ -36,7 +36,7 @@ pub fn load_mesh(path: &Path) -> Result<Mesh> {
             }
         }
     };
-    check_mesh(&mesh).map_err(|message| Error::format(path, message))?;
+    check_mesh(&mesh.vertices, &mesh.indices).map_err(|message| Error::format(path, message))?;
     Ok(mesh)
 }
 
@@ -172,24 +172,25 @@ fn check_binary_stl_size(path: &Path) -> Result<()> {
 }
 
 /// Checks a mesh for what no voxeliser can work with; returns the problem as text.
-pub(super) fn check_mesh(mesh: &Mesh) -> std::result::Result<(), String> {
-    if mesh.indices.is_empty() {
+pub(super) fn check_mesh(
+    vertices: &[[f32; 3]],
+    indices: &[[u32; 3]],
+) -> std::result::Result<(), String> {
+    if indices.is_empty() {
         return Err("mesh contains no triangles".to_string());
     }
-    if let Some(k) = mesh
-        .vertices
+    if let Some(k) = vertices
         .iter()
         .position(|v| !v.iter().all(|c| c.is_finite()))
     {
         return Err(format!(
             "vertex {} has a non-finite coordinate {:?}",
             k + 1,
-            mesh.vertices[k]
+            vertices[k]
         ));
     }
-    let n = mesh.vertices.len();
-    if let Some(t) = mesh
-        .indices
+    let n = vertices.len();
+    if let Some(t) = indices
         .iter()
         .position(|t| t.iter().any(|&k| k as usize >= n))
     {

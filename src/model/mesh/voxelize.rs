@@ -54,24 +54,18 @@ pub fn voxelize_triangles(
 ) -> Result<(VoxelModel, VoxelizeReport)> {
     let start = Instant::now();
     check_options(options)?;
-    let mesh = Mesh {
-        vertices: vertices.to_vec(),
-        indices: indices.to_vec(),
-        orientation: None,
-    };
-    check_mesh(&mesh).map_err(Error::invalid)?;
+    check_mesh(vertices, indices).map_err(Error::invalid)?;
 
     // Into aero axes and metres.
     let factor = options.scale * options.unit.metres();
-    let points: Vec<[f32; 3]> = mesh
-        .vertices
+    let points: Vec<[f32; 3]> = vertices
         .iter()
         .map(|&p| {
             let q = options.orientation.to_aero(p);
             [q[0] * factor, q[1] * factor, q[2] * factor]
         })
         .collect();
-    let used = used_vertices(&points, &mesh.indices);
+    let used = used_vertices(&points, indices);
     let (lo, hi) = bounds(&points, &used);
     if let Some(c) = lo
         .iter()
@@ -102,17 +96,16 @@ pub fn voxelize_triangles(
     // Drop degenerate triangles (repeated vertex, or zero area relative to the model size).
     let scale = extent[0].max(extent[1]).max(extent[2]) as f64;
     let area_floor = 1e-12 * scale * scale;
-    let good: Vec<[u32; 3]> = mesh
-        .indices
+    let good: Vec<[u32; 3]> = indices
         .iter()
         .copied()
         .filter(|t| !is_degenerate(&points, t, area_floor))
         .collect();
-    let degenerate = mesh.indices.len() - good.len();
+    let degenerate = indices.len() - good.len();
     if good.is_empty() {
         return Err(Error::invalid(format!(
             "all {} triangles are degenerate",
-            mesh.indices.len()
+            indices.len()
         )));
     }
 
@@ -186,7 +179,7 @@ pub fn voxelize_triangles(
         length: extent[0],
         width: extent[1],
         height: extent[2],
-        triangles: mesh.indices.len(),
+        triangles: indices.len(),
         degenerate_triangles: degenerate,
         seconds: start.elapsed().as_secs_f64(),
     };
