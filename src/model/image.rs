@@ -103,7 +103,8 @@ pub fn save_heatmap_png_with(
 }
 
 /// Saves a shaded colour picture of the model's heights: viridis by height (0 to the tallest
-/// column), lit from the upper left so steps and slopes show, empty columns light gray.
+/// column), lit from the upper left so steps and slopes show; non-editable columns (the
+/// presets' tyres) dark gray, empty columns light gray.
 pub fn save_heights_png(model: &VoxelModel, path: &Path) -> Result<()> {
     let (nx, ny) = (model.nx(), model.ny());
     let heights = model.heights();
@@ -130,7 +131,13 @@ pub fn save_heights_png(model: &VoxelModel, path: &Path) -> Result<()> {
             let light = [-0.5f32, -0.5, 0.707];
             let lambert = ((n[0] * light[0] + n[1] * light[1] + n[2] * light[2]) / norm).max(0.0);
             let shade = 0.45 + 0.55 * lambert / 0.707f32.max(1e-6);
-            let base = viridis(if top > 0.0 { h / top } else { 0.0 });
+            // Fixed (non-editable) parts such as the presets' tyres in dark gray.
+            let fixed = !model.editable()[j as usize * nx + i as usize];
+            let base = if fixed {
+                [70, 70, 74]
+            } else {
+                viridis(if top > 0.0 { h / top } else { 0.0 })
+            };
             colours
                 .push(base.map(|c| (c as f32 * shade.min(1.15)).round().clamp(0.0, 255.0) as u8));
         }
