@@ -35,7 +35,9 @@ pub struct VoxelizeReport {
     pub seconds: f64,
 }
 
-/// Voxelises a loaded mesh (see the module documentation of [`crate::model::mesh`]).
+/// Voxelises a loaded mesh (see the module documentation of [`crate::model::mesh`]) with
+/// `options.orientation` (the mesh's own recorded orientation is not consulted here; callers
+/// choose, as [`crate::model::VoxelModel::load`] and `aero voxelize` do).
 pub fn voxelize(mesh: &Mesh, options: &MeshOptions) -> Result<(VoxelModel, VoxelizeReport)> {
     voxelize_triangles(&mesh.vertices, &mesh.indices, options)
 }
@@ -52,23 +54,18 @@ pub fn voxelize_triangles(
 ) -> Result<(VoxelModel, VoxelizeReport)> {
     let start = Instant::now();
     check_options(options)?;
-    let mesh = Mesh {
-        vertices: vertices.to_vec(),
-        indices: indices.to_vec(),
-    };
-    check_mesh(&mesh).map_err(Error::invalid)?;
+    check_mesh(vertices, indices).map_err(Error::invalid)?;
 
     // Into aero axes and metres.
     let factor = options.scale * options.unit.metres();
-    let points: Vec<[f32; 3]> = mesh
-        .vertices
+    let points: Vec<[f32; 3]> = vertices
         .iter()
         .map(|&p| {
             let q = options.orientation.to_aero(p);
             [q[0] * factor, q[1] * factor, q[2] * factor]
         })
         .collect();
-    let used = used_vertices(&points, &mesh.indices);
+    let used = used_vertices(&points, indices);
     let (lo, hi) = bounds(&points, &used);
     if let Some(c) = lo
         .iter()
@@ -99,17 +96,16 @@ pub fn voxelize_triangles(
     // Drop degenerate triangles (repeated vertex, or zero area relative to the model size).
     let scale = extent[0].max(extent[1]).max(extent[2]) as f64;
     let area_floor = 1e-12 * scale * scale;
-    let good: Vec<[u32; 3]> = mesh
-        .indices
+    let good: Vec<[u32; 3]> = indices
         .iter()
         .copied()
         .filter(|t| !is_degenerate(&points, t, area_floor))
         .collect();
-    let degenerate = mesh.indices.len() - good.len();
+    let degenerate = indices.len() - good.len();
     if good.is_empty() {
         return Err(Error::invalid(format!(
             "all {} triangles are degenerate",
-            mesh.indices.len()
+            indices.len()
         )));
     }
 
@@ -119,18 +115,21 @@ pub fn voxelize_triangles(
         Some(v) => v,
         None => extent[0] / (options.nx - 2 * margin) as f32,
     };
-    let inner_x = match options.voxel_size {
-        Some(_) => ((extent[0] / dx - 1e-4).ceil() as usize).max(1),
-        None => options.nx - 2 * margin,
+    // Column counts in f64 first, so absurd ratios are reported rather than overflowing.
+    let columns_x = match options.voxel_size {
+        Some(_) => (extent[0] as f64 / dx as f64 - 1e-4).ceil().max(1.0),
+        None => (options.nx - 2 * margin) as f64,
     };
-    let inner_y = ((extent[1] / dx).round() as usize).max(1);
-    let (nx, ny) = (inner_x + 2 * margin, inner_y + 2 * margin);
-    if nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE {
+    let columns_y = (extent[1] as f64 / dx as f64).round().max(1.0);
+    let limit = (MAX_GRID_SIDE - 2 * margin) as f64;
+    if columns_x > limit || columns_y > limit {
         return Err(Error::invalid(format!(
-            "a {:.3} x {:.3} m mesh at {dx} m columns needs {nx} x {ny} columns, over the {MAX_GRID_SIDE} limit",
-            extent[0], extent[1]
+            "a {:.3} x {:.3} m mesh at {dx} m columns needs {} x {} columns plus margins, over the {MAX_GRID_SIDE} limit",
+            extent[0], extent[1], columns_x, columns_y
         )));
     }
+    let (inner_x, inner_y) = (columns_x as usize, columns_y as usize);
+    let (nx, ny) = (inner_x + 2 * margin, inner_y + 2 * margin);
 
     let x_mid = 0.5 * (lo[0] as f64 + hi[0] as f64);
     let y_mid = 0.5 * (lo[1] as f64 + hi[1] as f64);
@@ -139,8 +138,7 @@ pub fn voxelize_triangles(
         .iter()
         .map(|p| Vector::new(p[0], p[1], p[2]))
         .collect();
-    let trimesh = TriMesh::new(vertices, good)
-        .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))?;
+    let slabs = Slabs::build(vertices, &good, lo[1], extent[1])?;
 
     let k = options.supersample;
     let ray_z = hi[2] + extent[2].max(1.0);
@@ -157,7 +155,9 @@ pub fn voxelize_triangles(
                         x_mid + (i as f64 - nx as f64 / 2.0 + (a as f64 + 0.5) / k as f64) * dxd;
                     let y =
                         y_mid + (j as f64 - ny as f64 / 2.0 + (b as f64 + 0.5) / k as f64) * dxd;
-                    let h = cast_down(&trimesh, x, y, ray_z, max_toi)
+                    let h = slabs
+                        .mesh_at(y as f32)
+                        .and_then(|mesh| cast_down(mesh, x, y, ray_z, max_toi))
                         .map(|z| (z - z_floor).max(0.0))
                         .unwrap_or(0.0);
                     best = best.max(h);
@@ -179,11 +179,81 @@ pub fn voxelize_triangles(
         length: extent[0],
         width: extent[1],
         height: extent[2],
-        triangles: mesh.indices.len(),
+        triangles: indices.len(),
         degenerate_triangles: degenerate,
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok((model, report))
+}
+
+/// Triangles per BVH slab; fixed so the split (and so every result) is the same for any
+/// thread count.
+const TRIANGLES_PER_SLAB: usize = 25_000;
+/// Most slabs a mesh is split into.
+const MAX_SLABS: usize = 16;
+
+/// The mesh split into slabs across y, one parry3d `TriMesh` (with its BVH) each, built in
+/// parallel. A triangle belongs to every slab its y-range touches, so the slab holding a
+/// ray's y holds every triangle the vertical ray can meet.
+struct Slabs {
+    meshes: Vec<Option<TriMesh>>,
+    count: usize,
+    y_lo: f32,
+    slab_width: f32,
+}
+
+impl Slabs {
+    fn build(
+        vertices: Vec<Vector>,
+        triangles: &[[u32; 3]],
+        y_lo: f32,
+        width: f32,
+    ) -> Result<Slabs> {
+        let count = triangles
+            .len()
+            .div_ceil(TRIANGLES_PER_SLAB)
+            .clamp(1, MAX_SLABS);
+        let mut slabs = Slabs {
+            meshes: Vec::new(),
+            count,
+            y_lo,
+            slab_width: width / count as f32,
+        };
+        let mut members: Vec<Vec<[u32; 3]>> = vec![Vec::new(); count];
+        for t in triangles {
+            let ys = t.map(|k| vertices[k as usize].y);
+            let first = slabs.index(ys[0].min(ys[1]).min(ys[2]));
+            let last = slabs.index(ys[0].max(ys[1]).max(ys[2]));
+            for slab in &mut members[first..=last] {
+                slab.push(*t);
+            }
+        }
+        slabs.meshes = members
+            .into_par_iter()
+            .map(|m| {
+                if m.is_empty() {
+                    return Ok(None);
+                }
+                TriMesh::new(vertices.clone(), m)
+                    .map(Some)
+                    .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(slabs)
+    }
+
+    fn index(&self, y: f32) -> usize {
+        let s = ((y - self.y_lo) / self.slab_width).floor();
+        if s.is_nan() || s < 0.0 {
+            0
+        } else {
+            (s as usize).min(self.count - 1)
+        }
+    }
+
+    fn mesh_at(&self, y: f32) -> Option<&TriMesh> {
+        self.meshes.get(self.index(y)).and_then(|m| m.as_ref())
+    }
 }
 
 fn check_options(options: &MeshOptions) -> Result<()> {
@@ -297,4 +367,42 @@ fn cast_down(mesh: &TriMesh, x: f64, y: f64, ray_z: f32, max_toi: f32) -> Option
     let wc = ((b[0] - a[0]) * (y - a[1]) - (x - a[0]) * (b[1] - a[1])) / det;
     let z = a[2] + wb * (b[2] - a[2]) + wc * (c[2] - a[2]);
     Some(z.clamp(z_lo, z_hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_triangle_under_a_ray_is_in_its_slab() {
+        // A strip of thin triangles across y, some spanning several slabs.
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        for k in 0..60_000u32 {
+            let y0 = (k % 997) as f32 * 0.01;
+            let span = if k % 7 == 0 { 3.0 } else { 0.02 };
+            let base = vertices.len() as u32;
+            vertices.push(Vector::new(k as f32, y0, 0.0));
+            vertices.push(Vector::new(k as f32 + 0.5, y0 + span, 0.0));
+            vertices.push(Vector::new(k as f32, y0 + span, 1.0));
+            triangles.push([base, base + 1, base + 2]);
+        }
+        let width = 9.96 + 3.0;
+        let slabs = Slabs::build(vertices.clone(), &triangles, 0.0, width).unwrap();
+        assert!(slabs.count > 1);
+        for probe in 0..100 {
+            let y = probe as f32 * width / 100.0;
+            let mesh = slabs.mesh_at(y).unwrap();
+            let held: std::collections::HashSet<[u32; 3]> =
+                mesh.indices().iter().copied().collect();
+            for t in &triangles {
+                let ys = t.map(|k| vertices[k as usize].y);
+                if ys.iter().copied().fold(f32::MAX, f32::min) <= y
+                    && ys.iter().copied().fold(f32::MIN, f32::max) >= y
+                {
+                    assert!(held.contains(t), "triangle {t:?} missing at y = {y}");
+                }
+            }
+        }
+    }
 }
