@@ -3,6 +3,23 @@
 //! Column `(i, j)` (i along the car, j across it) covers `[i·dx, (i+1)·dx) × [j·dx, (j+1)·dx)`
 //! and rises from the floor `z = 0` to its height. Heights are stored row-major `[ny][nx]` in
 //! metres. A model is read-only once built and may be shared between threads.
+//!
+//! Sources: the built-in presets ([`VoxelModel::preset`], [`PRESETS`]), height-map PNGs
+//! ([`heightmap`]), OBJ/STL meshes ([`mesh`]) or any of these by file ([`VoxelModel::load`]).
+//! Outputs: height-map PNGs, OBJ meshes ([`obj`]) and colour pictures ([`image`]).
+//!
+//! ```
+//! use aero::model::{heightmap, VoxelModel};
+//!
+//! let car = VoxelModel::preset("f1", 128)?;
+//! assert_eq!(car.nx(), 128);
+//! let path = std::env::temp_dir().join(format!("aero-doc-f1-{}.png", std::process::id()));
+//! heightmap::save_png(&car, &path)?; // 16-bit, voxel size and height scale in text chunks
+//! let back = heightmap::load_png(&path, None, None)?;
+//! assert_eq!(back.heights(), car.heights());
+//! # std::fs::remove_file(&path).ok();
+//! # Ok::<(), aero::Error>(())
+//! ```
 
 use std::path::Path;
 
@@ -31,6 +48,8 @@ pub struct VoxelModel {
     heights: Vec<f32>,
     /// Which columns an optimiser may change, `[ny][nx]`.
     editable: Vec<bool>,
+    /// Optional per-column height limits `(lower, upper)`, m, `[ny][nx]` each.
+    limits: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl VoxelModel {
@@ -69,6 +88,7 @@ impl VoxelModel {
             voxel_size,
             heights,
             editable,
+            limits: None,
         })
     }
 
@@ -91,6 +111,51 @@ impl VoxelModel {
         }
         self.editable = editable;
         Ok(self)
+    }
+
+    /// Sets per-column height limits, m (`[ny][nx]` each): an optimiser keeps column `k`
+    /// within `lower[k]..=upper[k]`. Errors on a length mismatch, a negative or non-finite
+    /// limit, or `lower > upper` (naming the first bad column).
+    pub fn with_height_limits(mut self, lower: Vec<f32>, upper: Vec<f32>) -> Result<Self> {
+        let n = self.heights.len();
+        if lower.len() != n || upper.len() != n {
+            return Err(Error::invalid(format!(
+                "height limits have {} and {} values, expected {n} ({} x {})",
+                lower.len(),
+                upper.len(),
+                self.nx,
+                self.ny
+            )));
+        }
+        check_heights(&lower, self.nx)?;
+        check_heights(&upper, self.nx)?;
+        if let Some(k) = (0..n).find(|&k| lower[k] > upper[k]) {
+            return Err(Error::invalid(format!(
+                "height limits at column (i={}, j={}): lower {} m > upper {} m",
+                k % self.nx,
+                k / self.nx,
+                lower[k],
+                upper[k]
+            )));
+        }
+        self.limits = Some((lower, upper));
+        Ok(self)
+    }
+
+    /// Per-column height limits `(lower, upper)`, m, if set.
+    pub fn height_limits(&self) -> Option<(&[f32], &[f32])> {
+        self.limits
+            .as_ref()
+            .map(|(lo, hi)| (lo.as_slice(), hi.as_slice()))
+    }
+
+    /// Axis-aligned box of column `(i, j)`, m: `([x0, y0, 0], [x1, y1, h])`.
+    pub fn column_bounds(&self, i: usize, j: usize) -> ([f32; 3], [f32; 3]) {
+        let dx = self.voxel_size;
+        (
+            [i as f32 * dx, j as f32 * dx, 0.0],
+            [(i + 1) as f32 * dx, (j + 1) as f32 * dx, self.height(i, j)],
+        )
     }
 
     /// Name of the model (preset name, file stem or "custom").
@@ -175,7 +240,9 @@ impl VoxelModel {
     /// Loads a model from a file, by extension (or PNG signature when the extension is
     /// unknown): a `.png` height map (`voxel_size` in m, 0 = from the `aero:voxel_size` chunk),
     /// or an `.obj` / `.stl` mesh voxelised with [`mesh::MeshOptions::default`] (`voxel_size`
-    /// is then the column width in m; 0 = chosen so the car spans 256 columns).
+    /// is then the column width in m; 0 = chosen so the car spans 256 columns). Meshes are
+    /// read in aero axes (Z up, front towards −X) unless the file records its orientation
+    /// (OBJ files written by [`obj::save_obj`] do), so an exported model loads back upright.
     pub fn load(path: &Path, voxel_size: f32) -> Result<VoxelModel> {
         if !(voxel_size.is_finite() && voxel_size >= 0.0) {
             return Err(Error::invalid(format!(
@@ -193,6 +260,7 @@ impl VoxelModel {
                 let mesh = mesh::load_mesh(path)?;
                 let options = mesh::MeshOptions {
                     voxel_size: given,
+                    orientation: mesh.orientation.unwrap_or_default(),
                     ..mesh::MeshOptions::default()
                 };
                 let (model, _) = mesh::voxelize(&mesh, &options)?;
