@@ -48,6 +48,13 @@
 typedef struct AeroModel AeroModel;
 
 /**
+ * A policy for deterministic inference. One policy is used by one thread at a time (it
+ * keeps scratch buffers and, for recurrent ONNX models, memory); different policies may be
+ * used on different threads. Release it with `aero_policy_free`.
+ */
+typedef struct AeroPolicy AeroPolicy;
+
+/**
  * A wind tunnel around one car: its own copy of the heights, the last metrics, the heat
  * map and the live particles of the stepped simulation. Use one tunnel from one thread at
  * a time (different tunnels may run on different threads at once). Release it with
@@ -343,6 +350,68 @@ const char *aero_last_error(void);
 const char *aero_status_string(AeroStatus status);
 
 /**
+ * Builds one of the built-in procedural cars: `"f1"`, `"duesen-bayern"` or `"corvette-c8"`.
+ *
+ * @param name NUL-terminated UTF-8 preset name.
+ * @param nx   columns along the car, 16..2048 (the car fills the length with one empty
+ *             column at each end and side; the voxel size follows from the car's length).
+ * @param out  receives the new model on success (untouched on failure); free it with
+ *             `aero_model_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
+ *         listing the valid ones; non-UTF-8 name; nx out of range).
+ *         Thread-safe.
+ *
+ * # Safety
+ * `name` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_model_preset(const char *name, uint32_t nx, struct AeroModel **out);
+
+/**
+ * Loads a model from a file, chosen by extension: a `.png` height map (8- or 16-bit
+ * grayscale; pixel value x height scale = column height) or an `.obj` / `.stl` mesh
+ * (x = car length, y = width, z = up, metres), voxelised from above.
+ *
+ * @param path       NUL-terminated UTF-8 path.
+ * @param voxel_size column width, m; 0 = from the PNG's `aero:voxel_size` text chunk, or
+ *                   for a mesh chosen so that the car spans 256 columns.
+ * @param out        receives the new model on success (untouched on failure).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (non-UTF-8 or
+ *         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
+ *         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_model_load(const char *path, float voxel_size, struct AeroModel **out);
+
+/**
+ * Voxelises a triangle mesh given in memory (for example by a modelling tool's add-on)
+ * into a height map of `nx` columns along the car, one empty column kept at each end and
+ * side. Each column's height is the highest surface above its centre.
+ *
+ * @param vertices       `3 * vertex_count` floats: x, y, z of each vertex, m, with x the car
+ *                       length (flow direction), y its width and z up.
+ * @param vertex_count   number of vertices.
+ * @param indices        `3 * triangle_count` vertex indices, three per triangle.
+ * @param triangle_count number of triangles, >= 1.
+ * @param nx             columns along x including the margins, 4..8192.
+ * @param out            receives the new model on success (untouched on failure).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no triangles,
+ *         an index out of range, non-finite coordinates, a mesh flat in plan view or in
+ *         height, nx out of range). Thread-safe.
+ *
+ * # Safety
+ * `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
+ * to `3 * triangle_count` readable integers.
+ */
+AeroStatus aero_model_from_mesh(const float *vertices,
+                                size_t vertex_count,
+                                const uint32_t *indices,
+                                size_t triangle_count,
+                                uint32_t nx,
+                                struct AeroModel **out);
+
+/**
  * Builds a model from a row-major `[ny][nx]` array of column heights in metres.
  *
  * @param heights    `nx * ny` floats, m, finite and >= 0; copied, not kept.
@@ -429,7 +498,7 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
  * @param len     must equal `nx * ny` of the model the tunnel was made from.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
- *         mismatch, bad height; the tunnel is unchanged).
+ *         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
  *
  * # Safety
  * `heights` must be NULL or point to `len` readable floats.
@@ -443,7 +512,8 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  *
  * @param t the tunnel.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
- *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build).
+ *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
+ *         time per tunnel; the worker threads are the library's own.
  */
 AeroStatus aero_tunnel_run(struct AeroTunnel *t);
 
@@ -454,7 +524,7 @@ AeroStatus aero_tunnel_run(struct AeroTunnel *t);
  * @param t     the tunnel.
  * @param steps number of time steps (0 does nothing).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
- *         `AERO_ERROR_UNSUPPORTED`.
+ *         `AERO_ERROR_UNSUPPORTED`. One thread at a time per tunnel.
  */
 AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
 
@@ -462,7 +532,7 @@ AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
  * Clears the stepped simulation, the metrics and the heat map (heights are kept).
  *
  * @param t the tunnel.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. One thread at a time per tunnel.
  */
 AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
 
@@ -472,7 +542,8 @@ AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
  *
  * @param t   the tunnel.
  * @param out receives the metrics.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written). May run on several
+ *         threads at once, but not alongside a call that changes the same tunnel.
  */
 AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
 
@@ -486,7 +557,8 @@ AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
  * @param capacity length of `xyz` in floats (3 per particle).
  * @param count    receives the number of particles (not floats).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (t or count NULL),
- *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched).
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
+ *         a call that changes the same tunnel.
  *
  * # Safety
  * `xyz` must be NULL or point to `capacity` writable floats.
@@ -504,7 +576,7 @@ AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
  * @param out buffer of `len` floats.
  * @param len its length, at least `nx * ny` (extra elements are left as they are).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
- *         written).
+ *         written). Not alongside a call that changes the same tunnel.
  *
  * # Safety
  * `out` must be NULL or point to `len` writable floats.
@@ -512,9 +584,123 @@ AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
 AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t len);
 
 /**
- * Releases a tunnel. NULL is a no-op.
+ * Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
+ * calls on the same tunnel.
  */
 void aero_tunnel_free(struct AeroTunnel *t);
+
+/**
+ * Loads ONNX Runtime for ONNX policies. Optional: without it, the first `.onnx` load uses
+ * the library named by the environment variable `ORT_DYLIB_PATH`.
+ *
+ * @param library_path path of the ONNX Runtime shared library (`libonnxruntime.so.*`), or
+ *                     NULL to use `ORT_DYLIB_PATH`.
+ * @return `AERO_OK` (also when the same library is already loaded),
+ *         `AERO_ERROR_UNSUPPORTED` (no such file, not ONNX Runtime, too old, a different
+ *         library already loaded, or a build without ONNX Runtime support; the message names
+ *         the path tried), `AERO_ERROR_INVALID_ARGUMENT` (path not UTF-8). Thread-safe; one
+ *         ONNX Runtime per process.
+ *
+ * # Safety
+ * `library_path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_ort_init(const char *library_path);
+
+/**
+ * Loads a policy: `.safetensors` (saved by training; runs natively) or `.onnx` (a model with
+ * the Unity ML-Agents interface, e.g. exported by aero or by ML-Agents; runs in ONNX
+ * Runtime, see `aero_ort_init`). Other extensions are recognised by content.
+ *
+ * @param path policy file (UTF-8).
+ * @param out  receives the new policy on success (untouched on failure); free it with
+ *             `aero_policy_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO` (cannot read),
+ *         `AERO_ERROR_FORMAT` (corrupt or truncated file, not an ML-Agents policy),
+ *         `AERO_ERROR_UNSUPPORTED` (ONNX Runtime missing, unsupported model features such
+ *         as visual observations). Thread-safe.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_policy_load(const char *path, struct AeroPolicy **out);
+
+/**
+ * Observation and action lengths of a policy.
+ *
+ * @param p   the policy.
+ * @param obs receives the floats in one observation.
+ * @param act receives the floats in one action: continuous actions in [-1, 1], or one
+ *            chosen index per discrete branch (as a float).
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ */
+AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t *act);
+
+/**
+ * Deterministic actions: continuous `clamp(mean, -3, 3) / 3`, discrete the most likely
+ * index per branch (all actions allowed). Several observations may be passed at once
+ * (a batch, row after row). Recurrent ONNX policies carry their memory from call to call
+ * (per batch row; a change of batch size restarts it) until `aero_policy_reset`.
+ *
+ * @param p          the policy.
+ * @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
+ * @param obs_len    a positive multiple of the observation size.
+ * @param action     receives `batch` actions of the policy's action size.
+ * @param action_len exactly `batch * act` floats.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
+ *         not a multiple, action_len too long, NaN or infinite observation),
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
+ *         failure nothing is written and memory is unchanged. Not thread-safe per policy.
+ *
+ * # Safety
+ * `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to
+ * `action_len` writable floats.
+ */
+AeroStatus aero_policy_act(struct AeroPolicy *p,
+                           const float *obs,
+                           size_t obs_len,
+                           float *action,
+                           size_t action_len);
+
+/**
+ * Clears a policy's recurrent memory (start of a new episode). No-op for policies without
+ * memory.
+ *
+ * @param p the policy.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. Not thread-safe per policy.
+ */
+AeroStatus aero_policy_reset(struct AeroPolicy *p);
+
+/**
+ * Saves a native policy as safetensors (the format training writes), atomically.
+ *
+ * @param p    the policy.
+ * @param path file to write (UTF-8).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`,
+ *         `AERO_ERROR_UNSUPPORTED` (the policy was loaded from ONNX).
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_policy_save(const struct AeroPolicy *p, const char *path);
+
+/**
+ * Writes a policy as ONNX with the Unity ML-Agents model interface (version 3, opset 9,
+ * observation normaliser inside the graph). A policy loaded from ONNX writes its model file
+ * back unchanged.
+ *
+ * @param p    the policy.
+ * @param path file to write (UTF-8).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_policy_export_onnx(const struct AeroPolicy *p, const char *path);
+
+/**
+ * Releases a policy. NULL is a no-op.
+ */
+void aero_policy_free(struct AeroPolicy *p);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -37,7 +37,7 @@ fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> Mesh {
         indices.push([q[0], q[1], q[2]]);
         indices.push([q[0], q[2], q[3]]);
     }
-    Mesh { vertices, indices }
+    Mesh::new(vertices, indices)
 }
 
 /// A UV sphere of radius `r` centred at `c`.
@@ -68,7 +68,7 @@ fn uv_sphere(c: [f32; 3], r: f32, segments: usize, rings: usize) -> Mesh {
             indices.push([at(ring, s), at(ring + 1, s + 1), at(ring + 1, s)]);
         }
     }
-    Mesh { vertices, indices }
+    Mesh::new(vertices, indices)
 }
 
 /// A wedge pointing forward (low nose at x = 0 rising to the tail at x = 3) with a fin on the
@@ -106,10 +106,10 @@ fn wedge_aero() -> Mesh {
 }
 
 fn with_vertices(mesh: &Mesh, f: impl Fn([f32; 3]) -> [f32; 3]) -> Mesh {
-    Mesh {
-        vertices: mesh.vertices.iter().map(|&p| f(p)).collect(),
-        indices: mesh.indices.clone(),
-    }
+    Mesh::new(
+        mesh.vertices.iter().map(|&p| f(p)).collect(),
+        mesh.indices.clone(),
+    )
 }
 
 fn write_obj(mesh: &Mesh, path: &Path) {
@@ -232,8 +232,16 @@ fn units_and_scale_convert_to_metres() {
 
 #[test]
 fn sphere_matches_the_analytic_top_profile() {
+    // The finer sphere has enough triangles to be split into several BVH slabs across y.
+    for (segments, rings) in [(96, 48), (320, 160)] {
+        check_sphere(segments, rings);
+    }
+}
+
+fn check_sphere(segments: usize, rings: usize) {
     let r = 1.0f32;
-    let mesh = uv_sphere([3.0, 1.0, -2.0], r, 96, 48);
+    let mesh = uv_sphere([3.0, 1.0, -2.0], r, segments, rings);
+    assert_eq!(mesh.indices.len(), 2 * segments * (rings - 1));
     let (model, _) = voxelize(&mesh, &options(66)).unwrap();
     let dx = model.voxel_size();
     let (cx, cy) = (model.nx() as f32 / 2.0, model.ny() as f32 / 2.0);
@@ -264,6 +272,7 @@ fn exported_presets_voxelise_back_to_the_same_heights() {
             let path = temp(&format!("roundtrip-{name}-{nx}.obj"));
             obj::save_obj(&model, &path).unwrap();
             let mesh = load_mesh(&path).unwrap();
+            assert_eq!(mesh.orientation, Some(Orientation::AERO_OBJ));
             let opts = MeshOptions {
                 orientation: Orientation::AERO_OBJ,
                 ..options(nx)
@@ -288,6 +297,32 @@ fn exported_presets_voxelise_back_to_the_same_heights() {
             }
         }
     }
+}
+
+#[test]
+fn exported_obj_loads_back_upright_without_options() {
+    let model = VoxelModel::preset("corvette-c8", 256).unwrap();
+    let voxels = |m: &VoxelModel| -> Vec<u32> {
+        m.heights()
+            .iter()
+            .map(|h| (h / m.voxel_size()).round() as u32)
+            .collect()
+    };
+    for up in [obj::ObjUp::Y, obj::ObjUp::Z] {
+        let path = temp(&format!("upright-{up:?}.obj"));
+        obj::save_obj_with(&model, &path, up).unwrap();
+        let back = VoxelModel::load(&path, 0.0).unwrap();
+        assert_eq!((back.nx(), back.ny()), (256, model.ny()), "{up:?}");
+        assert_eq!(voxels(&back), voxels(&model), "{up:?}");
+    }
+    // Files without the comment are read in aero axes; a bad preset name is a format error.
+    let bad = temp("bad-orientation.obj");
+    std::fs::write(
+        &bad,
+        "# aero-orientation: sideways\nv 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n",
+    )
+    .unwrap();
+    expect_format(&bad, "aero-orientation");
 }
 
 #[test]
@@ -433,6 +468,14 @@ fn broken_files_give_clear_errors() {
     std::fs::write(&nan, "v 0 0 0\nv nan 0 0\nv 0 1 1\nf 1 2 3\n").unwrap();
     expect_format(&nan, "non-finite");
 
+    // OBJ files cut off in the middle of a vertex or a face.
+    let cut_vertex = temp("cut-vertex.obj");
+    std::fs::write(&cut_vertex, "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\nv 0.5 0.").unwrap();
+    expect_format(&cut_vertex, "OBJ");
+    let cut_face = temp("cut-face.obj");
+    std::fs::write(&cut_face, "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2").unwrap();
+    expect_format(&cut_face, "no triangles");
+
     let bad_index = temp("bad-index.obj");
     std::fs::write(&bad_index, "v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 9\n").unwrap();
     assert!(matches!(load_mesh(&bad_index), Err(Error::Format { .. })));
@@ -502,7 +545,7 @@ fn raw_triangle_input_is_checked() {
 
 #[test]
 fn result_does_not_depend_on_the_thread_count() {
-    let mesh = uv_sphere([0.0, 0.0, 0.0], 1.0, 64, 32);
+    let mesh = uv_sphere([0.0, 0.0, 0.0], 1.0, 256, 128);
     let opts = MeshOptions {
         supersample: 2,
         reduce: Reduce::Mean,

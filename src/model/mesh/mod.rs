@@ -29,16 +29,39 @@ pub struct Mesh {
     pub vertices: Vec<[f32; 3]>,
     /// Triangles as indices into `vertices`.
     pub indices: Vec<[u32; 3]>,
+    /// Axes recorded in the file by aero's own OBJ export (a `# aero-orientation: NAME`
+    /// comment line), so such files voxelise upright without options; `None` otherwise.
+    pub orientation: Option<Orientation>,
 }
+
+impl Mesh {
+    /// A mesh from vertices and triangles, with no recorded orientation.
+    pub fn new(vertices: Vec<[f32; 3]>, indices: Vec<[u32; 3]>) -> Mesh {
+        Mesh {
+            vertices,
+            indices,
+            orientation: None,
+        }
+    }
+}
+
+/// Comment prefix with which OBJ files record their orientation preset.
+pub const ORIENTATION_COMMENT: &str = "# aero-orientation:";
 
 /// A signed coordinate axis of the mesh file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Axis {
+    /// +X of the file.
     PosX,
+    /// −X of the file.
     NegX,
+    /// +Y of the file.
     PosY,
+    /// −Y of the file.
     NegY,
+    /// +Z of the file.
     PosZ,
+    /// −Z of the file.
     NegZ,
 }
 
@@ -174,9 +197,12 @@ impl Default for Orientation {
 /// Length unit of the mesh file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Unit {
+    /// `m`.
     #[default]
     Metre,
+    /// `cm`.
     Centimetre,
+    /// `mm`.
     Millimetre,
 }
 
@@ -261,5 +287,54 @@ impl Default for MeshOptions {
             reduce: Reduce::Max,
             margin: 1,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const AXES: [Axis; 6] = [
+        Axis::PosX,
+        Axis::NegX,
+        Axis::PosY,
+        Axis::NegY,
+        Axis::PosZ,
+        Axis::NegZ,
+    ];
+
+    #[test]
+    fn every_perpendicular_pair_is_a_proper_rotation() {
+        let mut count = 0;
+        for forward in AXES {
+            for up in AXES {
+                let Ok(o) = Orientation::new(forward, up) else {
+                    continue;
+                };
+                count += 1;
+                let m = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]].map(|e| o.to_aero(e));
+                // Columns are the images of the file axes; determinant +1 means no mirroring.
+                let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                    - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                    + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+                assert_eq!(det, 1.0, "{o:?}");
+                // The nose direction goes to −x, up to +z.
+                assert_eq!(o.to_aero(forward.vector()), [-1.0, 0.0, 0.0]);
+                assert_eq!(o.to_aero(up.vector()), [0.0, 0.0, 1.0]);
+            }
+        }
+        assert_eq!(count, 24);
+    }
+
+    #[test]
+    fn names_parse() {
+        for a in AXES {
+            assert_eq!(a.to_string().parse::<Axis>().unwrap(), a);
+        }
+        assert_eq!("X".parse::<Axis>().unwrap(), Axis::PosX);
+        assert!("w".parse::<Axis>().is_err());
+        assert_eq!("cm".parse::<Unit>().unwrap().metres(), 0.01);
+        assert!("km".parse::<Unit>().is_err());
+        assert_eq!("mean".parse::<Reduce>().unwrap(), Reduce::Mean);
     }
 }
