@@ -42,6 +42,12 @@
 #define AERO_VERSION_NUMBER (((AERO_VERSION_MAJOR * 1000000) + (AERO_VERSION_MINOR * 1000)) + AERO_VERSION_PATCH)
 
 /**
+ * A design environment around one car. Use one env from one thread at a time. Release it
+ * with `aero_env_free`.
+ */
+typedef struct AeroEnv AeroEnv;
+
+/**
  * A voxel car (height map). Immutable once built: one model may be used by many tunnels
  * on many threads at the same time. Release it with `aero_model_free`.
  */
@@ -53,6 +59,13 @@ typedef struct AeroModel AeroModel;
  * used on different threads. Release it with `aero_policy_free`.
  */
 typedef struct AeroPolicy AeroPolicy;
+
+/**
+ * PPO over parallel design environments of one car. Use one trainer from one thread at a
+ * time (it runs its environments on the library's worker threads). Release it with
+ * `aero_trainer_free`.
+ */
+typedef struct AeroTrainer AeroTrainer;
 
 /**
  * A wind tunnel around one car: its own copy of the heights, the last metrics, the heat
@@ -237,6 +250,142 @@ typedef struct AeroMetrics {
      */
     double simulated_time;
 } AeroMetrics;
+
+/**
+ * Configuration of a design environment. Get one from `aero_env_def_default()`, then change
+ * fields. Heights are in voxels; weights are dimensionless.
+ */
+typedef struct AeroEnvDef {
+    /**
+     * Control cells along the car (x). Default 16.
+     */
+    uint32_t grid_x;
+    /**
+     * Control cells across the car (y). Default 8.
+     */
+    uint32_t grid_y;
+    /**
+     * Largest change of a cell per step, voxels. Default 1.
+     */
+    float max_step;
+    /**
+     * Deepest cut below the original height, voxels. Default 4.
+     */
+    float max_cut;
+    /**
+     * Highest addition above the original height, voxels. Default 4.
+     */
+    float max_add;
+    /**
+     * Steps per episode. Default 64.
+     */
+    uint32_t time_horizon;
+    /**
+     * Weight of the outgoing air's kinetic energy. Default 1.
+     */
+    double w_ke;
+    /**
+     * Weight of the drag force. Default 1.
+     */
+    double w_df;
+    /**
+     * Weight of the voxel collision count. Default 1.
+     */
+    double w_vcc;
+    /**
+     * Weight of the height-sum penalty |H_s/H_s0 - 1|. Default 2.
+     */
+    double w_h;
+    /**
+     * Tunnel of every evaluation (its seed is replaced per episode). Default: 16384
+     * particles, 2 bursts, otherwise `aero_tunnel_def_default()`.
+     */
+    struct AeroTunnelDef tunnel;
+    /**
+     * Separates the tunnel seeds of different runs. Default 0.
+     */
+    uint64_t seed_salt;
+    /**
+     * Set by `aero_env_def_default()`; checked by every function taking the def.
+     */
+    uint32_t internal_cookie;
+} AeroEnvDef;
+
+/**
+ * PPO settings. Get one from `aero_trainer_def_default()` (the paper's Table I), then change
+ * fields.
+ */
+typedef struct AeroTrainerDef {
+    /**
+     * Samples per gradient step. Default 1024.
+     */
+    uint32_t batch_size;
+    /**
+     * Samples collected (all environments) per update. Default 10240.
+     */
+    uint32_t buffer_size;
+    /**
+     * Adam learning rate at the start (linear decay). Default 3e-4.
+     */
+    double learning_rate;
+    /**
+     * Entropy bonus (constant). Default 9e-3.
+     */
+    double beta;
+    /**
+     * PPO clip range (linear decay). Default 0.2.
+     */
+    double epsilon;
+    /**
+     * GAE lambda. Default 0.95.
+     */
+    double lambd;
+    /**
+     * Discount. Default 0.99.
+     */
+    double gamma;
+    /**
+     * Passes over the buffer per update. Default 5.
+     */
+    uint32_t num_epoch;
+    /**
+     * Hidden layers. Default 2.
+     */
+    uint32_t num_layers;
+    /**
+     * Units per hidden layer. Default 128.
+     */
+    uint32_t hidden_units;
+    /**
+     * Steps after which a trajectory is cut and bootstrapped. Default 64.
+     */
+    uint32_t time_horizon;
+    /**
+     * Environment steps over which the linear schedules decay. Default 5000.
+     */
+    uint64_t max_steps;
+    /**
+     * Parallel design environments. Default 8.
+     */
+    uint32_t envs;
+    /**
+     * Seed of the policy initialisation and the sampling. Default 1.
+     */
+    uint64_t seed;
+    /**
+     * Set by `aero_trainer_def_default()`; checked by every function taking the def.
+     */
+    uint32_t internal_cookie;
+} AeroTrainerDef;
+
+/**
+ * Called after every PPO update: total environment steps so far, the mean reward per step of
+ * the update, and the metrics of environment 0's current design. Return non-zero to stop.
+ */
+typedef int32_t (*AeroProgressFn)(uint64_t step,
+                                  double mean_reward,
+                                  const struct AeroMetrics *metrics,
+                                  void *user);
 
 /**
  * Success.
@@ -701,6 +850,166 @@ AeroStatus aero_policy_export_onnx(const struct AeroPolicy *p, const char *path)
  * Releases a policy. NULL is a no-op.
  */
 void aero_policy_free(struct AeroPolicy *p);
+
+/**
+ * The default design environment: 16 x 8 control grid, steps of 1 voxel within -4..+4
+ * voxels, 64 steps per episode, objective ke+df+vcc with height weight 2, and a tunnel of
+ * 16384 particles x 2 bursts.
+ */
+struct AeroEnvDef aero_env_def_default(void);
+
+/**
+ * Creates a design environment.
+ *
+ * @param m   the car (its editable mask decides which columns may change); only read.
+ * @param def from `aero_env_def_default()`; copied.
+ * @param out receives the environment on success; free it with `aero_env_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
+ *         `AERO_ERROR_INVALID_ARGUMENT` (a value out of range, no editable column).
+ */
+AeroStatus aero_env_new(const struct AeroModel *m,
+                        const struct AeroEnvDef *def,
+                        struct AeroEnv **out);
+
+/**
+ * Observation and action lengths: `obs = grid_x * grid_y + 5` (cell offsets, drag, KE,
+ * VCC and H_s ratios, elapsed fraction), `act = grid_x * grid_y` (values in [-1, 1]).
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+ */
+AeroStatus aero_env_sizes(const struct AeroEnv *e, uint32_t *obs, uint32_t *act);
+
+/**
+ * Starts an episode from the original design; measures the original under the episode's
+ * tunnel seed (derived from `seed`) and writes the first observation.
+ *
+ * @param obs     `obs_len` floats; receives the observation.
+ * @param obs_len the observation length from `aero_env_sizes`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
+ *         `AERO_ERROR_NUMERICAL`.
+ *
+ * # Safety
+ * `obs` must be NULL or valid for writing `obs_len` floats.
+ */
+AeroStatus aero_env_reset(struct AeroEnv *e, uint64_t seed, float *obs, size_t obs_len);
+
+/**
+ * Applies an action (one value in [-1, 1] per control cell; values outside are clipped), runs
+ * one tunnel evaluation and writes the next observation, the reward (change of the
+ * objective's potential) and whether the episode ended (1 at the time horizon, else 0).
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (wrong
+ *         length, NaN, step before reset), `AERO_ERROR_BUFFER_TOO_SMALL`.
+ *
+ * # Safety
+ * `action` must be NULL or point to `action_len` floats; `obs` NULL or valid for writing
+ * `obs_len` floats.
+ */
+AeroStatus aero_env_step(struct AeroEnv *e,
+                         const float *action,
+                         size_t action_len,
+                         float *obs,
+                         size_t obs_len,
+                         float *reward,
+                         uint32_t *done);
+
+/**
+ * Copies the current design's column heights (m, row-major `[ny][nx]`).
+ *
+ * @param out `len` floats, at least `nx * ny`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
+ *
+ * # Safety
+ * `out` must be NULL or valid for writing `len` floats.
+ */
+AeroStatus aero_env_heights(const struct AeroEnv *e, float *out, size_t len);
+
+/**
+ * Releases an environment; NULL is a no-op.
+ */
+void aero_env_free(struct AeroEnv *e);
+
+/**
+ * The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
+ * 0.95, gamma 0.99, 5 epochs, 2 x 128 units, time horizon 64, max steps 5000), 8
+ * environments, seed 1.
+ */
+struct AeroTrainerDef aero_trainer_def_default(void);
+
+/**
+ * Creates a trainer: `def->envs` design environments of the car, a fresh policy.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
+ *         `AERO_ERROR_INVALID_ARGUMENT`, `AERO_ERROR_NUMERICAL` (the first evaluation).
+ */
+AeroStatus aero_trainer_new(const struct AeroModel *m,
+                            const struct AeroEnvDef *env_def,
+                            const struct AeroTrainerDef *def,
+                            struct AeroTrainer **out);
+
+/**
+ * Trains for `steps` more environment steps (the last update may overshoot by less than one
+ * buffer), calling `progress` (may be NULL) after every update.
+ *
+ * @return `AERO_OK`; `AERO_ERROR_CANCELLED` when the callback returned non-zero (training
+ *         stopped cleanly after that update: the trainer stays usable and can be saved);
+ *         `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`.
+ *
+ * # Safety
+ * `progress`, when not NULL, must be safe to call with `user` on this thread.
+ */
+AeroStatus aero_trainer_train(struct AeroTrainer *t,
+                              uint64_t steps,
+                              AeroProgressFn progress,
+                              void *user);
+
+/**
+ * A snapshot of the current policy as a new `AeroPolicy` (deterministic inference, save,
+ * ONNX export); free it with `aero_policy_free`.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+ */
+AeroStatus aero_trainer_policy(const struct AeroTrainer *t, struct AeroPolicy **out);
+
+/**
+ * Copies the best design seen so far (by the objective, under common random numbers) as
+ * column heights (m, `[ny][nx]`); the original heights before any step.
+ *
+ * @param out `len` floats, at least `nx * ny`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
+ *
+ * # Safety
+ * `out` must be NULL or valid for writing `len` floats.
+ */
+AeroStatus aero_trainer_best_heights(const struct AeroTrainer *t, float *out, size_t len);
+
+/**
+ * Writes a checkpoint (weights, optimiser, normaliser, random state, environments) to
+ * `path` atomically; loading it continues training exactly.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated UTF-8 string.
+ */
+AeroStatus aero_trainer_save_checkpoint(const struct AeroTrainer *t, const char *path);
+
+/**
+ * Restores a checkpoint written by `aero_trainer_save_checkpoint` for the same car and
+ * settings.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_FORMAT`,
+ *         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes).
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated UTF-8 string.
+ */
+AeroStatus aero_trainer_load_checkpoint(struct AeroTrainer *t, const char *path);
+
+/**
+ * Releases a trainer; NULL is a no-op.
+ */
+void aero_trainer_free(struct AeroTrainer *t);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -59,6 +59,10 @@ mod tunnel;
 // Trained policies (native and ONNX Runtime).
 mod policy;
 
+// Design environments and PPO training.
+mod env;
+mod trainer;
+
 pub(crate) use args::{c_path, c_str};
 pub(crate) use args::{input_slice, into_handle, required, write_buffer};
 pub use boundary::aero_last_error;
@@ -67,10 +71,12 @@ pub use def::{
     AeroSolver, AeroSurface, AeroTunnelDef, AERO_SOLVER_COLLISIONAL, AERO_SOLVER_FREE,
     AERO_SURFACE_SMOOTH, AERO_SURFACE_VOXEL,
 };
+pub use env::*;
 pub use metrics::AeroMetrics;
 pub use model::*;
 pub use policy::*;
 pub(crate) use status::Failure;
 pub use status::*;
+pub use trainer::*;
 pub use tunnel::*;
 pub use version::*;

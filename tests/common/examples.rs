@@ -26,6 +26,10 @@ pub const EXAMPLES: &[Example] = &[
         args: &["3000", "2"],
     },
     Example {
+        name: "train",
+        args: &["{out}/policy.onnx", "128", "600"],
+    },
+    Example {
         name: "stream",
         args: &["{out}/particles.csv", "30", "4", "400"],
     },

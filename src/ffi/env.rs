@@ -1,0 +1,270 @@
+//! `AeroEnv`: the design environment (DESIGN.md §6) from C, for hosts that run their own
+//! agent: reset, step with control-grid actions, read the heights.
+
+use crate::design::{DesignConfig, DesignEnv, EnvConfig, Objective};
+use crate::rl::Env;
+
+use super::{
+    call, call_value, input_slice, into_handle, required, write_buffer, AeroModel, AeroStatus,
+    AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
+};
+
+const ENV_DEF_COOKIE: u32 = 0xAE50_E1D5;
+
+/// Configuration of a design environment. Get one from `aero_env_def_default()`, then change
+/// fields. Heights are in voxels; weights are dimensionless.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct AeroEnvDef {
+    /// Control cells along the car (x). Default 16.
+    pub grid_x: u32,
+    /// Control cells across the car (y). Default 8.
+    pub grid_y: u32,
+    /// Largest change of a cell per step, voxels. Default 1.
+    pub max_step: f32,
+    /// Deepest cut below the original height, voxels. Default 4.
+    pub max_cut: f32,
+    /// Highest addition above the original height, voxels. Default 4.
+    pub max_add: f32,
+    /// Steps per episode. Default 64.
+    pub time_horizon: u32,
+    /// Weight of the outgoing air's kinetic energy. Default 1.
+    pub w_ke: f64,
+    /// Weight of the drag force. Default 1.
+    pub w_df: f64,
+    /// Weight of the voxel collision count. Default 1.
+    pub w_vcc: f64,
+    /// Weight of the height-sum penalty |H_s/H_s0 - 1|. Default 2.
+    pub w_h: f64,
+    /// Tunnel of every evaluation (its seed is replaced per episode). Default: 16384
+    /// particles, 2 bursts, otherwise `aero_tunnel_def_default()`.
+    pub tunnel: AeroTunnelDef,
+    /// Separates the tunnel seeds of different runs. Default 0.
+    pub seed_salt: u64,
+    /// Set by `aero_env_def_default()`; checked by every function taking the def.
+    pub internal_cookie: u32,
+}
+
+impl AeroEnvDef {
+    /// The library's design configuration, checked.
+    pub(crate) fn to_design_config(self) -> Result<DesignConfig, Failure> {
+        if self.internal_cookie != ENV_DEF_COOKIE {
+            return Err(Failure::new(
+                AERO_ERROR_UNINITIALIZED,
+                "the AeroEnvDef was not initialised by aero_env_def_default()",
+            ));
+        }
+        let config = DesignConfig {
+            env: EnvConfig {
+                grid_x: self.grid_x as usize,
+                grid_y: self.grid_y as usize,
+                max_step: self.max_step,
+                max_cut: self.max_cut,
+                max_add: self.max_add,
+                time_horizon: self.time_horizon as usize,
+            },
+            objective: Objective {
+                w_ke: self.w_ke,
+                w_df: self.w_df,
+                w_vcc: self.w_vcc,
+                w_h: self.w_h,
+            },
+            tunnel: self.tunnel.to_tunnel_def()?,
+            ..DesignConfig::default()
+        };
+        config.env.validate()?;
+        config.objective.validate()?;
+        Ok(config)
+    }
+}
+
+/// The default design environment: 16 x 8 control grid, steps of 1 voxel within -4..+4
+/// voxels, 64 steps per episode, objective ke+df+vcc with height weight 2, and a tunnel of
+/// 16384 particles x 2 bursts.
+#[no_mangle]
+pub extern "C" fn aero_env_def_default() -> AeroEnvDef {
+    call_value(
+        AeroEnvDef {
+            grid_x: 0,
+            grid_y: 0,
+            max_step: 0.0,
+            max_cut: 0.0,
+            max_add: 0.0,
+            time_horizon: 0,
+            w_ke: 0.0,
+            w_df: 0.0,
+            w_vcc: 0.0,
+            w_h: 0.0,
+            tunnel: super::def::aero_tunnel_def_default(),
+            seed_salt: 0,
+            internal_cookie: 0,
+        },
+        || {
+            let c = DesignConfig::default();
+            let mut tunnel = super::def::aero_tunnel_def_default();
+            tunnel.particles = c.tunnel.particles;
+            tunnel.bursts = c.tunnel.bursts;
+            AeroEnvDef {
+                grid_x: c.env.grid_x as u32,
+                grid_y: c.env.grid_y as u32,
+                max_step: c.env.max_step,
+                max_cut: c.env.max_cut,
+                max_add: c.env.max_add,
+                time_horizon: c.env.time_horizon as u32,
+                w_ke: c.objective.w_ke,
+                w_df: c.objective.w_df,
+                w_vcc: c.objective.w_vcc,
+                w_h: c.objective.w_h,
+                tunnel,
+                seed_salt: 0,
+                internal_cookie: ENV_DEF_COOKIE,
+            }
+        },
+    )
+}
+
+/// A design environment around one car. Use one env from one thread at a time. Release it
+/// with `aero_env_free`.
+pub struct AeroEnv {
+    pub(crate) env: DesignEnv,
+}
+
+/// Creates a design environment.
+///
+/// @param m   the car (its editable mask decides which columns may change); only read.
+/// @param def from `aero_env_def_default()`; copied.
+/// @param out receives the environment on success; free it with `aero_env_free`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
+///         `AERO_ERROR_INVALID_ARGUMENT` (a value out of range, no editable column).
+#[no_mangle]
+pub extern "C" fn aero_env_new(
+    m: Option<&AeroModel>,
+    def: Option<&AeroEnvDef>,
+    out: Option<&mut *mut AeroEnv>,
+) -> AeroStatus {
+    call("aero_env_new", || {
+        let model = &required(m, "m")?.model;
+        let def = *required(def, "def")?;
+        let out = required(out, "out")?;
+        let config = def.to_design_config()?;
+        let env = DesignEnv::new(model, &config, def.seed_salt)?;
+        into_handle(out, AeroEnv { env });
+        Ok(())
+    })
+}
+
+/// Observation and action lengths: `obs = grid_x * grid_y + 5` (cell offsets, drag, KE,
+/// VCC and H_s ratios, elapsed fraction), `act = grid_x * grid_y` (values in [-1, 1]).
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+#[no_mangle]
+pub extern "C" fn aero_env_sizes(
+    e: Option<&AeroEnv>,
+    obs: Option<&mut u32>,
+    act: Option<&mut u32>,
+) -> AeroStatus {
+    call("aero_env_sizes", || {
+        let env = &required(e, "e")?.env;
+        let (obs, act) = (required(obs, "obs")?, required(act, "act")?);
+        *obs = env.observation_size() as u32;
+        *act = env.action_space().len() as u32;
+        Ok(())
+    })
+}
+
+/// Starts an episode from the original design; measures the original under the episode's
+/// tunnel seed (derived from `seed`) and writes the first observation.
+///
+/// @param obs     `obs_len` floats; receives the observation.
+/// @param obs_len the observation length from `aero_env_sizes`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
+///         `AERO_ERROR_NUMERICAL`.
+///
+/// # Safety
+/// `obs` must be NULL or valid for writing `obs_len` floats.
+#[no_mangle]
+pub unsafe extern "C" fn aero_env_reset(
+    e: Option<&mut AeroEnv>,
+    seed: u64,
+    obs: *mut f32,
+    obs_len: usize,
+) -> AeroStatus {
+    call("aero_env_reset", || {
+        let env = &mut required(e, "e")?.env;
+        let mut buffer = vec![0.0; env.observation_size()];
+        env.reset(seed, &mut buffer)?;
+        // SAFETY: `obs` is valid for `obs_len` floats (header contract).
+        unsafe { write_buffer(obs, obs_len, "obs", &buffer) }
+    })
+}
+
+/// Applies an action (one value in [-1, 1] per control cell; values outside are clipped), runs
+/// one tunnel evaluation and writes the next observation, the reward (change of the
+/// objective's potential) and whether the episode ended (1 at the time horizon, else 0).
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (wrong
+///         length, NaN, step before reset), `AERO_ERROR_BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `action` must be NULL or point to `action_len` floats; `obs` NULL or valid for writing
+/// `obs_len` floats.
+#[no_mangle]
+pub unsafe extern "C" fn aero_env_step(
+    e: Option<&mut AeroEnv>,
+    action: *const f32,
+    action_len: usize,
+    obs: *mut f32,
+    obs_len: usize,
+    reward: Option<&mut f32>,
+    done: Option<&mut u32>,
+) -> AeroStatus {
+    call("aero_env_step", || {
+        let env = &mut required(e, "e")?.env;
+        // SAFETY: `action_len` readable floats (header contract).
+        let action = unsafe { input_slice(action, action_len, "action") }?;
+        let (reward, done) = (required(reward, "reward")?, required(done, "done")?);
+        if obs.is_null() {
+            return Err(Failure::null("obs"));
+        }
+        if obs_len < env.observation_size() {
+            return Err(Failure::buffer_too_small(
+                "obs",
+                obs_len,
+                env.observation_size(),
+            ));
+        }
+        let mut buffer = vec![0.0; env.observation_size()];
+        let t = env.step(action, &mut buffer)?;
+        // SAFETY: `obs` is valid for `obs_len` floats (header contract).
+        unsafe { write_buffer(obs, obs_len, "obs", &buffer) }?;
+        *reward = t.reward;
+        *done = u32::from(t.terminated || t.truncated);
+        Ok(())
+    })
+}
+
+/// Copies the current design's column heights (m, row-major `[ny][nx]`).
+///
+/// @param out `len` floats, at least `nx * ny`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `out` must be NULL or valid for writing `len` floats.
+#[no_mangle]
+pub unsafe extern "C" fn aero_env_heights(
+    e: Option<&AeroEnv>,
+    out: *mut f32,
+    len: usize,
+) -> AeroStatus {
+    call("aero_env_heights", || {
+        let env = &required(e, "e")?.env;
+        // SAFETY: `out` is valid for `len` floats (header contract).
+        unsafe { write_buffer(out, len, "out", env.heights()) }
+    })
+}
+
+/// Releases an environment; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn aero_env_free(e: Option<Box<AeroEnv>>) {
+    call_value((), || drop(e));
+}

@@ -1,0 +1,327 @@
+//! `AeroTrainer`: PPO on design environments from C — train with a progress callback, take
+//! the policy and the best design, checkpoint and resume.
+
+use std::ffi::{c_char, c_void};
+
+use crate::design::{BestDesign, DesignConfig, DesignEnv};
+use crate::rl::{Trainer, TrainerConfig};
+
+use super::{
+    c_path, call, call_value, into_handle, required, write_buffer, AeroEnvDef, AeroMetrics,
+    AeroModel, AeroPolicy, AeroStatus, Failure, AERO_ERROR_CANCELLED, AERO_ERROR_UNINITIALIZED,
+};
+
+const TRAINER_DEF_COOKIE: u32 = 0xAE50_7A1E;
+
+/// PPO settings. Get one from `aero_trainer_def_default()` (the paper's Table I), then change
+/// fields.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct AeroTrainerDef {
+    /// Samples per gradient step. Default 1024.
+    pub batch_size: u32,
+    /// Samples collected (all environments) per update. Default 10240.
+    pub buffer_size: u32,
+    /// Adam learning rate at the start (linear decay). Default 3e-4.
+    pub learning_rate: f64,
+    /// Entropy bonus (constant). Default 9e-3.
+    pub beta: f64,
+    /// PPO clip range (linear decay). Default 0.2.
+    pub epsilon: f64,
+    /// GAE lambda. Default 0.95.
+    pub lambd: f64,
+    /// Discount. Default 0.99.
+    pub gamma: f64,
+    /// Passes over the buffer per update. Default 5.
+    pub num_epoch: u32,
+    /// Hidden layers. Default 2.
+    pub num_layers: u32,
+    /// Units per hidden layer. Default 128.
+    pub hidden_units: u32,
+    /// Steps after which a trajectory is cut and bootstrapped. Default 64.
+    pub time_horizon: u32,
+    /// Environment steps over which the linear schedules decay. Default 5000.
+    pub max_steps: u64,
+    /// Parallel design environments. Default 8.
+    pub envs: u32,
+    /// Seed of the policy initialisation and the sampling. Default 1.
+    pub seed: u64,
+    /// Set by `aero_trainer_def_default()`; checked by every function taking the def.
+    pub internal_cookie: u32,
+}
+
+impl AeroTrainerDef {
+    fn to_config(self) -> Result<(TrainerConfig, usize), Failure> {
+        if self.internal_cookie != TRAINER_DEF_COOKIE {
+            return Err(Failure::new(
+                AERO_ERROR_UNINITIALIZED,
+                "the AeroTrainerDef was not initialised by aero_trainer_def_default()",
+            ));
+        }
+        if self.envs == 0 || self.envs > 256 {
+            return Err(Failure::invalid(format!(
+                "envs must be within 1..256, got {}",
+                self.envs
+            )));
+        }
+        let config = TrainerConfig {
+            batch_size: self.batch_size as usize,
+            buffer_size: self.buffer_size as usize,
+            learning_rate: self.learning_rate,
+            beta: self.beta,
+            epsilon: self.epsilon,
+            lambd: self.lambd,
+            gamma: self.gamma,
+            num_epoch: self.num_epoch as usize,
+            num_layers: self.num_layers as usize,
+            hidden_units: self.hidden_units as usize,
+            time_horizon: self.time_horizon as usize,
+            max_steps: self.max_steps,
+            ..TrainerConfig::default()
+        };
+        config.validate()?;
+        Ok((config, self.envs as usize))
+    }
+}
+
+/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
+/// 0.95, gamma 0.99, 5 epochs, 2 x 128 units, time horizon 64, max steps 5000), 8
+/// environments, seed 1.
+#[no_mangle]
+pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
+    let empty = AeroTrainerDef {
+        batch_size: 0,
+        buffer_size: 0,
+        learning_rate: 0.0,
+        beta: 0.0,
+        epsilon: 0.0,
+        lambd: 0.0,
+        gamma: 0.0,
+        num_epoch: 0,
+        num_layers: 0,
+        hidden_units: 0,
+        time_horizon: 0,
+        max_steps: 0,
+        envs: 0,
+        seed: 0,
+        internal_cookie: 0,
+    };
+    call_value(empty, || {
+        let c = TrainerConfig::default();
+        AeroTrainerDef {
+            batch_size: c.batch_size as u32,
+            buffer_size: c.buffer_size as u32,
+            learning_rate: c.learning_rate,
+            beta: c.beta,
+            epsilon: c.epsilon,
+            lambd: c.lambd,
+            gamma: c.gamma,
+            num_epoch: c.num_epoch as u32,
+            num_layers: c.num_layers as u32,
+            hidden_units: c.hidden_units as u32,
+            time_horizon: c.time_horizon as u32,
+            max_steps: c.max_steps,
+            envs: 8,
+            seed: 1,
+            internal_cookie: TRAINER_DEF_COOKIE,
+        }
+    })
+}
+
+/// Called after every PPO update: total environment steps so far, the mean reward per step of
+/// the update, and the metrics of environment 0's current design. Return non-zero to stop.
+pub type AeroProgressFn = Option<
+    unsafe extern "C" fn(
+        step: u64,
+        mean_reward: f64,
+        metrics: *const AeroMetrics,
+        user: *mut c_void,
+    ) -> i32,
+>;
+
+/// PPO over parallel design environments of one car. Use one trainer from one thread at a
+/// time (it runs its environments on the library's worker threads). Release it with
+/// `aero_trainer_free`.
+pub struct AeroTrainer {
+    trainer: Trainer<DesignEnv>,
+    original: Vec<f32>,
+    best: Option<BestDesign>,
+}
+
+impl AeroTrainer {
+    fn update_best(&mut self) {
+        for env in self.trainer.envs() {
+            if let Some(b) = env.best() {
+                BestDesign::keep_better(&mut self.best, b);
+            }
+        }
+    }
+}
+
+/// Creates a trainer: `def->envs` design environments of the car, a fresh policy.
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
+///         `AERO_ERROR_INVALID_ARGUMENT`, `AERO_ERROR_NUMERICAL` (the first evaluation).
+#[no_mangle]
+pub extern "C" fn aero_trainer_new(
+    m: Option<&AeroModel>,
+    env_def: Option<&AeroEnvDef>,
+    def: Option<&AeroTrainerDef>,
+    out: Option<&mut *mut AeroTrainer>,
+) -> AeroStatus {
+    call("aero_trainer_new", || {
+        let model = &required(m, "m")?.model;
+        let env_def = *required(env_def, "env_def")?;
+        let def = *required(def, "def")?;
+        let out = required(out, "out")?;
+        let design: DesignConfig = env_def.to_design_config()?;
+        let (config, n) = def.to_config()?;
+        let envs = (0..n)
+            .map(|_| DesignEnv::new(model, &design, env_def.seed_salt))
+            .collect::<crate::Result<Vec<_>>>()?;
+        let trainer = Trainer::new(config, envs, def.seed)?;
+        into_handle(
+            out,
+            AeroTrainer {
+                trainer,
+                original: model.heights().to_vec(),
+                best: None,
+            },
+        );
+        Ok(())
+    })
+}
+
+/// Trains for `steps` more environment steps (the last update may overshoot by less than one
+/// buffer), calling `progress` (may be NULL) after every update.
+///
+/// @return `AERO_OK`; `AERO_ERROR_CANCELLED` when the callback returned non-zero (training
+///         stopped cleanly after that update: the trainer stays usable and can be saved);
+///         `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`.
+///
+/// # Safety
+/// `progress`, when not NULL, must be safe to call with `user` on this thread.
+#[no_mangle]
+pub unsafe extern "C" fn aero_trainer_train(
+    t: Option<&mut AeroTrainer>,
+    steps: u64,
+    progress: AeroProgressFn,
+    user: *mut c_void,
+) -> AeroStatus {
+    call("aero_trainer_train", || {
+        let handle = required(t, "t")?;
+        let target = handle.trainer.env_steps().saturating_add(steps);
+        while handle.trainer.env_steps() < target {
+            let stats = handle.trainer.update_once()?;
+            handle.update_best();
+            if let Some(callback) = progress {
+                let metrics = AeroMetrics::from(handle.trainer.envs()[0].metrics());
+                // SAFETY: the caller vouches for the callback and its user pointer.
+                let stop = unsafe { callback(stats.env_steps, stats.mean_reward, &metrics, user) };
+                if stop != 0 {
+                    return Err(Failure::new(
+                        AERO_ERROR_CANCELLED,
+                        format!(
+                            "training stopped by the progress callback after {} steps",
+                            stats.env_steps
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// A snapshot of the current policy as a new `AeroPolicy` (deterministic inference, save,
+/// ONNX export); free it with `aero_policy_free`.
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+#[no_mangle]
+pub extern "C" fn aero_trainer_policy(
+    t: Option<&AeroTrainer>,
+    out: Option<&mut *mut AeroPolicy>,
+) -> AeroStatus {
+    call("aero_trainer_policy", || {
+        let handle = required(t, "t")?;
+        let out = required(out, "out")?;
+        let policy = AeroPolicy::from_policy(handle.trainer.policy())?;
+        into_handle(out, policy);
+        Ok(())
+    })
+}
+
+/// Copies the best design seen so far (by the objective, under common random numbers) as
+/// column heights (m, `[ny][nx]`); the original heights before any step.
+///
+/// @param out `len` floats, at least `nx * ny`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
+///
+/// # Safety
+/// `out` must be NULL or valid for writing `len` floats.
+#[no_mangle]
+pub unsafe extern "C" fn aero_trainer_best_heights(
+    t: Option<&AeroTrainer>,
+    out: *mut f32,
+    len: usize,
+) -> AeroStatus {
+    call("aero_trainer_best_heights", || {
+        let handle = required(t, "t")?;
+        let heights = handle
+            .best
+            .as_ref()
+            .map_or(handle.original.as_slice(), |b| b.heights.as_slice());
+        // SAFETY: `out` is valid for `len` floats (header contract).
+        unsafe { write_buffer(out, len, "out", heights) }
+    })
+}
+
+/// Writes a checkpoint (weights, optimiser, normaliser, random state, environments) to
+/// `path` atomically; loading it continues training exactly.
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
+///
+/// # Safety
+/// `path` must be NULL or a NUL-terminated UTF-8 string.
+#[no_mangle]
+pub unsafe extern "C" fn aero_trainer_save_checkpoint(
+    t: Option<&AeroTrainer>,
+    path: *const c_char,
+) -> AeroStatus {
+    call("aero_trainer_save_checkpoint", || {
+        let handle = required(t, "t")?;
+        // SAFETY: NUL-terminated (header contract).
+        let path = unsafe { c_path(path, "path") }?;
+        Ok(handle.trainer.save_checkpoint(&path)?)
+    })
+}
+
+/// Restores a checkpoint written by `aero_trainer_save_checkpoint` for the same car and
+/// settings.
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_FORMAT`,
+///         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes).
+///
+/// # Safety
+/// `path` must be NULL or a NUL-terminated UTF-8 string.
+#[no_mangle]
+pub unsafe extern "C" fn aero_trainer_load_checkpoint(
+    t: Option<&mut AeroTrainer>,
+    path: *const c_char,
+) -> AeroStatus {
+    call("aero_trainer_load_checkpoint", || {
+        let handle = required(t, "t")?;
+        // SAFETY: NUL-terminated (header contract).
+        let path = unsafe { c_path(path, "path") }?;
+        handle.trainer.load_checkpoint(&path)?;
+        handle.best = None;
+        handle.update_best();
+        Ok(())
+    })
+}
+
+/// Releases a trainer; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn aero_trainer_free(t: Option<Box<AeroTrainer>>) {
+    call_value((), || drop(t));
+}

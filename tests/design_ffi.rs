@@ -1,0 +1,208 @@
+//! The env and trainer C API called from Rust: statuses, cookies, buffers, the progress
+//! callback stopping training, checkpoints.
+
+use std::ffi::{c_void, CString};
+use std::ptr;
+
+use aero::ffi::*;
+
+fn model() -> *mut AeroModel {
+    let mut m = ptr::null_mut();
+    // SAFETY: a valid NUL-terminated name and out pointer.
+    let name = CString::new("f1").unwrap();
+    assert_eq!(
+        unsafe { aero_model_preset(name.as_ptr(), 32, Some(&mut m)) },
+        AERO_OK
+    );
+    m
+}
+
+fn small_env_def() -> AeroEnvDef {
+    let mut d = aero_env_def_default();
+    d.grid_x = 4;
+    d.grid_y = 2;
+    d.time_horizon = 4;
+    d.tunnel.particles = 800;
+    d.tunnel.bursts = 1;
+    d
+}
+
+#[test]
+fn env_resets_steps_and_checks_its_arguments() {
+    let m = model();
+    // SAFETY: valid handles and buffers throughout; lengths match the buffers.
+    unsafe {
+        let mut e = ptr::null_mut();
+        let mut bad = small_env_def();
+        bad.internal_cookie = 0;
+        assert_eq!(
+            aero_env_new(m.as_ref(), Some(&bad), Some(&mut e)),
+            AERO_ERROR_UNINITIALIZED
+        );
+        assert!(e.is_null());
+        let mut bad = small_env_def();
+        bad.max_step = f32::NAN;
+        assert_eq!(
+            aero_env_new(m.as_ref(), Some(&bad), Some(&mut e)),
+            AERO_ERROR_INVALID_ARGUMENT
+        );
+        let def = small_env_def();
+        assert_eq!(aero_env_new(m.as_ref(), Some(&def), Some(&mut e)), AERO_OK);
+        let (mut obs_n, mut act_n) = (0u32, 0u32);
+        assert_eq!(
+            aero_env_sizes(e.as_ref(), Some(&mut obs_n), Some(&mut act_n)),
+            AERO_OK
+        );
+        assert_eq!((obs_n, act_n), (13, 8));
+        let mut obs = vec![0.0f32; 13];
+        let action = vec![0.5f32; 8];
+        let (mut reward, mut done) = (0.0f32, 7u32);
+        assert_eq!(
+            aero_env_step(
+                e.as_mut(),
+                action.as_ptr(),
+                8,
+                obs.as_mut_ptr(),
+                13,
+                Some(&mut reward),
+                Some(&mut done)
+            ),
+            AERO_ERROR_INVALID_ARGUMENT,
+            "step before reset"
+        );
+        assert_eq!(
+            aero_env_reset(e.as_mut(), 1, obs.as_mut_ptr(), 12),
+            AERO_ERROR_BUFFER_TOO_SMALL
+        );
+        assert_eq!(aero_env_reset(e.as_mut(), 1, obs.as_mut_ptr(), 13), AERO_OK);
+        for k in 0..4 {
+            assert_eq!(
+                aero_env_step(
+                    e.as_mut(),
+                    action.as_ptr(),
+                    8,
+                    obs.as_mut_ptr(),
+                    13,
+                    Some(&mut reward),
+                    Some(&mut done)
+                ),
+                AERO_OK
+            );
+            assert_eq!(done, u32::from(k == 3));
+            assert!(reward.is_finite());
+        }
+        assert_eq!(
+            aero_env_step(
+                e.as_mut(),
+                action.as_ptr(),
+                7,
+                obs.as_mut_ptr(),
+                13,
+                Some(&mut reward),
+                Some(&mut done)
+            ),
+            AERO_ERROR_INVALID_ARGUMENT
+        );
+        let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
+        aero_model_dims(m.as_ref(), Some(&mut nx), Some(&mut ny), Some(&mut dx));
+        let n = (nx * ny) as usize;
+        let mut heights = vec![0.0f32; n];
+        let mut original = vec![0.0f32; n];
+        aero_model_heights(m.as_ref(), original.as_mut_ptr(), n);
+        assert_eq!(
+            aero_env_heights(e.as_ref(), heights.as_mut_ptr(), n - 1),
+            AERO_ERROR_BUFFER_TOO_SMALL
+        );
+        assert_eq!(
+            aero_env_heights(e.as_ref(), heights.as_mut_ptr(), n),
+            AERO_OK
+        );
+        assert_ne!(heights, original, "four steps of +0.5 changed the car");
+        aero_env_free(Box::from_raw(e).into());
+        aero_env_free(None);
+        aero_model_free(Box::from_raw(m).into());
+    }
+}
+
+unsafe extern "C" fn stop_after_two(
+    _step: u64,
+    _mean_reward: f64,
+    metrics: *const AeroMetrics,
+    user: *mut c_void,
+) -> i32 {
+    // SAFETY: `user` is the counter passed below; `metrics` is valid during the call.
+    let calls = unsafe { &mut *(user as *mut u32) };
+    assert!(unsafe { (*metrics).drag_force } > 0.0);
+    *calls += 1;
+    i32::from(*calls >= 2)
+}
+
+#[test]
+fn trainer_trains_stops_on_request_and_checkpoints() {
+    let m = model();
+    let env_def = small_env_def();
+    let mut def = aero_trainer_def_default();
+    assert_eq!((def.batch_size, def.buffer_size), (1024, 10240));
+    def.batch_size = 8;
+    def.buffer_size = 16;
+    def.hidden_units = 8;
+    def.time_horizon = 4;
+    def.envs = 2;
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("design_ffi");
+    std::fs::create_dir_all(&dir).unwrap();
+    let ckpt = CString::new(dir.join("t.ckpt").to_str().unwrap()).unwrap();
+    // SAFETY: valid handles, buffers, strings and callback throughout.
+    unsafe {
+        let mut t = ptr::null_mut();
+        let mut bad = def;
+        bad.internal_cookie = 1;
+        assert_eq!(
+            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&bad), Some(&mut t)),
+            AERO_ERROR_UNINITIALIZED
+        );
+        assert_eq!(
+            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
+            AERO_OK
+        );
+        let mut calls = 0u32;
+        let status = aero_trainer_train(
+            t.as_mut(),
+            160,
+            Some(stop_after_two),
+            &mut calls as *mut u32 as *mut c_void,
+        );
+        assert_eq!(status, AERO_ERROR_CANCELLED);
+        assert_eq!(calls, 2);
+        assert_eq!(
+            aero_trainer_train(t.as_mut(), 16, None, ptr::null_mut()),
+            AERO_OK
+        );
+        assert_eq!(
+            aero_trainer_save_checkpoint(t.as_ref(), ckpt.as_ptr()),
+            AERO_OK
+        );
+        assert_eq!(
+            aero_trainer_load_checkpoint(t.as_mut(), ckpt.as_ptr()),
+            AERO_OK
+        );
+        let mut policy = ptr::null_mut();
+        assert_eq!(aero_trainer_policy(t.as_ref(), Some(&mut policy)), AERO_OK);
+        let (mut o, mut a) = (0u32, 0u32);
+        assert_eq!(
+            aero_policy_sizes(policy.as_ref(), Some(&mut o), Some(&mut a)),
+            AERO_OK
+        );
+        assert_eq!((o, a), (13, 8));
+        let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
+        aero_model_dims(m.as_ref(), Some(&mut nx), Some(&mut ny), Some(&mut dx));
+        let mut best = vec![-1.0f32; (nx * ny) as usize];
+        assert_eq!(
+            aero_trainer_best_heights(t.as_ref(), best.as_mut_ptr(), best.len()),
+            AERO_OK
+        );
+        assert!(best.iter().all(|&h| h >= 0.0));
+        aero_policy_free(Box::from_raw(policy).into());
+        aero_trainer_free(Box::from_raw(t).into());
+        aero_model_free(Box::from_raw(m).into());
+    }
+}
