@@ -55,7 +55,7 @@ fn env_resets_steps_and_checks_its_arguments() {
         );
         assert_eq!((obs_n, act_n), (13, 8));
         let mut obs = vec![0.0f32; 13];
-        let action = vec![0.5f32; 8];
+        let action = [0.5f32; 8];
         let (mut reward, mut done) = (0.0f32, 7u32);
         assert_eq!(
             aero_env_step(
