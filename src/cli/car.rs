@@ -66,6 +66,7 @@ impl CarArgs {
             let options = crate::model::mesh::MeshOptions {
                 nx: self.nx,
                 voxel_size: self.voxel_size,
+                orientation: mesh.orientation.unwrap_or_default(),
                 ..crate::model::mesh::MeshOptions::default()
             };
             let (model, _) = crate::model::mesh::voxelize(&mesh, &options)?;
