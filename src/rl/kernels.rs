@@ -385,6 +385,8 @@ macro_rules! dispatch {
     };
 }
 
+pub(super) use dispatch;
+
 dispatch!(forward_rows_fast(x: &[f32], weight: &[f32], bias: &[f32], inputs: usize, outputs: usize, y: &mut [f32]) => forward_rows);
 dispatch!(forward_t_fast(x: &[f32], wt: &[f32], bias: &[f32], inputs: usize, outputs: usize, y: &mut [f32]) => forward_t_rows);
 dispatch!(backward_input_fast(dy: &[f32], weight: &[f32], inputs: usize, outputs: usize, dx: &mut [f32]) => backward_input_rows);

@@ -2,7 +2,8 @@
 //! forward and backward passes over preallocated buffers.
 
 use super::kernels::{
-    linear_backward_input, linear_backward_params, linear_forward, linear_forward_t, transpose,
+    dispatch, linear_backward_input, linear_backward_params, linear_forward, linear_forward_t,
+    transpose,
 };
 use super::rng::Rng;
 
@@ -38,40 +39,102 @@ pub fn fast_tanh(x: f32) -> f32 {
     p / q
 }
 
+/// `exp(x)` in f32 by range reduction (`x = k ln 2 + r`, |r| ≤ ln 2 / 2) and a degree-6
+/// polynomial; relative error below 1e-6 on `[-80, 88]` (inputs are clamped to `[-87, 88]`).
+/// Branch-free, so loops over it vectorise.
+#[inline]
+pub fn fast_exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    // Adding and removing 1.5·2²³ rounds to the nearest integer.
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let k = (x * LOG2E + ROUND) - ROUND;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    let mut p = 1.0 / 720.0f32;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    let scale = f32::from_bits(((k as i32 + 127) as u32) << 23);
+    p * scale
+}
+
+/// `1 / (1 + exp(−x))` with [`fast_exp`].
+#[inline]
+pub fn fast_sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + fast_exp(-x))
+}
+
+#[inline(always)]
+fn tanh_loop(src: &[f32], dst: &mut [f32]) {
+    for (d, &x) in dst.iter_mut().zip(src) {
+        *d = fast_tanh(x);
+    }
+}
+
+#[inline(always)]
+fn swish_loop(src: &[f32], dst: &mut [f32]) {
+    for (d, &x) in dst.iter_mut().zip(src) {
+        *d = x * fast_sigmoid(x);
+    }
+}
+
+#[inline(always)]
+fn tanh_backprop_loop(post: &[f32], delta: &mut [f32]) {
+    for (d, &y) in delta.iter_mut().zip(post) {
+        *d *= 1.0 - y * y;
+    }
+}
+
+#[inline(always)]
+fn swish_backprop_loop(pre: &[f32], post: &[f32], delta: &mut [f32]) {
+    for ((d, &x), &y) in delta.iter_mut().zip(pre).zip(post) {
+        *d *= Activation::Swish.derivative(x, y);
+    }
+}
+
+dispatch!(tanh_slice(src: &[f32], dst: &mut [f32]) => tanh_loop);
+dispatch!(swish_slice(src: &[f32], dst: &mut [f32]) => swish_loop);
+dispatch!(tanh_backprop_slice(post: &[f32], delta: &mut [f32]) => tanh_backprop_loop);
+dispatch!(swish_backprop_slice(pre: &[f32], post: &[f32], delta: &mut [f32]) => swish_backprop_loop);
+
 impl Activation {
     /// Apply to one value.
     #[inline]
     pub fn apply(self, x: f32) -> f32 {
         match self {
             Activation::Tanh => fast_tanh(x),
-            Activation::Swish => x / (1.0 + (-x).exp()),
+            Activation::Swish => x * fast_sigmoid(x),
         }
     }
 
-    /// Apply to every value of `src`, writing `dst` (a loop per activation, so it vectorises).
-    #[inline]
+    /// Apply to every value of `src`, writing `dst` (vectorised; AVX2 when available).
     pub fn apply_slice(self, src: &[f32], dst: &mut [f32]) {
         match self {
-            Activation::Tanh => {
-                for (d, &x) in dst.iter_mut().zip(src) {
-                    *d = fast_tanh(x);
-                }
-            }
-            Activation::Swish => {
-                for (d, &x) in dst.iter_mut().zip(src) {
-                    *d = x / (1.0 + (-x).exp());
-                }
-            }
+            Activation::Tanh => tanh_slice(src, dst),
+            Activation::Swish => swish_slice(src, dst),
+        }
+    }
+
+    /// Multiply `delta` by the derivative at pre-activation `pre` / output `post`.
+    fn backprop_slice(self, pre: &[f32], post: &[f32], delta: &mut [f32]) {
+        match self {
+            Activation::Tanh => tanh_backprop_slice(post, delta),
+            Activation::Swish => swish_backprop_slice(pre, post, delta),
         }
     }
 
     /// Derivative with respect to the input, from the input `x` and output `y`.
-    #[inline]
+    #[inline(always)]
     fn derivative(self, x: f32, y: f32) -> f32 {
         match self {
             Activation::Tanh => 1.0 - y * y,
             Activation::Swish => {
-                let s = 1.0 / (1.0 + (-x).exp());
+                let s = fast_sigmoid(x);
                 s * (1.0 + x * (1.0 - s))
             }
         }
@@ -418,6 +481,30 @@ impl Mlp {
     /// Forward `rows` rows of `input` (`[rows][input_size]`), keeping activations in `cache`;
     /// the result is [`MlpCache::output`].
     pub fn forward(&self, input: &[f32], rows: usize, cache: &mut MlpCache) {
+        let mut wt = std::mem::take(&mut cache.wt);
+        self.transpose_into(&mut wt);
+        self.forward_transposed(&wt, input, rows, cache);
+        cache.wt = wt;
+    }
+
+    /// Write every layer's transposed weight into `wt` (resized as needed).
+    pub fn transpose_into(&self, wt: &mut Vec<Vec<f32>>) {
+        wt.resize_with(self.layers.len(), Vec::new);
+        for (t, l) in wt.iter_mut().zip(&self.layers) {
+            t.resize(l.weight.len(), 0.0);
+            transpose(&l.weight, l.outputs, l.inputs, t);
+        }
+    }
+
+    /// [`Mlp::forward`] with weights already transposed by [`Mlp::transpose_into`] (so
+    /// several caches can share one transposition).
+    pub fn forward_transposed(
+        &self,
+        wt: &[Vec<f32>],
+        input: &[f32],
+        rows: usize,
+        cache: &mut MlpCache,
+    ) {
         assert!(rows <= cache.capacity, "MLP cache too small");
         cache.rows = rows;
         let n = self.layers.len();
@@ -425,9 +512,15 @@ impl Mlp {
             let (done, rest) = cache.post.split_at_mut(k);
             let x: &[f32] = if k == 0 { input } else { &done[k - 1] };
             let pre = &mut cache.pre[k];
-            let wt = &mut cache.wt[k];
-            transpose(&layer.weight, layer.outputs, layer.inputs, wt);
-            linear_forward_t(x, rows, layer.inputs, wt, &layer.bias, layer.outputs, pre);
+            linear_forward_t(
+                x,
+                rows,
+                layer.inputs,
+                &wt[k],
+                &layer.bias,
+                layer.outputs,
+                pre,
+            );
             if k + 1 < n {
                 let len = rows * layer.outputs;
                 self.activation
@@ -475,23 +568,11 @@ impl Mlp {
                     d_prev,
                 );
                 let width = layer.inputs;
-                let (d_prev, pre, post) = (
-                    &mut d_prev[..rows * width],
+                self.activation.backprop_slice(
                     &cache.pre[k - 1][..rows * width],
                     &cache.post[k - 1][..rows * width],
+                    &mut d_prev[..rows * width],
                 );
-                match self.activation {
-                    Activation::Tanh => {
-                        for (d, &y) in d_prev.iter_mut().zip(post) {
-                            *d *= 1.0 - y * y;
-                        }
-                    }
-                    Activation::Swish => {
-                        for ((d, &z), &y) in d_prev.iter_mut().zip(pre).zip(post) {
-                            *d *= Activation::Swish.derivative(z, y);
-                        }
-                    }
-                }
             }
         }
     }
@@ -512,6 +593,23 @@ mod tests {
         assert!(worst < 1e-6, "max error {worst}");
         assert_eq!(fast_tanh(100.0), fast_tanh(7.905_311));
         assert!((fast_tanh(100.0) - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn fast_exp_and_sigmoid_are_accurate() {
+        let mut worst = 0.0f64;
+        for k in -80_000..88_000 {
+            let x = k as f32 * 1e-3;
+            let want = (x as f64).exp();
+            worst = worst.max(((fast_exp(x) as f64) - want).abs() / want);
+        }
+        assert!(worst < 1e-6, "max relative error {worst}");
+        assert!(fast_exp(-1000.0) > 0.0 && fast_exp(1000.0).is_finite());
+        for k in -2000..=2000 {
+            let x = k as f32 * 0.01;
+            let want = 1.0 / (1.0 + (-(x as f64)).exp());
+            assert!((fast_sigmoid(x) as f64 - want).abs() < 1e-6);
+        }
     }
 
     #[test]

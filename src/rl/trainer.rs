@@ -141,6 +141,9 @@ struct UpdateWorkspace {
     critic_grad: MlpGrad,
     log_std_grad: Vec<f32>,
     indices: Vec<u32>,
+    /// Weights transposed once per minibatch, shared by the chunks.
+    actor_wt: Vec<Vec<f32>>,
+    critic_wt: Vec<Vec<f32>>,
 }
 
 /// Forward/backward buffers and partial gradients for one chunk of a minibatch.
@@ -168,6 +171,8 @@ struct ChunkData<'a> {
 /// Loss settings of one update.
 struct LossParams<'a> {
     nets: &'a Networks,
+    actor_wt: &'a [Vec<f32>],
+    critic_wt: &'a [Vec<f32>],
     space: &'a ActionSpace,
     epsilon: f32,
     beta: f32,
@@ -440,6 +445,27 @@ impl<E: Env> Trainer<E> {
         stats.episodes = self.episodes;
         stats.explained_variance = explained_variance;
         stats.steps_per_second = steps as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        Ok(stats)
+    }
+
+    /// Run the PPO optimisation again on the buffer collected by the last update (the
+    /// advantages are kept; the weights, Adam and the shuffling RNG move on). For benchmarks
+    /// and diagnostics: the timing of one update without the rollout. Errors before any
+    /// update has run.
+    pub fn optimise_last_buffer(&mut self) -> crate::Result<UpdateStats> {
+        if self.updates == 0 {
+            return Err(crate::Error::invalid(
+                "no buffer has been collected yet (train first)",
+            ));
+        }
+        let start = Instant::now();
+        let mut stats = self.optimise()?;
+        stats.update = self.updates;
+        stats.env_steps = self.env_steps;
+        stats.mean_episode_return = self.mean_episode_return();
+        stats.episodes = self.episodes;
+        stats.steps_per_second =
+            self.steps_per_update() as f64 / start.elapsed().as_secs_f64().max(1e-9);
         Ok(stats)
     }
 
@@ -849,6 +875,8 @@ impl UpdateWorkspace {
             critic_grad: nets.critic.zero_grad(),
             log_std_grad: vec![0.0; nets.log_std.len()],
             indices: (0..total as u32).collect(),
+            actor_wt: nets.actor.transposed_weights(),
+            critic_wt: nets.critic.transposed_weights(),
         }
     }
 
@@ -901,8 +929,12 @@ impl UpdateWorkspace {
         for a in &mut self.advantages[..rows] {
             *a = ((*a as f64 - mean) / std) as f32;
         }
+        nets.actor.transpose_into(&mut self.actor_wt);
+        nets.critic.transpose_into(&mut self.critic_wt);
         let params = LossParams {
             nets,
+            actor_wt: &self.actor_wt,
+            critic_wt: &self.critic_wt,
             space,
             epsilon,
             beta,
@@ -987,8 +1019,10 @@ impl ChunkWork {
     fn gradients(&mut self, p: &LossParams, data: &ChunkData, rows: usize) -> LossSums {
         let nets = p.nets;
         let (epsilon, beta) = (p.epsilon, p.beta);
-        nets.actor.forward(data.obs, rows, &mut self.actor_cache);
-        nets.critic.forward(data.obs, rows, &mut self.critic_cache);
+        nets.actor
+            .forward_transposed(p.actor_wt, data.obs, rows, &mut self.actor_cache);
+        nets.critic
+            .forward_transposed(p.critic_wt, data.obs, rows, &mut self.critic_cache);
         let outputs = nets.actor.output_size();
         let act = p.space.len();
         let inv_rows = p.inv_batch;
