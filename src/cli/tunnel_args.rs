@@ -146,7 +146,7 @@ impl TunnelArgs {
 }
 
 /// `TunnelDef` field → the flag that sets it (for error messages).
-const FIELD_FLAGS: [(&str, &str); 11] = [
+const FIELD_FLAGS: [(&str, &str); 12] = [
     ("air_speed_mph", "--speed-mph"),
     ("particles", "--particles"),
     ("bursts", "--bursts"),
@@ -155,6 +155,7 @@ const FIELD_FLAGS: [(&str, &str); 11] = [
     ("friction", "--friction"),
     ("jitter", "--jitter"),
     ("yaw_deg", "--yaw-deg"),
+    ("threads", "--threads"),
     ("air_density", "--config"),
     ("base_cycle_count", "--config"),
     ("time_step", "--config"),

@@ -6,6 +6,8 @@ use crate::{Error, Result};
 
 /// One mile per hour in m/s.
 pub const MPH: f64 = 0.44704;
+/// Most worker threads a tunnel may ask for (guards against absurd values from callers).
+pub const MAX_THREADS: u32 = 256;
 /// Accepted air-speed range at the interface, mph (the paper's 10–120 mph).
 pub const AIR_SPEED_RANGE_MPH: (f32, f32) = (10.0, 120.0);
 
@@ -143,6 +145,12 @@ impl TunnelDef {
             )));
         }
         non_negative("time_step", self.time_step)?;
+        if self.threads > MAX_THREADS {
+            return Err(Error::invalid(format!(
+                "threads must be within 0..={MAX_THREADS} (0 = all cores), got {}",
+                self.threads
+            )));
+        }
         non_negative("margin_upstream", self.margin_upstream)?;
         non_negative("margin_downstream", self.margin_downstream)?;
         non_negative("margin_side", self.margin_side)?;

@@ -18,7 +18,7 @@ mod vec3;
 mod voxel;
 mod walk;
 
-pub use def::{Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, MPH};
+pub use def::{Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, MAX_THREADS, MPH};
 pub use metrics::Metrics;
 
 use std::sync::atomic::{AtomicU32, Ordering};
