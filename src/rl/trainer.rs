@@ -1139,3 +1139,109 @@ impl ChunkWork {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::{CartPole, Pendulum};
+
+    /// Total loss `policy + value_coef · value − beta · entropy` of the gathered minibatch and
+    /// the analytic gradients (actor, critic, log-std) flattened in tensor order.
+    fn loss_and_grad<E: Env>(t: &mut Trainer<E>, rows: usize) -> (f64, Vec<f32>) {
+        let (steps, obs, act) = (t.steps_per_env, t.observation_size, t.action_space.len());
+        let cfg = t.config.clone();
+        let ws = &mut t.workspace;
+        ws.gather(0..rows, &t.workers, steps, obs, act);
+        let sums = ws.gradients(
+            &t.nets,
+            &t.action_space,
+            &cfg,
+            cfg.epsilon as f32,
+            cfg.beta as f32,
+            rows,
+        );
+        let loss = sums.policy_loss + cfg.value_coef * sums.value_loss - cfg.beta * sums.entropy;
+        let mut g = Vec::new();
+        for l in ws.actor_grad.layers.iter().chain(&ws.critic_grad.layers) {
+            g.extend(&l.weight);
+            g.extend(&l.bias);
+        }
+        g.extend(&ws.log_std_grad);
+        (loss, g)
+    }
+
+    fn param(t: &mut Trainer<impl Env>, k: usize) -> &mut f32 {
+        let nets = &mut t.nets;
+        let mut all: Vec<&mut f32> = Vec::new();
+        for l in nets
+            .actor
+            .layers
+            .iter_mut()
+            .chain(nets.critic.layers.iter_mut())
+        {
+            all.extend(l.weight.iter_mut());
+            all.extend(l.bias.iter_mut());
+        }
+        all.extend(nets.log_std.iter_mut());
+        all.swap_remove(k)
+    }
+
+    fn check<E: Env>(mut t: Trainer<E>) {
+        t.update_once().unwrap();
+        // Sharpen the policy so the entropy term has a gradient (it vanishes at uniform).
+        let head = t.nets.actor.layers.last_mut().unwrap();
+        for w in head.weight.iter_mut().chain(head.bias.iter_mut()) {
+            *w = *w * 30.0 + 0.3;
+        }
+        let rows = t.config.batch_size;
+        let (_, grad) = loss_and_grad(&mut t, rows);
+        let n = grad.len();
+        let mut checked = 0;
+        for k in (0..n).step_by(n / 23).chain([n - 1]) {
+            let h = 2e-3f32;
+            let orig = *param(&mut t, k);
+            *param(&mut t, k) = orig + h;
+            let (lp, _) = loss_and_grad(&mut t, rows);
+            *param(&mut t, k) = orig - h;
+            let (lm, _) = loss_and_grad(&mut t, rows);
+            *param(&mut t, k) = orig;
+            let fd = (lp - lm) / (2.0 * h as f64);
+            let an = grad[k] as f64;
+            assert!(
+                (fd - an).abs() <= 1e-4 + 0.03 * an.abs().max(fd.abs()),
+                "parameter {k}: finite difference {fd}, analytic {an}"
+            );
+            checked += 1;
+        }
+        assert!(checked > 20);
+    }
+
+    fn test_config() -> TrainerConfig {
+        TrainerConfig {
+            batch_size: 64,
+            buffer_size: 128,
+            num_epoch: 1,
+            hidden_units: 8,
+            epsilon: 0.9,
+            epsilon_schedule: crate::rl::Schedule::Constant,
+            beta: 0.5,
+            clip_value_loss: false,
+            time_horizon: 16,
+            ..TrainerConfig::default()
+        }
+    }
+
+    #[test]
+    fn loss_gradient_matches_finite_differences_discrete() {
+        let envs = (0..2).map(|_| CartPole::new()).collect();
+        check(Trainer::new(test_config(), envs, 4).unwrap());
+    }
+
+    #[test]
+    fn loss_gradient_matches_finite_differences_continuous() {
+        let mut c = test_config();
+        c.activation = crate::rl::Activation::Tanh;
+        let envs = (0..2).map(|_| Pendulum::new()).collect();
+        check(Trainer::new(c, envs, 4).unwrap());
+    }
+}
