@@ -11,7 +11,7 @@ use std::ffi::{CStr, CString};
 use std::path::Path;
 
 use aero::ffi::*;
-use aero::rl::{ActionSpace, Activation, Policy};
+use aero::rl::{ActionSpace, Activation, CartPole, Env, Pendulum, Policy, Trainer, TrainerConfig};
 use support::*;
 
 /// The policy fixture `act.c` runs on in the C example tests.
@@ -171,10 +171,19 @@ fn exported_policies_agree_with_onnxruntime_through_the_c_abi() {
         let reference = python_actions(&python, &dir, &model, &obs, 64, false);
         let single = native.act_rows(&obs, 1);
         let batched = native.act_rows(&obs, 64);
-        assert_eq!(single, batched, "{name}: native batch 64 = batch 1");
+        // Batched rows may sum in another order than single rows: equal up to rounding.
+        let batch_diff = max_abs_diff(&single, &batched);
+        assert!(
+            batch_diff <= 1e-5,
+            "{name}: native batch 64 vs batch 1 differ by {batch_diff}"
+        );
         assert!(
             max_abs_diff(&single, &reference) <= 1e-5,
             "{name}: native vs ONNX Runtime"
+        );
+        assert!(
+            max_abs_diff(&batched, &reference) <= 1e-5,
+            "{name}: native batch 64 vs ONNX Runtime"
         );
         if name == "discrete" {
             assert!(reference.iter().any(|a| *a > 0.0) && reference.contains(&0.0));
@@ -189,67 +198,79 @@ fn exported_policies_agree_with_onnxruntime_through_the_c_abi() {
     }
 }
 
-/// safetensors → `aero export-onnx`-equivalent → both loaded through the C ABI act alike.
+/// Train a small policy, save it as safetensors, export ONNX through the C ABI; both load
+/// through the C ABI and act alike (continuous: Pendulum; discrete: CartPole).
 #[test]
-fn round_trip_safetensors_onnx() {
+fn round_trip_trained_policy_safetensors_onnx() {
     if !ort_ready() {
         return;
     }
     let dir = scratch("onnx_c_api_round_trip");
-    // A policy with trained-looking statistics: normaliser fitted to data, init weights.
-    let mut policy = Policy::init(
-        9,
-        ActionSpace::Continuous(3),
-        &[32, 32],
-        Activation::Tanh,
-        3,
-    )
-    .unwrap();
-    let data = Rng::new(8).vec(500 * 9, -2.0, 6.0);
-    policy.normaliser.update(&data, 500);
-    for layer in &mut policy.actor.layers {
-        for w in &mut layer.weight {
-            *w *= 40.0;
-        }
-    }
-    let saved = dir.join("policy.safetensors");
-    policy.save(&saved).unwrap();
-    let native = Handle::load(&saved).unwrap();
-    let model = dir.join("policy.onnx");
-    export(&native, &model);
-    let onnx = Handle::load(&model).unwrap();
-    let obs = Rng::new(9).vec(300 * 9, -2.0, 6.0);
-    let a = native.act_rows(&obs, 1);
-    let b = onnx.act_rows(&obs, 1);
-    assert!(max_abs_diff(&a, &b) <= 1e-5);
-    assert!(a.iter().any(|v| v.abs() > 0.1), "actions are not trivial");
-    let mut direct = vec![0.0; 3];
-    policy.act_deterministic(&obs[..9], &mut direct).unwrap();
-    assert_eq!(&a[..3], &direct[..]);
+    let pendulum = train_small("pendulum", (0..4).map(|_| Pendulum::new()).collect());
+    let cartpole = train_small("cartpole", (0..4).map(|_| CartPole::new()).collect());
+    for (name, policy) in [("pendulum", pendulum), ("cartpole", cartpole)] {
+        let saved = dir.join(format!("{name}.safetensors"));
+        policy.save(&saved).unwrap();
+        let native = Handle::load(&saved).unwrap();
+        let model = dir.join(format!("{name}.onnx"));
+        export(&native, &model);
+        let onnx = Handle::load(&model).unwrap();
+        assert_eq!(onnx.sizes(), native.sizes());
+        let obs_size = policy.observation_size;
+        let obs = Rng::new(9).vec(500 * obs_size, -3.0, 3.0);
+        let a = native.act_rows(&obs, 1);
+        let b = onnx.act_rows(&obs, 1);
+        assert!(max_abs_diff(&a, &b) <= 1e-5, "{name}");
+        assert!(max_abs_diff(&onnx.act_rows(&obs, 64), &a) <= 1e-5, "{name}");
+        let mut direct = vec![0.0; policy.action_space.len()];
+        policy
+            .act_deterministic(&obs[..obs_size], &mut direct)
+            .unwrap();
+        assert_eq!(&a[..direct.len()], &direct[..], "{name}");
 
-    // Saving works for the native handle, is unsupported for the ONNX one.
-    let resaved = dir.join("again.safetensors");
-    // SAFETY: NUL-terminated paths.
-    unsafe {
+        // Saving works for the native handle, is unsupported for the ONNX one.
+        let resaved = dir.join(format!("{name}-again.safetensors"));
+        // SAFETY: NUL-terminated paths.
+        unsafe {
+            assert_eq!(
+                aero_policy_save(Some(native.get()), c_path(&resaved).as_ptr()),
+                AERO_OK
+            );
+            let other = dir.join("x.safetensors");
+            let status = aero_policy_save(Some(onnx.get()), c_path(&other).as_ptr());
+            assert_eq!(status, AERO_ERROR_UNSUPPORTED);
+        }
+        assert!(last_error().contains("ONNX"), "{}", last_error());
+        assert_eq!(Policy::load(&resaved).unwrap(), policy);
+        // Exporting an ONNX-loaded policy writes its model back unchanged.
+        let copy = dir.join(format!("{name}-copy.onnx"));
+        export(&onnx, &copy);
         assert_eq!(
-            aero_policy_save(Some(native.get()), c_path(&resaved).as_ptr()),
-            AERO_OK
+            std::fs::read(&copy).unwrap(),
+            std::fs::read(&model).unwrap()
         );
-        let status = aero_policy_save(
-            Some(onnx.get()),
-            c_path(&dir.join("x.safetensors")).as_ptr(),
-        );
-        assert_eq!(status, AERO_ERROR_UNSUPPORTED);
     }
-    assert!(last_error().contains("ONNX"), "{}", last_error());
-    assert_eq!(Policy::load(&resaved).unwrap(), policy);
-    // Exporting an ONNX-loaded policy writes its model back unchanged.
-    let copy = dir.join("copy.onnx");
-    export(&onnx, &copy);
-    assert_eq!(
-        std::fs::read(&copy).unwrap(),
-        std::fs::read(&model).unwrap()
-    );
+}
+
+/// A few PPO updates with a small network.
+fn train_small<E: Env>(preset: &str, envs: Vec<E>) -> Policy {
+    let mut config = TrainerConfig::preset(preset).unwrap();
+    config.buffer_size = 256;
+    config.batch_size = 64;
+    config.num_epoch = 2;
+    config.hidden_units = 32;
+    config.time_horizon = 16;
+    let mut trainer = Trainer::new(config, envs, 5).unwrap();
+    let target = 3 * trainer.steps_per_update();
+    let mut updates = 0;
+    trainer
+        .train(target, &mut |_| {
+            updates += 1;
+            true
+        })
+        .unwrap();
+    assert_eq!(updates, 3, "{preset}: trained");
+    trainer.policy()
 }
 
 #[test]
