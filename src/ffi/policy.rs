@@ -219,7 +219,7 @@ impl AeroPolicy {
     /// `batch * action_size`.
     fn compute(&mut self, observations: &[f32], action_len: usize) -> Result<&[f32], Failure> {
         let (obs_size, act_size) = (self.observation_size(), self.action_size());
-        if observations.is_empty() || observations.len() % obs_size != 0 {
+        if observations.is_empty() || !observations.len().is_multiple_of(obs_size) {
             return Err(Failure::invalid(format!(
                 "obs_len is {}; it must be a positive multiple of the observation size {obs_size}",
                 observations.len()

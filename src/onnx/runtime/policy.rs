@@ -360,7 +360,7 @@ impl OnnxPolicy {
     pub fn act(&mut self, observations: &[f32], actions: &mut [f32]) -> crate::Result<()> {
         let obs_size = self.observation_size;
         let act_size = self.action_size();
-        if observations.is_empty() || observations.len() % obs_size != 0 {
+        if observations.is_empty() || !observations.len().is_multiple_of(obs_size) {
             return Err(Error::invalid(format!(
                 "observation length {} is not a positive multiple of {obs_size}",
                 observations.len()
