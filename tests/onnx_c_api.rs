@@ -545,9 +545,9 @@ fn act_example_native_under_sanitizers() {
     }
 }
 
-/// `act.c` on ONNX models through ONNX Runtime (plain and ASan+UBSan; valgrind is left to
-/// the native path — ONNX Runtime's own thread pool and allocator make memcheck slow and
-/// noisy).
+/// `act.c` on ONNX models through ONNX Runtime: plain and ASan+UBSan on 3DBall and Hallway,
+/// and valgrind on 3DBall with `tests/onnx/onnxruntime.supp` (one harmless overlapping copy
+/// inside ONNX Runtime's environment set-up).
 #[test]
 fn act_example_onnx_runtime() {
     use common::{have_tools, run, scratch_dir, stdout, Build, Runner, Sanitizer};
@@ -585,4 +585,33 @@ fn act_example_onnx_runtime() {
             }
         }
     }
+    if !have_tools("act_example_onnx_runtime", &["valgrind"]) {
+        return;
+    }
+    let exe = Build::c99().compile(std::slice::from_ref(&source), &dir, "act");
+    let out = std::process::Command::new("valgrind")
+        .args(["--quiet", "--error-exitcode=86", "--leak-check=full"])
+        .args([
+            "--show-leak-kinds=definite,indirect",
+            "--errors-for-leak-kinds=definite,indirect",
+        ])
+        .arg(format!(
+            "--suppressions={}",
+            repo().join("tests/onnx/onnxruntime.supp").display()
+        ))
+        .arg(&exe)
+        .args([ball.display().to_string(), "3".into()])
+        .env("ORT_DYLIB_PATH", &library)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "valgrind on act with ONNX Runtime:\n{stderr}"
+    );
+    let expected = act_c_expected(&ball, 3);
+    assert_eq!(
+        act_c_actions(&String::from_utf8_lossy(&out.stdout)).len(),
+        expected.len()
+    );
 }
