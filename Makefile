@@ -36,6 +36,20 @@ test: build venv lint
 	ORT_DYLIB_PATH=$(ORT_LIB) AERO_PYTHON=$(abspath $(PY)) $(CARGO) nextest run --release --no-fail-fast
 	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) test --release --doc
 
+# Binding tests: gymnasium for the Python suite (part of `make test`); bpy (Blender as a Python
+# module, a large wheel) once into the venv with `make venv-blender` — the Blender suite is
+# skipped without it, except under AERO_TEST_ALL=1.
+.PHONY: venv-bindings venv-blender
+test: venv-bindings
+venv-bindings: $(VENV)/.stamp-bindings
+$(VENV)/.stamp-bindings: $(VENV)/.stamp tests/requirements-bindings.txt
+	$(PY) -m pip install --quiet -r tests/requirements-bindings.txt
+	touch $@
+venv-blender: $(VENV)/.stamp-blender
+$(VENV)/.stamp-blender: $(VENV)/.stamp tests/requirements-blender.txt
+	$(PY) -m pip install --quiet -r tests/requirements-blender.txt
+	touch $@
+
 bench:
 	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) bench
 

@@ -1,0 +1,189 @@
+"""Headless test of the Blender add-on in real Blender (`bpy` module).
+
+    python run_tests.py --scratch DIR --car-obj CAR.obj
+
+Installs the extension from a zip into a scratch user profile (BLENDER_USER_RESOURCES must point
+into DIR before bpy is imported), enables it, builds a cube and a car imported from a preset's
+OBJ, runs every operator and checks the objects, metrics and files they produce. Prints one line
+per check and a closing "N passed, N failed" line; exit code 1 on any failure.
+"""
+
+import argparse
+import os
+import sys
+import time
+import traceback
+import zipfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ADDON_DIR = os.path.join(os.path.dirname(HERE), "aero_tunnel")
+PYTHON_BINDINGS = os.path.join(os.path.dirname(os.path.dirname(HERE)), "python")
+
+RESULTS = {"passed": 0, "failed": 0}
+
+
+def check(condition, what):
+    print(("ok   " if condition else "FAIL ") + what, flush=True)
+    RESULTS["passed" if condition else "failed"] += 1
+    return condition
+
+
+def zip_addon(dest):
+    with zipfile.ZipFile(dest, "w") as z:
+        for root, _dirs, files in os.walk(ADDON_DIR):
+            for f in files:
+                if f.endswith(".pyc"):
+                    continue
+                full = os.path.join(root, f)
+                z.write(full, os.path.relpath(full, ADDON_DIR))
+    return dest
+
+
+def select_only(bpy, obj):
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+
+
+def mesh_has_heat(obj):
+    attr = obj.data.color_attributes.get("heat")
+    return attr is not None and len(attr.data) > 0
+
+
+def run(args):
+    sys.path.insert(0, PYTHON_BINDINGS)  # the add-on imports `aero` from sys.path when not vendored
+    import addon_utils
+    import bpy
+    import numpy as np
+
+    scratch = args.scratch
+    check(bpy.app.version >= (4, 2, 0), f"Blender {bpy.app.version_string}")
+    check(
+        os.path.realpath(bpy.utils.resource_path("USER")).startswith(os.path.realpath(scratch)),
+        "user profile is the scratch directory",
+    )
+
+    # ---- install and enable the extension ----
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    archive = zip_addon(os.path.join(scratch, "aero_tunnel.zip"))
+    bpy.ops.extensions.package_install_files(filepath=archive, repo="user_default", enable_on_install=True)
+    module = "bl_ext.user_default.aero_tunnel"
+    loaded, enabled = addon_utils.check(module)
+    check(loaded and enabled, f"extension {module} installed and enabled")
+    addon = sys.modules[module]
+    ops = sys.modules[module + ".operators"]
+    check(hasattr(bpy.types, "AERO_PT_panel"), "sidebar panel registered")
+    panel = bpy.types.AERO_PT_panel
+    check(panel.bl_space_type == "VIEW_3D" and panel.bl_region_type == "UI", "panel in the 3D view sidebar")
+    settings = bpy.context.scene.aero
+    settings.particles = 1024
+    settings.bursts = 2
+    settings.nx = 16
+
+    # ---- cube: voxelise and run the tunnel ----
+    bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0.0, 0.0, 1.0))
+    cube = bpy.context.active_object
+    select_only(bpy, cube)
+    check(bpy.ops.aero.voxelise() == {"FINISHED"}, "voxelise cube")
+    model = ops.STATE["model"]
+    check(model is not None and model.nx == 16, f"cube model {model.nx} x {model.ny}")
+    heights = model.heights()
+    # A 2 m cube: every column of its footprint 2 m high, within a voxel.
+    inside = heights[heights > 0]
+    check(
+        inside.size > 0 and np.allclose(inside, 2.0, atol=model.voxel_size),
+        f"cube heights {inside.min():.3f}..{inside.max():.3f} m",
+    )
+    check(bpy.data.objects.get("Cube voxels") is not None, "voxel mesh object created")
+    check(bpy.ops.aero.run_tunnel() == {"FINISHED"}, "run tunnel on the cube")
+    check(settings.has_metrics and settings.current_drag_force > 0, f"cube drag {settings.current_drag_force:.3f} N")
+    heat_obj = bpy.data.objects.get("Cube heat map")
+    check(heat_obj is not None and mesh_has_heat(heat_obj), "heat-map mesh with a 'heat' colour attribute")
+    colours = np.empty(len(heat_obj.data.color_attributes["heat"].data) * 4, dtype=np.float32)
+    heat_obj.data.color_attributes["heat"].data.foreach_get("color", colours)
+    check(np.ptp(colours.reshape(-1, 4)[:, :3]) > 0, "heat colours vary over the mesh")
+
+    # ---- a car imported from a preset's OBJ ----
+    bpy.ops.wm.obj_import(filepath=args.car_obj, forward_axis="Y", up_axis="Z")
+    car = bpy.context.selected_objects[0]
+    select_only(bpy, car)
+    settings.forward = "NEG_X"  # the preset's OBJ has its front at -x
+    dims = car.dimensions
+    check(dims.x > dims.y > dims.z > 0, f"imported car {dims.x:.2f} x {dims.y:.2f} x {dims.z:.2f} m")
+    check(bpy.ops.aero.voxelise() == {"FINISHED"}, "voxelise car")
+    model = ops.STATE["model"]
+    check(model.nx == 16 and model.nx * model.voxel_size == np.float32(model.nx * model.voxel_size), "car model")
+    length = model.nx * model.voxel_size
+    check(abs(length - dims.x) < 2 * model.voxel_size, f"car length {length:.2f} m kept")
+    check(bpy.ops.aero.run_tunnel() == {"FINISHED"}, "run tunnel on the car")
+    before_panel = settings.current_drag_force
+    check(before_panel > 0, f"car drag {before_panel:.3f} N")
+
+    # ---- optimise in the background ----
+    settings.train_steps = args.train_steps
+    t0 = time.monotonic()
+    check(bpy.ops.aero.optimise() == {"FINISHED"}, "optimise starts")
+    returned_after = time.monotonic() - t0
+    job = ops.STATE["job"]
+    check(job is not None and settings.training, f"training runs in the background (operator returned in {returned_after:.2f} s)")
+    check(bpy.app.timers.is_registered(ops._poll_training), "progress timer registered")
+    check(not bpy.ops.aero.run_tunnel.poll(), "tunnel disabled while training")
+    # bpy as a module has no event loop: drive the registered timer callback ourselves.
+    statuses = []
+    deadline = time.monotonic() + args.timeout
+    while time.monotonic() < deadline:
+        interval = ops._poll_training()
+        statuses.append(settings.status)
+        if interval is None:
+            break
+        time.sleep(0.05)
+    if bpy.app.timers.is_registered(ops._poll_training):
+        bpy.app.timers.unregister(ops._poll_training)
+    check(not settings.training and ops.STATE["job"] is None, f"training finished ({len(statuses)} polls)")
+    check(any("training" in s and "%" in s for s in statuses), "progress shown in the status line")
+    check(settings.has_optimised, "before/after metrics stored: " + settings.status)
+    check(settings.before_drag_force > 0 and settings.after_drag_force > 0, "before/after drag measured")
+    optimised = bpy.data.objects.get(f"{car.name} optimised")
+    check(optimised is not None and mesh_has_heat(optimised), "optimised design created as a new mesh object")
+
+    # ---- export the policy and run it with ONNX Runtime ----
+    onnx_path = os.path.join(scratch, "blender_policy.onnx")
+    check(bpy.ops.aero.export_policy(filepath=onnx_path) == {"FINISHED"}, "export policy")
+    check(os.path.isfile(onnx_path) and os.path.getsize(onnx_path) > 0, f"wrote {onnx_path}")
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
+    obs_size = session.get_inputs()[0].shape[1]
+    policy = ops.STATE["policy"]
+    check(obs_size == policy.observation_size, f"ONNX observation size {obs_size}")
+    obs = np.zeros((1, obs_size), dtype=np.float32)
+    (actions,) = session.run(["deterministic_continuous_actions"], {"obs_0": obs})
+    native = policy.act(obs[0])
+    check(np.allclose(actions[0], native, atol=1e-4), "ONNX Runtime and the library agree on the action")
+
+    # ---- disable ----
+    addon_utils.disable(module)
+    check(not hasattr(bpy.types, "AERO_PT_panel"), "extension disabled and unregistered")
+    check(ops.STATE["model"] is None, "library objects released")
+    del addon
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--scratch", required=True)
+    parser.add_argument("--car-obj", required=True)
+    parser.add_argument("--train-steps", type=int, default=128)
+    parser.add_argument("--timeout", type=float, default=240.0)
+    args = parser.parse_args()
+    try:
+        run(args)
+    except Exception:  # a crash in the middle is a failure with its traceback
+        traceback.print_exc()
+        RESULTS["failed"] += 1
+    print(f"{RESULTS['passed']} passed, {RESULTS['failed']} failed", flush=True)
+    return 0 if RESULTS["failed"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

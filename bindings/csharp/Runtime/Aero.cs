@@ -1,0 +1,528 @@
+// C# bindings of aero (include/aero.h) for Unity and any .NET/Mono host.
+//
+// Layers:
+//   Aero.Native          one [DllImport] per header function (Cdecl), raw types.
+//   *Handle              SafeHandle subclasses owning the opaque handles; freed exactly once.
+//   Model, Tunnel, ...   IDisposable wrappers that check every status and throw AeroException.
+//
+// The interop structs keep the header's field names so their layout can be checked field by
+// field against the C compiler's offsetof.
+
+using System;
+using System.Runtime.InteropServices;
+using System.Text;
+
+namespace Aero
+{
+    /// <summary>Status codes of the C ABI (AERO_OK is 0; everything else is a failure).</summary>
+    public enum AeroStatus : uint
+    {
+        Ok = 0,
+        InvalidArgument = 1,
+        NullPointer = 2,
+        BufferTooSmall = 3,
+        Io = 4,
+        Format = 5,
+        Unsupported = 6,
+        Numerical = 7,
+        Cancelled = 8,
+        Uninitialized = 9,
+        Panic = 10,
+    }
+
+    /// <summary>How the car's surface is represented (AERO_SURFACE_*).</summary>
+    public enum Surface : uint
+    {
+        Voxel = 0,
+        Smooth = 1,
+    }
+
+    /// <summary>How particles move (AERO_SOLVER_*).</summary>
+    public enum Solver : uint
+    {
+        Free = 0,
+        Collisional = 1,
+    }
+
+    /// <summary>A failed library call: the status and the library's message.</summary>
+    public class AeroException : Exception
+    {
+        /// <summary>The status the call returned.</summary>
+        public AeroStatus Status { get; private set; }
+
+        public AeroException(AeroStatus status, string message)
+            : base(status + ": " + message)
+        {
+            Status = status;
+        }
+
+        /// <summary>Throws for any status other than Ok, with aero_last_error().</summary>
+        public static void Check(uint status)
+        {
+            if (status == (uint)AeroStatus.Ok)
+            {
+                return;
+            }
+            string message = Native.LastError();
+            if (message.Length == 0)
+            {
+                message = Native.StatusString(status);
+            }
+            throw new AeroException((AeroStatus)status, message);
+        }
+    }
+
+    /// <summary>
+    /// AeroTunnelDef: start from <see cref="TunnelDef.Default"/> (it sets the validity cookie),
+    /// then change fields. Units: mph, kg/m^3, m, s, degrees.
+    /// </summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct TunnelDef
+    {
+        public float air_speed_mph;
+        public float air_density;
+        public uint particles;
+        public uint bursts;
+        public float base_cycle_count;
+        public float particle_radius;
+        public float restitution;
+        public float friction;
+        public uint surface;
+        public uint solver;
+        public float jitter;
+        public float yaw_deg;
+        public float time_step;
+        public float margin_upstream;
+        public float margin_downstream;
+        public float margin_side;
+        public float margin_top;
+        public ulong seed;
+        public uint threads;
+        public uint internal_cookie;
+
+        /// <summary>The library's defaults (aero_tunnel_def_default()).</summary>
+        public static TunnelDef Default()
+        {
+            return Native.aero_tunnel_def_default();
+        }
+    }
+
+    /// <summary>
+    /// AeroMetrics: forces in N, energies in J, area in m^2, time in s, heightmap_sum in voxel
+    /// units, counts as integers.
+    /// </summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct Metrics
+    {
+        public double drag_force;
+        public double lift_force;
+        public double side_force;
+        public double drag_force_stderr;
+        public double drag_coefficient;
+        public double frontal_area;
+        public double kinetic_energy;
+        public double kinetic_energy_ratio;
+        public double collision_count;
+        public ulong collisions;
+        public ulong particles_emitted;
+        public ulong particles_hit;
+        public ulong particles_exited;
+        public ulong particles_absorbed;
+        public double heightmap_sum;
+        public double simulated_time;
+    }
+
+    /// <summary>Raw P/Invoke declarations, one per function of aero.h.</summary>
+    public static class Native
+    {
+        /// <summary>Library name: libaero.so / libaero.dylib / aero.dll in Unity's Plugins.</summary>
+        public const string Lib = "aero";
+
+        // ---- version and errors ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_version();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern IntPtr aero_version_string();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern IntPtr aero_status_string(uint status);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern IntPtr aero_last_error();
+
+        // ---- models ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_preset(byte[] name, uint nx, out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_from_heights(
+            float[] heights, uint nx, uint ny, float voxel_size, out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_load(byte[] path, float voxel_size, out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_dims(
+            ModelHandle model, out uint nx, out uint ny, out float voxel_size);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_heights(ModelHandle model, [Out] float[] heights, UIntPtr len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern void aero_model_free(IntPtr model);
+
+        // ---- tunnels ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern TunnelDef aero_tunnel_def_default();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_new(ModelHandle model, ref TunnelDef def, out TunnelHandle tunnel);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_set_heights(TunnelHandle tunnel, float[] heights, UIntPtr len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_run(TunnelHandle tunnel);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_step(TunnelHandle tunnel, uint steps);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_reset(TunnelHandle tunnel);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_metrics(TunnelHandle tunnel, out Metrics metrics);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_particles(
+            TunnelHandle tunnel, [Out] float[] xyz, UIntPtr capacity, out UIntPtr count);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_heatmap(TunnelHandle tunnel, [Out] float[] heatmap, UIntPtr len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern void aero_tunnel_free(IntPtr tunnel);
+
+        // ---- policies ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_load(byte[] path, out PolicyHandle policy);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_sizes(PolicyHandle policy, out uint obs, out uint act);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_act(
+            PolicyHandle policy, float[] obs, UIntPtr obs_len, [Out] float[] action, UIntPtr action_len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_reset(PolicyHandle policy);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_save(PolicyHandle policy, byte[] path);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_export_onnx(PolicyHandle policy, byte[] path);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern void aero_policy_free(IntPtr policy);
+
+        // ---- helpers ----
+
+        /// <summary>A NUL-terminated UTF-8 copy of a string for a `const char *` argument.</summary>
+        public static byte[] Utf8(string s)
+        {
+            if (s == null)
+            {
+                return null;
+            }
+            byte[] body = Encoding.UTF8.GetBytes(s);
+            byte[] z = new byte[body.Length + 1];
+            Array.Copy(body, z, body.Length);
+            return z;
+        }
+
+        /// <summary>A library-owned `const char *` as a string ("" for NULL).</summary>
+        public static string FromUtf8(IntPtr p)
+        {
+            if (p == IntPtr.Zero)
+            {
+                return "";
+            }
+            int n = 0;
+            while (Marshal.ReadByte(p, n) != 0)
+            {
+                n++;
+            }
+            byte[] bytes = new byte[n];
+            Marshal.Copy(p, bytes, 0, n);
+            return Encoding.UTF8.GetString(bytes);
+        }
+
+        /// <summary>aero_last_error() as a string.</summary>
+        public static string LastError()
+        {
+            return FromUtf8(aero_last_error());
+        }
+
+        /// <summary>aero_status_string(status) as a string.</summary>
+        public static string StatusString(uint status)
+        {
+            return FromUtf8(aero_status_string(status));
+        }
+
+        /// <summary>The loaded library's version, "MAJOR.MINOR.PATCH".</summary>
+        public static string Version()
+        {
+            return FromUtf8(aero_version_string());
+        }
+    }
+
+    /// <summary>Owner of an AeroModel*.</summary>
+    public sealed class ModelHandle : SafeHandle
+    {
+        public ModelHandle() : base(IntPtr.Zero, true) { }
+        public override bool IsInvalid { get { return handle == IntPtr.Zero; } }
+        protected override bool ReleaseHandle()
+        {
+            Native.aero_model_free(handle);
+            return true;
+        }
+    }
+
+    /// <summary>Owner of an AeroTunnel*.</summary>
+    public sealed class TunnelHandle : SafeHandle
+    {
+        public TunnelHandle() : base(IntPtr.Zero, true) { }
+        public override bool IsInvalid { get { return handle == IntPtr.Zero; } }
+        protected override bool ReleaseHandle()
+        {
+            Native.aero_tunnel_free(handle);
+            return true;
+        }
+    }
+
+    /// <summary>Owner of an AeroPolicy*.</summary>
+    public sealed class PolicyHandle : SafeHandle
+    {
+        public PolicyHandle() : base(IntPtr.Zero, true) { }
+        public override bool IsInvalid { get { return handle == IntPtr.Zero; } }
+        protected override bool ReleaseHandle()
+        {
+            Native.aero_policy_free(handle);
+            return true;
+        }
+    }
+
+    /// <summary>A read-only voxel car (heights in m, [ny][nx] row-major); share it freely.</summary>
+    public sealed class Model : IDisposable
+    {
+        /// <summary>The owned handle.</summary>
+        public ModelHandle Handle { get; private set; }
+        /// <summary>Columns along the car (flow direction x).</summary>
+        public int Nx { get; private set; }
+        /// <summary>Columns across the car (y).</summary>
+        public int Ny { get; private set; }
+        /// <summary>Column width and voxel edge, m.</summary>
+        public float VoxelSize { get; private set; }
+
+        private Model(ModelHandle handle)
+        {
+            Handle = handle;
+            uint nx, ny;
+            float dx;
+            AeroException.Check(Native.aero_model_dims(handle, out nx, out ny, out dx));
+            Nx = (int)nx;
+            Ny = (int)ny;
+            VoxelSize = dx;
+        }
+
+        /// <summary>A built-in car: "f1", "duesen-bayern", "corvette-c8".</summary>
+        public static Model Preset(string name, int nx)
+        {
+            ModelHandle h;
+            AeroException.Check(Native.aero_model_preset(Native.Utf8(name), checked((uint)nx), out h));
+            return new Model(h);
+        }
+
+        /// <summary>A model from heights (m, [ny][nx] row-major) and a column width (m).</summary>
+        public static Model FromHeights(float[] heights, int nx, int ny, float voxelSize)
+        {
+            if (heights == null)
+            {
+                throw new ArgumentNullException("heights");
+            }
+            if ((long)nx * ny != heights.Length)
+            {
+                throw new AeroException(AeroStatus.InvalidArgument,
+                    "heights has " + heights.Length + " values, expected nx*ny = " + ((long)nx * ny));
+            }
+            ModelHandle h;
+            AeroException.Check(Native.aero_model_from_heights(
+                heights, checked((uint)nx), checked((uint)ny), voxelSize, out h));
+            return new Model(h);
+        }
+
+        /// <summary>A model from a height-map PNG, OBJ or STL file (voxelSize 0 = from the file).</summary>
+        public static Model Load(string path, float voxelSize)
+        {
+            ModelHandle h;
+            AeroException.Check(Native.aero_model_load(Native.Utf8(path), voxelSize, out h));
+            return new Model(h);
+        }
+
+        /// <summary>A copy of the heights, m, [ny][nx] row-major.</summary>
+        public float[] Heights()
+        {
+            float[] out_ = new float[Nx * Ny];
+            AeroException.Check(Native.aero_model_heights(Handle, out_, (UIntPtr)out_.Length));
+            return out_;
+        }
+
+        public void Dispose() { Handle.Dispose(); }
+    }
+
+    /// <summary>A wind tunnel around a model. One thread at a time.</summary>
+    public sealed class Tunnel : IDisposable
+    {
+        /// <summary>The owned handle.</summary>
+        public TunnelHandle Handle { get; private set; }
+        private readonly int columns;
+        private float[] particleBuffer = new float[0];
+
+        /// <summary>A tunnel around <paramref name="model"/> configured by <paramref name="def"/>.</summary>
+        public Tunnel(Model model, TunnelDef def)
+        {
+            TunnelHandle h;
+            AeroException.Check(Native.aero_tunnel_new(model.Handle, ref def, out h));
+            Handle = h;
+            columns = model.Nx * model.Ny;
+        }
+
+        /// <summary>One full evaluation; returns its metrics.</summary>
+        public Metrics Run()
+        {
+            AeroException.Check(Native.aero_tunnel_run(Handle));
+            return GetMetrics();
+        }
+
+        /// <summary>Advances the stepped simulation by <paramref name="steps"/> time steps.</summary>
+        public void Step(int steps)
+        {
+            AeroException.Check(Native.aero_tunnel_step(Handle, checked((uint)steps)));
+        }
+
+        /// <summary>Clears particles, metrics and heat map.</summary>
+        public void Reset()
+        {
+            AeroException.Check(Native.aero_tunnel_reset(Handle));
+        }
+
+        /// <summary>Metrics of the last evaluation or of the stepped simulation so far.</summary>
+        public Metrics GetMetrics()
+        {
+            Metrics m;
+            AeroException.Check(Native.aero_metrics(Handle, out m));
+            return m;
+        }
+
+        /// <summary>
+        /// Live particle positions (m, x y z per particle) into a reused buffer; returns the
+        /// particle count. The buffer grows as needed (two-call pattern).
+        /// </summary>
+        public int Particles(out float[] xyz)
+        {
+            UIntPtr count;
+            AeroException.Check(Native.aero_tunnel_particles(Handle, null, UIntPtr.Zero, out count));
+            int n = (int)count;
+            if (particleBuffer.Length < 3 * n)
+            {
+                particleBuffer = new float[3 * n];
+            }
+            if (n > 0)
+            {
+                AeroException.Check(Native.aero_tunnel_particles(
+                    Handle, particleBuffer, (UIntPtr)particleBuffer.Length, out count));
+                n = (int)count;
+            }
+            xyz = particleBuffer;
+            return n;
+        }
+
+        /// <summary>Collisions per column, [ny][nx] row-major.</summary>
+        public float[] Heatmap()
+        {
+            float[] out_ = new float[columns];
+            AeroException.Check(Native.aero_tunnel_heatmap(Handle, out_, (UIntPtr)out_.Length));
+            return out_;
+        }
+
+        /// <summary>Replaces the heights (m, [ny][nx]) for the next evaluation.</summary>
+        public void SetHeights(float[] heights)
+        {
+            AeroException.Check(Native.aero_tunnel_set_heights(Handle, heights, (UIntPtr)heights.Length));
+        }
+
+        public void Dispose() { Handle.Dispose(); }
+    }
+
+    /// <summary>A trained policy (.safetensors or .onnx): deterministic actions. One thread at a time.</summary>
+    public sealed class Policy : IDisposable
+    {
+        /// <summary>The owned handle.</summary>
+        public PolicyHandle Handle { get; private set; }
+        /// <summary>Observation length.</summary>
+        public int ObservationSize { get; private set; }
+        /// <summary>Action length.</summary>
+        public int ActionSize { get; private set; }
+
+        internal Policy(PolicyHandle handle)
+        {
+            Handle = handle;
+            uint obs, act;
+            AeroException.Check(Native.aero_policy_sizes(handle, out obs, out act));
+            ObservationSize = (int)obs;
+            ActionSize = (int)act;
+        }
+
+        /// <summary>Loads a policy file.</summary>
+        public static Policy Load(string path)
+        {
+            PolicyHandle h;
+            AeroException.Check(Native.aero_policy_load(Native.Utf8(path), out h));
+            return new Policy(h);
+        }
+
+        /// <summary>Deterministic action for one observation, written into <paramref name="action"/>.</summary>
+        public void Act(float[] obs, float[] action)
+        {
+            AeroException.Check(Native.aero_policy_act(
+                Handle, obs, (UIntPtr)obs.Length, action, (UIntPtr)action.Length));
+        }
+
+        /// <summary>Deterministic action for one observation.</summary>
+        public float[] Act(float[] obs)
+        {
+            float[] action = new float[ActionSize];
+            Act(obs, action);
+            return action;
+        }
+
+        /// <summary>Clears the recurrent memory.</summary>
+        public void Reset() { AeroException.Check(Native.aero_policy_reset(Handle)); }
+
+        /// <summary>Writes the policy as .safetensors.</summary>
+        public void Save(string path)
+        {
+            AeroException.Check(Native.aero_policy_save(Handle, Native.Utf8(path)));
+        }
+
+        /// <summary>Writes the policy as ONNX with the Unity ML-Agents interface.</summary>
+        public void ExportOnnx(string path)
+        {
+            AeroException.Check(Native.aero_policy_export_onnx(Handle, Native.Utf8(path)));
+        }
+
+        public void Dispose() { Handle.Dispose(); }
+    }
+}

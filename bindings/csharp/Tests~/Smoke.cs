@@ -1,0 +1,167 @@
+// Console smoke program for the C# bindings, run under Mono by tests/bindings_csharp.rs.
+//
+//   mono Smoke.exe layout                 struct sizes and field offsets, one per line
+//   mono Smoke.exe run POLICY|- OUT_DIR   evaluate a preset, step the tunnel, act with a policy,
+//                                         check error paths; prints "ok ..." lines
+// Exit code 0 on success, 1 on any failed check.
+
+using System;
+using System.IO;
+using System.Reflection;
+using System.Runtime.InteropServices;
+using Aero;
+
+public static class Smoke
+{
+    static int failures;
+
+    static void Check(bool condition, string what)
+    {
+        Console.WriteLine((condition ? "ok " : "FAIL ") + what);
+        if (!condition)
+        {
+            failures++;
+        }
+    }
+
+    static void Layout()
+    {
+        foreach (Type t in typeof(Model).Assembly.GetTypes())
+        {
+            if (!t.IsValueType || t.IsEnum || t.Namespace != "Aero")
+            {
+                continue;
+            }
+            string cname = "Aero" + t.Name;
+            Console.WriteLine(cname + " sizeof " + Marshal.SizeOf(t));
+            foreach (FieldInfo f in t.GetFields(BindingFlags.Public | BindingFlags.Instance))
+            {
+                Console.WriteLine(cname + "." + f.Name + " offsetof " + Marshal.OffsetOf(t, f.Name));
+            }
+        }
+    }
+
+    static AeroStatus StatusOf(Action action)
+    {
+        try
+        {
+            action();
+        }
+        catch (AeroException e)
+        {
+            Console.WriteLine("   (" + e.Message + ")");
+            return e.Status;
+        }
+        return AeroStatus.Ok;
+    }
+
+    static void Run(string policyPath, string outDir)
+    {
+        Check(Native.aero_version() > 0, "version " + Native.Version());
+
+        TunnelDef def = TunnelDef.Default();
+        Check(def.particles > 0 && def.air_speed_mph == 60.0f, "default def (60 mph)");
+        def.particles = 2048;
+        def.bursts = 2;
+        def.seed = 7;
+
+        using (Model car = Model.Preset("f1", 32))
+        using (Tunnel tunnel = new Tunnel(car, def))
+        {
+            Check(car.Nx == 32 && car.Ny > 0 && car.VoxelSize > 0, "preset f1 " + car.Nx + "x" + car.Ny);
+            Metrics m = tunnel.Run();
+            Check(m.drag_force > 0 && m.particles_emitted == 2 * 2048UL,
+                "run: drag " + m.drag_force + " N, emitted " + m.particles_emitted);
+            float[] heat = tunnel.Heatmap();
+            double hits = 0;
+            foreach (float h in heat) hits += h;
+            Check(heat.Length == car.Nx * car.Ny && hits > 0, "heat map sum " + hits);
+
+            tunnel.Reset();
+            float[] xyz;
+            int maxLive = 0;
+            for (int frame = 0; frame < 20; frame++)
+            {
+                tunnel.Step(5);
+                int n = tunnel.Particles(out xyz);
+                if (n > maxLive) maxLive = n;
+            }
+            Check(maxLive > 0, "stepped 100 steps, up to " + maxLive + " live particles");
+
+            float[] heights = car.Heights();
+            for (int k = 0; k < heights.Length; k++) heights[k] *= 0.5f;
+            tunnel.SetHeights(heights);
+            Metrics lower = tunnel.Run();
+            Check(lower.heightmap_sum < m.heightmap_sum, "set heights: H_s " + m.heightmap_sum + " -> " + lower.heightmap_sum);
+
+            Check(StatusOf(() => tunnel.SetHeights(new float[3])) != AeroStatus.Ok, "wrong-length heights rejected");
+        }
+
+        Check(StatusOf(() => Model.Preset("no-such-car", 32).Dispose()) == AeroStatus.InvalidArgument,
+            "unknown preset -> InvalidArgument");
+        Check(StatusOf(() => Model.Load(Path.Combine(outDir, "missing.png"), 0).Dispose()) == AeroStatus.Io,
+            "missing file -> Io");
+        using (Model car = Model.Preset("corvette-c8", 24))
+        {
+            TunnelDef blank = new TunnelDef();
+            Check(StatusOf(() => new Tunnel(car, blank).Dispose()) == AeroStatus.Uninitialized,
+                "def without cookie -> Uninitialized");
+            TunnelDef slow = TunnelDef.Default();
+            slow.air_speed_mph = 1000;
+            Check(StatusOf(() => new Tunnel(car, slow).Dispose()) == AeroStatus.InvalidArgument,
+                "air speed 1000 mph -> InvalidArgument");
+        }
+        Model disposed = Model.Preset("duesen-bayern", 16);
+        disposed.Dispose();
+        bool threw = false;
+        try { disposed.Heights(); } catch (ObjectDisposedException) { threw = true; }
+        Check(threw, "disposed model -> ObjectDisposedException");
+
+        if (policyPath != "-")
+        {
+            using (Policy policy = Policy.Load(policyPath))
+            {
+                float[] obs = new float[policy.ObservationSize];
+                float[] action = policy.Act(obs);
+                bool inRange = action.Length == policy.ActionSize;
+                foreach (float a in action) inRange &= a >= -1 && a <= 1;
+                Check(inRange, "policy act: " + policy.ObservationSize + " obs -> " + action.Length + " actions in [-1, 1]");
+                float[] again = policy.Act(obs);
+                bool same = true;
+                for (int k = 0; k < action.Length; k++) same &= action[k] == again[k];
+                Check(same, "policy act is deterministic");
+                policy.Reset();
+                Check(StatusOf(() => policy.Act(new float[policy.ObservationSize + 1])) != AeroStatus.Ok,
+                    "wrong observation length rejected");
+                string onnx = Path.Combine(outDir, "smoke_policy.onnx");
+                policy.ExportOnnx(onnx);
+                Check(File.Exists(onnx) && new FileInfo(onnx).Length > 0, "exported " + onnx);
+            }
+        }
+    }
+
+    public static int Main(string[] args)
+    {
+        if (args.Length == 1 && args[0] == "layout")
+        {
+            Layout();
+            return 0;
+        }
+        if (args.Length == 3 && args[0] == "run")
+        {
+            try
+            {
+                Run(args[1], args[2]);
+            }
+            catch (Exception e)
+            {
+                Console.WriteLine("FAIL unexpected exception: " + e);
+                failures++;
+            }
+            Console.WriteLine(failures == 0 ? "smoke: all checks passed" : "smoke: " + failures + " check(s) failed");
+            return failures == 0 ? 0 : 1;
+        }
+        Console.Error.WriteLine("usage: Smoke.exe layout | run POLICY|- OUT_DIR");
+        return 2;
+    }
+}

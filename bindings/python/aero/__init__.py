@@ -1,0 +1,79 @@
+"""aero: optimise vehicle shapes in a particle wind tunnel — Python bindings over `libaero`.
+
+    import aero
+    with aero.Model.preset("f1", nx=64) as car, aero.Tunnel(car, particles=4096) as tunnel:
+        print(tunnel.run().drag_force)
+
+The library is found through `AERO_LIBRARY`, next to this package, or in the source tree's
+`target/release`. Every failure raises a subclass of `aero.AeroError` carrying the library's
+message. `aero.gym.DesignEnv` (needs gymnasium) wraps the design environment as a
+`gymnasium.Env`.
+"""
+
+from __future__ import annotations
+
+from . import _abi, _lib
+from .errors import (
+    AeroError,
+    AeroIOError,
+    BufferTooSmallError,
+    CancelledError,
+    ClosedError,
+    FormatError,
+    InvalidArgumentError,
+    NullPointerError,
+    NumericalError,
+    PanicError,
+    UninitializedError,
+    UnsupportedError,
+)
+from .metrics import Metrics
+from .model import Model
+from .policy import Policy
+from .tunnel import Tunnel, tunnel_def
+
+__all__ = [
+    "AeroError",
+    "AeroIOError",
+    "BufferTooSmallError",
+    "CancelledError",
+    "ClosedError",
+    "FormatError",
+    "InvalidArgumentError",
+    "Metrics",
+    "Model",
+    "NullPointerError",
+    "NumericalError",
+    "PanicError",
+    "Policy",
+    "Tunnel",
+    "UninitializedError",
+    "UnsupportedError",
+    "last_error",
+    "library_path",
+    "status_string",
+    "tunnel_def",
+    "version",
+]
+
+#: Presets built into the library.
+PRESETS = ("f1", "duesen-bayern", "corvette-c8")
+
+
+def version() -> str:
+    """Version of the loaded library, "MAJOR.MINOR.PATCH"."""
+    return _lib.raw("aero_version_string")().decode()
+
+
+def version_number() -> int:
+    """`aero_version()` of the loaded library (must equal `_abi.AERO_VERSION_NUMBER`)."""
+    return int(_lib.raw("aero_version")())
+
+
+def library_path() -> str:
+    """Path of the loaded `libaero`."""
+    return _lib.library().path
+
+
+last_error = _lib.last_error
+status_string = _lib.status_string

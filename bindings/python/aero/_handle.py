@@ -1,0 +1,66 @@
+"""Base class of the opaque-handle wrappers: ownership, `close()`, context manager."""
+
+from __future__ import annotations
+
+import ctypes
+
+from . import _lib
+from .errors import ClosedError
+
+
+class Handle:
+    """Owns one library handle and frees it exactly once (`close()`, `with`, or collection).
+
+    A closed handle raises `aero.ClosedError` on use instead of passing NULL to the library.
+    A handle is used by one thread at a time (the library's rule for tunnels, envs, trainers
+    and policies); models are read-only and may be shared.
+    """
+
+    _free_fn = ""  # name of the `aero_*_free` function
+
+    def __init__(self, ptr: ctypes.c_void_p):
+        if not ptr or not ptr.value:
+            raise ClosedError(f"{type(self).__name__}: the library returned no handle")
+        self._ptr = ptr
+
+    @property
+    def _as_parameter_(self) -> ctypes.c_void_p:
+        # Lets a Handle be passed straight to a foreign function.
+        return self.ptr
+
+    @property
+    def ptr(self) -> ctypes.c_void_p:
+        """The raw handle; raises `ClosedError` after `close()`."""
+        p = self.__dict__.get("_ptr")
+        if p is None:
+            raise ClosedError(f"{type(self).__name__} is closed")
+        return p
+
+    @property
+    def closed(self) -> bool:
+        """True after `close()`."""
+        return self.__dict__.get("_ptr") is None
+
+    def close(self) -> None:
+        """Frees the handle; calling it again is a no-op."""
+        p = self.__dict__.pop("_ptr", None)
+        if p is not None:
+            _lib.raw(self._free_fn)(p)
+
+    def __enter__(self):
+        self.ptr  # noqa: B018 — entering a closed handle is an error
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 — interpreter shutdown: the library may be gone
+            pass
+
+
+def new_handle_slot() -> ctypes.c_void_p:
+    """An out-parameter for a `T **out` argument."""
+    return ctypes.c_void_p()

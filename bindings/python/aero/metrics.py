@@ -1,0 +1,36 @@
+"""`Metrics`: the results of a wind-tunnel evaluation as a read-only Python object."""
+
+from __future__ import annotations
+
+from . import _abi
+
+#: Field names of `AeroMetrics`, in header order.
+FIELDS = tuple(name for name, *_ in _abi.AeroMetrics._fields_)
+
+
+class Metrics:
+    """One evaluation's metrics; attributes are the fields of `AeroMetrics` (DESIGN.md §5).
+
+    Forces in N, energies in J, areas in m², times in s, `heightmap_sum` in voxel units,
+    counts as ints.
+    """
+
+    __slots__ = FIELDS
+
+    def __init__(self, raw: "_abi.AeroMetrics"):
+        for name in FIELDS:
+            object.__setattr__(self, name, getattr(raw, name))
+
+    def __setattr__(self, name, value):
+        raise AttributeError("Metrics is read-only")
+
+    def as_dict(self) -> dict:
+        """The metrics as a plain dict (JSON-ready)."""
+        return {name: getattr(self, name) for name in FIELDS}
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Metrics) and self.as_dict() == other.as_dict()
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{k}={v!r}" for k, v in self.as_dict().items())
+        return f"Metrics({inner})"

@@ -1,0 +1,115 @@
+"""`Model`: a read-only voxel car (height map), shared freely between tunnels and threads."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+
+from . import _lib
+from ._arrays import as_float32, as_uint32, check_uint, fptr, uptr
+from ._handle import Handle, new_handle_slot
+from .errors import InvalidArgumentError
+
+
+class Model(Handle):
+    """A solid voxel car: column heights in metres on an `nx` × `ny` grid of `voxel_size` m.
+
+    Build one with `Model.preset`, `Model.from_heights`, `Model.from_mesh` or `Model.load`.
+    """
+
+    _free_fn = "aero_model_free"
+
+    def __init__(self, ptr: ctypes.c_void_p):
+        super().__init__(ptr)
+        nx, ny, dx = ctypes.c_uint32(), ctypes.c_uint32(), ctypes.c_float()
+        _lib.call("aero_model_dims", self, ctypes.byref(nx), ctypes.byref(ny), ctypes.byref(dx))
+        self._dims = (nx.value, ny.value, dx.value)
+
+    @classmethod
+    def preset(cls, name: str, nx: int = 256) -> "Model":
+        """A built-in car (`f1`, `duesen-bayern`, `corvette-c8`) with `nx` columns along x."""
+        if not isinstance(name, str):
+            raise TypeError(f"preset name must be a str, got {type(name).__name__}")
+        out = new_handle_slot()
+        _lib.call("aero_model_preset", name.encode(), check_uint(nx, "nx"), ctypes.byref(out))
+        return cls(out)
+
+    @classmethod
+    def from_heights(cls, heights, voxel_size: float) -> "Model":
+        """A model from a 2-D array `[ny][nx]` of column heights (m) and a column width (m)."""
+        arr = as_float32(heights, "heights")
+        if arr.ndim != 2:
+            raise InvalidArgumentError(f"heights must be 2-D [ny][nx], got shape {arr.shape}", 1)
+        ny, nx = arr.shape
+        out = new_handle_slot()
+        _lib.call(
+            "aero_model_from_heights",
+            fptr(arr),
+            check_uint(nx, "nx"),
+            check_uint(ny, "ny"),
+            float(voxel_size),
+            ctypes.byref(out),
+        )
+        return cls(out)
+
+    @classmethod
+    def from_mesh(cls, vertices, triangles, nx: int = 256) -> "Model":
+        """Voxelises a triangle mesh: `vertices` (n, 3) in metres (x forward, y left, z up),
+        `triangles` (m, 3) vertex indices; `nx` columns along the car."""
+        v = as_float32(vertices, "vertices")
+        if v.ndim == 1 and v.size % 3 == 0:
+            v = v.reshape(-1, 3)
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise InvalidArgumentError(f"vertices has shape {v.shape}, expected (n, 3)", 1)
+        t = as_uint32(triangles, "triangles", 3)
+        out = new_handle_slot()
+        _lib.call(
+            "aero_model_from_mesh",
+            fptr(v),
+            v.shape[0],
+            uptr(t),
+            t.shape[0],
+            check_uint(nx, "nx"),
+            ctypes.byref(out),
+        )
+        return cls(out)
+
+    @classmethod
+    def load(cls, path, voxel_size: float = 0.0) -> "Model":
+        """A model from a height-map PNG, OBJ or STL file; `voxel_size` 0 = from the file."""
+        out = new_handle_slot()
+        _lib.call("aero_model_load", os.fsencode(path), float(voxel_size), ctypes.byref(out))
+        return cls(out)
+
+    @property
+    def nx(self) -> int:
+        """Columns along the car (flow direction x)."""
+        return self._dims[0]
+
+    @property
+    def ny(self) -> int:
+        """Columns across the car (y)."""
+        return self._dims[1]
+
+    @property
+    def voxel_size(self) -> float:
+        """Column width and voxel edge, m."""
+        return self._dims[2]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """`(ny, nx)`: the shape of `heights()`."""
+        return (self.ny, self.nx)
+
+    def heights(self) -> np.ndarray:
+        """Column heights, m, as a new float32 array `[ny][nx]`."""
+        out = np.empty(self.shape, dtype=np.float32)
+        _lib.call("aero_model_heights", self, fptr(out), out.size)
+        return out
+
+    def __repr__(self) -> str:
+        if self.closed:
+            return "Model(closed)"
+        return f"Model(nx={self.nx}, ny={self.ny}, voxel_size={self.voxel_size:g})"

@@ -1,0 +1,60 @@
+"""`Policy`: a trained policy for inference (safetensors or ONNX), save and ONNX export."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+
+from . import _lib
+from ._arrays import as_float32, fptr
+from ._handle import Handle, new_handle_slot
+
+
+class Policy(Handle):
+    """A policy loaded from `.safetensors` (native) or `.onnx` (through ONNX Runtime).
+
+    `act(obs)` gives the deterministic action; a recurrent policy keeps memory between calls
+    until `reset()`. One thread at a time.
+    """
+
+    _free_fn = "aero_policy_free"
+
+    def __init__(self, ptr: ctypes.c_void_p):
+        super().__init__(ptr)
+        obs, act = ctypes.c_uint32(), ctypes.c_uint32()
+        _lib.call("aero_policy_sizes", self, ctypes.byref(obs), ctypes.byref(act))
+        self.observation_size = obs.value
+        self.action_size = act.value
+
+    @classmethod
+    def load(cls, path) -> "Policy":
+        """Loads a policy file (`.safetensors` or `.onnx`)."""
+        out = new_handle_slot()
+        _lib.call("aero_policy_load", os.fsencode(path), ctypes.byref(out))
+        return cls(out)
+
+    def act(self, obs) -> np.ndarray:
+        """Deterministic action for one observation (float32 `(observation_size,)`)."""
+        o = as_float32(obs, "obs", (self.observation_size,))
+        action = np.empty(self.action_size, dtype=np.float32)
+        _lib.call("aero_policy_act", self, fptr(o), o.size, fptr(action), action.size)
+        return action
+
+    def reset(self) -> None:
+        """Clears the recurrent memory (no-op for a feed-forward policy)."""
+        _lib.call("aero_policy_reset", self)
+
+    def save(self, path) -> None:
+        """Writes the policy as `.safetensors`."""
+        _lib.call("aero_policy_save", self, os.fsencode(path))
+
+    def export_onnx(self, path) -> None:
+        """Writes the policy as ONNX with the Unity ML-Agents interface (DESIGN.md §8)."""
+        _lib.call("aero_policy_export_onnx", self, os.fsencode(path))
+
+    def __repr__(self) -> str:
+        if self.closed:
+            return "Policy(closed)"
+        return f"Policy(obs={self.observation_size}, act={self.action_size})"

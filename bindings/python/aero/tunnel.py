@@ -1,0 +1,88 @@
+"""`Tunnel`: one wind-tunnel simulation around a model (mutable; one thread at a time)."""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from . import _abi, _defs, _lib
+from ._arrays import as_float32, check_uint, fptr
+from ._handle import Handle, new_handle_slot
+from .metrics import Metrics
+from .model import Model
+
+
+def tunnel_def(**fields) -> "_abi.AeroTunnelDef":
+    """`aero_tunnel_def_default()` with `fields` set (names of `AeroTunnelDef`).
+
+    `surface` takes "voxel"/"smooth", `solver` "free"/"collisional" (or the integer codes).
+    """
+    d = _lib.raw("aero_tunnel_def_default")()
+    _defs.apply(d, fields, _abi)
+    return d
+
+
+class Tunnel(Handle):
+    """A wind tunnel around `model`, configured by `AeroTunnelDef` fields as keywords.
+
+    `run()` performs one full evaluation; `step(n)` advances the time-stepped simulation for
+    frame-by-frame display (`particles()`); `metrics()` reads the results.
+    """
+
+    _free_fn = "aero_tunnel_free"
+
+    def __init__(self, model: Model, **fields):
+        if not isinstance(model, Model):
+            raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
+        d = tunnel_def(**fields)
+        out = new_handle_slot()
+        _lib.call("aero_tunnel_new", model, ctypes.byref(d), ctypes.byref(out))
+        super().__init__(out)
+        self.model = model
+        self.definition = _defs.as_dict(d)
+        self._shape = model.shape
+
+    def run(self) -> Metrics:
+        """Runs one full evaluation (all bursts) and returns its metrics."""
+        _lib.call("aero_tunnel_run", self)
+        return self.metrics()
+
+    def step(self, n: int = 1) -> None:
+        """Advances the stepped simulation by `n` time steps."""
+        _lib.call("aero_tunnel_step", self, check_uint(n, "n"))
+
+    def reset(self) -> None:
+        """Clears particles, metrics and the heat map; keeps the heights."""
+        _lib.call("aero_tunnel_reset", self)
+
+    def metrics(self) -> Metrics:
+        """Metrics of the last evaluation, or of the stepped simulation so far."""
+        raw = _abi.AeroMetrics()
+        _lib.call("aero_metrics", self, ctypes.byref(raw))
+        return Metrics(raw)
+
+    def particles(self) -> np.ndarray:
+        """Positions of the live particles of the stepped simulation, m, float32 `(n, 3)`."""
+        count = ctypes.c_size_t()
+        _lib.call("aero_tunnel_particles", self, None, 0, ctypes.byref(count))
+        out = np.empty((count.value, 3), dtype=np.float32)
+        if count.value:
+            _lib.call("aero_tunnel_particles", self, fptr(out), out.size, ctypes.byref(count))
+            out = out[: count.value]
+        return out
+
+    def heatmap(self) -> np.ndarray:
+        """Collisions per column, float32 `[ny][nx]`."""
+        out = np.empty(self._shape, dtype=np.float32)
+        _lib.call("aero_tunnel_heatmap", self, fptr(out), out.size)
+        return out
+
+    def set_heights(self, heights) -> None:
+        """Replaces the column heights (m, `[ny][nx]`) for the next evaluation."""
+        arr = as_float32(heights, "heights", self._shape)
+        _lib.call("aero_tunnel_set_heights", self, fptr(arr), arr.size)
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else f"{self._shape[1]}x{self._shape[0]}"
+        return f"Tunnel({state})"
