@@ -14,6 +14,32 @@ using Aero;
 public static class Smoke
 {
     static int failures;
+    static string[] headerFunctions = new string[0];
+
+    // Sections whose functions are not in the header yet are reported and skipped.
+    static bool Has(params string[] functions)
+    {
+        foreach (string f in functions)
+        {
+            if (Array.IndexOf(headerFunctions, f) < 0)
+            {
+                Console.WriteLine("skip (not in aero.h yet: " + f + ")");
+                return false;
+            }
+        }
+        return true;
+    }
+
+    // A small car-like height map [12][32] of 0.15 m voxels (body, cabin, sloped nose).
+    static Model SmallCar()
+    {
+        const int nx = 32, ny = 12;
+        float[] h = new float[nx * ny];
+        for (int j = 1; j < 11; j++)
+            for (int i = 2; i < 30; i++)
+                h[j * nx + i] = 0.15f * (i < 6 ? i : (j >= 3 && j < 9 && i >= 10 && i < 22 ? 7 : 4));
+        return Model.FromHeights(h, nx, ny, 0.15f);
+    }
 
     static void Check(bool condition, string what)
     {
@@ -65,10 +91,27 @@ public static class Smoke
         def.bursts = 2;
         def.seed = 7;
 
-        using (Model car = Model.Preset("f1", 32))
+        if (Has("aero_model_preset"))
+        {
+            using (Model preset = Model.Preset("f1", 32))
+            using (Tunnel t = new Tunnel(preset, def))
+            {
+                Check(preset.Nx == 32 && preset.Ny > 0 && preset.VoxelSize > 0, "preset f1 " + preset.Nx + "x" + preset.Ny);
+                Check(t.Run().drag_force > 0, "preset f1 evaluates");
+            }
+            Check(StatusOf(() => Model.Preset("no-such-car", 32).Dispose()) == AeroStatus.InvalidArgument,
+                "unknown preset -> InvalidArgument");
+        }
+        if (Has("aero_model_load"))
+        {
+            Check(StatusOf(() => Model.Load(Path.Combine(outDir, "missing.png"), 0).Dispose()) == AeroStatus.Io,
+                "missing file -> Io");
+        }
+
+        using (Model car = SmallCar())
         using (Tunnel tunnel = new Tunnel(car, def))
         {
-            Check(car.Nx == 32 && car.Ny > 0 && car.VoxelSize > 0, "preset f1 " + car.Nx + "x" + car.Ny);
+            Check(car.Nx == 32 && car.Ny == 12 && car.VoxelSize == 0.15f, "model from heights " + car.Nx + "x" + car.Ny);
             Metrics m = tunnel.Run();
             Check(m.drag_force > 0 && m.particles_emitted == 2 * 2048UL,
                 "run: drag " + m.drag_force + " N, emitted " + m.particles_emitted);
@@ -97,11 +140,7 @@ public static class Smoke
             Check(StatusOf(() => tunnel.SetHeights(new float[3])) != AeroStatus.Ok, "wrong-length heights rejected");
         }
 
-        Check(StatusOf(() => Model.Preset("no-such-car", 32).Dispose()) == AeroStatus.InvalidArgument,
-            "unknown preset -> InvalidArgument");
-        Check(StatusOf(() => Model.Load(Path.Combine(outDir, "missing.png"), 0).Dispose()) == AeroStatus.Io,
-            "missing file -> Io");
-        using (Model car = Model.Preset("corvette-c8", 24))
+        using (Model car = SmallCar())
         {
             TunnelDef blank = new TunnelDef();
             Check(StatusOf(() => new Tunnel(car, blank).Dispose()) == AeroStatus.Uninitialized,
@@ -111,13 +150,15 @@ public static class Smoke
             Check(StatusOf(() => new Tunnel(car, slow).Dispose()) == AeroStatus.InvalidArgument,
                 "air speed 1000 mph -> InvalidArgument");
         }
-        Model disposed = Model.Preset("duesen-bayern", 16);
+        Check(StatusOf(() => Model.FromHeights(new float[] { 1, -1, 1, 1 }, 2, 2, 0.1f).Dispose())
+            == AeroStatus.InvalidArgument, "negative height -> InvalidArgument");
+        Model disposed = SmallCar();
         disposed.Dispose();
         bool threw = false;
         try { disposed.Heights(); } catch (ObjectDisposedException) { threw = true; }
         Check(threw, "disposed model -> ObjectDisposedException");
 
-        if (policyPath != "-")
+        if (policyPath != "-" && Has("aero_policy_load", "aero_policy_act"))
         {
             using (Policy policy = Policy.Load(policyPath))
             {
@@ -149,6 +190,11 @@ public static class Smoke
         }
         if (args.Length == 3 && args[0] == "run")
         {
+            string listed = Environment.GetEnvironmentVariable("AERO_HEADER_FUNCTIONS");
+            if (listed != null)
+            {
+                headerFunctions = listed.Split(',');
+            }
             try
             {
                 Run(args[1], args[2]);

@@ -12,6 +12,7 @@ Run ``python bindings/python/aero/_header.py include/aero.h --write`` to regener
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import os
 import re
@@ -213,18 +214,29 @@ class _Types:
         return inner
 
 
-def _literal(value: str) -> str:
+def _literal(value: str, known: set[str]) -> str:
+    """A #define's value as Python source: a number, a string, or an integer expression of
+    earlier constants (e.g. the version number built from its parts)."""
     value = value.strip()
     m = re.match(r"^\((?:u?int\d+_t|float|double|size_t)\)\s*(.+)$", value)
     if m:
         value = m.group(1).strip()
     if re.match(r'^".*"$', value):
         return value
-    v = value.rstrip("uUlLfF") if re.match(r"^-?(0x[0-9a-fA-F]+|\d+)[uUlL]*$", value) else value
-    if re.match(r"^-?(0x[0-9a-fA-F]+|\d+)$", v):
-        return v
     if re.match(r"^-?\d+\.\d*([eE][-+]?\d+)?[fF]?$", value):
         return value.rstrip("fF")
+    expr = re.sub(r"\b(0x[0-9a-fA-F]+|\d+)[uUlL]+\b", r"\1", value)
+    try:
+        tree = ast.parse(expr, mode="eval")
+    except SyntaxError:
+        tree = None
+    allowed = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Constant, ast.Name, ast.Load,
+               ast.operator, ast.unaryop)
+    if tree is not None and all(isinstance(n, allowed) for n in ast.walk(tree)):
+        names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+        consts = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)]
+        if names <= known and all(isinstance(c, int) for c in consts):
+            return expr
     raise ValueError(f"aero.h: cannot read the value of a #define: {value!r}")
 
 
@@ -241,10 +253,12 @@ def generate(header: Header) -> str:
         "",
         "# Constants (#define AERO_*).",
     ]
+    known: set[str] = set()
     for name, value in header.defines.items():
         if name.endswith("_H") or not value:
             continue
-        out.append(f"{name} = {_literal(value)}")
+        out.append(f"{name} = {_literal(value, known)}")
+        known.add(name)
     out.append("")
     out.append("#: Opaque handle types (pointers to them are `ctypes.c_void_p`).")
     out.append(f"OPAQUE_TYPES = {tuple(header.opaque)!r}")

@@ -106,9 +106,16 @@ def check(status: int) -> None:
         raise for_status(status, message)
 
 
+def _unwrap(arg):
+    # Handles become their raw pointer here (not inside ctypes), so that a closed handle
+    # raises ClosedError itself rather than a ctypes.ArgumentError around it.
+    return arg.ptr if hasattr(arg, "_free_fn") else arg
+
+
 def call(name: str, *args) -> None:
     """Calls a status-returning function and raises on failure."""
-    check(library().fn(name)(*args))
+    fn = library().fn(name)
+    check(fn(*[_unwrap(a) for a in args]))
 
 
 def raw(name: str):

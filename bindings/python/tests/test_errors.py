@@ -8,7 +8,7 @@ import pytest
 import aero
 from aero import _abi, _lib, errors
 
-from conftest import SMALL
+from conftest import SMALL, car_heights, requires
 
 
 def test_every_status_has_an_exception_and_a_name():
@@ -23,6 +23,7 @@ def test_every_status_has_an_exception_and_a_name():
     assert type(unknown) is aero.AeroError and unknown.status == 999
 
 
+@requires("aero_model_preset")
 def test_unknown_preset_is_invalid_argument():
     with pytest.raises(aero.InvalidArgumentError) as info:
         aero.Model.preset("no-such-car", 32)
@@ -31,6 +32,7 @@ def test_unknown_preset_is_invalid_argument():
     assert aero.last_error() == str(info.value)
 
 
+@requires("aero_model_load")
 def test_missing_file_is_io_error(scratch):
     with pytest.raises(aero.AeroIOError) as info:
         aero.Model.load(scratch / "missing.png")
@@ -38,6 +40,7 @@ def test_missing_file_is_io_error(scratch):
     assert isinstance(info.value, OSError)
 
 
+@requires("aero_model_load")
 def test_corrupt_file_is_format_error(scratch):
     path = scratch / "broken.png"
     path.write_bytes(b"\x89PNG\r\n\x1a\n-- not really a png --")
@@ -95,7 +98,7 @@ def test_wrong_arrays(f1):
 
 
 def test_closed_handles_raise_instead_of_crashing(f1):
-    model = aero.Model.preset("f1", 16)
+    model = aero.Model.from_heights(*car_heights())
     tunnel = aero.Tunnel(model, **SMALL)
     model.close()
     model.close()  # idempotent

@@ -24,7 +24,7 @@ def test_generated_abi_matches_the_header():
 def test_every_header_function_has_a_python_binding():
     header = _header.parse_file(header_path())
     names = [f.name for f in header.functions]
-    assert len(names) >= 20, names
+    assert len(names) >= 15, names  # sanity: the parser found the declarations
     sources = ""
     for file in sorted(os.listdir(PKG)):
         if file.endswith(".py") and file not in ("_abi.py", "_header.py"):

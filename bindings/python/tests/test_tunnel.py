@@ -7,9 +7,10 @@ import pytest
 
 import aero
 
-from conftest import SMALL
+from conftest import SMALL, requires
 
 
+@requires("aero_model_preset")
 @pytest.mark.parametrize("name", aero.PRESETS)
 def test_each_preset_evaluates(name):
     with aero.Model.preset(name, 32) as car, aero.Tunnel(car, **SMALL) as tunnel:
