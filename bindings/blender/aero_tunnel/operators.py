@@ -23,14 +23,19 @@ def _set_model(model):
         old.close()
 
 
-def _origin(settings):
-    """Blender position of the model's aero origin: the voxeliser puts the mesh's lowest
-    corner (in aero axes) at 0, so map that corner back."""
+def _origin(settings, model):
+    """Blender position of the model's grid origin. The voxeliser may keep empty margin
+    columns around the car, so align the first occupied column with the mesh's lowest corner
+    (in aero axes) and map that point back."""
     obj = bpy.data.objects.get(settings.source_object)
     if obj is None:
         return (0.0, 0.0, 0.0)
     corners = np.array([tuple(obj.matrix_world @ Vector(c)) for c in obj.bound_box])
-    low = coords.to_aero(corners, settings.forward).min(axis=0)
+    low = coords.to_aero(corners, settings.forward).min(axis=0).astype(np.float64)
+    jj, ii = np.nonzero(model.heights() > 0)
+    if ii.size:
+        low[0] -= ii.min() * model.voxel_size
+        low[1] -= jj.min() * model.voxel_size
     return tuple(float(v) for v in coords.to_blender(low[None, :], settings.forward)[0])
 
 
@@ -79,7 +84,7 @@ class AERO_OT_voxelise(bpy.types.Operator):
         old = bpy.data.objects.get(name)
         if old is not None:
             bpy.data.objects.remove(old)
-        meshes.voxel_mesh(name, model.heights(), model.voxel_size, settings.forward, origin=_origin(settings))
+        meshes.voxel_mesh(name, model.heights(), model.voxel_size, settings.forward, origin=_origin(settings, model))
         _status(context, f"Aero: {obj.name} → {model.nx} × {model.ny} columns of {model.voxel_size:.4g} m")
         return {"FINISHED"}
 
@@ -111,7 +116,7 @@ class AERO_OT_run_tunnel(bpy.types.Operator):
         if old is not None:
             bpy.data.objects.remove(old)
         meshes.voxel_mesh(
-            name, model.heights(), model.voxel_size, settings.forward, field=heat, origin=_origin(settings)
+            name, model.heights(), model.voxel_size, settings.forward, field=heat, origin=_origin(settings, model)
         )
         _status(context, f"Aero: drag {metrics.drag_force:.2f} N, KE {metrics.kinetic_energy:.2f} J")
         return {"FINISHED"}
@@ -160,7 +165,7 @@ def _finish_training(context, job):
     old = bpy.data.objects.get(name)
     if old is not None:
         bpy.data.objects.remove(old)
-    meshes.voxel_mesh(name, best, model.voxel_size, settings.forward, field=heat, origin=_origin(settings))
+    meshes.voxel_mesh(name, best, model.voxel_size, settings.forward, field=heat, origin=_origin(settings, model))
     change = 100.0 * (after.drag_force / before.drag_force - 1.0) if before.drag_force else 0.0
     _status(context, f"Aero: optimised — drag {before.drag_force:.2f} → {after.drag_force:.2f} N ({change:+.1f} %)")
 

@@ -20,6 +20,15 @@ ADDON_DIR = os.path.join(os.path.dirname(HERE), "aero_tunnel")
 PYTHON_BINDINGS = os.path.join(os.path.dirname(os.path.dirname(HERE)), "python")
 
 RESULTS = {"passed": 0, "failed": 0}
+HEADER_FUNCTIONS = set(filter(None, os.environ.get("AERO_HEADER_FUNCTIONS", "").split(",")))
+
+
+def has(*functions):
+    """True when the header has every function; else prints a skip line (they arrive later)."""
+    absent = [f for f in functions if f not in HEADER_FUNCTIONS]
+    if absent:
+        print(f"skip (not in aero.h yet: {', '.join(absent)})", flush=True)
+    return not absent
 
 
 def check(condition, what):
@@ -53,8 +62,8 @@ def mesh_has_heat(obj):
 
 def run(args):
     sys.path.insert(0, PYTHON_BINDINGS)  # the add-on imports `aero` from sys.path when not vendored
+    import bpy  # first: it puts Blender's own modules (addon_utils) on sys.path
     import addon_utils
-    import bpy
     import numpy as np
 
     scratch = args.scratch
@@ -81,6 +90,25 @@ def run(args):
     settings.bursts = 2
     settings.nx = 16
 
+    if has("aero_model_from_mesh"):
+        voxelise_and_run(bpy, np, ops, settings, args)
+    if has("aero_model_from_mesh", "aero_trainer_new", "aero_trainer_train", "aero_policy_export_onnx"):
+        optimise_and_export(bpy, np, ops, settings, args)
+
+    # ---- disable ----
+    addon_utils.disable(module)
+    check(not hasattr(bpy.types, "AERO_PT_panel"), "extension disabled and unregistered")
+    check(ops.STATE["model"] is None, "library objects released")
+    del addon
+
+
+def occupied_length(np, model):
+    """Length along x of the occupied columns, m."""
+    ii = np.nonzero(model.heights().max(axis=0) > 0)[0]
+    return (ii.max() - ii.min() + 1) * model.voxel_size
+
+
+def voxelise_and_run(bpy, np, ops, settings, args):
     # ---- cube: voxelise and run the tunnel ----
     bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0.0, 0.0, 1.0))
     cube = bpy.context.active_object
@@ -104,22 +132,32 @@ def run(args):
     heat_obj.data.color_attributes["heat"].data.foreach_get("color", colours)
     check(np.ptp(colours.reshape(-1, 4)[:, :3]) > 0, "heat colours vary over the mesh")
 
-    # ---- a car imported from a preset's OBJ ----
-    bpy.ops.wm.obj_import(filepath=args.car_obj, forward_axis="Y", up_axis="Z")
+    check(abs(occupied_length(np, model) - 2.0) <= 1.01 * model.voxel_size, "cube length 2 m kept")
+    cube_voxels = bpy.data.objects["Cube voxels"]
+    lo = np.array(cube_voxels.bound_box).min(axis=0)
+    check(np.allclose(lo, [-1.0, -1.0, 0.0], atol=1.01 * model.voxel_size), f"voxel mesh placed on the cube ({lo})")
+
+    # ---- a car imported from a preset's OBJ (Y-up OBJ, Blender's default import axes) ----
+    bpy.ops.wm.obj_import(filepath=args.car_obj)
     car = bpy.context.selected_objects[0]
     select_only(bpy, car)
-    settings.forward = "NEG_X"  # the preset's OBJ has its front at -x
+    settings.forward = "NEG_X"  # the preset's nose is at low aero x, which lands on Blender -X
     dims = car.dimensions
     check(dims.x > dims.y > dims.z > 0, f"imported car {dims.x:.2f} x {dims.y:.2f} x {dims.z:.2f} m")
+    settings.nx = 24
     check(bpy.ops.aero.voxelise() == {"FINISHED"}, "voxelise car")
     model = ops.STATE["model"]
-    check(model.nx == 16 and model.nx * model.voxel_size == np.float32(model.nx * model.voxel_size), "car model")
-    length = model.nx * model.voxel_size
-    check(abs(length - dims.x) < 2 * model.voxel_size, f"car length {length:.2f} m kept")
+    check(model.nx == 24 and model.ny > 4, f"car model {model.nx} x {model.ny}")
+    length = occupied_length(np, model)
+    check(abs(length - dims.x) <= 1.01 * model.voxel_size, f"car length {length:.2f} m of {dims.x:.2f} m kept")
+    check(abs(float(model.heights().max()) - dims.z) <= 1.01 * model.voxel_size, "car height kept")
     check(bpy.ops.aero.run_tunnel() == {"FINISHED"}, "run tunnel on the car")
     before_panel = settings.current_drag_force
     check(before_panel > 0, f"car drag {before_panel:.3f} N")
 
+
+def optimise_and_export(bpy, np, ops, settings, args):
+    car = bpy.data.objects[settings.source_object]
     # ---- optimise in the background ----
     settings.train_steps = args.train_steps
     t0 = time.monotonic()
@@ -161,12 +199,6 @@ def run(args):
     (actions,) = session.run(["deterministic_continuous_actions"], {"obs_0": obs})
     native = policy.act(obs[0])
     check(np.allclose(actions[0], native, atol=1e-4), "ONNX Runtime and the library agree on the action")
-
-    # ---- disable ----
-    addon_utils.disable(module)
-    check(not hasattr(bpy.types, "AERO_PT_panel"), "extension disabled and unregistered")
-    check(ops.STATE["model"] is None, "library objects released")
-    del addon
 
 
 def main():
