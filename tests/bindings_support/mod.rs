@@ -35,17 +35,20 @@ pub fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The cdylib built alongside the tests (`libaero.so` on Linux).
+/// The cdylib built in the same cargo run as this test binary: cargo leaves it next to the
+/// test executable in `target/<profile>/deps` (the copy in `target/<profile>` is only
+/// refreshed by `cargo build`), so the bindings always test the current code.
 pub fn library() -> PathBuf {
     let name = format!(
         "{}aero{}",
         std::env::consts::DLL_PREFIX,
         std::env::consts::DLL_SUFFIX
     );
-    let lib = profile_dir().join(&name);
+    let exe = std::env::current_exe().expect("test executable path");
+    let lib = exe.parent().expect("test executable directory").join(&name);
     assert!(
         lib.is_file(),
-        "{} is missing: the cdylib is built with the tests (cargo build --release)",
+        "{} is missing: cargo builds the cdylib together with the tests",
         lib.display()
     );
     lib

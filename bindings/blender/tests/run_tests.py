@@ -109,6 +109,8 @@ def occupied_length(np, model):
 
 
 def voxelise_and_run(bpy, np, ops, settings, args):
+    from mathutils import Vector
+
     # ---- cube: voxelise and run the tunnel ----
     bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0.0, 0.0, 1.0))
     cube = bpy.context.active_object
@@ -142,8 +144,10 @@ def voxelise_and_run(bpy, np, ops, settings, args):
     car = bpy.context.selected_objects[0]
     select_only(bpy, car)
     settings.forward = "NEG_X"  # the preset's nose is at low aero x, which lands on Blender -X
-    dims = car.dimensions
-    check(dims.x > dims.y > dims.z > 0, f"imported car {dims.x:.2f} x {dims.y:.2f} x {dims.z:.2f} m")
+    # The importer rotates the object (Y-up file); compare world-space extents.
+    world = np.array([tuple(car.matrix_world @ Vector(c)) for c in car.bound_box])
+    dims = Vector(world.max(axis=0) - world.min(axis=0))
+    check(dims.x > dims.y > dims.z > 0, f"imported car {dims.x:.2f} x {dims.y:.2f} x {dims.z:.2f} m (world)")
     settings.nx = 24
     check(bpy.ops.aero.voxelise() == {"FINISHED"}, "voxelise car")
     model = ops.STATE["model"]

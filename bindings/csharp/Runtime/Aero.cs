@@ -163,6 +163,11 @@ namespace Aero
         public static extern uint aero_model_load(byte[] path, float voxel_size, out ModelHandle model);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_from_mesh(
+            float[] vertices, UIntPtr vertex_count, uint[] indices, UIntPtr triangle_count, uint nx,
+            out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_model_dims(
             ModelHandle model, out uint nx, out uint ny, out float voxel_size);
 
@@ -205,6 +210,9 @@ namespace Aero
         public static extern void aero_tunnel_free(IntPtr tunnel);
 
         // ---- policies ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_ort_init(byte[] library_path);
+
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_policy_load(byte[] path, out PolicyHandle policy);
 
@@ -371,6 +379,29 @@ namespace Aero
             return new Model(h);
         }
 
+        /// <summary>
+        /// Voxelises a triangle mesh: <paramref name="vertices"/> x y z per vertex (m; x along the
+        /// car, y across, z up), <paramref name="indices"/> three per triangle; nx columns along x
+        /// including one empty margin column at each end.
+        /// </summary>
+        public static Model FromMesh(float[] vertices, uint[] indices, int nx)
+        {
+            if (vertices == null || indices == null)
+            {
+                throw new ArgumentNullException(vertices == null ? "vertices" : "indices");
+            }
+            if (vertices.Length % 3 != 0 || indices.Length % 3 != 0)
+            {
+                throw new AeroException(AeroStatus.InvalidArgument,
+                    "vertices and indices must hold three values per vertex / triangle");
+            }
+            ModelHandle h;
+            AeroException.Check(Native.aero_model_from_mesh(
+                vertices, (UIntPtr)(vertices.Length / 3), indices, (UIntPtr)(indices.Length / 3),
+                checked((uint)nx), out h));
+            return new Model(h);
+        }
+
         /// <summary>A copy of the heights, m, [ny][nx] row-major.</summary>
         public float[] Heights()
         {
@@ -469,6 +500,15 @@ namespace Aero
     /// <summary>A trained policy (.safetensors or .onnx): deterministic actions. One thread at a time.</summary>
     public sealed class Policy : IDisposable
     {
+        /// <summary>
+        /// Loads ONNX Runtime for .onnx policies from <paramref name="libraryPath"/> (null: the
+        /// ORT_DYLIB_PATH environment variable). Optional; one runtime per process.
+        /// </summary>
+        public static void InitOnnxRuntime(string libraryPath)
+        {
+            AeroException.Check(Native.aero_ort_init(Native.Utf8(libraryPath)));
+        }
+
         /// <summary>The owned handle.</summary>
         public PolicyHandle Handle { get; private set; }
         /// <summary>Observation length.</summary>

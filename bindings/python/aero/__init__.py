@@ -29,7 +29,7 @@ from .errors import (
 )
 from .metrics import Metrics
 from .model import Model
-from .policy import Policy
+from .policy import Policy, ort_init
 from .tunnel import Tunnel, tunnel_def
 
 __all__ = [
@@ -51,6 +51,7 @@ __all__ = [
     "UnsupportedError",
     "last_error",
     "library_path",
+    "ort_init",
     "status_string",
     "tunnel_def",
     "version",

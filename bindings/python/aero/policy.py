@@ -12,6 +12,15 @@ from ._arrays import as_float32, fptr
 from ._handle import Handle, new_handle_slot
 
 
+def ort_init(library_path=None) -> None:
+    """Loads ONNX Runtime for `.onnx` policies from `library_path` (None: `ORT_DYLIB_PATH`).
+
+    Optional: without it the first `.onnx` load uses `ORT_DYLIB_PATH`. One runtime per process.
+    """
+    path = None if library_path is None else os.fsencode(library_path)
+    _lib.call("aero_ort_init", path)
+
+
 class Policy(Handle):
     """A policy loaded from `.safetensors` (native) or `.onnx` (through ONNX Runtime).
 

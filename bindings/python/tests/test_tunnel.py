@@ -100,3 +100,48 @@ def test_model_shared_by_many_tunnels(f1):
     for t in tunnels:
         t.close()
     assert results[0] == results[1] == results[2]
+
+
+def box_mesh(length=2.0, width=1.0, height=0.5):
+    """A closed box (8 vertices, 12 triangles) in aero axes, metres."""
+    v = np.array(
+        [[x, y, z] for z in (0, height) for y in (0, width) for x in (0, length)], dtype=np.float32
+    )
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tris = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    return v, np.array(tris, dtype=np.uint32)
+
+
+@requires("aero_model_from_mesh")
+def test_model_from_mesh_box():
+    v, t = box_mesh()
+    with aero.Model.from_mesh(v, t, nx=22) as m:
+        h = m.heights()
+        assert m.nx == 22
+        # One empty margin column at each end: 20 columns over 2 m.
+        assert m.voxel_size == pytest.approx(0.1, rel=1e-4)
+        inside = h[h > 0]
+        assert inside.size == 20 * 10
+        np.testing.assert_allclose(inside, 0.5, atol=1e-5)
+    # int64 indices and a flat vertex list are accepted.
+    with aero.Model.from_mesh(v.ravel(), t.astype(np.int64), nx=22) as m2:
+        assert m2.nx == 22
+    with pytest.raises(aero.InvalidArgumentError):
+        aero.Model.from_mesh(v, t + 100, nx=22)  # index out of range
+    with pytest.raises(TypeError):
+        aero.Model.from_mesh(v, t.astype(np.float32), nx=22)
+    with pytest.raises(aero.InvalidArgumentError):
+        aero.Model.from_mesh(v, -t.astype(np.int64) - 1, nx=22)
+
+
+@requires("aero_model_load")
+def test_model_load_obj(scratch):
+    v, t = box_mesh(length=3.0, width=1.5, height=0.6)
+    path = scratch / "box.obj"
+    lines = [f"v {x} {y} {z}" for x, y, z in v] + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in t]
+    path.write_text("\n".join(lines) + "\n")
+    with aero.Model.load(path, 0.1) as m:
+        assert m.voxel_size == pytest.approx(0.1)
+        assert m.heights().max() == pytest.approx(0.6, abs=1e-5)
+        with aero.Tunnel(m, **SMALL) as tunnel:
+            assert tunnel.run().drag_force > 0
