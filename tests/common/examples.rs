@@ -33,6 +33,14 @@ pub const EXAMPLES: &[Example] = &[
         name: "timing",
         args: &["corvette-c8", "32", "500", "1", "3", "1000"],
     },
+    Example {
+        name: "act",
+        args: &[
+            "{root}/tests/onnx/act_policy.safetensors",
+            "5",
+            "{out}/act_policy.onnx",
+        ],
+    },
 ];
 
 impl Example {
