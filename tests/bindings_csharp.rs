@@ -138,9 +138,21 @@ fn csharp_struct_layouts_match_the_c_compiler() {
 fn csharp_smoke_program_runs_under_mono() {
     let dir = support::scratch("csharp-smoke");
     let Some(exe) = build_smoke(&dir) else { return };
-    let out = mono(&exe, &["run", "-", dir.to_str().unwrap()]);
+    // A small trained policy the onnx tests ship as a fixture.
+    let policy = support::repo().join("tests/onnx/act_policy.safetensors");
+    assert!(policy.is_file(), "{} is missing", policy.display());
+    let out = mono(
+        &exe,
+        &["run", policy.to_str().unwrap(), dir.to_str().unwrap()],
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "smoke program failed:\n{text}");
     assert!(text.contains("smoke: all checks passed"));
     assert!(!text.contains("FAIL"));
+    if support::require_all() {
+        assert!(
+            !text.contains("skip ONNX Runtime"),
+            "AERO_TEST_ALL=1 needs ONNX Runtime for the C# policy round trip"
+        );
+    }
 }

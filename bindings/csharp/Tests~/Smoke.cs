@@ -163,6 +163,7 @@ public static class Smoke
             using (Policy policy = Policy.Load(policyPath))
             {
                 float[] obs = new float[policy.ObservationSize];
+                for (int k = 0; k < obs.Length; k++) obs[k] = 0.25f * k - 0.5f;
                 float[] action = policy.Act(obs);
                 bool inRange = action.Length == policy.ActionSize;
                 foreach (float a in action) inRange &= a >= -1 && a <= 1;
@@ -177,6 +178,21 @@ public static class Smoke
                 string onnx = Path.Combine(outDir, "smoke_policy.onnx");
                 policy.ExportOnnx(onnx);
                 Check(File.Exists(onnx) && new FileInfo(onnx).Length > 0, "exported " + onnx);
+                if (Environment.GetEnvironmentVariable("ORT_DYLIB_PATH") != null)
+                {
+                    Policy.InitOnnxRuntime(null);
+                    using (Policy viaOnnx = Policy.Load(onnx))
+                    {
+                        float[] fromOnnx = viaOnnx.Act(obs);
+                        bool close = fromOnnx.Length == action.Length;
+                        for (int k = 0; close && k < action.Length; k++) close &= Math.Abs(fromOnnx[k] - action[k]) < 1e-5;
+                        Check(close, "exported ONNX policy acts the same through ONNX Runtime");
+                    }
+                }
+                else
+                {
+                    Console.WriteLine("skip ONNX Runtime round trip (ORT_DYLIB_PATH not set)");
+                }
             }
         }
     }

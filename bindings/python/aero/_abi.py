@@ -27,7 +27,7 @@ AERO_SOLVER_FREE = 0
 AERO_SOLVER_COLLISIONAL = 1
 
 #: Opaque handle types (pointers to them are `ctypes.c_void_p`).
-OPAQUE_TYPES = ('AeroModel', 'AeroTunnel')
+OPAQUE_TYPES = ('AeroModel', 'AeroPolicy', 'AeroTunnel')
 
 
 class AeroTunnelDef(ctypes.Structure):
@@ -103,4 +103,12 @@ FUNCTIONS = {
     "aero_tunnel_particles": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_size_t)), ('t', 'xyz', 'capacity', 'count')),
     "aero_tunnel_heatmap": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('t', 'out', 'len')),
     "aero_tunnel_free": (None, (ctypes.c_void_p,), ('t',)),
+    "aero_ort_init": (ctypes.c_uint32, (ctypes.c_char_p,), ('library_path',)),
+    "aero_policy_load": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.POINTER(ctypes.c_void_p)), ('path', 'out')),
+    "aero_policy_sizes": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32)), ('p', 'obs', 'act')),
+    "aero_policy_act": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('p', 'obs', 'obs_len', 'action', 'action_len')),
+    "aero_policy_reset": (ctypes.c_uint32, (ctypes.c_void_p,), ('p',)),
+    "aero_policy_save": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('p', 'path')),
+    "aero_policy_export_onnx": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('p', 'path')),
+    "aero_policy_free": (None, (ctypes.c_void_p,), ('p',)),
 }

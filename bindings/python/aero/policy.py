@@ -10,6 +10,7 @@ import numpy as np
 from . import _lib
 from ._arrays import as_float32, fptr
 from ._handle import Handle, new_handle_slot
+from .errors import InvalidArgumentError
 
 
 def ort_init(library_path=None) -> None:
@@ -45,9 +46,25 @@ class Policy(Handle):
         return cls(out)
 
     def act(self, obs) -> np.ndarray:
-        """Deterministic action for one observation (float32 `(observation_size,)`)."""
-        o = as_float32(obs, "obs", (self.observation_size,))
-        action = np.empty(self.action_size, dtype=np.float32)
+        """Deterministic action for one observation `(observation_size,)` → `(action_size,)`,
+        or for a batch `(batch, observation_size)` → `(batch, action_size)`.
+
+        Continuous actions lie in [-1, 1]; discrete ones are branch indices as floats.
+        """
+        self.ptr  # noqa: B018 — a closed policy raises ClosedError before any shape check
+        o = as_float32(obs, "obs")
+        if o.ndim == 1:
+            o = as_float32(o, "obs", (self.observation_size,))
+            shape = (self.action_size,)
+        elif o.ndim == 2 and o.shape[1] == self.observation_size and o.shape[0] > 0:
+            shape = (o.shape[0], self.action_size)
+        else:
+            raise InvalidArgumentError(
+                f"obs has shape {o.shape}, expected ({self.observation_size},) or "
+                f"(batch, {self.observation_size})",
+                1,
+            )
+        action = np.empty(shape, dtype=np.float32)
         _lib.call("aero_policy_act", self, fptr(o), o.size, fptr(action), action.size)
         return action
 
