@@ -27,9 +27,11 @@ from .errors import (
     UninitializedError,
     UnsupportedError,
 )
+from .env import Env, env_def
 from .metrics import Metrics
 from .model import Model
 from .policy import Policy, ort_init
+from .trainer import Progress, Trainer
 from .tunnel import Tunnel, tunnel_def
 
 __all__ = [
@@ -37,6 +39,7 @@ __all__ = [
     "AeroIOError",
     "BufferTooSmallError",
     "CancelledError",
+    "Env",
     "ClosedError",
     "FormatError",
     "InvalidArgumentError",
@@ -46,9 +49,12 @@ __all__ = [
     "NumericalError",
     "PanicError",
     "Policy",
+    "Progress",
+    "Trainer",
     "Tunnel",
     "UninitializedError",
     "UnsupportedError",
+    "env_def",
     "last_error",
     "library_path",
     "ort_init",

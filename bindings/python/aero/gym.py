@@ -54,7 +54,7 @@ class DesignEnv(gymnasium.Env):
         return obs, float(reward), bool(terminated), bool(truncated), self._info()
 
     def _info(self):
-        return {"metrics": self.env.metrics().as_dict()}
+        return {}
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -1,0 +1,108 @@
+"""`Trainer`: PPO training of a design policy inside the library, with a Python progress callback."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+
+import numpy as np
+
+from . import _abi, _defs, _lib
+from ._arrays import check_uint, fptr
+from ._handle import Handle, new_handle_slot
+from .env import env_def
+from .errors import CancelledError
+from .metrics import Metrics
+from .model import Model
+from .policy import Policy
+
+
+class Progress:
+    """What the library reports after each PPO update: `step` (environment steps so far),
+    `mean_reward`, and `metrics` of the current design (`aero.Metrics`)."""
+
+    __slots__ = ("step", "mean_reward", "metrics")
+
+    def __init__(self, step, mean_reward, metrics):
+        self.step = int(step)
+        self.mean_reward = float(mean_reward)
+        self.metrics = metrics
+
+    def __repr__(self) -> str:
+        return f"Progress(step={self.step}, mean_reward={self.mean_reward:.6g})"
+
+
+class Trainer(Handle):
+    """Trains a PPO policy that reshapes `model` (defaults: the paper's Table I).
+
+    `objective`, `tunnel` (dict of tunnel fields) and `env` (dict of env fields) configure the
+    environment; other keywords are `AeroTrainerDef` fields. One thread at a time.
+    """
+
+    _free_fn = "aero_trainer_free"
+
+    def __init__(self, model: Model, objective: str | None = None, tunnel: dict | None = None,
+                 env: dict | None = None, **fields):
+        if not isinstance(model, Model):
+            raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
+        e = env_def(objective, tunnel, **(env or {}))
+        d = _lib.raw("aero_trainer_def_default")()
+        _defs.apply(d, fields, _abi)
+        out = new_handle_slot()
+        _lib.call("aero_trainer_new", model, ctypes.byref(e), ctypes.byref(d), ctypes.byref(out))
+        super().__init__(out)
+        self.model = model
+        self.definition = _defs.as_dict(d)
+
+    def train(self, steps: int, progress=None) -> None:
+        """Trains until `steps` more environment steps are done.
+
+        `progress(p: Progress)` is called after every PPO update (on the calling thread); it
+        returns False to stop cleanly (other return values continue). An exception raised by
+        `progress` stops training and is re-raised here.
+        """
+        steps = check_uint(steps, "steps", 64)
+        failure = []
+        stopped = []
+
+        def on_progress(step, mean_reward, metrics_ptr, _user):
+            if progress is None:
+                return 0
+            try:
+                metrics = Metrics(metrics_ptr.contents) if metrics_ptr else None
+                if progress(Progress(step, mean_reward, metrics)) is False:
+                    stopped.append(True)
+                    return 1
+            except BaseException as e:  # noqa: BLE001 — re-raised below, never into C
+                failure.append(e)
+                return 1
+            return 0
+
+        callback = _abi.AeroProgressFn(on_progress)  # kept alive for the whole call
+        try:
+            _lib.call("aero_trainer_train", self, steps, callback, None)
+        except CancelledError:
+            if not (failure or stopped):
+                raise
+        if failure:
+            raise failure[0]
+
+    def policy(self) -> Policy:
+        """A snapshot of the current policy."""
+        out = new_handle_slot()
+        _lib.call("aero_trainer_policy", self, ctypes.byref(out))
+        return Policy(out)
+
+    def best_heights(self) -> np.ndarray:
+        """The best design seen so far (by the training objective), m, float32 `[ny][nx]`."""
+        out = np.empty(self.model.shape, dtype=np.float32)
+        _lib.call("aero_trainer_best_heights", self, fptr(out), out.size)
+        return out
+
+    def save_checkpoint(self, path) -> None:
+        """Writes a resumable checkpoint (atomically)."""
+        _lib.call("aero_trainer_save_checkpoint", self, os.fsencode(path))
+
+    def load_checkpoint(self, path) -> None:
+        """Restores a checkpoint written by `save_checkpoint`."""
+        _lib.call("aero_trainer_load_checkpoint", self, os.fsencode(path))

@@ -1,0 +1,81 @@
+"""Design environment, gymnasium wrapper and in-library training with a Python callback."""
+
+import numpy as np
+import pytest
+
+import aero
+
+from conftest import SMALL, requires
+
+ENV_FUNCTIONS = ("aero_env_new", "aero_env_reset", "aero_env_step", "aero_env_heights")
+TRAINER_FUNCTIONS = ("aero_trainer_new", "aero_trainer_train", "aero_trainer_policy",
+                     "aero_trainer_best_heights")
+
+
+@requires(*ENV_FUNCTIONS)
+def test_env_episode(f1):
+    with aero.Env(f1, objective="ke+df+vcc", tunnel=SMALL) as env:
+        obs = env.reset(5)
+        assert obs.shape == (env.observation_size,) and np.all(np.isfinite(obs))
+        original = env.heights()
+        np.testing.assert_array_equal(original, f1.heights())
+        obs2, reward, terminated, truncated = env.step(np.ones(env.action_size))
+        assert np.isfinite(reward) and not terminated
+        changed = env.heights()
+        assert changed.sum() > original.sum()  # +1 everywhere raises editable columns
+        np.testing.assert_array_equal(env.reset(5), obs)  # same seed, same start
+        with pytest.raises(aero.InvalidArgumentError):
+            env.step(np.zeros(env.action_size + 1))
+    with pytest.raises(aero.InvalidArgumentError):
+        aero.Env(f1, objective="speed")
+
+
+@requires(*ENV_FUNCTIONS)
+def test_gymnasium_env_checker(f1):
+    from gymnasium.utils.env_checker import check_env
+
+    from aero.gym import DesignEnv
+
+    env = DesignEnv(car=f1, objective="ke", tunnel=SMALL, time_horizon=4)
+    check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    done = False
+    steps = 0
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        done = terminated or truncated
+        steps += 1
+    assert steps == 4
+    env.close()
+
+
+@requires(*TRAINER_FUNCTIONS)
+def test_train_with_python_progress_callback(f1, scratch):
+    seen = []
+    with aero.Trainer(f1, objective="ke+df+vcc", tunnel=SMALL, seed=2) as trainer:
+        trainer.train(128, progress=seen.append)
+        assert seen and all(isinstance(p, aero.Progress) for p in seen)
+        assert seen[-1].step >= 128 and np.isfinite(seen[-1].mean_reward)
+        best = trainer.best_heights()
+        assert best.shape == f1.shape
+        with trainer.policy() as policy:
+            onnx = scratch / "trained.onnx"
+            policy.export_onnx(onnx)
+            import onnxruntime as ort
+
+            session = ort.InferenceSession(str(onnx), providers=["CPUExecutionProvider"])
+            obs = np.zeros((1, policy.observation_size), dtype=np.float32)
+            (det,) = session.run(["deterministic_continuous_actions"], {"obs_0": obs})
+            np.testing.assert_allclose(det[0], policy.act(obs[0]), atol=1e-5)
+        # Returning False stops cleanly after the first update.
+        calls = []
+        trainer.train(10_000, progress=lambda p: calls.append(p) or False)
+        assert len(calls) == 1
+
+        # An exception in the callback stops training and surfaces here.
+        def boom(_p):
+            raise RuntimeError("stop here")
+
+        with pytest.raises(RuntimeError, match="stop here"):
+            trainer.train(10_000, progress=boom)
