@@ -55,6 +55,38 @@ def select_only(bpy, obj):
     bpy.context.view_layer.objects.active = obj
 
 
+class RecordingLayout:
+    """Stands in for a UILayout (none exists without a window): records what a panel's draw()
+    asks for and checks that every property it shows exists."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def _child(self, *args, **kwargs):
+        return self
+
+    column = row = box = grid_flow = _child
+
+    def prop(self, data, name, **kwargs):
+        if not hasattr(data, name):
+            raise AttributeError(f"panel shows missing property {name!r}")
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **kwargs):
+        self.log.append(("operator", idname))
+
+    def label(self, text="", **kwargs):
+        self.log.append(("label", text))
+
+
+def draw_panel(bpy):
+    """Runs the panel's draw() against a recording layout; returns the log."""
+    log = []
+    panel = type("PanelProxy", (), {"layout": RecordingLayout(log)})()
+    bpy.types.AERO_PT_panel.draw(panel, bpy.context)
+    return log
+
+
 def mesh_has_heat(obj):
     attr = obj.data.color_attributes.get("heat")
     return attr is not None and len(attr.data) > 0
@@ -89,6 +121,7 @@ def run(args):
     settings.particles = 1024
     settings.bursts = 2
     settings.nx = 16
+    check(any(e == ("operator", "aero.voxelise") for e in draw_panel(bpy)), "panel draws before any model")
 
     if has("aero_model_from_mesh"):
         voxelise_and_run(bpy, np, ops, settings, args)
@@ -158,6 +191,11 @@ def voxelise_and_run(bpy, np, ops, settings, args):
     check(bpy.ops.aero.run_tunnel() == {"FINISHED"}, "run tunnel on the car")
     before_panel = settings.current_drag_force
     check(before_panel > 0, f"car drag {before_panel:.3f} N")
+    log = draw_panel(bpy)
+    shown = {entry[1] for entry in log if entry[0] == "operator"}
+    check({"aero.voxelise", "aero.run_tunnel", "aero.optimise", "aero.export_policy"} <= shown,
+          "panel offers every operator")
+    check(any(e[0] == "label" and e[1].startswith("drag force:") for e in log), "panel shows the metrics")
 
 
 def optimise_and_export(bpy, np, ops, settings, args):
@@ -188,6 +226,8 @@ def optimise_and_export(bpy, np, ops, settings, args):
     check(settings.before_drag_force > 0 and settings.after_drag_force > 0, "before/after drag measured")
     optimised = bpy.data.objects.get(f"{car.name} optimised")
     check(optimised is not None and mesh_has_heat(optimised), "optimised design created as a new mesh object")
+    log = draw_panel(bpy)
+    check(sum(1 for e in log if e[0] == "label") >= 12, "panel shows the before/after table")
 
     # ---- export the policy and run it with ONNX Runtime ----
     onnx_path = os.path.join(scratch, "blender_policy.onnx")
