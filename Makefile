@@ -36,18 +36,22 @@ test: build venv lint
 	ORT_DYLIB_PATH=$(ORT_LIB) AERO_PYTHON=$(abspath $(PY)) $(CARGO) nextest run --release --no-fail-fast
 	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) test --release --doc
 
-# Binding tests: gymnasium for the Python suite (part of `make test`); bpy (Blender as a Python
-# module, a large wheel) once into the venv with `make venv-blender` — the Blender suite is
-# skipped without it, except under AERO_TEST_ALL=1.
+# Binding tests: gymnasium for the Python suite (part of `make test`). Blender as a Python module
+# (bpy 4.5, a large wheel that needs numpy < 2, which the main venv's onnx cannot use) goes once
+# into its own venv with `make venv-blender`; the Blender suite is skipped without it, except
+# under AERO_TEST_ALL=1.
+BLENDER_VENV := .venv-blender
 .PHONY: venv-bindings venv-blender
 test: venv-bindings
 venv-bindings: $(VENV)/.stamp-bindings
 $(VENV)/.stamp-bindings: $(VENV)/.stamp tests/requirements-bindings.txt
 	$(PY) -m pip install --quiet -r tests/requirements-bindings.txt
 	touch $@
-venv-blender: $(VENV)/.stamp-blender
-$(VENV)/.stamp-blender: $(VENV)/.stamp tests/requirements-blender.txt
-	$(PY) -m pip install --quiet -r tests/requirements-blender.txt
+venv-blender: $(BLENDER_VENV)/.stamp
+$(BLENDER_VENV)/.stamp: tests/requirements-blender.txt
+	$(PYTHON) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(BLENDER_VENV)/bin/python -m pip install --quiet -r tests/requirements-blender.txt
 	touch $@
 
 bench:

@@ -1,5 +1,5 @@
 //! Runs the Blender add-on's headless test (`bindings/blender/tests/run_tests.py`) in real
-//! Blender — `bpy` 4.5 from PyPI in the test venv (`make venv-blender`) — against the library
+//! Blender — `bpy` 4.5 from PyPI in its own venv (`make venv-blender`) — against the library
 //! built with these tests. The car mesh is a preset written as OBJ by the library itself.
 
 mod bindings_support;
@@ -10,8 +10,10 @@ use bindings_support as support;
 
 #[test]
 fn blender_addon_operators_in_real_blender() {
-    let Some(python) = support::python() else {
-        return support::missing("no test Python (run `make venv` or set AERO_PYTHON)");
+    let Some(python) = support::blender_python() else {
+        return support::missing(
+            "no Blender test venv (run `make venv-blender` or set AERO_BLENDER_PYTHON)",
+        );
     };
     if !support::python_has(&python, &["bpy", "numpy", "onnxruntime"]) {
         return support::missing(&format!(

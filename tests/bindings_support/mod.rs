@@ -63,6 +63,16 @@ pub fn python() -> Option<PathBuf> {
     venv.is_file().then_some(venv)
 }
 
+/// The Python of the Blender test venv (`make venv-blender`): `AERO_BLENDER_PYTHON`, else
+/// `.venv-blender/bin/python`. Separate from the main venv because bpy 4.5 needs numpy < 2.
+pub fn blender_python() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("AERO_BLENDER_PYTHON") {
+        return Some(PathBuf::from(p));
+    }
+    let venv = repo().join(".venv-blender/bin/python");
+    venv.is_file().then_some(venv)
+}
+
 /// True when `python -c "import MODULE"` succeeds for every module.
 pub fn python_has(python: &Path, modules: &[&str]) -> bool {
     let code = modules
