@@ -74,7 +74,22 @@ fn csharp_struct_layouts_match_the_c_compiler() {
     let Some(exe) = build_smoke(&dir) else { return };
     let out = mono(&exe, &["layout"]);
     assert!(out.status.success(), "Smoke.exe layout failed");
-    let listing = String::from_utf8(out.stdout).unwrap();
+    let all = String::from_utf8(out.stdout).unwrap();
+    // Structs the header does not have yet (their functions arrive in later merges) are left
+    // out; every struct the header has must be there (checked below).
+    let header = std::fs::read_to_string(support::repo().join("include/aero.h")).unwrap();
+    let listing: String = all
+        .lines()
+        .filter(|line| {
+            let ty = line.split(['.', ' ']).next().unwrap_or_default();
+            let present = header.contains(&format!("}} {ty};"));
+            if !present {
+                println!("not in aero.h yet, layout not compared: {line}");
+            }
+            present
+        })
+        .map(|line| format!("{line}\n"))
+        .collect();
     // "AeroX sizeof N" / "AeroX.field offsetof N" → a C program printing the same lines.
     let mut expected = BTreeMap::new();
     let mut c = String::from(
@@ -120,7 +135,6 @@ fn csharp_struct_layouts_match_the_c_compiler() {
     let c_listing = String::from_utf8(got.stdout).unwrap();
     assert_eq!(listing.trim(), c_listing.trim(), "C# and C layouts differ");
     // Every struct of the header has a C# twin of the same size.
-    let header = std::fs::read_to_string(support::repo().join("include/aero.h")).unwrap();
     for line in header.lines() {
         if let Some(rest) = line.trim().strip_prefix("} ") {
             let name = rest.trim_end_matches(';').trim();

@@ -132,6 +132,34 @@ namespace Aero
         public double simulated_time;
     }
 
+    /// <summary>
+    /// AeroEnvDef: the design environment (DESIGN.md section 6). Start from
+    /// <see cref="EnvDef.Default"/>. Objective weights: ke+df+vcc = 1, 1, 1; ke = 1, 0, 0.
+    /// </summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct EnvDef
+    {
+        public uint grid_x;
+        public uint grid_y;
+        public float max_step;
+        public float max_cut;
+        public float max_add;
+        public uint time_horizon;
+        public double w_ke;
+        public double w_df;
+        public double w_vcc;
+        public double w_h;
+        public TunnelDef tunnel;
+        public ulong seed_salt;
+        public uint internal_cookie;
+
+        /// <summary>The library's defaults (aero_env_def_default()).</summary>
+        public static EnvDef Default()
+        {
+            return Native.aero_env_def_default();
+        }
+    }
+
     /// <summary>Raw P/Invoke declarations, one per function of aero.h.</summary>
     public static class Native
     {
@@ -235,6 +263,30 @@ namespace Aero
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern void aero_policy_free(IntPtr policy);
 
+        // ---- design environments ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern EnvDef aero_env_def_default();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_env_new(ModelHandle model, ref EnvDef def, out EnvHandle env);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_env_sizes(EnvHandle env, out uint obs, out uint act);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_env_reset(EnvHandle env, ulong seed, [Out] float[] obs, UIntPtr obs_len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_env_step(
+            EnvHandle env, float[] action, UIntPtr action_len, [Out] float[] obs, UIntPtr obs_len,
+            out float reward, out uint done);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_env_heights(EnvHandle env, [Out] float[] heights, UIntPtr len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern void aero_env_free(IntPtr env);
+
         // ---- helpers ----
 
         /// <summary>A NUL-terminated UTF-8 copy of a string for a `const char *` argument.</summary>
@@ -320,6 +372,84 @@ namespace Aero
             Native.aero_policy_free(handle);
             return true;
         }
+    }
+
+    /// <summary>Owner of an AeroEnv*.</summary>
+    public sealed class EnvHandle : SafeHandle
+    {
+        public EnvHandle() : base(IntPtr.Zero, true) { }
+        public override bool IsInvalid { get { return handle == IntPtr.Zero; } }
+        protected override bool ReleaseHandle()
+        {
+            Native.aero_env_free(handle);
+            return true;
+        }
+    }
+
+    /// <summary>One design step's result.</summary>
+    public sealed class EnvStep
+    {
+        /// <summary>The next observation.</summary>
+        public float[] Observation;
+        /// <summary>Change of the objective's potential.</summary>
+        public float Reward;
+        /// <summary>True at the end of the episode (the time horizon).</summary>
+        public bool Done;
+    }
+
+    /// <summary>The car-design environment: actions in [-1, 1] reshape the car. One thread at a time.</summary>
+    public sealed class DesignEnv : IDisposable
+    {
+        /// <summary>The owned handle.</summary>
+        public EnvHandle Handle { get; private set; }
+        /// <summary>Observation length.</summary>
+        public int ObservationSize { get; private set; }
+        /// <summary>Action length (one value per control cell).</summary>
+        public int ActionSize { get; private set; }
+        private readonly int columns;
+
+        public DesignEnv(Model model, EnvDef def)
+        {
+            EnvHandle h;
+            AeroException.Check(Native.aero_env_new(model.Handle, ref def, out h));
+            Handle = h;
+            uint obs, act;
+            AeroException.Check(Native.aero_env_sizes(h, out obs, out act));
+            ObservationSize = (int)obs;
+            ActionSize = (int)act;
+            columns = model.Nx * model.Ny;
+        }
+
+        /// <summary>Back to the original design; returns the first observation.</summary>
+        public float[] Reset(ulong seed)
+        {
+            float[] obs = new float[ObservationSize];
+            AeroException.Check(Native.aero_env_reset(Handle, seed, obs, (UIntPtr)obs.Length));
+            return obs;
+        }
+
+        /// <summary>Applies one action and runs one tunnel evaluation.</summary>
+        public EnvStep Step(float[] action)
+        {
+            EnvStep step = new EnvStep();
+            step.Observation = new float[ObservationSize];
+            uint done;
+            AeroException.Check(Native.aero_env_step(
+                Handle, action, (UIntPtr)action.Length, step.Observation, (UIntPtr)step.Observation.Length,
+                out step.Reward, out done));
+            step.Done = done != 0;
+            return step;
+        }
+
+        /// <summary>The current design's heights, m, [ny][nx] row-major.</summary>
+        public float[] Heights()
+        {
+            float[] out_ = new float[columns];
+            AeroException.Check(Native.aero_env_heights(Handle, out_, (UIntPtr)out_.Length));
+            return out_;
+        }
+
+        public void Dispose() { Handle.Dispose(); }
     }
 
     /// <summary>A read-only voxel car (heights in m, [ny][nx] row-major); share it freely.</summary>

@@ -158,6 +158,34 @@ public static class Smoke
         try { disposed.Heights(); } catch (ObjectDisposedException) { threw = true; }
         Check(threw, "disposed model -> ObjectDisposedException");
 
+        if (Has("aero_env_new", "aero_env_step"))
+        {
+            using (Model car = SmallCar())
+            {
+                EnvDef envDef = EnvDef.Default();
+                envDef.tunnel.particles = 1024;
+                envDef.tunnel.bursts = 1;
+                envDef.time_horizon = 3;
+                using (DesignEnv env = new DesignEnv(car, envDef))
+                {
+                    float[] obs = env.Reset(4);
+                    Check(obs.Length == env.ObservationSize && env.ActionSize > 0,
+                        "design env: " + env.ObservationSize + " obs, " + env.ActionSize + " actions");
+                    float[] before = env.Heights();
+                    float[] up = new float[env.ActionSize];
+                    for (int k = 0; k < up.Length; k++) up[k] = 1;
+                    int steps = 0;
+                    EnvStep step;
+                    do { step = env.Step(up); steps++; } while (!step.Done && steps < 10);
+                    double sumBefore = 0, sumAfter = 0;
+                    float[] after = env.Heights();
+                    for (int k = 0; k < after.Length; k++) { sumBefore += before[k]; sumAfter += after[k]; }
+                    Check(steps == 3 && sumAfter > sumBefore, "episode of 3 steps raised the design");
+                    Check(StatusOf(() => env.Step(new float[1])) != AeroStatus.Ok, "wrong action length rejected");
+                }
+            }
+        }
+
         if (policyPath != "-" && Has("aero_policy_load", "aero_policy_act"))
         {
             using (Policy policy = Policy.Load(policyPath))

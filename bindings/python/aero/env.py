@@ -9,18 +9,45 @@ import numpy as np
 from . import _abi, _defs, _lib
 from ._arrays import as_float32, check_uint, fptr
 from ._handle import Handle, new_handle_slot
+from .errors import InvalidArgumentError
 from .model import Model
 
+# The end-of-episode flags aero_env_step writes after the reward, as the header names them
+# (`done`, or `terminated` and `truncated`).
+_STEP_FLAGS = tuple(
+    n for n in _abi.FUNCTIONS.get("aero_env_step", (None, (), ()))[2]
+    if n in ("done", "terminated", "truncated")
+) or ("done",)
 
-def env_def(objective: str | None = None, tunnel: dict | None = None, **fields):
+
+#: The paper's objectives as weights (w_ke, w_df, w_vcc) of DESIGN.md §6's potential; the
+#: height-sum weight keeps the library's default.
+OBJECTIVES = {"ke": (1.0, 0.0, 0.0), "ke+df": (1.0, 1.0, 0.0), "ke+df+vcc": (1.0, 1.0, 1.0)}
+
+
+def _objective_fields(struct, objective) -> dict:
+    names = {name for name, *_ in type(struct)._fields_}
+    if isinstance(objective, dict):
+        return dict(objective)
+    if "objective" in names:
+        return {"objective": objective}
+    key = "".join(str(objective).split()).lower()
+    if key not in OBJECTIVES:
+        raise InvalidArgumentError(
+            f"unknown objective {objective!r}; expected one of {', '.join(OBJECTIVES)}", 1
+        )
+    return dict(zip(("w_ke", "w_df", "w_vcc"), OBJECTIVES[key]))
+
+
+def env_def(objective=None, tunnel: dict | None = None, **fields):
     """`aero_env_def_default()` with `fields` set (names of `AeroEnvDef`).
 
-    `objective` takes "ke", "ke+df" or "ke+df+vcc"; `tunnel` is a dict of `AeroTunnelDef`
-    fields for the evaluations inside the env.
+    `objective` takes "ke", "ke+df" or "ke+df+vcc" (or a dict of weights); `tunnel` is a dict
+    of `AeroTunnelDef` fields for the evaluations inside the env.
     """
     d = _lib.raw("aero_env_def_default")()
     if objective is not None:
-        fields["objective"] = objective
+        fields = {**_objective_fields(d, objective), **fields}
     if tunnel is not None:
         fields["tunnel"] = dict(tunnel)
     _defs.apply(d, fields, _abi)
@@ -60,7 +87,7 @@ class Env(Handle):
         a = as_float32(action, "action", (self.action_size,))
         obs = np.empty(self.observation_size, dtype=np.float32)
         reward = ctypes.c_float()
-        terminated, truncated = ctypes.c_uint32(), ctypes.c_uint32()
+        flags = [ctypes.c_uint32() for _ in _STEP_FLAGS]
         _lib.call(
             "aero_env_step",
             self,
@@ -69,10 +96,13 @@ class Env(Handle):
             fptr(obs),
             obs.size,
             ctypes.byref(reward),
-            ctypes.byref(terminated),
-            ctypes.byref(truncated),
+            *[ctypes.byref(f) for f in flags],
         )
-        return obs, float(reward.value), bool(terminated.value), bool(truncated.value)
+        ended = dict(zip(_STEP_FLAGS, (bool(f.value) for f in flags)))
+        # A design episode only ends at its time horizon: that is a truncation.
+        terminated = ended.get("terminated", False)
+        truncated = ended.get("truncated", ended.get("done", False))
+        return obs, float(reward.value), terminated, truncated
 
     def heights(self) -> np.ndarray:
         """The current design's column heights, m, float32 `[ny][nx]`."""

@@ -46,7 +46,7 @@ public class AeroPolicyDesigner : MonoBehaviour
         policy.Act(obs, action);
         EnvStep step = env.Step(action);
         obs = step.Observation;
-        if (step.Terminated || step.Truncated)
+        if (step.Done)
         {
             obs = env.Reset(1);
             policy.Reset();
