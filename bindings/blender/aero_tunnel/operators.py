@@ -186,8 +186,8 @@ class AERO_OT_optimise(bpy.types.Operator):
             trainer = aero.Trainer(
                 STATE["model"],
                 objective=settings.objective,
-                seed=settings.seed,
                 tunnel=props.tunnel_fields(settings),
+                **props.trainer_fields(settings),
             )
         except aero.AeroError as e:
             self.report({"ERROR"}, f"Optimise failed: {e}")

@@ -38,6 +38,10 @@ class AERO_PT_panel(bpy.types.Panel):
         box = layout.box()
         box.prop(s, "objective")
         box.prop(s, "train_steps")
+        row = box.row(align=True)
+        row.prop(s, "buffer_size")
+        row.prop(s, "batch_size")
+        box.prop(s, "envs")
         if s.training:
             box.prop(s, "progress", slider=True)
             box.operator("aero.cancel", icon="CANCEL")

@@ -33,7 +33,10 @@ class AeroSettings(bpy.types.PropertyGroup):
     bursts: IntProperty(name="Bursts", default=2, min=1)
     seed: IntProperty(name="Seed", default=1, min=0)
     objective: EnumProperty(name="Objective", items=OBJECTIVES, default="ke+df+vcc")
-    train_steps: IntProperty(name="Training steps", description="Environment steps", default=256, min=1)
+    train_steps: IntProperty(name="Training steps", description="Environment steps", default=1024, min=1)
+    buffer_size: IntProperty(name="Buffer", description="Environment steps per PPO update", default=256, min=2)
+    batch_size: IntProperty(name="Batch", description="Minibatch size of a PPO update", default=64, min=1)
+    envs: IntProperty(name="Environments", description="Parallel design environments", default=2, min=1, max=64)
     source_object: StringProperty(name="Voxelised object")
     model_nx: IntProperty(default=0)
     model_ny: IntProperty(default=0)
@@ -58,6 +61,16 @@ def tunnel_fields(settings) -> dict:
         "air_speed_mph": settings.air_speed_mph,
         "particles": settings.particles,
         "bursts": settings.bursts,
+        "seed": settings.seed,
+    }
+
+
+def trainer_fields(settings) -> dict:
+    """The PPO settings chosen in the panel (the rest keep the paper's Table I)."""
+    return {
+        "buffer_size": settings.buffer_size,
+        "batch_size": min(settings.batch_size, settings.buffer_size),
+        "envs": settings.envs,
         "seed": settings.seed,
     }
 

@@ -202,6 +202,9 @@ def optimise_and_export(bpy, np, ops, settings, args):
     car = bpy.data.objects[settings.source_object]
     # ---- optimise in the background ----
     settings.train_steps = args.train_steps
+    settings.buffer_size = 32  # tiny PPO updates: the test checks the machinery, not learning
+    settings.batch_size = 16
+    settings.envs = 2
     t0 = time.monotonic()
     check(bpy.ops.aero.optimise() == {"FINISHED"}, "optimise starts")
     returned_after = time.monotonic() - t0
@@ -249,7 +252,7 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--scratch", required=True)
     parser.add_argument("--car-obj", required=True)
-    parser.add_argument("--train-steps", type=int, default=128)
+    parser.add_argument("--train-steps", type=int, default=96)
     parser.add_argument("--timeout", type=float, default=240.0)
     args = parser.parse_args()
     try:

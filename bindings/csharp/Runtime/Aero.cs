@@ -160,6 +160,43 @@ namespace Aero
         }
     }
 
+    /// <summary>
+    /// AeroTrainerDef: PPO settings, defaults = the paper's Table I. Start from
+    /// <see cref="TrainerDef.Default"/>.
+    /// </summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct TrainerDef
+    {
+        public uint batch_size;
+        public uint buffer_size;
+        public double learning_rate;
+        public double beta;
+        public double epsilon;
+        public double lambd;
+        public double gamma;
+        public uint num_epoch;
+        public uint num_layers;
+        public uint hidden_units;
+        public uint time_horizon;
+        public ulong max_steps;
+        public uint envs;
+        public ulong seed;
+        public uint internal_cookie;
+
+        /// <summary>The library's defaults (aero_trainer_def_default()).</summary>
+        public static TrainerDef Default()
+        {
+            return Native.aero_trainer_def_default();
+        }
+    }
+
+    /// <summary>
+    /// Progress callback of aero_trainer_train: environment steps so far, mean reward, and a
+    /// pointer to the current design's AeroMetrics. Return non-zero to stop.
+    /// </summary>
+    [UnmanagedFunctionPointer(CallingConvention.Cdecl)]
+    public delegate int ProgressFn(ulong step, double mean_reward, IntPtr metrics, IntPtr user);
+
     /// <summary>Raw P/Invoke declarations, one per function of aero.h.</summary>
     public static class Native
     {
@@ -287,6 +324,32 @@ namespace Aero
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern void aero_env_free(IntPtr env);
 
+        // ---- trainers ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern TrainerDef aero_trainer_def_default();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_new(
+            ModelHandle model, ref EnvDef env_def, ref TrainerDef def, out TrainerHandle trainer);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_train(TrainerHandle trainer, ulong steps, ProgressFn progress, IntPtr user);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_policy(TrainerHandle trainer, out PolicyHandle policy);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_best_heights(TrainerHandle trainer, [Out] float[] heights, UIntPtr len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_save_checkpoint(TrainerHandle trainer, byte[] path);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_load_checkpoint(TrainerHandle trainer, byte[] path);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern void aero_trainer_free(IntPtr trainer);
+
         // ---- helpers ----
 
         /// <summary>A NUL-terminated UTF-8 copy of a string for a `const char *` argument.</summary>
@@ -384,6 +447,99 @@ namespace Aero
             Native.aero_env_free(handle);
             return true;
         }
+    }
+
+    /// <summary>Owner of an AeroTrainer*.</summary>
+    public sealed class TrainerHandle : SafeHandle
+    {
+        public TrainerHandle() : base(IntPtr.Zero, true) { }
+        public override bool IsInvalid { get { return handle == IntPtr.Zero; } }
+        protected override bool ReleaseHandle()
+        {
+            Native.aero_trainer_free(handle);
+            return true;
+        }
+    }
+
+    /// <summary>PPO training of a design policy inside the library. One thread at a time.</summary>
+    public sealed class Trainer : IDisposable
+    {
+        /// <summary>The owned handle.</summary>
+        public TrainerHandle Handle { get; private set; }
+        private readonly int columns;
+
+        public Trainer(Model model, EnvDef envDef, TrainerDef def)
+        {
+            TrainerHandle h;
+            AeroException.Check(Native.aero_trainer_new(model.Handle, ref envDef, ref def, out h));
+            Handle = h;
+            columns = model.Nx * model.Ny;
+        }
+
+        /// <summary>
+        /// Trains for <paramref name="steps"/> more environment steps. <paramref name="progress"/>
+        /// (may be null) gets the steps so far, the mean reward and the current metrics after
+        /// every update and returns false to stop. Returns false when stopped by the callback.
+        /// </summary>
+        public bool Train(ulong steps, Func<ulong, double, Metrics, bool> progress)
+        {
+            Exception failure = null;
+            ProgressFn callback = (step, meanReward, metrics, user) =>
+            {
+                try
+                {
+                    Metrics m = (Metrics)Marshal.PtrToStructure(metrics, typeof(Metrics));
+                    return progress(step, meanReward, m) ? 0 : 1;
+                }
+                catch (Exception e)
+                {
+                    failure = e;  // never let an exception cross into native code
+                    return 1;
+                }
+            };
+            uint status = Native.aero_trainer_train(Handle, steps, progress == null ? null : callback, IntPtr.Zero);
+            GC.KeepAlive(callback);
+            if (failure != null)
+            {
+                throw failure;
+            }
+            if (status == (uint)AeroStatus.Cancelled)
+            {
+                return false;
+            }
+            AeroException.Check(status);
+            return true;
+        }
+
+        /// <summary>A snapshot of the current policy.</summary>
+        public Policy GetPolicy()
+        {
+            PolicyHandle h;
+            AeroException.Check(Native.aero_trainer_policy(Handle, out h));
+            return new Policy(h);
+        }
+
+        /// <summary>The best design seen so far, m, [ny][nx] row-major.</summary>
+        public float[] BestHeights()
+        {
+            float[] out_ = new float[columns];
+            AeroException.Check(Native.aero_trainer_best_heights(Handle, out_, (UIntPtr)out_.Length));
+            return out_;
+        }
+
+        /// <summary>Writes a resumable checkpoint.</summary>
+        public void SaveCheckpoint(string path)
+        {
+            AeroException.Check(Native.aero_trainer_save_checkpoint(Handle, Native.Utf8(path)));
+        }
+
+        /// <summary>Restores a checkpoint.</summary>
+        public void LoadCheckpoint(string path)
+        {
+            AeroException.Check(Native.aero_trainer_load_checkpoint(Handle, Native.Utf8(path)));
+        }
+
+        public void Dispose() { Handle.Dispose(); }
     }
 
     /// <summary>One design step's result.</summary>

@@ -186,6 +186,37 @@ public static class Smoke
             }
         }
 
+        if (Has("aero_trainer_new", "aero_trainer_train", "aero_trainer_policy"))
+        {
+            using (Model car = SmallCar())
+            {
+                EnvDef envDef = EnvDef.Default();
+                envDef.tunnel.particles = 1024;
+                envDef.tunnel.bursts = 1;
+                TrainerDef td = TrainerDef.Default();
+                td.buffer_size = 32;
+                td.batch_size = 16;
+                td.num_epoch = 1;
+                td.hidden_units = 16;
+                td.time_horizon = 8;
+                td.envs = 2;
+                using (Trainer trainer = new Trainer(car, envDef, td))
+                {
+                    int updates = 0;
+                    bool finished = trainer.Train(64, (step, reward, m) => { updates++; return m.drag_force > 0; });
+                    Check(finished && updates >= 2, "trained 64 steps with " + updates + " progress calls");
+                    bool stopped = !trainer.Train(1000, (step, reward, m) => false);
+                    Check(stopped, "progress callback stops training");
+                    Check(trainer.BestHeights().Length == car.Nx * car.Ny, "best design heights");
+                    using (Policy trained = trainer.GetPolicy())
+                    {
+                        float[] act = trained.Act(new float[trained.ObservationSize]);
+                        Check(act.Length == trained.ActionSize, "trained policy acts");
+                    }
+                }
+            }
+        }
+
         if (policyPath != "-" && Has("aero_policy_load", "aero_policy_act"))
         {
             using (Policy policy = Policy.Load(policyPath))

@@ -28,6 +28,8 @@ def test_env_episode(f1):
             env.step(np.zeros(env.action_size + 1))
     with pytest.raises(aero.InvalidArgumentError):
         aero.Env(f1, objective="speed")
+    with pytest.raises(aero.InvalidArgumentError):
+        aero.Env(f1, max_step=-1.0)
 
 
 @requires(*ENV_FUNCTIONS)
@@ -53,12 +55,20 @@ def test_gymnasium_env_checker(f1):
 @requires(*TRAINER_FUNCTIONS)
 def test_train_with_python_progress_callback(f1, scratch):
     seen = []
-    with aero.Trainer(f1, objective="ke+df+vcc", tunnel=SMALL, seed=2) as trainer:
-        trainer.train(128, progress=seen.append)
-        assert seen and all(isinstance(p, aero.Progress) for p in seen)
-        assert seen[-1].step >= 128 and np.isfinite(seen[-1].mean_reward)
+    # A tiny PPO: 2 envs, 32-step buffers, one epoch — a few updates in a second or two.
+    small_ppo = dict(buffer_size=32, batch_size=16, num_epoch=1, hidden_units=16,
+                     time_horizon=8, envs=2, seed=2)
+    with aero.Trainer(f1, objective="ke+df+vcc", tunnel=SMALL, env=dict(time_horizon=8),
+                      **small_ppo) as trainer:
+        assert trainer.definition["buffer_size"] == 32
+        trainer.train(64, progress=seen.append)
+        assert len(seen) >= 2 and all(isinstance(p, aero.Progress) for p in seen)
+        assert seen[-1].step >= 64 and np.isfinite(seen[-1].mean_reward)
+        assert isinstance(seen[-1].metrics, aero.Metrics) and seen[-1].metrics.drag_force > 0
         best = trainer.best_heights()
-        assert best.shape == f1.shape
+        assert best.shape == f1.shape and np.all(best >= 0)
+        trainer.save_checkpoint(scratch / "checkpoint")
+        trainer.load_checkpoint(scratch / "checkpoint")
         with trainer.policy() as policy:
             onnx = scratch / "trained.onnx"
             policy.export_onnx(onnx)
