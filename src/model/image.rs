@@ -49,11 +49,34 @@ pub fn viridis(t: f32) -> [u8; 3] {
     rgb
 }
 
-/// Saves a per-column field (`[ny][nx]`, e.g. collisions per column) as a colour PNG.
-///
-/// Linear scale: 0 (or the minimum, if negative) is dark purple, the maximum bright yellow;
-/// an all-zero field is drawn in the low colour. Values must be finite.
+/// How field values map onto the colour map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeatScale {
+    /// Linear from 0 (or the minimum, if negative) to the maximum.
+    #[default]
+    Linear,
+    /// `ln(1 + v − low)` over `ln(1 + max − low)`: shows the faint tail of skewed fields
+    /// such as collision counts next to a few hot columns.
+    Log,
+}
+
+/// Saves a per-column field (`[ny][nx]`, e.g. collisions per column) as a colour PNG on a
+/// linear scale (see [`save_heatmap_png_with`]).
 pub fn save_heatmap_png(path: &Path, nx: usize, ny: usize, values: &[f32]) -> Result<()> {
+    save_heatmap_png_with(path, nx, ny, values, HeatScale::Linear)
+}
+
+/// Saves a per-column field as a colour PNG on the chosen scale.
+///
+/// The low end (0, or the minimum if negative) is dark purple, the maximum bright yellow;
+/// an all-zero field is drawn in the low colour. Values must be finite.
+pub fn save_heatmap_png_with(
+    path: &Path,
+    nx: usize,
+    ny: usize,
+    values: &[f32],
+    scale: HeatScale,
+) -> Result<()> {
     check_grid(nx, ny, values.len())?;
     if let Some(k) = values.iter().position(|v| !v.is_finite()) {
         return Err(Error::invalid(format!(
@@ -65,16 +88,23 @@ pub fn save_heatmap_png(path: &Path, nx: usize, ny: usize, values: &[f32]) -> Re
     }
     let low = values.iter().copied().fold(0.0f32, f32::min);
     let high = values.iter().copied().fold(low, f32::max);
-    let span = high - low;
+    let map = |v: f32| -> f32 {
+        match scale {
+            HeatScale::Linear => v - low,
+            HeatScale::Log => (v - low).ln_1p(),
+        }
+    };
+    let span = map(high);
     let colours: Vec<[u8; 3]> = values
         .iter()
-        .map(|&v| viridis(if span > 0.0 { (v - low) / span } else { 0.0 }))
+        .map(|&v| viridis(if span > 0.0 { map(v) / span } else { 0.0 }))
         .collect();
     write_rgb(path, nx, ny, &colours)
 }
 
 /// Saves a shaded colour picture of the model's heights: viridis by height (0 to the tallest
-/// column), lit from the upper left so steps and slopes show, empty columns light gray.
+/// column), lit from the upper left so steps and slopes show; non-editable columns (the
+/// presets' tyres) dark gray, empty columns light gray.
 pub fn save_heights_png(model: &VoxelModel, path: &Path) -> Result<()> {
     let (nx, ny) = (model.nx(), model.ny());
     let heights = model.heights();
@@ -101,7 +131,13 @@ pub fn save_heights_png(model: &VoxelModel, path: &Path) -> Result<()> {
             let light = [-0.5f32, -0.5, 0.707];
             let lambert = ((n[0] * light[0] + n[1] * light[1] + n[2] * light[2]) / norm).max(0.0);
             let shade = 0.45 + 0.55 * lambert / 0.707f32.max(1e-6);
-            let base = viridis(if top > 0.0 { h / top } else { 0.0 });
+            // Fixed (non-editable) parts such as the presets' tyres in dark gray.
+            let fixed = !model.editable()[j as usize * nx + i as usize];
+            let base = if fixed {
+                [70, 70, 74]
+            } else {
+                viridis(if top > 0.0 { h / top } else { 0.0 })
+            };
             colours
                 .push(base.map(|c| (c as f32 * shade.min(1.15)).round().clamp(0.0, 255.0) as u8));
         }

@@ -26,12 +26,12 @@ pub const EXAMPLES: &[Example] = &[
         args: &["3000", "2"],
     },
     Example {
-        name: "stream",
-        args: &["{out}/particles.csv", "30", "4", "400"],
+        name: "train",
+        args: &["{out}/policy.onnx", "128", "600"],
     },
     Example {
-        name: "timing",
-        args: &["corvette-c8", "32", "500", "1", "3", "1000"],
+        name: "stream",
+        args: &["{out}/particles.csv", "30", "4", "400"],
     },
     Example {
         name: "act",
@@ -40,6 +40,10 @@ pub const EXAMPLES: &[Example] = &[
             "5",
             "{out}/act_policy.onnx",
         ],
+    },
+    Example {
+        name: "timing",
+        args: &["corvette-c8", "32", "500", "1", "3", "1000"],
     },
 ];
 
