@@ -224,7 +224,9 @@ def optimise_and_export(bpy, np, ops, settings, args):
     if bpy.app.timers.is_registered(ops._poll_training):
         bpy.app.timers.unregister(ops._poll_training)
     check(not settings.training and ops.STATE["job"] is None, f"training finished ({len(statuses)} polls)")
-    check(any("training" in s and "%" in s for s in statuses), "progress shown in the status line")
+    # The finishing poll replaces the progress line with the result; the job keeps its last one.
+    check(job.updates >= 2 and "% — step" in job.status_line(), f"progress reported: {job.status_line()}")
+    check(settings.progress == 100.0, "progress bar reached 100 %")
     check(settings.has_optimised, "before/after metrics stored: " + settings.status)
     check(settings.before_drag_force > 0 and settings.after_drag_force > 0, "before/after drag measured")
     optimised = bpy.data.objects.get(f"{car.name} optimised")
@@ -233,7 +235,7 @@ def optimise_and_export(bpy, np, ops, settings, args):
     check(sum(1 for e in log if e[0] == "label") >= 12, "panel shows the before/after table")
 
     # ---- export the policy and run it with ONNX Runtime ----
-    onnx_path = os.path.join(scratch, "blender_policy.onnx")
+    onnx_path = os.path.join(args.scratch, "blender_policy.onnx")
     check(bpy.ops.aero.export_policy(filepath=onnx_path) == {"FINISHED"}, "export policy")
     check(os.path.isfile(onnx_path) and os.path.getsize(onnx_path) > 0, f"wrote {onnx_path}")
     import onnxruntime as ort

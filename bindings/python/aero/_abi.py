@@ -27,7 +27,7 @@ AERO_SOLVER_FREE = 0
 AERO_SOLVER_COLLISIONAL = 1
 
 #: Opaque handle types (pointers to them are `ctypes.c_void_p`).
-OPAQUE_TYPES = ('AeroModel', 'AeroPolicy', 'AeroTunnel')
+OPAQUE_TYPES = ('AeroEnv', 'AeroModel', 'AeroPolicy', 'AeroTrainer', 'AeroTunnel')
 
 
 class AeroTunnelDef(ctypes.Structure):
@@ -80,6 +80,51 @@ class AeroMetrics(ctypes.Structure):
     ]
 
 
+class AeroEnvDef(ctypes.Structure):
+    """`AeroEnvDef` of aero.h."""
+
+    _fields_ = [
+        ("grid_x", ctypes.c_uint32),
+        ("grid_y", ctypes.c_uint32),
+        ("max_step", ctypes.c_float),
+        ("max_cut", ctypes.c_float),
+        ("max_add", ctypes.c_float),
+        ("time_horizon", ctypes.c_uint32),
+        ("w_ke", ctypes.c_double),
+        ("w_df", ctypes.c_double),
+        ("w_vcc", ctypes.c_double),
+        ("w_h", ctypes.c_double),
+        ("tunnel", AeroTunnelDef),
+        ("seed_salt", ctypes.c_uint64),
+        ("internal_cookie", ctypes.c_uint32),
+    ]
+
+
+class AeroTrainerDef(ctypes.Structure):
+    """`AeroTrainerDef` of aero.h."""
+
+    _fields_ = [
+        ("batch_size", ctypes.c_uint32),
+        ("buffer_size", ctypes.c_uint32),
+        ("learning_rate", ctypes.c_double),
+        ("beta", ctypes.c_double),
+        ("epsilon", ctypes.c_double),
+        ("lambd", ctypes.c_double),
+        ("gamma", ctypes.c_double),
+        ("num_epoch", ctypes.c_uint32),
+        ("num_layers", ctypes.c_uint32),
+        ("hidden_units", ctypes.c_uint32),
+        ("time_horizon", ctypes.c_uint32),
+        ("max_steps", ctypes.c_uint64),
+        ("envs", ctypes.c_uint32),
+        ("seed", ctypes.c_uint64),
+        ("internal_cookie", ctypes.c_uint32),
+    ]
+
+AeroProgressFn = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_uint64, ctypes.c_double, ctypes.POINTER(AeroMetrics), ctypes.c_void_p)
+AeroProgressFn_PARAMS = ('step', 'mean_reward', 'metrics', 'user')
+
+
 #: name → (restype, argtypes, parameter names), in header order.
 FUNCTIONS = {
     "aero_version": (ctypes.c_uint32, (), ()),
@@ -111,4 +156,19 @@ FUNCTIONS = {
     "aero_policy_save": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('p', 'path')),
     "aero_policy_export_onnx": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('p', 'path')),
     "aero_policy_free": (None, (ctypes.c_void_p,), ('p',)),
+    "aero_env_def_default": (AeroEnvDef, (), ()),
+    "aero_env_new": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroEnvDef), ctypes.POINTER(ctypes.c_void_p)), ('m', 'def', 'out')),
+    "aero_env_sizes": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32)), ('e', 'obs', 'act')),
+    "aero_env_reset": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_uint64, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('e', 'seed', 'obs', 'obs_len')),
+    "aero_env_step": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_uint32)), ('e', 'action', 'action_len', 'obs', 'obs_len', 'reward', 'done')),
+    "aero_env_heights": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('e', 'out', 'len')),
+    "aero_env_free": (None, (ctypes.c_void_p,), ('e',)),
+    "aero_trainer_def_default": (AeroTrainerDef, (), ()),
+    "aero_trainer_new": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroEnvDef), ctypes.POINTER(AeroTrainerDef), ctypes.POINTER(ctypes.c_void_p)), ('m', 'env_def', 'def', 'out')),
+    "aero_trainer_train": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_uint64, AeroProgressFn, ctypes.c_void_p), ('t', 'steps', 'progress', 'user')),
+    "aero_trainer_policy": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)), ('t', 'out')),
+    "aero_trainer_best_heights": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('t', 'out', 'len')),
+    "aero_trainer_save_checkpoint": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('t', 'path')),
+    "aero_trainer_load_checkpoint": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('t', 'path')),
+    "aero_trainer_free": (None, (ctypes.c_void_p,), ('t',)),
 }

@@ -33,7 +33,7 @@ def test_act_is_deterministic_and_bounded(policy):
     batch = rng.normal(size=(5, policy.observation_size)).astype(np.float32)
     out = policy.act(batch)
     assert out.shape == (5, policy.action_size)
-    np.testing.assert_array_equal(out[2], policy.act(batch[2]))
+    np.testing.assert_allclose(out[2], policy.act(batch[2]), atol=1e-6)  # batched maths may round differently
 
 
 def test_save_round_trip(policy, scratch):
