@@ -1,0 +1,288 @@
+// Console smoke program for the C# bindings, run under Mono by tests/bindings_csharp.rs.
+//
+//   mono Smoke.exe layout                 struct sizes and field offsets, one per line
+//   mono Smoke.exe run POLICY|- OUT_DIR   evaluate a preset, step the tunnel, act with a policy,
+//                                         check error paths; prints "ok ..." lines
+// Exit code 0 on success, 1 on any failed check.
+
+using System;
+using System.IO;
+using System.Reflection;
+using System.Runtime.InteropServices;
+using Aero;
+
+public static class Smoke
+{
+    static int failures;
+    static string[] headerFunctions = new string[0];
+
+    // Sections whose functions are not in the header yet are reported and skipped.
+    static bool Has(params string[] functions)
+    {
+        foreach (string f in functions)
+        {
+            if (Array.IndexOf(headerFunctions, f) < 0)
+            {
+                Console.WriteLine("skip (not in aero.h yet: " + f + ")");
+                return false;
+            }
+        }
+        return true;
+    }
+
+    // A small car-like height map [12][32] of 0.15 m voxels (body, cabin, sloped nose).
+    static Model SmallCar()
+    {
+        const int nx = 32, ny = 12;
+        float[] h = new float[nx * ny];
+        for (int j = 1; j < 11; j++)
+            for (int i = 2; i < 30; i++)
+                h[j * nx + i] = 0.15f * (i < 6 ? i : (j >= 3 && j < 9 && i >= 10 && i < 22 ? 7 : 4));
+        return Model.FromHeights(h, nx, ny, 0.15f);
+    }
+
+    static void Check(bool condition, string what)
+    {
+        Console.WriteLine((condition ? "ok " : "FAIL ") + what);
+        if (!condition)
+        {
+            failures++;
+        }
+    }
+
+    static void Layout()
+    {
+        foreach (Type t in typeof(Model).Assembly.GetTypes())
+        {
+            if (!t.IsValueType || t.IsEnum || t.Namespace != "Aero")
+            {
+                continue;
+            }
+            string cname = "Aero" + t.Name;
+            Console.WriteLine(cname + " sizeof " + Marshal.SizeOf(t));
+            foreach (FieldInfo f in t.GetFields(BindingFlags.Public | BindingFlags.Instance))
+            {
+                Console.WriteLine(cname + "." + f.Name + " offsetof " + Marshal.OffsetOf(t, f.Name));
+            }
+        }
+    }
+
+    static AeroStatus StatusOf(Action action)
+    {
+        try
+        {
+            action();
+        }
+        catch (AeroException e)
+        {
+            Console.WriteLine("   (" + e.Message + ")");
+            return e.Status;
+        }
+        return AeroStatus.Ok;
+    }
+
+    static void Run(string policyPath, string outDir)
+    {
+        Check(Native.aero_version() > 0, "version " + Native.Version());
+
+        TunnelDef def = TunnelDef.Default();
+        Check(def.particles > 0 && def.air_speed_mph == 60.0f, "default def (60 mph)");
+        def.particles = 2048;
+        def.bursts = 2;
+        def.seed = 7;
+
+        if (Has("aero_model_preset"))
+        {
+            using (Model preset = Model.Preset("f1", 32))
+            using (Tunnel t = new Tunnel(preset, def))
+            {
+                Check(preset.Nx == 32 && preset.Ny > 0 && preset.VoxelSize > 0, "preset f1 " + preset.Nx + "x" + preset.Ny);
+                Check(t.Run().drag_force > 0, "preset f1 evaluates");
+            }
+            Check(StatusOf(() => Model.Preset("no-such-car", 32).Dispose()) == AeroStatus.InvalidArgument,
+                "unknown preset -> InvalidArgument");
+        }
+        if (Has("aero_model_load"))
+        {
+            Check(StatusOf(() => Model.Load(Path.Combine(outDir, "missing.png"), 0).Dispose()) == AeroStatus.Io,
+                "missing file -> Io");
+        }
+
+        using (Model car = SmallCar())
+        using (Tunnel tunnel = new Tunnel(car, def))
+        {
+            Check(car.Nx == 32 && car.Ny == 12 && car.VoxelSize == 0.15f, "model from heights " + car.Nx + "x" + car.Ny);
+            Metrics m = tunnel.Run();
+            Check(m.drag_force > 0 && m.particles_emitted == 2 * 2048UL,
+                "run: drag " + m.drag_force + " N, emitted " + m.particles_emitted);
+            float[] heat = tunnel.Heatmap();
+            double hits = 0;
+            foreach (float h in heat) hits += h;
+            Check(heat.Length == car.Nx * car.Ny && hits > 0, "heat map sum " + hits);
+
+            tunnel.Reset();
+            float[] xyz;
+            int maxLive = 0;
+            for (int frame = 0; frame < 20; frame++)
+            {
+                tunnel.Step(5);
+                int n = tunnel.Particles(out xyz);
+                if (n > maxLive) maxLive = n;
+            }
+            Check(maxLive > 0, "stepped 100 steps, up to " + maxLive + " live particles");
+
+            float[] heights = car.Heights();
+            for (int k = 0; k < heights.Length; k++) heights[k] *= 0.5f;
+            tunnel.SetHeights(heights);
+            Metrics lower = tunnel.Run();
+            Check(lower.heightmap_sum < m.heightmap_sum, "set heights: H_s " + m.heightmap_sum + " -> " + lower.heightmap_sum);
+
+            Check(StatusOf(() => tunnel.SetHeights(new float[3])) != AeroStatus.Ok, "wrong-length heights rejected");
+        }
+
+        using (Model car = SmallCar())
+        {
+            TunnelDef blank = new TunnelDef();
+            Check(StatusOf(() => new Tunnel(car, blank).Dispose()) == AeroStatus.Uninitialized,
+                "def without cookie -> Uninitialized");
+            TunnelDef slow = TunnelDef.Default();
+            slow.air_speed_mph = 1000;
+            Check(StatusOf(() => new Tunnel(car, slow).Dispose()) == AeroStatus.InvalidArgument,
+                "air speed 1000 mph -> InvalidArgument");
+        }
+        Check(StatusOf(() => Model.FromHeights(new float[] { 1, -1, 1, 1 }, 2, 2, 0.1f).Dispose())
+            == AeroStatus.InvalidArgument, "negative height -> InvalidArgument");
+        Model disposed = SmallCar();
+        disposed.Dispose();
+        bool threw = false;
+        try { disposed.Heights(); } catch (ObjectDisposedException) { threw = true; }
+        Check(threw, "disposed model -> ObjectDisposedException");
+
+        if (Has("aero_env_new", "aero_env_step"))
+        {
+            using (Model car = SmallCar())
+            {
+                EnvDef envDef = EnvDef.Default();
+                envDef.tunnel.particles = 1024;
+                envDef.tunnel.bursts = 1;
+                envDef.time_horizon = 3;
+                using (DesignEnv env = new DesignEnv(car, envDef))
+                {
+                    float[] obs = env.Reset(4);
+                    Check(obs.Length == env.ObservationSize && env.ActionSize > 0,
+                        "design env: " + env.ObservationSize + " obs, " + env.ActionSize + " actions");
+                    float[] before = env.Heights();
+                    float[] up = new float[env.ActionSize];
+                    for (int k = 0; k < up.Length; k++) up[k] = 1;
+                    int steps = 0;
+                    EnvStep step;
+                    do { step = env.Step(up); steps++; } while (!step.Done && steps < 10);
+                    double sumBefore = 0, sumAfter = 0;
+                    float[] after = env.Heights();
+                    for (int k = 0; k < after.Length; k++) { sumBefore += before[k]; sumAfter += after[k]; }
+                    Check(steps == 3 && sumAfter > sumBefore, "episode of 3 steps raised the design");
+                    Check(StatusOf(() => env.Step(new float[1])) != AeroStatus.Ok, "wrong action length rejected");
+                }
+            }
+        }
+
+        if (Has("aero_trainer_new", "aero_trainer_train", "aero_trainer_policy"))
+        {
+            using (Model car = SmallCar())
+            {
+                EnvDef envDef = EnvDef.Default();
+                envDef.tunnel.particles = 1024;
+                envDef.tunnel.bursts = 1;
+                TrainerDef td = TrainerDef.Default();
+                td.buffer_size = 32;
+                td.batch_size = 16;
+                td.num_epoch = 1;
+                td.hidden_units = 16;
+                td.time_horizon = 8;
+                td.envs = 2;
+                using (Trainer trainer = new Trainer(car, envDef, td))
+                {
+                    int updates = 0;
+                    bool finished = trainer.Train(64, (step, reward, m) => { updates++; return m.drag_force > 0; });
+                    Check(finished && updates >= 2, "trained 64 steps with " + updates + " progress calls");
+                    bool stopped = !trainer.Train(1000, (step, reward, m) => false);
+                    Check(stopped, "progress callback stops training");
+                    Check(trainer.BestHeights().Length == car.Nx * car.Ny, "best design heights");
+                    using (Policy trained = trainer.GetPolicy())
+                    {
+                        float[] act = trained.Act(new float[trained.ObservationSize]);
+                        Check(act.Length == trained.ActionSize, "trained policy acts");
+                    }
+                }
+            }
+        }
+
+        if (policyPath != "-" && Has("aero_policy_load", "aero_policy_act"))
+        {
+            using (Policy policy = Policy.Load(policyPath))
+            {
+                float[] obs = new float[policy.ObservationSize];
+                for (int k = 0; k < obs.Length; k++) obs[k] = 0.25f * k - 0.5f;
+                float[] action = policy.Act(obs);
+                bool inRange = action.Length == policy.ActionSize;
+                foreach (float a in action) inRange &= a >= -1 && a <= 1;
+                Check(inRange, "policy act: " + policy.ObservationSize + " obs -> " + action.Length + " actions in [-1, 1]");
+                float[] again = policy.Act(obs);
+                bool same = true;
+                for (int k = 0; k < action.Length; k++) same &= action[k] == again[k];
+                Check(same, "policy act is deterministic");
+                policy.Reset();
+                Check(StatusOf(() => policy.Act(new float[policy.ObservationSize + 1])) != AeroStatus.Ok,
+                    "wrong observation length rejected");
+                string onnx = Path.Combine(outDir, "smoke_policy.onnx");
+                policy.ExportOnnx(onnx);
+                Check(File.Exists(onnx) && new FileInfo(onnx).Length > 0, "exported " + onnx);
+                if (Environment.GetEnvironmentVariable("ORT_DYLIB_PATH") != null)
+                {
+                    Policy.InitOnnxRuntime(null);
+                    using (Policy viaOnnx = Policy.Load(onnx))
+                    {
+                        float[] fromOnnx = viaOnnx.Act(obs);
+                        bool close = fromOnnx.Length == action.Length;
+                        for (int k = 0; close && k < action.Length; k++) close &= Math.Abs(fromOnnx[k] - action[k]) < 1e-5;
+                        Check(close, "exported ONNX policy acts the same through ONNX Runtime");
+                    }
+                }
+                else
+                {
+                    Console.WriteLine("skip ONNX Runtime round trip (ORT_DYLIB_PATH not set)");
+                }
+            }
+        }
+    }
+
+    public static int Main(string[] args)
+    {
+        if (args.Length == 1 && args[0] == "layout")
+        {
+            Layout();
+            return 0;
+        }
+        if (args.Length == 3 && args[0] == "run")
+        {
+            string listed = Environment.GetEnvironmentVariable("AERO_HEADER_FUNCTIONS");
+            if (listed != null)
+            {
+                headerFunctions = listed.Split(',');
+            }
+            try
+            {
+                Run(args[1], args[2]);
+            }
+            catch (Exception e)
+            {
+                Console.WriteLine("FAIL unexpected exception: " + e);
+                failures++;
+            }
+            Console.WriteLine(failures == 0 ? "smoke: all checks passed" : "smoke: " + failures + " check(s) failed");
+            return failures == 0 ? 0 : 1;
+        }
+        Console.Error.WriteLine("usage: Smoke.exe layout | run POLICY|- OUT_DIR");
+        return 2;
+    }
+}
