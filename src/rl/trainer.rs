@@ -234,7 +234,7 @@ impl RolloutModel<'_> {
 
 pub(super) fn hidden_sizes(config: &TrainerConfig, input: usize, output: usize) -> Vec<usize> {
     let mut s = vec![input];
-    s.extend(std::iter::repeat(config.hidden_units).take(config.num_layers));
+    s.extend(std::iter::repeat_n(config.hidden_units, config.num_layers));
     s.push(output);
     s
 }
