@@ -125,7 +125,7 @@ impl TrainerConfig {
     ///   buffer 256 (8 envs × 32 steps), minibatch 256, 20 epochs, 2 × 32 tanh, lr 1e-3
     ///   linear, ε 0.2 linear, γ 0.98, λ 0.8, no entropy bonus, no value clipping, no
     ///   observation normalisation, gradient-norm clip 0.5.
-    /// - `pendulum`: Pendulum-v1 — buffer 4096 (8 envs × 512 steps), minibatch 256,
+    /// - `pendulum`: Pendulum-v1 — buffer 2048 (8 envs × 256 steps), minibatch 256,
     ///   10 epochs, 2 × 64 tanh, lr 1e-3 linear, ε 0.2 constant, γ 0.9, λ 0.95, no entropy
     ///   bonus, no value clipping, observation normalisation, rewards × 0.1, gradient-norm
     ///   clip 0.5.
@@ -157,7 +157,7 @@ impl TrainerConfig {
             }),
             "pendulum" => Ok(TrainerConfig {
                 batch_size: 256,
-                buffer_size: 4096,
+                buffer_size: 2048,
                 learning_rate: 1e-3,
                 learning_rate_schedule: Schedule::Linear,
                 beta: 0.0,
@@ -170,7 +170,7 @@ impl TrainerConfig {
                 num_layers: 2,
                 hidden_units: 64,
                 activation: super::Activation::Tanh,
-                time_horizon: 512,
+                time_horizon: 256,
                 max_steps: 500_000,
                 normalize: true,
                 clip_value_loss: false,
