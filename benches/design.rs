@@ -19,7 +19,13 @@ fn env_step(c: &mut Criterion) {
         b.iter(|| {
             k += 1;
             let action: Vec<f32> = (0..cells)
-                .map(|c| if (c + k) % 3 == 0 { 0.5 } else { -0.25 })
+                .map(|c| {
+                    if (c + k).is_multiple_of(3) {
+                        0.5
+                    } else {
+                        -0.25
+                    }
+                })
                 .collect();
             let t = env.step(&action, &mut obs).expect("step");
             if t.truncated {
