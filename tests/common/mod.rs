@@ -247,7 +247,11 @@ pub fn run(exe: &Path, args: &[String], cwd: &Path, runner: Runner) -> Output {
             cmd
         }
     };
-    cmd.args(args).current_dir(cwd);
+    // cargo puts target/<profile> on LD_LIBRARY_PATH for tests, and a library there can be
+    // older than the one built with this test binary; point the loader at the current one.
+    cmd.args(args)
+        .current_dir(cwd)
+        .env("LD_LIBRARY_PATH", lib_dir());
     let out = cmd
         .output()
         .unwrap_or_else(|e| panic!("run {}: {e}", exe.display()));

@@ -215,6 +215,7 @@ static void check_defs(const AeroModel *model) {
     BAD_FIELD(margin_downstream, -1.0f);
     BAD_FIELD(margin_side, (float)-INFINITY);
     BAD_FIELD(margin_top, -0.5f);
+    BAD_FIELD(threads, 0xFFFFFFFFu);
 #undef BAD_FIELD
     EXPECT_TRUE(tunnel == SENTINEL_TUNNEL);
 }
