@@ -171,7 +171,7 @@ typedef struct AeroTunnelDef {
      */
     uint64_t seed;
     /**
-     * Worker threads, 0..1024, 0 = all cores; results do not depend on it. Default 0.
+     * Worker threads, 0..256, 0 = all cores; results do not depend on it. Default 0.
      */
     uint32_t threads;
     /**

@@ -22,10 +22,6 @@ pub const AERO_SOLVER_COLLISIONAL: AeroSolver = 1;
 /// rejected with `AERO_ERROR_UNINITIALIZED` instead of being used.
 const TUNNEL_DEF_COOKIE: u32 = 0xAE50_DEF1;
 
-/// Most worker threads a def from C may ask for: a garbage value must be an error, not an
-/// attempt to start billions of threads.
-const MAX_THREADS: u32 = 1024;
-
 /// Configuration of a wind-tunnel evaluation. Get one from `aero_tunnel_def_default()`,
 /// then change the fields you need; every value is checked by `aero_tunnel_new`.
 #[repr(C)]
@@ -69,7 +65,7 @@ pub struct AeroTunnelDef {
     /// Seed of all random streams. Same model, def and seed give bit-identical metrics for
     /// any thread count. Default 1.
     pub seed: u64,
-    /// Worker threads, 0..1024, 0 = all cores; results do not depend on it. Default 0.
+    /// Worker threads, 0..256, 0 = all cores; results do not depend on it. Default 0.
     pub threads: u32,
     /// Set by `aero_tunnel_def_default()`; do not change.
     pub internal_cookie: u32,
@@ -137,9 +133,11 @@ impl AeroTunnelDef {
                 )))
             }
         };
-        if self.threads > MAX_THREADS {
+        // A garbage value must be an error, not an attempt to start billions of threads.
+        if self.threads > crate::tunnel::MAX_THREADS {
             return Err(Failure::invalid(format!(
-                "threads must be within 0..={MAX_THREADS} (0 = all cores), got {}",
+                "threads must be within 0..={} (0 = all cores), got {}",
+                crate::tunnel::MAX_THREADS,
                 self.threads
             )));
         }
