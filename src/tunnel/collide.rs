@@ -92,8 +92,9 @@ impl PairCollider {
         let columns = (ny * nz) as usize;
         self.column_of.clear();
         self.column_of.par_extend(particles.par_iter().map(|p| {
-            let cy = (((p.pos.y - y0) / side).floor() as i64).clamp(0, ny - 1);
-            let cz = (((p.pos.z - z0) / side).floor() as i64).clamp(0, nz - 1);
+            // Truncation of a non-negative value is its floor (and needs no libm call).
+            let cy = (((p.pos.y - y0) / side).max(0.0) as i64).min(ny - 1);
+            let cz = (((p.pos.z - z0) / side).max(0.0) as i64).min(nz - 1);
             (cy * nz + cz) as u32
         }));
         self.column_start.clear();

@@ -44,15 +44,15 @@ impl VoxelBody {
         if g.max_height <= 0.0 {
             return None;
         }
+        let (len, wid) = g.extent();
+        let span = clip_axis(p.x, v.x, -r, len + r, (0.0, t_max))
+            .and_then(|s| clip_axis(p.y, v.y, -r, wid + r, s))
+            .and_then(|s| clip_axis(p.z, v.z, f64::NEG_INFINITY, g.max_height + r, s))?;
         if r == 0.0 && v.y == 0.0 && v.z == 0.0 {
             if let Some(answer) = self.along_row(p, v, t_max) {
                 return answer;
             }
         }
-        let (len, wid) = g.extent();
-        let span = clip_axis(p.x, v.x, -r, len + r, (0.0, t_max))
-            .and_then(|s| clip_axis(p.y, v.y, -r, wid + r, s))
-            .and_then(|s| clip_axis(p.z, v.z, f64::NEG_INFINITY, g.max_height + r, s))?;
         let mut best: Option<Hit> = None;
         let block = BLOCK as f64 * g.dx;
         super::walk::walk_cells(
