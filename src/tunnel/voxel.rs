@@ -248,3 +248,50 @@ fn nearest_face_normal(c: Vec3, lo: Vec3, hi: Vec3) -> Vec3 {
         .map(|c| c.1)
         .unwrap_or(Vec3::new(0.0, 0.0, 1.0))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tunnel::rng::Stream;
+
+    /// A rough random car: the row shortcut must agree with the general walk.
+    #[test]
+    fn row_shortcut_agrees_with_the_grid_walk() {
+        let (nx, ny, dx) = (40usize, 12usize, 0.1f64);
+        let mut rng = Stream::new(5, 0, 0);
+        let heights: Vec<f64> = (0..nx * ny)
+            .map(|_| {
+                if rng.uniform() < 0.3 {
+                    0.0
+                } else {
+                    (rng.uniform() * 8.0).round() * dx
+                }
+            })
+            .collect();
+        let body = VoxelBody::new(ColumnGrid::new(nx, ny, dx, heights), 0.0);
+        let mut checked = 0;
+        for k in 0..4000 {
+            let y = rng.uniform() * ny as f64 * dx;
+            let z = rng.uniform() * 0.9;
+            let (x, vx) = if k % 2 == 0 {
+                (-0.5, 3.0)
+            } else {
+                (rng.uniform() * nx as f64 * dx, -3.0)
+            };
+            let p = Vec3::new(x, y, z);
+            let exact = body.first_hit(p, Vec3::new(vx, 0.0, 0.0), 10.0);
+            // A vanishing vertical speed takes the general path along (numerically) the same line.
+            let walked = body.first_hit(p, Vec3::new(vx, 0.0, 1e-300), 10.0);
+            match (exact, walked) {
+                (None, None) => {}
+                (Some(a), Some(b)) => {
+                    assert!((a.t - b.t).abs() < 1e-12, "{p:?}: {a:?} vs {b:?}");
+                    assert_eq!(a.column, b.column);
+                    checked += 1;
+                }
+                (a, b) => panic!("{p:?} vx={vx}: shortcut {a:?}, walk {b:?}"),
+            }
+        }
+        assert!(checked > 1000);
+    }
+}
