@@ -5,7 +5,7 @@
 use std::ffi::c_char;
 use std::path::Path;
 
-use crate::rl::{ActionSpace, MlpCache, Policy, ACTION_CLIP};
+use crate::rl::{MlpCache, Policy};
 
 use super::{c_path, call, call_value, input_slice, into_handle, required, write_buffer};
 use super::{AeroStatus, Failure};
@@ -93,32 +93,7 @@ impl NativePolicy {
             .chunks_exact(head_size)
             .zip(actions.chunks_exact_mut(act_size))
         {
-            match &p.action_space {
-                ActionSpace::Continuous(_) => {
-                    for (a, m) in action.iter_mut().zip(out) {
-                        *a = m.clamp(-ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP;
-                    }
-                }
-                ActionSpace::Discrete(branches) => {
-                    let mut start = 0;
-                    for (a, &n) in action.iter_mut().zip(branches) {
-                        let logits = &out[start..start + n];
-                        let mut best = 0;
-                        for (k, &v) in logits.iter().enumerate() {
-                            if v > logits[best] {
-                                best = k;
-                            }
-                        }
-                        *a = best as f32;
-                        start += n;
-                    }
-                }
-            }
-        }
-        if actions.iter().any(|v| !v.is_finite()) {
-            return Err(crate::Error::Numerical(
-                "policy produced a non-finite action".into(),
-            ));
+            p.action_from_output(out, action)?;
         }
         Ok(())
     }
@@ -484,6 +459,7 @@ pub extern "C" fn aero_policy_free(p: Option<Box<AeroPolicy>>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::rl::ActionSpace;
 
     #[test]
     fn file_kind_by_extension_then_content() {

@@ -204,9 +204,16 @@ impl Policy {
         }
         let mut out = vec![0.0; self.actor.output_size()];
         self.actor_output(obs, &mut out)?;
+        self.action_from_output(&out, action)
+    }
+
+    /// The deterministic action for one row of actor output (`out`: `actor.output_size()`
+    /// values; `action`: `action_space.len()`): continuous → `clamp(mean, -3, 3) / 3`,
+    /// discrete → argmax index per branch. Errors when the result is not finite.
+    pub fn action_from_output(&self, out: &[f32], action: &mut [f32]) -> crate::Result<()> {
         match &self.action_space {
             ActionSpace::Continuous(_) => {
-                for (a, m) in action.iter_mut().zip(&out) {
+                for (a, m) in action.iter_mut().zip(out) {
                     *a = m.clamp(-ACTION_CLIP, ACTION_CLIP) / ACTION_CLIP;
                 }
             }
