@@ -403,37 +403,8 @@ fn bad_input_gives_status_and_message() {
         assert_eq!(Handle::load(&cut).err().unwrap().0, AERO_ERROR_FORMAT);
 
         // A valid ONNX model (Identity) without the ML-Agents outputs.
-        use aero::onnx::proto::*;
-        let identity = ModelProto {
-            ir_version: 7,
-            opset_import: vec![OperatorSetIdProto {
-                domain: String::new(),
-                version: 13,
-            }],
-            graph: Some(GraphProto {
-                name: "identity".into(),
-                node: vec![NodeProto {
-                    input: vec!["x".into()],
-                    output: vec!["y".into()],
-                    op_type: "Identity".into(),
-                    ..NodeProto::default()
-                }],
-                input: vec![ValueInfoProto::tensor(
-                    "x",
-                    DATA_TYPE_FLOAT,
-                    vec![Dimension::fixed(3)],
-                )],
-                output: vec![ValueInfoProto::tensor(
-                    "y",
-                    DATA_TYPE_FLOAT,
-                    vec![Dimension::fixed(3)],
-                )],
-                ..GraphProto::default()
-            }),
-            ..ModelProto::default()
-        };
         let plain = dir.join("identity.onnx");
-        std::fs::write(&plain, prost::Message::encode_to_vec(&identity)).unwrap();
+        std::fs::write(&plain, support::identity_model_bytes(&[3])).unwrap();
         let (status, message) = Handle::load(&plain).err().unwrap();
         assert_eq!(status, AERO_ERROR_FORMAT);
         assert!(message.contains("not an ML-Agents policy"), "{message}");

@@ -176,36 +176,7 @@ fn bad_models_and_input_are_errors() {
     }
 
     // A valid ONNX model (Identity) without the ML-Agents outputs.
-    use aero::onnx::proto::*;
-    let model = ModelProto {
-        ir_version: 7,
-        opset_import: vec![OperatorSetIdProto {
-            domain: String::new(),
-            version: 13,
-        }],
-        graph: Some(GraphProto {
-            name: "identity".into(),
-            node: vec![NodeProto {
-                input: vec!["x".into()],
-                output: vec!["y".into()],
-                op_type: "Identity".into(),
-                ..NodeProto::default()
-            }],
-            input: vec![ValueInfoProto::tensor(
-                "x",
-                DATA_TYPE_FLOAT,
-                vec![Dimension::fixed(1), Dimension::fixed(3)],
-            )],
-            output: vec![ValueInfoProto::tensor(
-                "y",
-                DATA_TYPE_FLOAT,
-                vec![Dimension::fixed(1), Dimension::fixed(3)],
-            )],
-            ..GraphProto::default()
-        }),
-        ..ModelProto::default()
-    };
-    let err = OnnxPolicy::from_bytes(&prost::Message::encode_to_vec(&model), "identity.onnx")
+    let err = OnnxPolicy::from_bytes(&support::identity_model_bytes(&[1, 3]), "identity.onnx")
         .unwrap_err();
     assert!(err.to_string().contains("version_number"), "{err}");
 

@@ -287,3 +287,36 @@ pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f32::max)
 }
+
+/// A valid ONNX model (one Identity node `x → y` of float tensors shaped `dims`) that lacks
+/// every ML-Agents output: loaders must refuse it with a clear message.
+#[allow(dead_code)] // each test binary uses a different subset of this module
+pub fn identity_model_bytes(dims: &[i64]) -> Vec<u8> {
+    use aero::onnx::proto::*;
+    let shape = || {
+        dims.iter()
+            .map(|&d| Dimension::fixed(d))
+            .collect::<Vec<_>>()
+    };
+    let model = ModelProto {
+        ir_version: 7,
+        opset_import: vec![OperatorSetIdProto {
+            domain: String::new(),
+            version: 13,
+        }],
+        graph: Some(GraphProto {
+            name: "identity".into(),
+            node: vec![NodeProto {
+                input: vec!["x".into()],
+                output: vec!["y".into()],
+                op_type: "Identity".into(),
+                ..NodeProto::default()
+            }],
+            input: vec![ValueInfoProto::tensor("x", DATA_TYPE_FLOAT, shape())],
+            output: vec![ValueInfoProto::tensor("y", DATA_TYPE_FLOAT, shape())],
+            ..GraphProto::default()
+        }),
+        ..ModelProto::default()
+    };
+    prost::Message::encode_to_vec(&model)
+}
