@@ -2,14 +2,14 @@
 //! episodes, best-design tracking and exact checkpoint resume.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use super::env::{BestDesign, DesignEnv};
 use super::objective::Ratios;
 use super::report::write_atomic;
-use super::run::{finish, Method, Progress, RunOutcome, RunSpec};
+use super::run::{finish, Method, Progress, RunOutcome, RunSpec, CHECKPOINT_PERIOD};
 use super::search::CurvePoint;
 use crate::model::VoxelModel;
 use crate::rl::{Trainer, TrainerConfig};
@@ -100,7 +100,6 @@ pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<Tra
 
 const TRAINER_CHECKPOINT: &str = "trainer.ckpt";
 const PPO_STATE: &str = "ppo.json";
-const CHECKPOINT_PERIOD: Duration = Duration::from_secs(30);
 
 /// What the PPO driver keeps next to the trainer checkpoint.
 #[derive(Debug, Clone, Serialize, Deserialize)]

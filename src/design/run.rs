@@ -2,7 +2,7 @@
 //! held-out seeds, and write the outputs (report, curves, figures, design files, policy).
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
@@ -119,6 +119,9 @@ struct BaselineCheckpoint {
 
 const BASELINE_CHECKPOINT: &str = "search.json";
 
+/// How often a running optimisation writes its checkpoint.
+pub(super) const CHECKPOINT_PERIOD: Duration = Duration::from_secs(30);
+
 fn baseline_checkpoint_path(spec: &RunSpec) -> Option<PathBuf> {
     spec.checkpoint_dir
         .as_ref()
@@ -180,24 +183,49 @@ fn run_baseline(
         None => (0.0, None),
     };
     let started = Instant::now();
-    let mut on_point = |p: &CurvePoint| {
+    let mut last_save = Instant::now();
+    let mut save_error = None;
+    // A partial result is saved every CHECKPOINT_PERIOD so that a killed run loses little.
+    let mut on_result = |r: &SearchResult| {
+        if last_save.elapsed() >= CHECKPOINT_PERIOD {
+            last_save = Instant::now();
+            let seconds = previous_seconds + started.elapsed().as_secs_f64();
+            if let Err(e) = save_baseline(spec, seconds, r) {
+                save_error = Some(e);
+                return false;
+            }
+        }
+        let point = *r.curve.last().expect("a curve point per batch");
         observer(&Progress {
-            done: p.step,
+            done: point.step,
             total: budget,
-            point: *p,
+            point,
         })
     };
     let result = match spec.method {
-        Method::Cmaes => {
-            cmaes_search(model, &spec.config, budget, spec.seed, start, &mut on_point)?
-        }
-        Method::Random => {
-            random_search(model, &spec.config, budget, spec.seed, start, &mut on_point)?
-        }
+        Method::Cmaes => cmaes_search(
+            model,
+            &spec.config,
+            budget,
+            spec.seed,
+            start,
+            &mut on_result,
+        )?,
+        Method::Random => random_search(
+            model,
+            &spec.config,
+            budget,
+            spec.seed,
+            start,
+            &mut on_result,
+        )?,
         Method::Ppo => {
             return Err(Error::invalid("PPO is not a baseline method"));
         }
     };
+    if let Some(e) = save_error {
+        return Err(e);
+    }
     let seconds = previous_seconds + started.elapsed().as_secs_f64();
     save_baseline(spec, seconds, &result)?;
     if !result.completed {

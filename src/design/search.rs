@@ -171,8 +171,8 @@ fn curve_point(step: u64, scored: &[&Scored], best: &Option<BestDesign>) -> Curv
 pub const RANDOM_BATCH: usize = 16;
 
 /// Random search: `x` uniform in `[-1, 1]^K`, batches of [`RANDOM_BATCH`], until
-/// `budget` tunnel evaluations are used. `progress` is called after each batch; returning
-/// false stops early.
+/// `budget` tunnel evaluations are used. `progress` sees the result so far (its newest curve
+/// point last) after each batch; returning false stops early.
 ///
 /// `start` continues an earlier, interrupted run with the same arguments exactly (each batch
 /// draws from its own stream).
@@ -182,7 +182,7 @@ pub fn random_search(
     budget: u64,
     seed: u64,
     start: Option<SearchResult>,
-    progress: &mut dyn FnMut(&CurvePoint) -> bool,
+    progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
     let scorer = Scorer::new(model, config)?;
     let cells = scorer.grid.cells();
@@ -205,7 +205,7 @@ pub fn random_search(
         let refs: Vec<&Scored> = scored.iter().collect();
         let point = curve_point(result.evaluations, &refs, &result.best);
         result.curve.push(point);
-        if !progress(&point) {
+        if !progress(&result) {
             result.completed = false;
             break;
         }
@@ -252,7 +252,8 @@ impl CmaObjective<'_> {
 
 /// CMA-ES (the `cmaes` crate, default population `4 + ⌊3 ln K⌋`, step size [`CMAES_SIGMA`],
 /// restarted from the best design with half the step size if it stops early) until `budget`
-/// tunnel evaluations are used. Each generation shares one tunnel seed.
+/// tunnel evaluations are used. Each generation shares one tunnel seed; `progress` is called
+/// after each generation as in [`random_search`].
 ///
 /// `start` continues an interrupted run: its best design, curve and evaluation count are kept
 /// and the search restarts from the best design (the distribution itself is not saved, so a
@@ -263,7 +264,7 @@ pub fn cmaes_search(
     budget: u64,
     seed: u64,
     start: Option<SearchResult>,
-    progress: &mut dyn FnMut(&CurvePoint) -> bool,
+    progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
     let scorer = Scorer::new(model, config)?;
     let cells = scorer.grid.cells();
@@ -325,7 +326,7 @@ pub fn cmaes_search(
             let refs: Vec<&Scored> = scored.iter().collect();
             let point = curve_point(result.evaluations, &refs, &result.best);
             result.curve.push(point);
-            if !progress(&point) {
+            if !progress(&result) {
                 result.completed = false;
                 break 'restarts;
             }
