@@ -1,5 +1,5 @@
-//! PPO on the design environment: a short run, exact resume after an interruption, and the
-//! transfer of a policy to another car.
+//! PPO on the design environment: a short run, exact resume after an interruption, the
+//! transfer of a policy to another car, and that the tuned preset learns.
 
 mod design_common;
 
@@ -97,4 +97,54 @@ fn resume_of_another_run_is_refused() {
     assert!(err.to_string().contains("seed"), "{err}");
     let missing = spec(&scratch("ppo_missing"), true);
     assert!(run_ppo_design(&model, &missing, &mut |_| true).is_err());
+}
+
+/// Final `Φ − Φ₀` of one deterministic episode of `policy` under a fixed training seed.
+fn deterministic_improvement(
+    model: &aero::model::VoxelModel,
+    config: &aero::design::DesignConfig,
+    policy: &aero::rl::Policy,
+) -> f64 {
+    use aero::rl::Env;
+    let mut env = aero::design::DesignEnv::new(model, config, 11).unwrap();
+    let mut obs = vec![0.0; env.observation_size()];
+    let mut action = vec![0.0; env.action_space().len()];
+    env.reset(5, &mut obs).unwrap();
+    for _ in 0..config.env.time_horizon {
+        policy.act_deterministic(&obs, &mut action).unwrap();
+        env.step(&action, &mut obs).unwrap();
+    }
+    config.objective.improvement(env.ratios())
+}
+
+#[test]
+fn tuned_ppo_learns_to_improve_the_design() {
+    let model = small_car(24);
+    let mut config = quick_config();
+    config.env.time_horizon = 8;
+    let steps = 8192;
+    let spec = RunSpec {
+        method: Method::Ppo,
+        steps,
+        seed: 2,
+        config: config.clone(),
+        checkpoint_dir: None,
+        resume: false,
+    };
+    let mut trainer = aero::design::design_trainer(&model, &spec, &config.ppo).unwrap();
+    let before = deterministic_improvement(&model, &config, &trainer.policy());
+    while trainer.env_steps() < steps {
+        trainer.update_once().unwrap();
+    }
+    let after = deterministic_improvement(&model, &config, &trainer.policy());
+    // The untrained policy barely moves the design; the trained one must have learned edits
+    // that pay under a seed it never trained on.
+    assert!(
+        before.abs() < 0.05,
+        "untrained policy already moved: {before}"
+    );
+    assert!(
+        after > 0.25,
+        "trained policy improves only {after} (before {before})"
+    );
 }

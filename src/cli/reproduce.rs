@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::train::{optimise, prepare_out_dir};
+use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
 use super::{print_json, CliError, CliResult};
 use crate::design::{
     self, compare_heldout, plot_curves, write_atomic, Comparison, DesignConfig, Method, Objective,
@@ -22,7 +22,7 @@ pub struct Args {
     /// Small budget (under 5 minutes on 2 cores) instead of the full run.
     #[arg(long)]
     pub quick: bool,
-    /// PPO environment steps per run (default: 2048 quick, 32768 full).
+    /// PPO environment steps per run (default: 2048 quick, as `aero train` full).
     #[arg(long)]
     pub steps: Option<u64>,
     /// Columns along each car (default: 40 quick, 64 full).
@@ -207,7 +207,9 @@ pub fn run(args: Args) -> CliResult {
         None => DesignConfig::default(),
     };
     let config = if args.quick { quick_config(base) } else { base };
-    let steps = args.steps.unwrap_or(if args.quick { 2048 } else { 32_768 });
+    let steps = args
+        .steps
+        .unwrap_or(if args.quick { 2048 } else { DEFAULT_STEPS });
     let nx = args.nx.unwrap_or(if args.quick { 40 } else { 64 });
     if steps == 0 {
         return Err(CliError::usage("--steps must be at least 1"));

@@ -13,7 +13,7 @@ use crate::model::VoxelModel;
 use crate::Error;
 
 /// Default environment steps of `aero train` (PPO; the baselines get the same tunnel budget).
-pub const DEFAULT_STEPS: u64 = 32_768;
+pub const DEFAULT_STEPS: u64 = 131_072;
 
 /// Arguments of `aero train`.
 #[derive(clap::Args, Debug, Clone)]

@@ -69,8 +69,12 @@ impl PpoSettings {
 /// length and let the linear schedules span the whole run (`max_steps = steps`).
 /// - `paper`: the paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2,
 ///   λ 0.95, 5 epochs, 2 × 128 units, γ 0.99). Without the LSTM (not implemented).
-/// - `tuned`: smaller buffers for many more updates in the same budget (batch 256, buffer
-///   1024, 8 epochs, lr 1e-3, beta 1e-3, 2 × 64 tanh units, initial log-std −0.5, rewards × 10).
+/// - `tuned`: greedy credit and many small updates (measured in BENCHMARKS.md): γ = 0 and
+///   λ = 0, because an edit persists and its reward `Φ(s_t) − Φ(s_{t−1})` is already its whole
+///   marginal effect, so discounted returns only add the noise of later edits; buffer 512,
+///   batch 128, 8 epochs, lr 1e-3, constant ε = 0.5 (with 128 action dimensions the joint
+///   probability ratio leaves ε = 0.2 on most samples and stalls learning), beta 1e-3,
+///   2 × 64 tanh units, initial log-std −0.5, rewards × 10.
 pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<TrainerConfig> {
     let paper = TrainerConfig {
         time_horizon,
@@ -80,9 +84,13 @@ pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<Tra
     match name.trim().to_ascii_lowercase().as_str() {
         "paper" => Ok(paper),
         "tuned" => Ok(TrainerConfig {
-            batch_size: 256,
-            buffer_size: 1024,
+            batch_size: 128,
+            buffer_size: 512,
             learning_rate: 1e-3,
+            epsilon: 0.5,
+            epsilon_schedule: crate::rl::Schedule::Constant,
+            gamma: 0.0,
+            lambd: 0.0,
             beta: 1e-3,
             num_epoch: 8,
             hidden_units: 64,
