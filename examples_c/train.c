@@ -46,7 +46,7 @@ int main(int argc, char **argv) {
     AeroTrainer *trainer = NULL;
     AeroPolicy *policy = NULL;
     AeroEnvDef env_def = aero_env_def_default();
-    AeroTrainerDef def = aero_trainer_def_default();
+    AeroTrainerDef def;
     float *original = NULL, *best = NULL;
     uint32_t nx = 0, ny = 0;
     float voxel_size = 0.0f;
@@ -78,11 +78,12 @@ int main(int argc, char **argv) {
     env_def.tunnel.particles = argc > 3 ? (uint32_t)strtoul(argv[3], NULL, 10) : 2000;
     env_def.tunnel.bursts = 1;
 
+    /* The preset aero train uses, with buffers small enough for a short demo run. */
+    CHECK(aero_trainer_def_preset("tuned", steps, &def));
     def.batch_size = 32;
     def.buffer_size = 64;
     def.hidden_units = 32;
     def.time_horizon = 8;
-    def.max_steps = steps;
     def.envs = 2;
 
     CHECK(aero_trainer_new(model, &env_def, &def, &trainer));

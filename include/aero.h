@@ -312,8 +312,19 @@ typedef struct AeroEnvDef {
 } AeroEnvDef;
 
 /**
- * PPO settings. Get one from `aero_trainer_def_default()` (the paper's Table I), then change
- * fields.
+ * Hidden-layer activation of the policy and value networks, one of the `AERO_ACTIVATION_*`
+ * values.
+ */
+typedef uint32_t AeroActivation;
+
+/**
+ * How a PPO hyperparameter changes over training, one of the `AERO_SCHEDULE_*` values.
+ */
+typedef uint32_t AeroSchedule;
+
+/**
+ * PPO settings. Get one from `aero_trainer_def_default()` (the paper's Table I) or
+ * `aero_trainer_def_preset()`, then change fields. Defaults below are Table I's.
  */
 typedef struct AeroTrainerDef {
     /**
@@ -325,15 +336,15 @@ typedef struct AeroTrainerDef {
      */
     uint32_t buffer_size;
     /**
-     * Adam learning rate at the start (linear decay). Default 3e-4.
+     * Adam learning rate at the start. Default 3e-4.
      */
     double learning_rate;
     /**
-     * Entropy bonus (constant). Default 9e-3.
+     * Entropy bonus. Default 9e-3.
      */
     double beta;
     /**
-     * PPO clip range (linear decay). Default 0.2.
+     * PPO clip range of the probability ratio and the value change. Default 0.2.
      */
     double epsilon;
     /**
@@ -356,6 +367,30 @@ typedef struct AeroTrainerDef {
      * Units per hidden layer. Default 128.
      */
     uint32_t hidden_units;
+    /**
+     * `AERO_ACTIVATION_SWISH` (default) or `AERO_ACTIVATION_TANH`.
+     */
+    AeroActivation activation;
+    /**
+     * `AERO_SCHEDULE_LINEAR` (default; floor 1e-10) or `AERO_SCHEDULE_CONSTANT`.
+     */
+    AeroSchedule learning_rate_schedule;
+    /**
+     * `AERO_SCHEDULE_CONSTANT` (default) or `AERO_SCHEDULE_LINEAR` (floor 1e-5).
+     */
+    AeroSchedule beta_schedule;
+    /**
+     * `AERO_SCHEDULE_LINEAR` (default; floor 0.1) or `AERO_SCHEDULE_CONSTANT`.
+     */
+    AeroSchedule epsilon_schedule;
+    /**
+     * Initial log standard deviation of the Gaussian actions. Default 0.
+     */
+    double initial_log_std;
+    /**
+     * Rewards are multiplied by this before learning (reported rewards are not). Default 1.
+     */
+    double reward_scale;
     /**
      * Steps after which a trajectory is cut and bootstrapped. Default 64.
      */
@@ -461,6 +496,26 @@ typedef int32_t (*AeroProgressFn)(uint64_t step,
  * Hard-sphere particle-particle collisions, time-stepped (slower).
  */
 #define AERO_SOLVER_COLLISIONAL 1
+
+/**
+ * `swish(x) = x · sigmoid(x)` (ML-Agents' default, the paper's).
+ */
+#define AERO_ACTIVATION_SWISH 0
+
+/**
+ * `tanh(x)`.
+ */
+#define AERO_ACTIVATION_TANH 1
+
+/**
+ * Linear decay to ML-Agents' floor at `max_steps`.
+ */
+#define AERO_SCHEDULE_LINEAR 0
+
+/**
+ * Stays at its initial value.
+ */
+#define AERO_SCHEDULE_CONSTANT 1
 
 #ifdef __cplusplus
 extern "C" {
@@ -931,10 +986,26 @@ void aero_env_free(struct AeroEnv *e);
 
 /**
  * The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
- * 0.95, gamma 0.99, 5 epochs, 2 x 128 units, time horizon 64, max steps 5000), 8
+ * 0.95, gamma 0.99, 5 epochs, 2 x 128 swish units, time horizon 64, max steps 5000), 8
  * environments, seed 1.
  */
 struct AeroTrainerDef aero_trainer_def_default(void);
+
+/**
+ * The design-task preset `name` for a run of `steps` environment steps (the linear schedules
+ * end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
+ * `aero train`: greedy credit, small buffers, wide clip range; see README). Time horizon 64,
+ * 8 environments, seed 1.
+ *
+ * @param name NUL-terminated preset name.
+ * @param out  receives the definition on success (untouched on failure).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
+ *         `steps` 0).
+ *
+ * # Safety
+ * `name` must be NULL or a NUL-terminated UTF-8 string.
+ */
+AeroStatus aero_trainer_def_preset(const char *name, uint64_t steps, struct AeroTrainerDef *out);
 
 /**
  * Creates a trainer: `def->envs` design environments of the car, a fresh policy.

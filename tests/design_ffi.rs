@@ -1,7 +1,7 @@
 //! The env and trainer C API called from Rust: statuses, cookies, buffers, the progress
 //! callback stopping training, checkpoints.
 
-use std::ffi::{c_void, CString};
+use std::ffi::{c_void, CStr, CString};
 use std::ptr;
 
 use aero::ffi::*;
@@ -15,6 +15,13 @@ fn model() -> *mut AeroModel {
         AERO_OK
     );
     m
+}
+
+fn last_error() -> String {
+    // SAFETY: aero_last_error always returns a valid NUL-terminated string.
+    unsafe { CStr::from_ptr(aero_last_error()) }
+        .to_string_lossy()
+        .into_owned()
 }
 
 fn small_env_def() -> AeroEnvDef {
@@ -202,6 +209,78 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
         );
         assert!(best.iter().all(|&h| h >= 0.0));
         aero_policy_free(Box::from_raw(policy).into());
+        aero_trainer_free(Box::from_raw(t).into());
+        aero_model_free(Box::from_raw(m).into());
+    }
+}
+
+#[test]
+fn trainer_presets_and_enum_fields_are_checked() {
+    let m = model();
+    let env_def = small_env_def();
+    let tuned_name = CString::new("tuned").unwrap();
+    let typo = CString::new("tunde").unwrap();
+    // SAFETY: valid strings, handles and out pointers (or deliberate NULLs).
+    unsafe {
+        let mut def = aero_trainer_def_default();
+        assert_eq!(def.activation, AERO_ACTIVATION_SWISH);
+        assert_eq!(def.epsilon_schedule, AERO_SCHEDULE_LINEAR);
+        assert_eq!(def.beta_schedule, AERO_SCHEDULE_CONSTANT);
+        let untouched = def;
+        assert_eq!(
+            aero_trainer_def_preset(typo.as_ptr(), 4096, Some(&mut def)),
+            AERO_ERROR_INVALID_ARGUMENT
+        );
+        assert!(last_error().contains("unknown PPO preset"));
+        assert_eq!(
+            aero_trainer_def_preset(tuned_name.as_ptr(), 0, Some(&mut def)),
+            AERO_ERROR_INVALID_ARGUMENT
+        );
+        assert_eq!(
+            aero_trainer_def_preset(ptr::null(), 4096, Some(&mut def)),
+            AERO_ERROR_NULL_POINTER
+        );
+        assert_eq!(
+            aero_trainer_def_preset(tuned_name.as_ptr(), 4096, None),
+            AERO_ERROR_NULL_POINTER
+        );
+        assert_eq!(def.buffer_size, untouched.buffer_size);
+        assert_eq!(
+            aero_trainer_def_preset(tuned_name.as_ptr(), 4096, Some(&mut def)),
+            AERO_OK
+        );
+        // The same configuration `aero train` uses.
+        let expected = aero::design::trainer_preset("tuned", 4096, 64).unwrap();
+        assert_eq!(def.gamma, expected.gamma);
+        assert_eq!(def.epsilon, expected.epsilon);
+        assert_eq!(def.buffer_size as usize, expected.buffer_size);
+        assert_eq!(def.max_steps, 4096);
+        assert_eq!(def.activation, AERO_ACTIVATION_TANH);
+        assert_eq!(def.epsilon_schedule, AERO_SCHEDULE_CONSTANT);
+        assert_eq!(def.initial_log_std, expected.initial_log_std);
+        assert_eq!(def.reward_scale, expected.reward_scale);
+
+        let mut t = ptr::null_mut();
+        for (field, mut bad) in [("activation", def), ("epsilon_schedule", def)] {
+            if field == "activation" {
+                bad.activation = 9;
+            } else {
+                bad.epsilon_schedule = 9;
+            }
+            assert_eq!(
+                aero_trainer_new(m.as_ref(), Some(&env_def), Some(&bad), Some(&mut t)),
+                AERO_ERROR_INVALID_ARGUMENT
+            );
+            assert!(last_error().contains(field), "{field}");
+            assert!(t.is_null());
+        }
+        def.hidden_units = 8;
+        def.buffer_size = 16;
+        def.batch_size = 8;
+        assert_eq!(
+            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
+            AERO_OK
+        );
         aero_trainer_free(Box::from_raw(t).into());
         aero_model_free(Box::from_raw(m).into());
     }

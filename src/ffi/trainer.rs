@@ -3,18 +3,67 @@
 
 use std::ffi::{c_char, c_void};
 
-use crate::design::{BestDesign, DesignConfig, DesignEnv};
-use crate::rl::{Trainer, TrainerConfig};
+use crate::design::{trainer_preset, BestDesign, DesignConfig, DesignEnv};
+use crate::rl::{Activation, Schedule, Trainer, TrainerConfig};
 
 use super::{
-    c_path, call, call_value, into_handle, required, write_buffer, AeroEnvDef, AeroMetrics,
+    c_path, c_str, call, call_value, into_handle, required, write_buffer, AeroEnvDef, AeroMetrics,
     AeroModel, AeroPolicy, AeroStatus, Failure, AERO_ERROR_CANCELLED, AERO_ERROR_UNINITIALIZED,
 };
 
 const TRAINER_DEF_COOKIE: u32 = 0xAE50_7A1E;
 
-/// PPO settings. Get one from `aero_trainer_def_default()` (the paper's Table I), then change
-/// fields.
+/// Hidden-layer activation of the policy and value networks, one of the `AERO_ACTIVATION_*`
+/// values.
+pub type AeroActivation = u32;
+/// `swish(x) = x · sigmoid(x)` (ML-Agents' default, the paper's).
+pub const AERO_ACTIVATION_SWISH: AeroActivation = 0;
+/// `tanh(x)`.
+pub const AERO_ACTIVATION_TANH: AeroActivation = 1;
+
+/// How a PPO hyperparameter changes over training, one of the `AERO_SCHEDULE_*` values.
+pub type AeroSchedule = u32;
+/// Linear decay to ML-Agents' floor at `max_steps`.
+pub const AERO_SCHEDULE_LINEAR: AeroSchedule = 0;
+/// Stays at its initial value.
+pub const AERO_SCHEDULE_CONSTANT: AeroSchedule = 1;
+
+fn activation_from_c(value: AeroActivation) -> Result<Activation, Failure> {
+    match value {
+        AERO_ACTIVATION_SWISH => Ok(Activation::Swish),
+        AERO_ACTIVATION_TANH => Ok(Activation::Tanh),
+        other => Err(Failure::invalid(format!(
+            "activation {other} is not AERO_ACTIVATION_SWISH (0) or AERO_ACTIVATION_TANH (1)"
+        ))),
+    }
+}
+
+fn activation_to_c(value: Activation) -> AeroActivation {
+    match value {
+        Activation::Swish => AERO_ACTIVATION_SWISH,
+        Activation::Tanh => AERO_ACTIVATION_TANH,
+    }
+}
+
+fn schedule_from_c(value: AeroSchedule, field: &str) -> Result<Schedule, Failure> {
+    match value {
+        AERO_SCHEDULE_LINEAR => Ok(Schedule::Linear),
+        AERO_SCHEDULE_CONSTANT => Ok(Schedule::Constant),
+        other => Err(Failure::invalid(format!(
+            "{field} {other} is not AERO_SCHEDULE_LINEAR (0) or AERO_SCHEDULE_CONSTANT (1)"
+        ))),
+    }
+}
+
+fn schedule_to_c(value: Schedule) -> AeroSchedule {
+    match value {
+        Schedule::Linear => AERO_SCHEDULE_LINEAR,
+        Schedule::Constant => AERO_SCHEDULE_CONSTANT,
+    }
+}
+
+/// PPO settings. Get one from `aero_trainer_def_default()` (the paper's Table I) or
+/// `aero_trainer_def_preset()`, then change fields. Defaults below are Table I's.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct AeroTrainerDef {
@@ -22,11 +71,11 @@ pub struct AeroTrainerDef {
     pub batch_size: u32,
     /// Samples collected (all environments) per update. Default 10240.
     pub buffer_size: u32,
-    /// Adam learning rate at the start (linear decay). Default 3e-4.
+    /// Adam learning rate at the start. Default 3e-4.
     pub learning_rate: f64,
-    /// Entropy bonus (constant). Default 9e-3.
+    /// Entropy bonus. Default 9e-3.
     pub beta: f64,
-    /// PPO clip range (linear decay). Default 0.2.
+    /// PPO clip range of the probability ratio and the value change. Default 0.2.
     pub epsilon: f64,
     /// GAE lambda. Default 0.95.
     pub lambd: f64,
@@ -38,6 +87,18 @@ pub struct AeroTrainerDef {
     pub num_layers: u32,
     /// Units per hidden layer. Default 128.
     pub hidden_units: u32,
+    /// `AERO_ACTIVATION_SWISH` (default) or `AERO_ACTIVATION_TANH`.
+    pub activation: AeroActivation,
+    /// `AERO_SCHEDULE_LINEAR` (default; floor 1e-10) or `AERO_SCHEDULE_CONSTANT`.
+    pub learning_rate_schedule: AeroSchedule,
+    /// `AERO_SCHEDULE_CONSTANT` (default) or `AERO_SCHEDULE_LINEAR` (floor 1e-5).
+    pub beta_schedule: AeroSchedule,
+    /// `AERO_SCHEDULE_LINEAR` (default; floor 0.1) or `AERO_SCHEDULE_CONSTANT`.
+    pub epsilon_schedule: AeroSchedule,
+    /// Initial log standard deviation of the Gaussian actions. Default 0.
+    pub initial_log_std: f64,
+    /// Rewards are multiplied by this before learning (reported rewards are not). Default 1.
+    pub reward_scale: f64,
     /// Steps after which a trajectory is cut and bootstrapped. Default 64.
     pub time_horizon: u32,
     /// Environment steps over which the linear schedules decay. Default 5000.
@@ -77,6 +138,15 @@ impl AeroTrainerDef {
             hidden_units: self.hidden_units as usize,
             time_horizon: self.time_horizon as usize,
             max_steps: self.max_steps,
+            activation: activation_from_c(self.activation)?,
+            learning_rate_schedule: schedule_from_c(
+                self.learning_rate_schedule,
+                "learning_rate_schedule",
+            )?,
+            beta_schedule: schedule_from_c(self.beta_schedule, "beta_schedule")?,
+            epsilon_schedule: schedule_from_c(self.epsilon_schedule, "epsilon_schedule")?,
+            initial_log_std: self.initial_log_std,
+            reward_scale: self.reward_scale,
             ..TrainerConfig::default()
         };
         config.validate()?;
@@ -84,12 +154,8 @@ impl AeroTrainerDef {
     }
 }
 
-/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
-/// 0.95, gamma 0.99, 5 epochs, 2 x 128 units, time horizon 64, max steps 5000), 8
-/// environments, seed 1.
-#[no_mangle]
-pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
-    let empty = AeroTrainerDef {
+impl AeroTrainerDef {
+    const EMPTY: AeroTrainerDef = AeroTrainerDef {
         batch_size: 0,
         buffer_size: 0,
         learning_rate: 0.0,
@@ -100,14 +166,21 @@ pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
         num_epoch: 0,
         num_layers: 0,
         hidden_units: 0,
+        activation: 0,
+        learning_rate_schedule: 0,
+        beta_schedule: 0,
+        epsilon_schedule: 0,
+        initial_log_std: 0.0,
+        reward_scale: 0.0,
         time_horizon: 0,
         max_steps: 0,
         envs: 0,
         seed: 0,
         internal_cookie: 0,
     };
-    call_value(empty, || {
-        let c = TrainerConfig::default();
+
+    /// The C form of `c`, with 8 environments and seed 1.
+    fn from_config(c: &TrainerConfig) -> AeroTrainerDef {
         AeroTrainerDef {
             batch_size: c.batch_size as u32,
             buffer_size: c.buffer_size as u32,
@@ -119,12 +192,60 @@ pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
             num_epoch: c.num_epoch as u32,
             num_layers: c.num_layers as u32,
             hidden_units: c.hidden_units as u32,
+            activation: activation_to_c(c.activation),
+            learning_rate_schedule: schedule_to_c(c.learning_rate_schedule),
+            beta_schedule: schedule_to_c(c.beta_schedule),
+            epsilon_schedule: schedule_to_c(c.epsilon_schedule),
+            initial_log_std: c.initial_log_std,
+            reward_scale: c.reward_scale,
             time_horizon: c.time_horizon as u32,
             max_steps: c.max_steps,
             envs: 8,
             seed: 1,
             internal_cookie: TRAINER_DEF_COOKIE,
         }
+    }
+}
+
+/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
+/// 0.95, gamma 0.99, 5 epochs, 2 x 128 swish units, time horizon 64, max steps 5000), 8
+/// environments, seed 1.
+#[no_mangle]
+pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
+    call_value(AeroTrainerDef::EMPTY, || {
+        AeroTrainerDef::from_config(&TrainerConfig::default())
+    })
+}
+
+/// The design-task preset `name` for a run of `steps` environment steps (the linear schedules
+/// end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
+/// `aero train`: greedy credit, small buffers, wide clip range; see README). Time horizon 64,
+/// 8 environments, seed 1.
+///
+/// @param name NUL-terminated preset name.
+/// @param out  receives the definition on success (untouched on failure).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
+///         `steps` 0).
+///
+/// # Safety
+/// `name` must be NULL or a NUL-terminated UTF-8 string.
+#[no_mangle]
+pub unsafe extern "C" fn aero_trainer_def_preset(
+    name: *const c_char,
+    steps: u64,
+    out: Option<&mut AeroTrainerDef>,
+) -> AeroStatus {
+    call("aero_trainer_def_preset", || {
+        let out = required(out, "out")?;
+        // SAFETY: NUL-terminated (header contract).
+        let name = unsafe { c_str(name, "name") }?;
+        if steps == 0 {
+            return Err(Failure::invalid("steps must be at least 1"));
+        }
+        let horizon = crate::design::EnvConfig::default().time_horizon;
+        let config = trainer_preset(name, steps, horizon)?;
+        *out = AeroTrainerDef::from_config(&config);
+        Ok(())
     })
 }
 

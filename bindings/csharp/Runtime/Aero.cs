@@ -44,6 +44,20 @@ namespace Aero
         Collisional = 1,
     }
 
+    /// <summary>Hidden-layer activation of the policy networks (AERO_ACTIVATION_*).</summary>
+    public enum Activation : uint
+    {
+        Swish = 0,
+        Tanh = 1,
+    }
+
+    /// <summary>How a PPO hyperparameter changes over training (AERO_SCHEDULE_*).</summary>
+    public enum Schedule : uint
+    {
+        Linear = 0,
+        Constant = 1,
+    }
+
     /// <summary>A failed library call: the status and the library's message.</summary>
     public class AeroException : Exception
     {
@@ -177,6 +191,12 @@ namespace Aero
         public uint num_epoch;
         public uint num_layers;
         public uint hidden_units;
+        public Activation activation;
+        public Schedule learning_rate_schedule;
+        public Schedule beta_schedule;
+        public Schedule epsilon_schedule;
+        public double initial_log_std;
+        public double reward_scale;
         public uint time_horizon;
         public ulong max_steps;
         public uint envs;
@@ -187,6 +207,17 @@ namespace Aero
         public static TrainerDef Default()
         {
             return Native.aero_trainer_def_default();
+        }
+
+        /// <summary>
+        /// The design preset "paper" or "tuned" (aero train's default) for a run of
+        /// <paramref name="steps"/> environment steps (aero_trainer_def_preset()).
+        /// </summary>
+        public static TrainerDef Preset(string name, ulong steps)
+        {
+            TrainerDef def;
+            AeroException.Check(Native.aero_trainer_def_preset(Native.Utf8(name), steps, out def));
+            return def;
         }
     }
 
@@ -327,6 +358,9 @@ namespace Aero
         // ---- trainers ----
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern TrainerDef aero_trainer_def_default();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_trainer_def_preset(byte[] name, ulong steps, out TrainerDef def);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_trainer_new(

@@ -193,6 +193,13 @@ public static class Smoke
                 EnvDef envDef = EnvDef.Default();
                 envDef.tunnel.particles = 1024;
                 envDef.tunnel.bursts = 1;
+                TrainerDef tuned = TrainerDef.Preset("tuned", 4096);
+                Check(tuned.gamma == 0.0 && tuned.activation == Activation.Tanh && tuned.max_steps == 4096
+                      && tuned.epsilon_schedule == Schedule.Constant, "tuned preset through the C ABI");
+                bool refused = false;
+                try { TrainerDef.Preset("tunde", 4096); }
+                catch (AeroException e) { refused = e.Status == AeroStatus.InvalidArgument; }
+                Check(refused, "unknown preset is refused");
                 TrainerDef td = TrainerDef.Default();
                 td.buffer_size = 32;
                 td.batch_size = 16;

@@ -25,6 +25,10 @@ AERO_SURFACE_VOXEL = 0
 AERO_SURFACE_SMOOTH = 1
 AERO_SOLVER_FREE = 0
 AERO_SOLVER_COLLISIONAL = 1
+AERO_ACTIVATION_SWISH = 0
+AERO_ACTIVATION_TANH = 1
+AERO_SCHEDULE_LINEAR = 0
+AERO_SCHEDULE_CONSTANT = 1
 
 #: Opaque handle types (pointers to them are `ctypes.c_void_p`).
 OPAQUE_TYPES = ('AeroEnv', 'AeroModel', 'AeroPolicy', 'AeroTrainer', 'AeroTunnel')
@@ -114,6 +118,12 @@ class AeroTrainerDef(ctypes.Structure):
         ("num_epoch", ctypes.c_uint32),
         ("num_layers", ctypes.c_uint32),
         ("hidden_units", ctypes.c_uint32),
+        ("activation", ctypes.c_uint32),
+        ("learning_rate_schedule", ctypes.c_uint32),
+        ("beta_schedule", ctypes.c_uint32),
+        ("epsilon_schedule", ctypes.c_uint32),
+        ("initial_log_std", ctypes.c_double),
+        ("reward_scale", ctypes.c_double),
         ("time_horizon", ctypes.c_uint32),
         ("max_steps", ctypes.c_uint64),
         ("envs", ctypes.c_uint32),
@@ -164,6 +174,7 @@ FUNCTIONS = {
     "aero_env_heights": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('e', 'out', 'len')),
     "aero_env_free": (None, (ctypes.c_void_p,), ('e',)),
     "aero_trainer_def_default": (AeroTrainerDef, (), ()),
+    "aero_trainer_def_preset": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_uint64, ctypes.POINTER(AeroTrainerDef)), ('name', 'steps', 'out')),
     "aero_trainer_new": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroEnvDef), ctypes.POINTER(AeroTrainerDef), ctypes.POINTER(ctypes.c_void_p)), ('m', 'env_def', 'def', 'out')),
     "aero_trainer_train": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_uint64, AeroProgressFn, ctypes.c_void_p), ('t', 'steps', 'progress', 'user')),
     "aero_trainer_policy": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)), ('t', 'out')),

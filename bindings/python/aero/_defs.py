@@ -8,7 +8,15 @@ import math
 from .errors import InvalidArgumentError
 
 #: Names accepted for enum-valued fields, mapped to the header's constants by prefix.
-ENUM_PREFIX = {"surface": "AERO_SURFACE_", "solver": "AERO_SOLVER_", "objective": "AERO_OBJECTIVE_"}
+ENUM_PREFIX = {
+    "surface": "AERO_SURFACE_",
+    "solver": "AERO_SOLVER_",
+    "objective": "AERO_OBJECTIVE_",
+    "activation": "AERO_ACTIVATION_",
+    "learning_rate_schedule": "AERO_SCHEDULE_",
+    "beta_schedule": "AERO_SCHEDULE_",
+    "epsilon_schedule": "AERO_SCHEDULE_",
+}
 
 _HIDDEN = ("internal_cookie", "cookie")
 

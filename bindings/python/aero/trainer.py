@@ -16,6 +16,9 @@ from .metrics import Metrics
 from .model import Model
 from .policy import Policy
 
+# `aero train`'s default budget: the schedules of a preset end there unless `max_steps` is given.
+DEFAULT_PRESET_STEPS = 131072
+
 
 class Progress:
     """What the library reports after each PPO update: `step` (environment steps so far),
@@ -36,17 +39,26 @@ class Trainer(Handle):
     """Trains a PPO policy that reshapes `model` (defaults: the paper's Table I).
 
     `objective`, `tunnel` (dict of tunnel fields) and `env` (dict of env fields) configure the
-    environment; other keywords are `AeroTrainerDef` fields. One thread at a time.
+    environment. `preset` ("paper" or "tuned", the preset `aero train` uses) starts from that
+    design preset with its schedules spanning `max_steps` (default 131072) instead of Table I;
+    other keywords are `AeroTrainerDef` fields. One thread at a time.
     """
 
     _free_fn = "aero_trainer_free"
 
     def __init__(self, model: Model, objective: str | None = None, tunnel: dict | None = None,
-                 env: dict | None = None, **fields):
+                 env: dict | None = None, preset: str | None = None, **fields):
         if not isinstance(model, Model):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         e = env_def(objective, tunnel, **(env or {}))
-        d = _lib.raw("aero_trainer_def_default")()
+        if preset is None:
+            d = _lib.raw("aero_trainer_def_default")()
+        else:
+            if not isinstance(preset, str):
+                raise TypeError(f"preset must be a str, got {type(preset).__name__}")
+            d = _abi.AeroTrainerDef()
+            steps = check_uint(fields.get("max_steps", DEFAULT_PRESET_STEPS), "max_steps", 64)
+            _lib.call("aero_trainer_def_preset", preset.encode(), steps, ctypes.byref(d))
         _defs.apply(d, fields, _abi)
         out = new_handle_slot()
         _lib.call("aero_trainer_new", model, ctypes.byref(e), ctypes.byref(d), ctypes.byref(out))

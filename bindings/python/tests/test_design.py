@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import aero
+from aero import _abi
 
 from conftest import SMALL, requires
 
@@ -50,6 +51,25 @@ def test_gymnasium_env_checker(f1):
         steps += 1
     assert steps == 4
     env.close()
+
+
+@requires(*TRAINER_FUNCTIONS, "aero_trainer_def_preset")
+def test_trainer_presets_and_enum_fields(f1):
+    with aero.Trainer(f1, tunnel=SMALL, preset="tuned", max_steps=4096) as trainer:
+        d = trainer.definition
+        assert d["gamma"] == 0.0 and d["max_steps"] == 4096 and d["buffer_size"] == 512
+        assert d["activation"] == _abi.AERO_ACTIVATION_TANH
+        assert d["epsilon_schedule"] == _abi.AERO_SCHEDULE_CONSTANT
+    with aero.Trainer(f1, tunnel=SMALL, preset="paper", activation="tanh",
+                      beta_schedule="linear") as trainer:
+        d = trainer.definition
+        assert d["buffer_size"] == 10240 and d["max_steps"] == 131072
+        assert d["activation"] == _abi.AERO_ACTIVATION_TANH
+        assert d["beta_schedule"] == _abi.AERO_SCHEDULE_LINEAR
+    with pytest.raises(aero.InvalidArgumentError, match="unknown PPO preset"):
+        aero.Trainer(f1, tunnel=SMALL, preset="tunde")
+    with pytest.raises(aero.InvalidArgumentError, match="activation must be one of"):
+        aero.Trainer(f1, tunnel=SMALL, activation="relu")
 
 
 @requires(*TRAINER_FUNCTIONS)
