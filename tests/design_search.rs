@@ -3,7 +3,9 @@
 
 mod design_common;
 
-use aero::design::{cmaes_search, compare_heldout, random_search, SearchResult};
+use aero::design::{
+    cmaes_search, compare_heldout, design_domain_height, random_search, SearchResult,
+};
 use design_common::{quick_config, small_car};
 
 fn check(result: &SearchResult, budget: u64) {
@@ -69,7 +71,15 @@ fn cmaes_uses_its_budget_repeats_and_stops_on_request() {
 fn heldout_comparison_is_paired_and_honest() {
     let model = small_car(24);
     let config = quick_config();
-    let same = compare_heldout(&model, &config.tunnel, &config.heldout, model.heights()).unwrap();
+    let domain = design_domain_height(&model, &config.env);
+    let same = compare_heldout(
+        &model,
+        &config.tunnel,
+        domain,
+        &config.heldout,
+        model.heights(),
+    )
+    .unwrap();
     assert_eq!(same.seeds.len(), 3);
     assert_eq!(same.improvement_pct.drag_force, 0.0);
     assert_eq!(same.improvement_stderr_pct.kinetic_energy, 0.0);
@@ -86,7 +96,7 @@ fn heldout_comparison_is_paired_and_honest() {
             }
         })
         .collect();
-    let cmp = compare_heldout(&model, &config.tunnel, &config.heldout, &taller).unwrap();
+    let cmp = compare_heldout(&model, &config.tunnel, domain, &config.heldout, &taller).unwrap();
     assert!(cmp.improvement_pct.drag_force > 0.0);
     assert!(cmp.improvement_pct.heightmap_sum > 0.0);
 }

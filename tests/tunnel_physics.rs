@@ -300,6 +300,59 @@ fn set_heights_changes_the_result_and_checks_input() {
     assert_eq!(tunnel.heights(), &lower[..]);
 }
 
+/// With the domain held fixed, each hit of a cold beam on an x-facing face returns the particle
+/// upstream at `e·U`, so `1 − KE_out/KE_in = (1 − e²)·A/A_inlet`: the lost fraction is
+/// proportional to the frontal area `A`. Raising the tallest column keeps that law and the
+/// emitted mass; a domain that followed the car would enlarge the inlet instead and make the
+/// taller car look better in kinetic energy and collision count.
+#[test]
+fn reserved_domain_keeps_designs_comparable() {
+    let model = VoxelModel::preset("f1", 48).unwrap();
+    let dx = model.voxel_size();
+    let def = TunnelDef {
+        particles: 1 << 16,
+        ..cold_beam(0.5, 1 << 16)
+    };
+    let (tallest, top) = model
+        .heights()
+        .iter()
+        .enumerate()
+        .fold((0, 0.0f32), |a, (k, &h)| if h > a.1 { (k, h) } else { a });
+    let mut raised = model.heights().to_vec();
+    raised[tallest] = top + 4.0 * dx;
+    let reserve = (top + 4.0 * dx) as f64;
+
+    let mut tunnel = Tunnel::new(&model, &def).unwrap();
+    assert!(tunnel.reserve_height(f64::NAN).is_err());
+    assert!(tunnel.reserve_height(-1.0).is_err());
+    tunnel.reserve_height(reserve).unwrap();
+    assert!((tunnel.domain_height() - reserve).abs() < 1e-6);
+    let before = *tunnel.run().unwrap();
+    tunnel.set_heights(&raised).unwrap();
+    let after = *tunnel.run().unwrap();
+    assert!((tunnel.domain_height() - reserve).abs() < 1e-6);
+    assert_eq!(before.particles_emitted, after.particles_emitted);
+    assert!(after.frontal_area > before.frontal_area);
+    let lost = |m: &Metrics| 1.0 - m.kinetic_energy_ratio;
+    assert_rel(
+        "lost energy per frontal area",
+        lost(&after) / lost(&before),
+        after.frontal_area / before.frontal_area,
+        0.02,
+    );
+    assert!(after.kinetic_energy < before.kinetic_energy);
+    // Lowering the car again keeps the domain: the original's numbers come back exactly.
+    tunnel.set_heights(model.heights()).unwrap();
+    assert_eq!(tunnel.run().unwrap().kinetic_energy, before.kinetic_energy);
+
+    // Without the reservation the domain grows with the raised column and KE jumps.
+    let mut growing = Tunnel::new(&model, &def).unwrap();
+    let small = *growing.run().unwrap();
+    growing.set_heights(&raised).unwrap();
+    assert!(growing.domain_height() > top as f64 + 3.5 * dx as f64);
+    assert!(growing.run().unwrap().kinetic_energy > 1.1 * small.kinetic_energy);
+}
+
 #[test]
 fn invalid_definitions_are_rejected_with_the_field_name() {
     let model = plate();

@@ -185,7 +185,9 @@ fn transfer_report(
 ) -> crate::Result<Report> {
     let started = std::time::Instant::now();
     let heights = design::apply_policy(model, config, policy)?;
-    let cmp: Comparison = compare_heldout(model, &config.tunnel, &config.heldout, &heights)?;
+    let domain = design::design_domain_height(model, &config.env);
+    let cmp: Comparison =
+        compare_heldout(model, &config.tunnel, domain, &config.heldout, &heights)?;
     Ok(Report::new(
         model.name(),
         &config.objective,

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{DesignConfig, EnvConfig};
 use super::grid::ControlGrid;
-use super::measure::{training_seed, Probe};
+use super::measure::{design_domain_height, training_seed, Probe};
 use super::objective::{Objective, Ratios};
 use super::snapshot::{Reader, Writer};
 use crate::model::VoxelModel;
@@ -86,7 +86,8 @@ impl DesignEnv {
         config.env.validate()?;
         config.objective.validate()?;
         let grid = ControlGrid::new(model, config.env.grid_x, config.env.grid_y)?;
-        let probe = Probe::new(model, &config.tunnel)?;
+        let domain = design_domain_height(model, &config.env);
+        let probe = Probe::new(model, &config.tunnel, domain)?;
         Ok(DesignEnv {
             offsets: vec![0.0; grid.cells()],
             heights: model.heights().to_vec(),

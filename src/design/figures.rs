@@ -111,6 +111,7 @@ pub fn plot_curves(path: &Path, title: &str, series: &[Series]) -> Result<()> {
         let mut mesh = chart.configure_mesh();
         if text {
             mesh.x_desc("training step (tunnel evaluations)")
+                .x_label_formatter(&|x| format!("{x:.0}"))
                 .y_desc(name);
         } else {
             mesh.disable_x_mesh()

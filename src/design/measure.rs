@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::config::HeldOutConfig;
+use super::config::{EnvConfig, HeldOutConfig};
 use crate::model::VoxelModel;
 use crate::tunnel::{Metrics, Tunnel, TunnelDef};
 use crate::Result;
@@ -30,21 +30,34 @@ pub fn heldout_seed(index: u64) -> u64 {
     mix64(index ^ 0x05EE_D0F4_E1D0_u64) | HELDOUT_BIT
 }
 
+/// Car height (m) that design tunnels are sized for: the original's tallest column plus
+/// `env.max_add` voxels, the tallest design a run can make. Measuring every design and the
+/// original with this one inlet matters: a domain that followed each design's height would
+/// let a design gain kinetic energy and lose collisions just by raising one column (a taller
+/// inlet carries more air, spread thinner over the car).
+pub fn design_domain_height(model: &VoxelModel, env: &EnvConfig) -> f64 {
+    let tallest = model.heights().iter().fold(0.0f32, |a, &h| a.max(h));
+    (tallest + env.max_add * model.voxel_size()) as f64
+}
+
 /// Evaluates designs of one car, reusing its tunnel while the seed stays the same.
 pub struct Probe {
     model: VoxelModel,
     def: TunnelDef,
+    domain_height: f64,
     tunnel: Option<Tunnel>,
     evaluations: u64,
 }
 
 impl Probe {
-    /// A probe for `model` with tunnel settings `def` (validated; `def.seed` is ignored).
-    pub fn new(model: &VoxelModel, def: &TunnelDef) -> Result<Probe> {
+    /// A probe for `model` with tunnel settings `def` (validated; `def.seed` is ignored) whose
+    /// tunnels are sized for cars `domain_height` m tall ([`design_domain_height`]).
+    pub fn new(model: &VoxelModel, def: &TunnelDef, domain_height: f64) -> Result<Probe> {
         def.validate()?;
         Ok(Probe {
             model: model.clone(),
             def: def.clone(),
+            domain_height,
             tunnel: None,
             evaluations: 0,
         })
@@ -68,7 +81,9 @@ impl Probe {
                 seed,
                 ..self.def.clone()
             };
-            self.tunnel = Some(Tunnel::new(&self.model, &def)?);
+            let mut tunnel = Tunnel::new(&self.model, &def)?;
+            tunnel.reserve_height(self.domain_height)?;
+            self.tunnel = Some(tunnel);
         }
         let tunnel = self.tunnel.as_mut().expect("tunnel just built");
         tunnel.set_heights(heights)?;
@@ -196,25 +211,29 @@ impl HeldOutMetrics {
     }
 }
 
-/// Measures `heights` (m) of `model` on the given held-out seeds, in parallel.
+/// Measures `heights` (m) of `model` on the given held-out seeds, in parallel, in tunnels
+/// sized for `domain_height` m.
 pub fn measure_on_seeds(
     model: &VoxelModel,
     def: &TunnelDef,
+    domain_height: f64,
     heights: &[f32],
     seeds: &[u64],
 ) -> Result<HeldOutMetrics> {
     let per_seed = seeds
         .par_iter()
-        .map(|&seed| Probe::new(model, def)?.measure(heights, seed))
+        .map(|&seed| Probe::new(model, def, domain_height)?.measure(heights, seed))
         .collect::<Result<Vec<_>>>()?;
     Ok(HeldOutMetrics::from_samples(per_seed))
 }
 
 /// Re-measures the original and an optimised design of `model` on `config.seeds` held-out
-/// seeds with `config.bursts` bursts each (the rest of the tunnel from `def`).
+/// seeds with `config.bursts` bursts each (the rest of the tunnel from `def`), both in
+/// tunnels sized for `domain_height` m ([`design_domain_height`]).
 pub fn compare_heldout(
     model: &VoxelModel,
     def: &TunnelDef,
+    domain_height: f64,
     config: &HeldOutConfig,
     optimised_heights: &[f32],
 ) -> Result<Comparison> {
@@ -223,8 +242,8 @@ pub fn compare_heldout(
         ..def.clone()
     };
     let seeds: Vec<u64> = (0..config.seeds as u64).map(heldout_seed).collect();
-    let original = measure_on_seeds(model, &def, model.heights(), &seeds)?;
-    let optimised = measure_on_seeds(model, &def, optimised_heights, &seeds)?;
+    let original = measure_on_seeds(model, &def, domain_height, model.heights(), &seeds)?;
+    let optimised = measure_on_seeds(model, &def, domain_height, optimised_heights, &seeds)?;
     let paired: Vec<Improvement> = original
         .per_seed
         .iter()

@@ -25,8 +25,8 @@ pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
 pub use figures::{font_available, plot_curves, Series};
 pub use grid::ControlGrid;
 pub use measure::{
-    compare_heldout, heldout_seed, measure_on_seeds, mix64, training_seed, Comparison,
-    HeldOutMetrics, Improvement, Probe,
+    compare_heldout, design_domain_height, heldout_seed, measure_on_seeds, mix64, training_seed,
+    Comparison, HeldOutMetrics, Improvement, Probe,
 };
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
 pub use ppo::{design_trainer, run_ppo_design, trainer_preset, PpoSettings, PPO_PRESETS};

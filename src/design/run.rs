@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::config::DesignConfig;
 use super::env::BestDesign;
 use super::figures::{plot_curves, Series};
-use super::measure::{compare_heldout, heldout_seed, Comparison, Probe};
+use super::measure::{compare_heldout, design_domain_height, heldout_seed, Comparison, Probe};
 use super::report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
 use super::search::{cmaes_search, random_search, CurvePoint, SearchResult};
 use crate::model::VoxelModel;
@@ -258,13 +258,15 @@ pub(super) fn finish(
         ratios: super::objective::Ratios::ONE,
         seed: 0,
     });
+    let domain = design_domain_height(model, &spec.config.env);
     let comparison = compare_heldout(
         model,
         &spec.config.tunnel,
+        domain,
         &spec.config.heldout,
         &best.heights,
     )?;
-    let mut probe = Probe::new(model, &spec.config.tunnel)?;
+    let mut probe = Probe::new(model, &spec.config.tunnel, domain)?;
     let (_, heatmap_before) = probe.measure_with_heatmap(model.heights(), heldout_seed(0))?;
     let (_, heatmap_after) = probe.measure_with_heatmap(&best.heights, heldout_seed(0))?;
     let seconds = optimisation_seconds + started.elapsed().as_secs_f64();

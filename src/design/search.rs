@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::config::{DesignConfig, EnvConfig};
 use super::env::BestDesign;
 use super::grid::ControlGrid;
-use super::measure::{mix64, training_seed, Probe};
+use super::measure::{design_domain_height, mix64, training_seed, Probe};
 use super::objective::Ratios;
 use super::rng::SplitMix;
 use crate::model::VoxelModel;
@@ -89,7 +89,8 @@ impl Scorer {
     }
 
     fn probe(&self) -> Result<Probe> {
-        Probe::new(&self.model, &self.config.tunnel)
+        let domain = design_domain_height(&self.model, &self.config.env);
+        Probe::new(&self.model, &self.config.tunnel, domain)
     }
 
     fn original(&self, seed: u64) -> Result<Metrics> {

@@ -60,7 +60,14 @@ impl Tunnel {
             ),
         };
         let heights = model.heights().to_vec();
-        let scene = Scene::new(def, model.nx(), model.ny(), model.voxel_size(), &heights);
+        let scene = Scene::new(
+            def,
+            model.nx(),
+            model.ny(),
+            model.voxel_size(),
+            &heights,
+            0.0,
+        );
         let columns = model.nx() * model.ny();
         let mut tunnel = Tunnel {
             def: def.clone(),
@@ -102,7 +109,38 @@ impl Tunnel {
         &self.heights
     }
 
-    /// Replace the column heights (m, `[ny][nx]`); resets the stepped simulation.
+    /// Car height the domain is sized for, m: the tallest of the built car, every later design
+    /// and [`Self::reserve_height`]. The inlet spans it plus the top margin.
+    pub fn domain_height(&self) -> f64 {
+        self.scene.domain_height
+    }
+
+    /// Sizes the domain for cars up to `height` m tall (it never shrinks), so that every design
+    /// up to that height is measured with the same inlet and parcel mass — the kinetic energy
+    /// and collision count of designs of different heights are then comparable. Resets the
+    /// stepped simulation.
+    pub fn reserve_height(&mut self, height: f64) -> Result<()> {
+        if !(height.is_finite() && height >= 0.0) {
+            return Err(Error::invalid(format!(
+                "reserved height must be a finite number of metres >= 0, got {height}"
+            )));
+        }
+        let height = height.max(self.scene.domain_height);
+        self.scene = Scene::new(
+            &self.def,
+            self.nx,
+            self.ny,
+            self.voxel_size,
+            &self.heights,
+            height,
+        );
+        self.reset();
+        Ok(())
+    }
+
+    /// Replace the column heights (m, `[ny][nx]`); resets the stepped simulation. The domain
+    /// keeps its size while the car fits under it (so successive designs share the inlet and
+    /// parcel mass) and grows for a taller car.
     pub fn set_heights(&mut self, heights: &[f32]) -> Result<()> {
         if heights.len() != self.heights.len() {
             return Err(Error::invalid(format!(
@@ -115,7 +153,14 @@ impl Tunnel {
         }
         crate::model::check_heights(heights, self.nx)?;
         self.heights.copy_from_slice(heights);
-        self.scene = Scene::new(&self.def, self.nx, self.ny, self.voxel_size, &self.heights);
+        self.scene = Scene::new(
+            &self.def,
+            self.nx,
+            self.ny,
+            self.voxel_size,
+            &self.heights,
+            self.scene.domain_height,
+        );
         self.reset();
         Ok(())
     }

@@ -81,10 +81,21 @@ pub(crate) struct Scene {
     pub stepped_time_limit: f64,
     /// Mass of one particle's parcel of air, kg.
     pub particle_mass: f64,
+    /// Car height the domain and inlet are sized for, m (top = this + the top margin).
+    pub domain_height: f64,
 }
 
 impl Scene {
-    pub fn new(def: &TunnelDef, nx: usize, ny: usize, voxel_size: f32, heights: &[f32]) -> Scene {
+    /// The scene of a car with column `heights` in a domain sized for a car at least
+    /// `domain_height` m tall (the car's own height when that is more).
+    pub fn new(
+        def: &TunnelDef,
+        nx: usize,
+        ny: usize,
+        voxel_size: f32,
+        heights: &[f32],
+        domain_height: f64,
+    ) -> Scene {
         let dx = voxel_size as f64;
         let radius = def.particle_radius as f64;
         let body = match def.surface {
@@ -105,7 +116,8 @@ impl Scene {
         let speed = def.air_speed();
         let yaw = (def.yaw_deg as f64).to_radians();
         let inflow = Vec3::new(speed * yaw.cos(), speed * yaw.sin(), 0.0);
-        let top = g.max_height.max(dx) + def.margin_top as f64;
+        let sized_for = g.max_height.max(domain_height).max(dx);
+        let top = sized_for + def.margin_top as f64;
         let min = Vec3::new(
             -(def.margin_upstream as f64),
             -(def.margin_side as f64),
@@ -147,6 +159,7 @@ impl Scene {
             free_time_limit: FREE_TIME_LIMIT_CROSSINGS * crossing,
             stepped_time_limit: STEPPED_TIME_LIMIT_CROSSINGS * crossing,
             particle_mass,
+            domain_height: sized_for,
         }
     }
 
