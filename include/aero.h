@@ -697,6 +697,9 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
 
 /**
  * Replaces the tunnel's column heights (a design edit) and resets the stepped simulation.
+ * The domain (inlet, parcel mass) keeps its size while the car fits under it, so successive
+ * designs compare at the same inlet; a taller car enlarges it (see
+ * `aero_tunnel_reserve_height`).
  *
  * @param t       the tunnel.
  * @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
@@ -708,6 +711,17 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * `heights` must be NULL or point to `len` readable floats.
  */
 AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, size_t len);
+
+/**
+ * Sizes the tunnel's domain for cars up to `height` m tall (it never shrinks) and resets the
+ * stepped simulation. Call it once with the tallest design a loop can make: kinetic energy
+ * and collision count depend on the inlet size, so designs are comparable only when measured
+ * with the same inlet.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
+ *         finite or negative; the tunnel is unchanged).
+ */
+AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
 
 /**
  * Runs one full evaluation (`bursts` bursts of `particles` particles) by the fastest path;

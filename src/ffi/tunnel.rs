@@ -49,6 +49,9 @@ pub extern "C" fn aero_tunnel_new(
 }
 
 /// Replaces the tunnel's column heights (a design edit) and resets the stepped simulation.
+/// The domain (inlet, parcel mass) keeps its size while the car fits under it, so successive
+/// designs compare at the same inlet; a taller car enlarges it (see
+/// `aero_tunnel_reserve_height`).
 ///
 /// @param t       the tunnel.
 /// @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
@@ -69,6 +72,24 @@ pub unsafe extern "C" fn aero_tunnel_set_heights(
         // SAFETY: the caller passes `len` readable floats (header contract).
         let heights = unsafe { input_slice(heights, len, "heights") }?;
         Ok(tunnel.set_heights(heights)?)
+    })
+}
+
+/// Sizes the tunnel's domain for cars up to `height` m tall (it never shrinks) and resets the
+/// stepped simulation. Call it once with the tallest design a loop can make: kinetic energy
+/// and collision count depend on the inlet size, so designs are comparable only when measured
+/// with the same inlet.
+///
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
+///         finite or negative; the tunnel is unchanged).
+#[no_mangle]
+pub extern "C" fn aero_tunnel_reserve_height(
+    t: Option<&mut AeroTunnel>,
+    height: f64,
+) -> AeroStatus {
+    call("aero_tunnel_reserve_height", || {
+        let tunnel = &mut required(t, "t")?.tunnel;
+        Ok(tunnel.reserve_height(height)?)
     })
 }
 

@@ -284,6 +284,9 @@ namespace Aero
         public static extern uint aero_tunnel_set_heights(TunnelHandle tunnel, float[] heights, UIntPtr len);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_reserve_height(TunnelHandle tunnel, double height);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_tunnel_run(TunnelHandle tunnel);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
@@ -808,10 +811,18 @@ namespace Aero
             return out_;
         }
 
-        /// <summary>Replaces the heights (m, [ny][nx]) for the next evaluation.</summary>
+        /// <summary>Replaces the heights (m, [ny][nx]) for the next evaluation; the domain keeps
+        /// its size while the car fits under it.</summary>
         public void SetHeights(float[] heights)
         {
             AeroException.Check(Native.aero_tunnel_set_heights(Handle, heights, (UIntPtr)heights.Length));
+        }
+
+        /// <summary>Sizes the domain for cars up to <paramref name="height"/> m tall, so that
+        /// designs up to that height are measured with the same inlet.</summary>
+        public void ReserveHeight(double height)
+        {
+            AeroException.Check(Native.aero_tunnel_reserve_height(Handle, height));
         }
 
         public void Dispose() { Handle.Dispose(); }

@@ -151,6 +151,7 @@ FUNCTIONS = {
     "aero_tunnel_def_default": (AeroTunnelDef, (), ()),
     "aero_tunnel_new": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroTunnelDef), ctypes.POINTER(ctypes.c_void_p)), ('m', 'def', 'out')),
     "aero_tunnel_set_heights": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('t', 'heights', 'len')),
+    "aero_tunnel_reserve_height": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_double), ('t', 'height')),
     "aero_tunnel_run": (ctypes.c_uint32, (ctypes.c_void_p,), ('t',)),
     "aero_tunnel_step": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_uint32), ('t', 'steps')),
     "aero_tunnel_reset": (ctypes.c_uint32, (ctypes.c_void_p,), ('t',)),

@@ -79,9 +79,17 @@ class Tunnel(Handle):
         return out
 
     def set_heights(self, heights) -> None:
-        """Replaces the column heights (m, `[ny][nx]`) for the next evaluation."""
+        """Replaces the column heights (m, `[ny][nx]`) for the next evaluation. The domain keeps
+        its size while the car fits under it, and grows for a taller car."""
         arr = as_float32(heights, "heights", self._shape)
         _lib.call("aero_tunnel_set_heights", self, fptr(arr), arr.size)
+
+    def reserve_height(self, height: float) -> None:
+        """Sizes the domain for cars up to `height` m tall, so that designs up to that height
+        are measured with the same inlet (kinetic energy and collision count depend on it)."""
+        if isinstance(height, bool) or not isinstance(height, (int, float)):
+            raise TypeError(f"height must be a number, got {height!r}")
+        _lib.call("aero_tunnel_reserve_height", self, float(height))
 
     def __repr__(self) -> str:
         state = "closed" if self.closed else f"{self._shape[1]}x{self._shape[0]}"

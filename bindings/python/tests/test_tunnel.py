@@ -80,6 +80,27 @@ def test_edit_heights_changes_the_result(f1):
         tunnel.set_heights(heights.astype(np.float64).ravel())
         again = tunnel.run()
         assert again.heightmap_sum == before.heightmap_sum
+        # Lowering and restoring the car kept the domain, so the original's numbers repeat.
+        assert again.kinetic_energy == before.kinetic_energy
+
+
+@requires("aero_tunnel_reserve_height")
+def test_reserved_height_keeps_one_inlet(f1):
+    heights = f1.heights()
+    raised = heights.copy()
+    k = np.unravel_index(np.argmax(heights), heights.shape)
+    raised[k] += 4 * f1.voxel_size
+    with aero.Tunnel(f1, **SMALL) as tunnel:
+        tunnel.reserve_height(float(raised.max()))
+        before = tunnel.run()
+        tunnel.set_heights(raised)
+        after = tunnel.run()
+        # One more column in the beam can only take energy out of the same inflow.
+        assert after.kinetic_energy < before.kinetic_energy
+        with pytest.raises(aero.InvalidArgumentError, match="reserved height"):
+            tunnel.reserve_height(float("nan"))
+        with pytest.raises(TypeError):
+            tunnel.reserve_height("tall")
 
 
 def test_model_from_heights_round_trip():

@@ -247,6 +247,11 @@ static void check_tunnels(const AeroModel *model, const float *heights) {
     bad[3] = -2.0f;
     EXPECT(aero_tunnel_set_heights(tunnel, bad, N), AERO_ERROR_INVALID_ARGUMENT);
     EXPECT(aero_tunnel_set_heights(tunnel, heights, N), AERO_OK);
+    EXPECT(aero_tunnel_reserve_height(NULL, 1.0), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_tunnel_reserve_height(tunnel, (double)NAN), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_tunnel_reserve_height(tunnel, (double)INFINITY), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_tunnel_reserve_height(tunnel, -1.0), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_tunnel_reserve_height(tunnel, 2.0), AERO_OK);
 
     EXPECT(aero_tunnel_run(NULL), AERO_ERROR_NULL_POINTER);
     EXPECT(aero_tunnel_step(NULL, 1), AERO_ERROR_NULL_POINTER);
