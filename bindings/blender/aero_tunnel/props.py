@@ -66,8 +66,11 @@ def tunnel_fields(settings) -> dict:
 
 
 def trainer_fields(settings) -> dict:
-    """The PPO settings chosen in the panel (the rest keep the paper's Table I)."""
+    """The PPO settings chosen in the panel; the rest come from the `tuned` preset that
+    `aero train` uses, with its schedules spanning the panel's training steps."""
     return {
+        "preset": "tuned",
+        "max_steps": settings.train_steps,
         "buffer_size": settings.buffer_size,
         "batch_size": min(settings.batch_size, settings.buffer_size),
         "envs": settings.envs,
