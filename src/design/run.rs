@@ -202,27 +202,19 @@ fn run_baseline(
             point,
         })
     };
-    let result = match spec.method {
-        Method::Cmaes => cmaes_search(
-            model,
-            &spec.config,
-            budget,
-            spec.seed,
-            start,
-            &mut on_result,
-        )?,
-        Method::Random => random_search(
-            model,
-            &spec.config,
-            budget,
-            spec.seed,
-            start,
-            &mut on_result,
-        )?,
-        Method::Ppo => {
-            return Err(Error::invalid("PPO is not a baseline method"));
-        }
+    let search = match spec.method {
+        Method::Cmaes => cmaes_search,
+        Method::Random => random_search,
+        Method::Ppo => return Err(Error::invalid("PPO is not a baseline method")),
     };
+    let result = search(
+        model,
+        &spec.config,
+        budget,
+        spec.seed,
+        start,
+        &mut on_result,
+    )?;
     if let Some(e) = save_error {
         return Err(e);
     }

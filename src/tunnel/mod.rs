@@ -125,17 +125,22 @@ impl Tunnel {
                 "reserved height must be a finite number of metres >= 0, got {height}"
             )));
         }
-        let height = height.max(self.scene.domain_height);
+        self.rebuild_scene(height.max(self.scene.domain_height));
+        Ok(())
+    }
+
+    /// Rebuilds the scene from the current heights in a domain sized for `domain_height` m and
+    /// resets the stepped simulation.
+    fn rebuild_scene(&mut self, domain_height: f64) {
         self.scene = Scene::new(
             &self.def,
             self.nx,
             self.ny,
             self.voxel_size,
             &self.heights,
-            height,
+            domain_height,
         );
         self.reset();
-        Ok(())
     }
 
     /// Replace the column heights (m, `[ny][nx]`); resets the stepped simulation. The domain
@@ -153,15 +158,7 @@ impl Tunnel {
         }
         crate::model::check_heights(heights, self.nx)?;
         self.heights.copy_from_slice(heights);
-        self.scene = Scene::new(
-            &self.def,
-            self.nx,
-            self.ny,
-            self.voxel_size,
-            &self.heights,
-            self.scene.domain_height,
-        );
-        self.reset();
+        self.rebuild_scene(self.scene.domain_height);
         Ok(())
     }
 
