@@ -51,7 +51,7 @@ fn ppo_update(c: &mut Criterion) {
     let mut trainer = design_trainer(&model, &spec, &config.ppo).expect("trainer");
     let mut group = c.benchmark_group("design_ppo");
     group.sample_size(10);
-    group.bench_function("tuned_update_1024_steps_f1_nx32_2k_particles", |b| {
+    group.bench_function("tuned_update_512_steps_f1_nx32_2k_particles", |b| {
         b.iter(|| trainer.update_once().expect("update"))
     });
     group.finish();
