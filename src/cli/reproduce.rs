@@ -22,7 +22,7 @@ pub struct Args {
     /// Small budget (under 5 minutes on 2 cores) instead of the full run.
     #[arg(long)]
     pub quick: bool,
-    /// PPO environment steps per run (default: 2048 quick, as `aero train` full).
+    /// PPO environment steps per run (default: 16384 quick, as `aero train` full).
     #[arg(long)]
     pub steps: Option<u64>,
     /// Columns along each car (default: 40 quick, 64 full).
@@ -211,7 +211,7 @@ pub fn run(args: Args) -> CliResult {
     let config = if args.quick { quick_config(base) } else { base };
     let steps = args
         .steps
-        .unwrap_or(if args.quick { 2048 } else { DEFAULT_STEPS });
+        .unwrap_or(if args.quick { 16_384 } else { DEFAULT_STEPS });
     let nx = args.nx.unwrap_or(if args.quick { 40 } else { 64 });
     if steps == 0 {
         return Err(CliError::usage("--steps must be at least 1"));
