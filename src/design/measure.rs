@@ -81,9 +81,11 @@ impl Probe {
                 seed,
                 ..self.def.clone()
             };
-            let mut tunnel = Tunnel::new(&self.model, &def)?;
-            tunnel.reserve_height(self.domain_height)?;
-            self.tunnel = Some(tunnel);
+            self.tunnel = Some(Tunnel::with_domain_height(
+                &self.model,
+                &def,
+                self.domain_height,
+            )?);
         }
         let tunnel = self.tunnel.as_mut().expect("tunnel just built");
         tunnel.set_heights(heights)?;

@@ -71,6 +71,8 @@ struct Scorer {
     model: VoxelModel,
     config: DesignConfig,
     grid: ControlGrid,
+    /// Car height the tunnels are sized for, m ([`design_domain_height`]).
+    domain_height: f64,
 }
 
 struct Scored {
@@ -83,14 +85,14 @@ impl Scorer {
         config.validate()?;
         Ok(Scorer {
             grid: ControlGrid::new(model, config.env.grid_x, config.env.grid_y)?,
+            domain_height: design_domain_height(model, &config.env),
             model: model.clone(),
             config: config.clone(),
         })
     }
 
     fn probe(&self) -> Result<Probe> {
-        let domain = design_domain_height(&self.model, &self.config.env);
-        Probe::new(&self.model, &self.config.tunnel, domain)
+        Probe::new(&self.model, &self.config.tunnel, self.domain_height)
     }
 
     fn original(&self, seed: u64) -> Result<Metrics> {

@@ -29,6 +29,16 @@ use flight::Tally;
 use scene::Scene;
 use solve::Stepped;
 
+fn check_domain_height(height: f64) -> Result<()> {
+    if height.is_finite() && height >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "reserved height must be a finite number of metres >= 0, got {height}"
+        )))
+    }
+}
+
 /// A wind tunnel around one car.
 pub struct Tunnel {
     def: TunnelDef,
@@ -47,9 +57,21 @@ pub struct Tunnel {
 }
 
 impl Tunnel {
-    /// A tunnel around `model` configured by `def` (validated here).
+    /// A tunnel around `model` configured by `def` (validated here), its domain sized for the
+    /// car itself.
     pub fn new(model: &VoxelModel, def: &TunnelDef) -> Result<Self> {
+        Tunnel::with_domain_height(model, def, 0.0)
+    }
+
+    /// Like [`Self::new`] with the domain sized for cars up to `domain_height` m tall (as
+    /// [`Self::reserve_height`] would, without building the scene twice).
+    pub fn with_domain_height(
+        model: &VoxelModel,
+        def: &TunnelDef,
+        domain_height: f64,
+    ) -> Result<Self> {
         def.validate()?;
+        check_domain_height(domain_height)?;
         let pool = match def.threads {
             0 => None,
             n => Some(
@@ -66,7 +88,7 @@ impl Tunnel {
             model.ny(),
             model.voxel_size(),
             &heights,
-            0.0,
+            domain_height,
         );
         let columns = model.nx() * model.ny();
         let mut tunnel = Tunnel {
@@ -120,11 +142,7 @@ impl Tunnel {
     /// and collision count of designs of different heights are then comparable. Resets the
     /// stepped simulation.
     pub fn reserve_height(&mut self, height: f64) -> Result<()> {
-        if !(height.is_finite() && height >= 0.0) {
-            return Err(Error::invalid(format!(
-                "reserved height must be a finite number of metres >= 0, got {height}"
-            )));
-        }
+        check_domain_height(height)?;
         self.rebuild_scene(height.max(self.scene.domain_height));
         Ok(())
     }
