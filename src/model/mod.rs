@@ -67,19 +67,12 @@ impl VoxelModel {
                 "height map {nx} x {ny} exceeds the {MAX_GRID_SIDE}-column limit per side"
             )));
         }
-        if heights.len() != nx * ny {
-            return Err(Error::invalid(format!(
-                "height map has {} values, expected nx*ny = {nx}*{ny} = {}",
-                heights.len(),
-                nx * ny
-            )));
-        }
+        check_heights(&heights, nx, ny)?;
         if !(voxel_size.is_finite() && voxel_size > 0.0) {
             return Err(Error::invalid(format!(
                 "voxel size must be a positive number of metres, got {voxel_size}"
             )));
         }
-        check_heights(&heights, nx)?;
         let editable = heights.iter().map(|&h| h > 0.0).collect();
         Ok(VoxelModel {
             name: "custom".to_string(),
@@ -127,8 +120,8 @@ impl VoxelModel {
                 self.ny
             )));
         }
-        check_heights(&lower, self.nx)?;
-        check_heights(&upper, self.nx)?;
+        check_heights(&lower, self.nx, self.ny)?;
+        check_heights(&upper, self.nx, self.ny)?;
         if let Some(k) = (0..n).find(|&k| lower[k] > upper[k]) {
             return Err(Error::invalid(format!(
                 "height limits at column (i={}, j={}): lower {} m > upper {} m",
@@ -305,8 +298,16 @@ pub fn heightmap_sum(heights: &[f32], voxel_size: f32) -> f64 {
         .sum()
 }
 
-/// Checks that every height is finite and non-negative; names the first bad column.
-pub fn check_heights(heights: &[f32], nx: usize) -> Result<()> {
+/// Checks that there are `nx * ny` heights and that every one is finite and non-negative;
+/// names the first bad column.
+pub fn check_heights(heights: &[f32], nx: usize, ny: usize) -> Result<()> {
+    if heights.len() != nx * ny {
+        return Err(Error::invalid(format!(
+            "height map has {} values, expected nx*ny = {nx}*{ny} = {}",
+            heights.len(),
+            nx * ny
+        )));
+    }
     if let Some((k, h)) = heights
         .iter()
         .enumerate()

@@ -165,16 +165,7 @@ impl Tunnel {
     /// keeps its size while the car fits under it (so successive designs share the inlet and
     /// parcel mass) and grows for a taller car.
     pub fn set_heights(&mut self, heights: &[f32]) -> Result<()> {
-        if heights.len() != self.heights.len() {
-            return Err(Error::invalid(format!(
-                "heights has {} values, expected nx*ny = {}*{} = {}",
-                heights.len(),
-                self.nx,
-                self.ny,
-                self.heights.len()
-            )));
-        }
-        crate::model::check_heights(heights, self.nx)?;
+        crate::model::check_heights(heights, self.nx, self.ny)?;
         self.heights.copy_from_slice(heights);
         self.rebuild_scene(self.scene.domain_height);
         Ok(())
