@@ -1008,7 +1008,7 @@ struct AeroTrainerDef aero_trainer_def_default(void);
 /**
  * The design-task preset `name` for a run of `steps` environment steps (the linear schedules
  * end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
- * `aero train`: greedy credit, small buffers, wide clip range; see README). Time horizon 64,
+ * `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
  * 8 environments, seed 1.
  *
  * @param name NUL-terminated preset name.

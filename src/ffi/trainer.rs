@@ -152,9 +152,7 @@ impl AeroTrainerDef {
         config.validate()?;
         Ok((config, self.envs as usize))
     }
-}
 
-impl AeroTrainerDef {
     const EMPTY: AeroTrainerDef = AeroTrainerDef {
         batch_size: 0,
         buffer_size: 0,
@@ -219,7 +217,7 @@ pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
 
 /// The design-task preset `name` for a run of `steps` environment steps (the linear schedules
 /// end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
-/// `aero train`: greedy credit, small buffers, wide clip range; see README). Time horizon 64,
+/// `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
 /// 8 environments, seed 1.
 ///
 /// @param name NUL-terminated preset name.
