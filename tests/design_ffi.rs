@@ -64,50 +64,36 @@ fn env_resets_steps_and_checks_its_arguments() {
         let mut obs = vec![0.0f32; 13];
         let action = [0.5f32; 8];
         let (mut reward, mut done) = (0.0f32, 7u32);
-        assert_eq!(
+        let obs_ptr = obs.as_mut_ptr();
+        // One step with an action of `len` values (8 is right).
+        let step = |e: *mut AeroEnv, len: usize, reward: &mut f32, done: &mut u32| {
             aero_env_step(
                 e.as_mut(),
                 action.as_ptr(),
-                8,
-                obs.as_mut_ptr(),
+                len,
+                obs_ptr,
                 13,
-                Some(&mut reward),
-                Some(&mut done)
-            ),
+                Some(reward),
+                Some(done),
+            )
+        };
+        assert_eq!(
+            step(e, 8, &mut reward, &mut done),
             AERO_ERROR_INVALID_ARGUMENT,
             "step before reset"
         );
         assert_eq!(
-            aero_env_reset(e.as_mut(), 1, obs.as_mut_ptr(), 12),
+            aero_env_reset(e.as_mut(), 1, obs_ptr, 12),
             AERO_ERROR_BUFFER_TOO_SMALL
         );
-        assert_eq!(aero_env_reset(e.as_mut(), 1, obs.as_mut_ptr(), 13), AERO_OK);
+        assert_eq!(aero_env_reset(e.as_mut(), 1, obs_ptr, 13), AERO_OK);
         for k in 0..4 {
-            assert_eq!(
-                aero_env_step(
-                    e.as_mut(),
-                    action.as_ptr(),
-                    8,
-                    obs.as_mut_ptr(),
-                    13,
-                    Some(&mut reward),
-                    Some(&mut done)
-                ),
-                AERO_OK
-            );
+            assert_eq!(step(e, 8, &mut reward, &mut done), AERO_OK);
             assert_eq!(done, u32::from(k == 3));
             assert!(reward.is_finite());
         }
         assert_eq!(
-            aero_env_step(
-                e.as_mut(),
-                action.as_ptr(),
-                7,
-                obs.as_mut_ptr(),
-                13,
-                Some(&mut reward),
-                Some(&mut done)
-            ),
+            step(e, 7, &mut reward, &mut done),
             AERO_ERROR_INVALID_ARGUMENT
         );
         let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
