@@ -73,7 +73,7 @@ impl PpoSettings {
 ///   λ = 0, because an edit persists and its reward `Φ(s_t) − Φ(s_{t−1})` is already its whole
 ///   marginal effect, so discounted returns only add the noise of later edits; buffer 512,
 ///   batch 128, 8 epochs, lr 1e-3, constant ε = 0.5 (with 128 action dimensions the joint
-///   probability ratio leaves ε = 0.2 on most samples and stalls learning), beta 1e-3,
+///   probability ratio leaves ε = 0.2 on most samples and slows learning), beta 1e-3,
 ///   2 × 64 tanh units, initial log-std −0.5, rewards × 10.
 pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<TrainerConfig> {
     let paper = TrainerConfig {
