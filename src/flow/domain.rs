@@ -1,0 +1,124 @@
+//! `Domain`: the box of lattice cells, which of them are solid, and what each face of the box is.
+
+use crate::{Error, Result};
+
+/// What one face of the box does to the populations that would enter through it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Face {
+    /// Wraps around to the opposite face (both faces of the axis must be periodic).
+    Periodic,
+    /// Velocity inlet: velocity bounce-back, a wall moving at the inflow velocity of its cell
+    /// ([`Domain::inflow`]) that pushes the inflow's mass and momentum in. Only the x− face.
+    Inlet,
+    /// Pressure outlet: entering populations are at equilibrium with density 1 and the
+    /// velocity the cell had one step before (a zero-gradient velocity), its inflowing part
+    /// cut off (no backflow). Only the x+ face.
+    Outlet,
+    /// Free-slip wall: populations are mirrored in the wall's normal (specular reflection).
+    Slip,
+    /// No-slip wall moving at the given velocity (cells/step), half-way bounce-back.
+    Wall([f32; 3]),
+}
+
+/// Largest lattice, cells: keeps a careless caller from asking for terabytes.
+pub const MAX_CELLS: usize = 1 << 31;
+
+/// The geometry of a lattice: `n = [nx, ny, nz]` cells, a solid flag per cell (`[z][y][x]`),
+/// the six faces `[x−, x+, y−, y+, z−, z+]` and the inflow velocity per inlet cell `[z][y]`.
+#[derive(Debug, Clone)]
+pub struct Domain {
+    /// Cells along x, y, z.
+    pub n: [usize; 3],
+    /// `true` for solid cells, index `x + nx (y + ny z)`.
+    pub solid: Vec<bool>,
+    /// Boundary of each face: x−, x+, y−, y+, z−, z+.
+    pub faces: [Face; 6],
+    /// Inflow velocity, cells/step, per cell of the x− face, index `y + ny z`.
+    pub inflow: Vec<[f32; 3]>,
+}
+
+impl Domain {
+    /// An all-fluid box with every face periodic and no inflow.
+    pub fn periodic(n: [usize; 3]) -> Self {
+        let cells = n[0] * n[1] * n[2];
+        Domain {
+            n,
+            solid: vec![false; cells],
+            faces: [Face::Periodic; 6],
+            inflow: vec![[0.0; 3]; n[1] * n[2]],
+        }
+    }
+
+    /// Index of cell `(x, y, z)`.
+    pub fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        x + self.n[0] * (y + self.n[1] * z)
+    }
+
+    /// Sets uniform inflow velocity `u` (cells/step).
+    pub fn set_uniform_inflow(&mut self, u: [f32; 3]) {
+        self.inflow.iter_mut().for_each(|v| *v = u);
+    }
+
+    /// Checks sizes and that the faces make sense together.
+    pub fn validate(&self) -> Result<()> {
+        let [nx, ny, nz] = self.n;
+        if nx < 2 || ny < 1 || nz < 1 {
+            return Err(Error::invalid(format!(
+                "a lattice needs at least 2 x 1 x 1 cells, got {nx} x {ny} x {nz}"
+            )));
+        }
+        let padded = (nx + 2)
+            .checked_mul(ny + 2)
+            .and_then(|c| c.checked_mul(nz + 2));
+        if padded.is_none_or(|c| c > MAX_CELLS) {
+            return Err(Error::invalid(format!(
+                "a lattice of {nx} x {ny} x {nz} cells is over the limit of {MAX_CELLS} cells"
+            )));
+        }
+        if self.solid.len() != nx * ny * nz {
+            return Err(Error::invalid(format!(
+                "solid mask has {} cells, the box {}",
+                self.solid.len(),
+                nx * ny * nz
+            )));
+        }
+        if self.inflow.len() != ny * nz {
+            return Err(Error::invalid("inflow needs one velocity per x− face cell"));
+        }
+        for axis in 0..3 {
+            let (lo, hi) = (self.faces[2 * axis], self.faces[2 * axis + 1]);
+            if (lo == Face::Periodic) != (hi == Face::Periodic) {
+                return Err(Error::invalid(format!(
+                    "axis {axis}: a periodic face needs a periodic opposite face"
+                )));
+            }
+        }
+        for (i, face) in self.faces.iter().enumerate() {
+            match face {
+                Face::Inlet if i != 0 => {
+                    return Err(Error::invalid("only the x− face can be an inlet"))
+                }
+                Face::Outlet if i != 1 => {
+                    return Err(Error::invalid("only the x+ face can be an outlet"))
+                }
+                Face::Wall(u) if u.iter().any(|v| !v.is_finite() || v.abs() > 0.4) => {
+                    return Err(Error::invalid(
+                        "wall speed must be finite and below 0.4 cells/step",
+                    ))
+                }
+                _ => {}
+            }
+        }
+        if self
+            .inflow
+            .iter()
+            .flatten()
+            .any(|v| !v.is_finite() || v.abs() > 0.4)
+        {
+            return Err(Error::invalid(
+                "inflow speed must be finite and below 0.4 cells/step",
+            ));
+        }
+        Ok(())
+    }
+}

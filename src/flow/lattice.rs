@@ -1,0 +1,692 @@
+//! `Lattice`: the populations of one box of cells and the time step that advances them.
+//!
+//! **Storage.** One lattice in memory, structure of arrays (`f[i][cell]`, FP32), streamed in
+//! place with the AA pattern (Bailey et al. 2009): an *even* step reads each cell's populations
+//! from its own slots, collides and writes them back to the opposite slots of the same cell;
+//! an *odd* step reads the populations that the neighbours left pointing at the cell,
+//! collides and writes each one into the neighbour it travels to. Every slot is then read and
+//! written by exactly one cell per step, so cells update in parallel without a second copy of
+//! the lattice and the result does not depend on the order (or the number of threads).
+//!
+//! **Boundaries.** The box carries a one-cell ghost shell. A population that would come from a
+//! solid cell or a ghost is computed from what the cell itself sent out one step before
+//! (half-way bounce-back, moving-wall bounce-back, specular reflection) or from an equilibrium
+//! (inlet, outlet). Cells that touch anything but bulk fluid take that general path; all
+//! others take a straight path with fixed offsets.
+//!
+//! **Forces** come from momentum exchange on the links between fluid and solid cells.
+
+// Kernels index several per-direction arrays with one direction index.
+#![allow(clippy::needless_range_loop)]
+
+use rayon::prelude::*;
+
+use super::collide::{collide, collide_lanes, equilibrium, Relaxation, LANES};
+use super::domain::{Domain, Face};
+use super::stencil::{Stencil, VelocitySet};
+use crate::{Error, Result};
+
+const FLUID: u8 = 0;
+const SOLID: u8 = 1;
+const GHOST: u8 = 2;
+
+/// What the solid cells received during one step, lattice units.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTally {
+    /// Momentum given to the solid cells, `Σ 2 f c` over solid links.
+    pub force: [f64; 3],
+    /// Population mass bounced back by solid cells.
+    pub bounced: f64,
+}
+
+impl StepTally {
+    fn add(&mut self, o: &StepTally) {
+        for a in 0..3 {
+            self.force[a] += o.force[a];
+        }
+        self.bounced += o.bounced;
+    }
+}
+
+/// A raw pointer that worker threads share; the AA pattern guarantees that no two cells of
+/// one step touch the same slot.
+#[derive(Clone, Copy)]
+struct Shared<T>(*mut T);
+unsafe impl<T> Send for Shared<T> {}
+unsafe impl<T> Sync for Shared<T> {}
+
+/// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
+/// the compiler sees the directions and weights as constants and folds them into the kernel.
+pub struct Core<const Q: usize, V: VelocitySet<Q>> {
+    set: std::marker::PhantomData<V>,
+    n: [usize; 3],
+    stride: [usize; 3],
+    cells: usize,
+    f: Vec<f32>,
+    flag: Vec<u8>,
+    near: Vec<bool>,
+    faces: [Face; 6],
+    inflow: Vec<[f32; 3]>,
+    outlet_u: Vec<[f32; 3]>,
+    relax: Relaxation,
+    force: Option<[f32; 3]>,
+    offset: [isize; Q],
+    /// Mirror direction per (out-of-box axes mask, direction).
+    mirror: [[usize; Q]; 8],
+    steps: u64,
+}
+
+impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+    /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
+    pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
+        domain.validate()?;
+        check_relaxation(&relax)?;
+        let s = V::stencil();
+        let n = domain.n;
+        let p = [n[0] + 2, n[1] + 2, n[2] + 2];
+        let cells = p[0] * p[1] * p[2];
+        let stride = [1, p[0], p[0] * p[1]];
+        let mut f = Vec::new();
+        f.try_reserve_exact(Q * cells).map_err(|_| {
+            Error::invalid(format!(
+                "cannot allocate a lattice of {} x {} x {} cells ({} MB)",
+                n[0],
+                n[1],
+                n[2],
+                Q * cells * 4 / 1_000_000
+            ))
+        })?;
+        let feq = equilibrium(s, 1.0, u0);
+        for v in feq.iter() {
+            f.extend(std::iter::repeat_n(*v, cells));
+        }
+        let mut offset = [0isize; Q];
+        for i in 0..Q {
+            let c = s.c[i];
+            offset[i] = c[0] as isize
+                + c[1] as isize * stride[1] as isize
+                + c[2] as isize * stride[2] as isize;
+        }
+        let mut mirror = [[0usize; Q]; 8];
+        for (mask, row) in mirror.iter_mut().enumerate() {
+            for i in 0..Q {
+                let mut c = s.c[i];
+                for (a, v) in c.iter_mut().enumerate() {
+                    if mask & (1 << a) != 0 {
+                        *v = -*v;
+                    }
+                }
+                row[i] = (0..Q).find(|&k| s.c[k] == c).expect("stencil is symmetric");
+            }
+        }
+        let mut core = Core {
+            set: std::marker::PhantomData,
+            n,
+            stride,
+            cells,
+            f,
+            flag: vec![GHOST; cells],
+            near: vec![false; cells],
+            faces: domain.faces,
+            inflow: domain.inflow.clone(),
+            outlet_u: vec![u0; n[1] * n[2]],
+            relax,
+            force: None,
+            offset,
+            mirror,
+            steps: 0,
+        };
+        core.set_flags(&domain.solid);
+        Ok(core)
+    }
+
+    /// Cells along x, y, z (without the ghost shell).
+    pub fn size(&self) -> [usize; 3] {
+        self.n
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The relaxation in use.
+    pub fn relaxation(&self) -> Relaxation {
+        self.relax
+    }
+
+    /// Sets a uniform body force per unit volume (lattice units), e.g. to drive a channel.
+    pub fn set_body_force(&mut self, g: [f32; 3]) {
+        self.force = if g == [0.0; 3] { None } else { Some(g) };
+    }
+
+    /// Padded index of interior cell `(x, y, z)` (0-based).
+    fn idx(&self, x: usize, y: usize, z: usize) -> usize {
+        (x + 1) + self.stride[1] * (y + 1) + self.stride[2] * (z + 1)
+    }
+
+    fn pidx(&self, p: [usize; 3]) -> usize {
+        p[0] + self.stride[1] * p[1] + self.stride[2] * p[2]
+    }
+
+    fn set_flags(&mut self, solid: &[bool]) {
+        let [nx, ny, nz] = self.n;
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let i = self.idx(x, y, z);
+                    self.flag[i] = if solid[x + nx * (y + ny * z)] {
+                        SOLID
+                    } else {
+                        FLUID
+                    };
+                }
+            }
+        }
+        self.update_near();
+    }
+
+    /// A fluid cell is "near" when any neighbour is not bulk fluid inside the box.
+    fn update_near(&mut self) {
+        let [nx, ny, nz] = self.n;
+        for z in 1..=nz {
+            for y in 1..=ny {
+                for x in 1..=nx {
+                    let i = self.pidx([x, y, z]);
+                    let mut near = false;
+                    if self.flag[i] == FLUID {
+                        for k in 1..Q {
+                            let c = V::stencil().c[k];
+                            let q = [
+                                (x as i64 + c[0] as i64) as usize,
+                                (y as i64 + c[1] as i64) as usize,
+                                (z as i64 + c[2] as i64) as usize,
+                            ];
+                            if self.flag[self.pidx(q)] != FLUID {
+                                near = true;
+                                break;
+                            }
+                        }
+                    }
+                    self.near[i] = near;
+                }
+            }
+        }
+    }
+
+    /// `p + sign·c` in padded coordinates, wrapped on periodic axes, and the mask of axes
+    /// on which it lies in the ghost shell.
+    #[inline]
+    fn neighbour(&self, p: [usize; 3], c: [i32; 3], sign: i32) -> ([usize; 3], u8) {
+        let mut q = [0usize; 3];
+        let mut out = 0u8;
+        for a in 0..3 {
+            let mut v = p[a] as i64 + (sign * c[a]) as i64;
+            let n = self.n[a] as i64;
+            if v < 1 || v > n {
+                if self.faces[2 * a] == Face::Periodic {
+                    v = if v < 1 { v + n } else { v - n };
+                } else {
+                    out |= 1 << a;
+                }
+            }
+            q[a] = v as usize;
+        }
+        (q, out)
+    }
+
+    /// What cell `p` (padded index `n`) sent along `k` in the previous step.
+    #[inline]
+    fn sent(&self, f: *const f32, p: [usize; 3], n: usize, k: usize, odd: bool) -> f32 {
+        unsafe {
+            if odd {
+                *f.add(V::stencil().opp[k] * self.cells + n)
+            } else {
+                let (t, _) = self.neighbour(p, V::stencil().c[k], 1);
+                *f.add(k * self.cells + self.pidx(t))
+            }
+        }
+    }
+
+    /// The populations entering fluid cell `p` at this step, boundary rules applied; adds
+    /// what solid cells took to `tally`.
+    fn gather(&self, f: *const f32, p: [usize; 3], odd: bool, tally: &mut StepTally) -> [f32; Q] {
+        let s = V::stencil();
+        let n = self.pidx(p);
+        let mut fin = [0.0f32; Q];
+        fin[0] = unsafe { *f.add(n) };
+        for i in 1..Q {
+            let (src, out) = self.neighbour(p, s.c[i], -1);
+            if out == 0 {
+                let si = self.pidx(src);
+                if self.flag[si] == FLUID {
+                    fin[i] = unsafe {
+                        if odd {
+                            *f.add(s.opp[i] * self.cells + si)
+                        } else {
+                            *f.add(i * self.cells + n)
+                        }
+                    };
+                } else {
+                    // Half-way bounce-back on a solid cell; momentum 2 f c_k goes to it.
+                    // The rest state's share 2 w_k c_k is left out: it sums to zero over a
+                    // closed body but not over one standing on the floor, where it would
+                    // add the reference pressure times the top area to the lift.
+                    let k = s.opp[i];
+                    let v = self.sent(f, p, n, k, odd);
+                    fin[i] = v;
+                    let m = 2.0 * (v as f64 - s.w[k] as f64);
+                    for a in 0..3 {
+                        tally.force[a] += m * s.c[k][a] as f64;
+                    }
+                    tally.bounced += v as f64;
+                }
+                continue;
+            }
+            let mut wall = None;
+            let (mut inlet, mut outlet, mut slip) = (false, false, 0usize);
+            for a in 0..3 {
+                if out & (1 << a) == 0 {
+                    continue;
+                }
+                match self.faces[2 * a + usize::from(src[a] != 0)] {
+                    Face::Wall(u) => wall = Some(u),
+                    Face::Inlet => inlet = true,
+                    Face::Outlet => outlet = true,
+                    Face::Slip => slip |= 1 << a,
+                    Face::Periodic => unreachable!("periodic axes wrap"),
+                }
+            }
+            let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
+            fin[i] = if let Some(u) = wall {
+                let cu =
+                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
+                self.sent(f, p, n, s.opp[i], odd) + 6.0 * s.w[i] * cu
+            } else if inlet {
+                // Velocity bounce-back: a wall moving at the inflow velocity, which pushes
+                // the inflow's mass and momentum in.
+                let u = self.inflow[face_cell];
+                let cu =
+                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
+                self.sent(f, p, n, s.opp[i], odd) + 6.0 * s.w[i] * cu
+            } else if outlet {
+                // Equilibrium at density 1 with the cell's own last velocity (zero-gradient
+                // velocity, fixed pressure). Anti-bounce-back was tried and is unstable at
+                // the low viscosities of the tunnel.
+                // No backflow: a wake vortex that reaches the outlet would otherwise pull
+                // air in through it and the run diverges.
+                let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
+                u[0] = u[0].max(0.0);
+                equilibrium_one(s, i, u)
+            } else {
+                self.sent(f, p, n, self.mirror[slip][i], odd)
+            };
+        }
+        fin
+    }
+
+    /// Advances the lattice by one time step; returns what the solid cells received.
+    pub fn step(&mut self) -> StepTally {
+        let odd = self.steps % 2 == 1;
+        let [_, ny, nz] = self.n;
+        let fp = Shared(self.f.as_mut_ptr());
+        let up = Shared(self.outlet_u.as_mut_ptr());
+        let this = &*self;
+        let tallies: Vec<StepTally> = (0..ny * nz)
+            .into_par_iter()
+            .with_min_len(8)
+            .map(|r| {
+                let (y, z) = (r % ny + 1, r / ny + 1);
+                this.row(fp, up, y, z, odd)
+            })
+            .collect();
+        self.steps += 1;
+        let mut total = StepTally::default();
+        tallies.iter().for_each(|t| total.add(t));
+        total
+    }
+
+    fn row(
+        &self,
+        fp: Shared<f32>,
+        up: Shared<[f32; 3]>,
+        y: usize,
+        z: usize,
+        odd: bool,
+    ) -> StepTally {
+        let mut tally = StepTally::default();
+        let nx = self.n[0];
+        let base = self.pidx([0, y, z]);
+        let mut x = 1;
+        while x <= nx {
+            let n = base + x;
+            if self.flag[n] != FLUID {
+                x += 1;
+                continue;
+            }
+            if self.near[n] {
+                self.general_cell(fp, up, [x, y, z], odd, &mut tally);
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
+                x += 1;
+            }
+            self.bulk_run(fp, base + start, base + x, odd);
+        }
+        tally
+    }
+
+    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules;
+    /// `LANES` cells at a time, the rest one by one.
+    #[inline(never)]
+    fn bulk_run(&self, fp: Shared<f32>, from: usize, to: usize, odd: bool) {
+        let s = V::stencil();
+        let f = fp.0;
+        let cells = self.cells;
+        let mut n = from;
+        if self.force.is_none() {
+            while n + LANES <= to {
+                let mut fc = [[0.0f32; LANES]; Q];
+                // Each direction reads and writes LANES consecutive slots.
+                unsafe {
+                    for i in 0..Q {
+                        let src = if odd {
+                            f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
+                        } else {
+                            f.add(i * cells + n)
+                        };
+                        fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
+                    }
+                }
+                collide_lanes(s, &mut fc, &self.relax);
+                unsafe {
+                    for i in 0..Q {
+                        let dst = if odd {
+                            f.add(i * cells + (n as isize + self.offset[i]) as usize)
+                        } else {
+                            f.add(s.opp[i] * cells + n)
+                        };
+                        std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
+                    }
+                }
+                n += LANES;
+            }
+        }
+        for n in n..to {
+            let mut fc = [0.0f32; Q];
+            unsafe {
+                if odd {
+                    for i in 0..Q {
+                        fc[i] = *f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize);
+                    }
+                } else {
+                    for i in 0..Q {
+                        fc[i] = *f.add(i * cells + n);
+                    }
+                }
+            }
+            collide(s, &mut fc, &self.relax, self.force);
+            unsafe {
+                if odd {
+                    for i in 0..Q {
+                        *f.add(i * cells + (n as isize + self.offset[i]) as usize) = fc[i];
+                    }
+                } else {
+                    for i in 0..Q {
+                        *f.add(s.opp[i] * cells + n) = fc[i];
+                    }
+                }
+            }
+        }
+    }
+
+    fn general_cell(
+        &self,
+        fp: Shared<f32>,
+        up: Shared<[f32; 3]>,
+        p: [usize; 3],
+        odd: bool,
+        tally: &mut StepTally,
+    ) {
+        let s = V::stencil();
+        let f = fp.0;
+        let n = self.pidx(p);
+        let mut fc = self.gather(f, p, odd, tally);
+        let (_, u) = collide(s, &mut fc, &self.relax, self.force);
+        if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
+            // Only this cell reads or writes its outlet entry.
+            unsafe { *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = u };
+        }
+        unsafe {
+            if odd {
+                for i in 0..Q {
+                    let (t, _) = self.neighbour(p, s.c[i], 1);
+                    *f.add(i * self.cells + self.pidx(t)) = fc[i];
+                }
+            } else {
+                for i in 0..Q {
+                    *f.add(s.opp[i] * self.cells + n) = fc[i];
+                }
+            }
+        }
+    }
+
+    /// Density and velocity of interior cell `(x, y, z)` after the last step, or `None` for a
+    /// solid cell. Exact after an even step (odd `steps()`); after an odd step it is the
+    /// moment of the populations about to collide.
+    pub fn moments(&self, x: usize, y: usize, z: usize) -> Option<(f32, [f32; 3])> {
+        let n = self.idx(x, y, z);
+        if self.flag[n] != FLUID {
+            return None;
+        }
+        let s = V::stencil();
+        let fin = if self.steps % 2 == 1 {
+            let mut post = [0.0f32; Q];
+            for i in 0..Q {
+                post[i] = self.f[s.opp[i] * self.cells + n];
+            }
+            post
+        } else {
+            self.gather(
+                self.f.as_ptr(),
+                [x + 1, y + 1, z + 1],
+                false,
+                &mut StepTally::default(),
+            )
+        };
+        let (rho, j) = super::collide::moments(s, &fin);
+        // After collision the momentum holds the whole body force; before it, none of it.
+        let g = self.force.unwrap_or([0.0; 3]);
+        let sign = if self.steps % 2 == 1 { -0.5 } else { 0.5 };
+        Some((
+            rho,
+            [
+                (j[0] + sign * g[0]) / rho,
+                (j[1] + sign * g[1]) / rho,
+                (j[2] + sign * g[2]) / rho,
+            ],
+        ))
+    }
+
+    /// Smallest and largest density and largest speed over the fluid cells (lattice units);
+    /// NaN anywhere makes the density range NaN.
+    pub fn health(&self) -> (f32, f32, f32) {
+        let [nx, ny, nz] = self.n;
+        (0..nz)
+            .into_par_iter()
+            .map(|z| {
+                let mut h = (f32::INFINITY, f32::NEG_INFINITY, 0.0f32);
+                for y in 0..ny {
+                    for x in 0..nx {
+                        if let Some((rho, u)) = self.moments(x, y, z) {
+                            if !rho.is_finite() || !u.iter().all(|v| v.is_finite()) {
+                                return (f32::NAN, f32::NAN, f32::NAN);
+                            }
+                            h.0 = h.0.min(rho);
+                            h.1 = h.1.max(rho);
+                            h.2 = h.2.max((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt());
+                        }
+                    }
+                }
+                h
+            })
+            .reduce(
+                || (f32::INFINITY, f32::NEG_INFINITY, 0.0),
+                |a, b| {
+                    if a.0.is_nan() || b.0.is_nan() {
+                        (f32::NAN, f32::NAN, f32::NAN)
+                    } else {
+                        (a.0.min(b.0), a.1.max(b.1), a.2.max(b.2))
+                    }
+                },
+            )
+    }
+
+    /// Replaces the solid mask (interior `[z][y][x]`), keeping the flow: cells that turn fluid
+    /// start at the equilibrium of their fluid neighbours' mean density and velocity, and
+    /// their neighbours receive what the vanished wall would have returned. Must be called
+    /// after an even number of steps. Returns the number of cells that changed.
+    pub fn set_solid(&mut self, solid: &[bool]) -> Result<usize> {
+        let [nx, ny, nz] = self.n;
+        if solid.len() != nx * ny * nz {
+            return Err(Error::invalid("solid mask size does not match the lattice"));
+        }
+        if self.steps % 2 == 1 {
+            return Err(Error::invalid(
+                "the solid mask can only change after an even step",
+            ));
+        }
+        let s = V::stencil();
+        let mut opened = Vec::new();
+        let mut changed = 0;
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let n = self.idx(x, y, z);
+                    let was = self.flag[n] == SOLID;
+                    let now = solid[x + nx * (y + ny * z)];
+                    if was != now {
+                        changed += 1;
+                        if was {
+                            opened.push([x + 1, y + 1, z + 1]);
+                        }
+                    }
+                }
+            }
+        }
+        // Neighbour means with the old flags, before anything is written.
+        let mut starts = Vec::with_capacity(opened.len());
+        for &p in &opened {
+            let (mut rho, mut u, mut count) = (0.0f32, [0.0f32; 3], 0);
+            for k in 1..Q {
+                let (q, out) = self.neighbour(p, s.c[k], 1);
+                let qi = self.pidx(q);
+                if out == 0 && self.flag[qi] == FLUID {
+                    let fin = self.gather(self.f.as_ptr(), q, false, &mut StepTally::default());
+                    let (r, j) = super::collide::moments(s, &fin);
+                    rho += r;
+                    for a in 0..3 {
+                        u[a] += j[a] / r;
+                    }
+                    count += 1;
+                }
+            }
+            starts.push(if count > 0 {
+                let c = count as f32;
+                (rho / c, [u[0] / c, u[1] / c, u[2] / c])
+            } else {
+                (1.0, [0.0; 3])
+            });
+        }
+        for &p in &opened {
+            let n = self.pidx(p);
+            for i in 1..Q {
+                let (q, out) = self.neighbour(p, s.c[i], 1);
+                let qi = self.pidx(q);
+                if out == 0 && self.flag[qi] == FLUID {
+                    self.f[i * self.cells + qi] = self.f[s.opp[i] * self.cells + n];
+                }
+            }
+        }
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let n = self.idx(x, y, z);
+                    self.flag[n] = if solid[x + nx * (y + ny * z)] {
+                        SOLID
+                    } else {
+                        FLUID
+                    };
+                }
+            }
+        }
+        self.update_near();
+        for (&p, &(rho, u)) in opened.iter().zip(&starts) {
+            let feq = equilibrium(s, rho, u);
+            let n = self.pidx(p);
+            for i in 0..Q {
+                self.f[i * self.cells + n] = feq[i];
+                let (t, _) = self.neighbour(p, s.c[i], 1);
+                let ti = self.pidx(t);
+                if self.flag[ti] != FLUID {
+                    // What the new cell "sent" last step, for its first boundary reads.
+                    self.f[i * self.cells + ti] = feq[i];
+                }
+            }
+        }
+        Ok(changed)
+    }
+
+    /// Sets every fluid cell to equilibrium at density 1 and velocity `u(x, y, z)`
+    /// (interior, 0-based); restarts the step count.
+    pub fn set_equilibrium(&mut self, u: &impl Fn(usize, usize, usize) -> [f32; 3]) {
+        let [nx, ny, nz] = self.n;
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let n = self.idx(x, y, z);
+                    let feq = equilibrium(V::stencil(), 1.0, u(x, y, z));
+                    for (i, v) in feq.iter().enumerate() {
+                        self.f[i * self.cells + n] = *v;
+                    }
+                }
+            }
+        }
+        self.steps = 0;
+    }
+
+    /// Bytes of memory held per cell of the box (ghost shell included in the count of cells).
+    pub fn bytes_per_cell(&self) -> f64 {
+        let bytes = self.f.capacity() * 4
+            + self.flag.capacity()
+            + self.near.capacity()
+            + (self.outlet_u.capacity() + self.inflow.capacity()) * 12;
+        let interior = (self.n[0] * self.n[1] * self.n[2]) as f64;
+        bytes as f64 / interior
+    }
+}
+
+#[inline(always)]
+fn equilibrium_one<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
+    let cu = 3.0 * (s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2]);
+    let usq = 1.5 * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    s.w[i] * (1.0 + cu + 0.5 * cu * cu - usq)
+}
+
+fn check_relaxation(r: &Relaxation) -> Result<()> {
+    if !(r.tau.is_finite() && r.tau > 0.5) {
+        return Err(Error::invalid(format!(
+            "relaxation time must be above 1/2 (viscosity > 0), got {}",
+            r.tau
+        )));
+    }
+    if !(r.smagorinsky.is_finite() && (0.0..=1.0).contains(&r.smagorinsky)) {
+        return Err(Error::invalid("smagorinsky constant must be within 0..1"));
+    }
+    if !(r.magic.is_finite() && r.magic > 0.0) {
+        return Err(Error::invalid("TRT magic parameter must be positive"));
+    }
+    Ok(())
+}
