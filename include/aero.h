@@ -92,6 +92,11 @@ typedef uint32_t AeroSurface;
 typedef uint32_t AeroSolver;
 
 /**
+ * Velocity set of the lattice solver, one of the `AERO_VELOCITIES_*` values.
+ */
+typedef uint32_t AeroVelocities;
+
+/**
  * Configuration of a wind-tunnel evaluation. Get one from `aero_tunnel_def_default()`,
  * then change the fields you need; every value is checked by `aero_tunnel_new`.
  */
@@ -133,7 +138,7 @@ typedef struct AeroTunnelDef {
      */
     AeroSurface surface;
     /**
-     * `AERO_SOLVER_FREE` (default) or `AERO_SOLVER_COLLISIONAL`.
+     * `AERO_SOLVER_FREE` (default), `AERO_SOLVER_COLLISIONAL` or `AERO_SOLVER_LATTICE`.
      */
     AeroSolver solver;
     /**
@@ -174,6 +179,41 @@ typedef struct AeroTunnelDef {
      * Worker threads, 0..256, 0 = all cores; results do not depend on it. Default 0.
      */
     uint32_t threads;
+    /**
+     * Lattice solver: cells per voxel edge, 1..8. Default 1.
+     */
+    uint32_t lattice_cells_per_voxel;
+    /**
+     * Lattice solver: inflow speed, cells per step, 0.01..0.2 (Mach = sqrt(3) x this).
+     * Default 0.1.
+     */
+    float lattice_speed;
+    /**
+     * Lattice solver: Reynolds number on the car length that the lattice runs at, >= 0;
+     * 0 = the car's real one in air (the subgrid model carries the dissipation). Default 0.
+     */
+    float lattice_reynolds;
+    /**
+     * Lattice solver: Smagorinsky constant, 0..0.5. Default 0.16.
+     */
+    float lattice_smagorinsky;
+    /**
+     * Lattice solver: converged when the drag's running mean changes by less than this
+     * fraction between two windows, 0..1 (exclusive). Default 0.005.
+     */
+    float lattice_tolerance;
+    /**
+     * Lattice solver: running-mean window, steps; 0 = automatic. Default 0.
+     */
+    uint32_t lattice_window;
+    /**
+     * Lattice solver: most steps per evaluation, >= 2. Default 20000.
+     */
+    uint32_t lattice_max_steps;
+    /**
+     * Lattice solver: `AERO_VELOCITIES_D3Q19` (default) or `AERO_VELOCITIES_D3Q27`.
+     */
+    AeroVelocities lattice_velocity_set;
     /**
      * Set by `aero_tunnel_def_default()`; do not change.
      */
@@ -249,6 +289,20 @@ typedef struct AeroMetrics {
      * Simulated time over the evaluation, s.
      */
     double simulated_time;
+    /**
+     * Reynolds number on the car length that the flow was computed at (lattice solver);
+     * 0 for the particle solvers.
+     */
+    double reynolds_number;
+    /**
+     * Lattice time steps of the evaluation; 0 for the particle solvers.
+     */
+    uint64_t lattice_steps;
+    /**
+     * The lattice drag settled before lattice_max_steps; always true for the particle
+     * solvers.
+     */
+    bool converged;
 } AeroMetrics;
 
 /**
@@ -496,6 +550,22 @@ typedef int32_t (*AeroProgressFn)(uint64_t step,
  * Hard-sphere particle-particle collisions, time-stepped (slower).
  */
 #define AERO_SOLVER_COLLISIONAL 1
+
+/**
+ * Continuum air: lattice-Boltzmann large-eddy simulation on the voxel grid, run until the
+ * drag settles (seconds per evaluation; sees the wake and the shape).
+ */
+#define AERO_SOLVER_LATTICE 2
+
+/**
+ * 19 velocities (default).
+ */
+#define AERO_VELOCITIES_D3Q19 0
+
+/**
+ * 27 velocities: better isotropy, 40 % more memory traffic.
+ */
+#define AERO_VELOCITIES_D3Q27 1
 
 /**
  * `swish(x) = x · sigmoid(x)` (ML-Agents' default, the paper's).

@@ -25,14 +25,24 @@ pub struct CarArgs {
     /// voxel size).
     #[arg(long)]
     pub height_scale: Option<f32>,
-    /// Columns along the car for --car and --mesh.
-    #[arg(long, default_value_t = 256)]
-    pub nx: usize,
+    /// Columns along the car for --car and --mesh (default 256; 64 with --solver lattice,
+    /// the design loop's resolution).
+    #[arg(long)]
+    pub nx: Option<usize>,
 }
+
+/// Columns along a preset or mesh car when --nx is not given.
+pub const DEFAULT_NX: usize = 256;
 
 impl CarArgs {
     /// Builds or loads the model, naming the flag of any bad value.
     pub fn load(&self) -> Result<VoxelModel, CliError> {
+        self.load_with_default_nx(DEFAULT_NX)
+    }
+
+    /// [`Self::load`] with `default_nx` columns when --nx is not given.
+    pub fn load_with_default_nx(&self, default_nx: usize) -> Result<VoxelModel, CliError> {
+        let nx = self.nx.unwrap_or(default_nx);
         for (flag, value) in [
             ("--voxel-size", self.voxel_size),
             ("--height-scale", self.height_scale),
@@ -52,7 +62,7 @@ impl CarArgs {
                     PRESETS.join(", ")
                 )));
             }
-            return VoxelModel::preset(name, self.nx).map_err(|e| flag_error("--nx", e));
+            return VoxelModel::preset(name, nx).map_err(|e| flag_error("--nx", e));
         }
         if let Some(path) = &self.heightmap {
             return Ok(heightmap::load_png(
@@ -64,7 +74,7 @@ impl CarArgs {
         if let Some(path) = &self.mesh {
             let mesh = crate::model::mesh::load_mesh(path)?;
             let options = crate::model::mesh::MeshOptions {
-                nx: self.nx,
+                nx,
                 voxel_size: self.voxel_size,
                 orientation: mesh.orientation.unwrap_or_default(),
                 ..crate::model::mesh::MeshOptions::default()

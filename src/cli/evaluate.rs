@@ -5,8 +5,11 @@ use std::time::Instant;
 
 use super::car::CarArgs;
 use super::tunnel_args::TunnelArgs;
-use super::{print_json, CliResult};
-use crate::tunnel::{Metrics, Tunnel};
+use std::sync::atomic::Ordering;
+
+use super::train::{interrupt_flag, progress_bar};
+use super::{print_json, CliError, CliResult};
+use crate::tunnel::{LatticeProgress, Metrics, Solver, Tunnel};
 
 /// Arguments of `aero evaluate`.
 #[derive(clap::Args, Debug)]
@@ -15,10 +18,16 @@ pub struct Args {
     pub car: CarArgs,
     #[command(flatten)]
     pub tunnel: TunnelArgs,
-    /// Write the collision heat map (collisions per column) as a colour PNG.
+    /// Write the heat map as a colour PNG: collisions per column (particle solvers) or the
+    /// time-averaged surface pressure coefficient per column (lattice solver).
     #[arg(long)]
     pub heatmap: Option<PathBuf>,
-    /// Print one JSON object (the Metrics fields plus particles_per_second).
+    /// Lattice solver: write the time-averaged speed on the centre plane (side view, car in
+    /// dark gray, 0 to 1.5 times the air speed) as a colour PNG.
+    #[arg(long)]
+    pub flow_png: Option<PathBuf>,
+    /// Print one JSON object (the Metrics fields plus particles_per_second and, for the
+    /// lattice solver, cells_per_second).
     #[arg(long)]
     pub json: bool,
 }
@@ -28,24 +37,63 @@ struct Output {
     #[serde(flatten)]
     metrics: Metrics,
     particles_per_second: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cells_per_second: Option<f64>,
 }
 
 /// Runs `aero evaluate`.
 pub fn run(args: Args) -> CliResult {
     let def = args.tunnel.to_def()?;
-    let model = args.car.load()?;
+    if args.flow_png.is_some() && def.solver != Solver::Lattice {
+        return Err(CliError::usage(
+            "--flow-png: the flow picture needs --solver lattice",
+        ));
+    }
+    // A lattice of a 256-column car has tens of millions of cells; the design loop's 64 columns
+    // evaluate in seconds.
+    let model = args
+        .car
+        .load_with_default_nx(if def.solver == Solver::Lattice {
+            64
+        } else {
+            super::car::DEFAULT_NX
+        })?;
     let mut tunnel = Tunnel::new(&model, &def)?;
     let start = Instant::now();
-    let metrics = *tunnel.run()?;
+    let lattice = def.solver == Solver::Lattice;
+    let bar = progress_bar(def.lattice_max_steps as u64, "lattice");
+    let stop = interrupt_flag();
+    let mut progress = |p: &LatticeProgress| {
+        bar.set_position(p.steps);
+        bar.set_message(format!(
+            "drag {:.4} (lattice units), change {:.2e}",
+            p.drag, p.change
+        ));
+        !stop.load(Ordering::SeqCst)
+    };
+    let metrics = *tunnel.run_with_progress(&mut progress)?;
+    bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     if let Some(path) = &args.heatmap {
         crate::model::image::save_heatmap_png(path, model.nx(), model.ny(), tunnel.heatmap())?;
     }
+    if let (Some(path), Some(plane)) = (&args.flow_png, tunnel.flow_plane()) {
+        crate::model::image::save_side_view_png(
+            path,
+            plane.nx,
+            plane.nz,
+            &plane.speed,
+            &plane.solid,
+            1.5,
+        )?;
+    }
     let particles_per_second = metrics.particles_emitted as f64 / seconds.max(1e-9);
+    let cells_per_second = lattice.then(|| tunnel.cell_updates() as f64 / seconds.max(1e-9));
     if args.json {
         return print_json(&Output {
             metrics,
             particles_per_second,
+            cells_per_second,
         });
     }
     println!(
@@ -60,10 +108,33 @@ pub fn run(args: Args) -> CliResult {
         def.surface,
         def.solver
     );
-    println!(
-        "air {:.1} mph, {} particles x {} bursts, seed {}",
-        def.air_speed_mph, def.particles, def.bursts, def.seed
-    );
+    if lattice {
+        println!(
+            "air {:.1} mph; lattice at Re {:.3e} (car length), {:.3} cells/step (Mach {:.2}), {} cell(s) per voxel, {:?}",
+            def.air_speed_mph,
+            metrics.reynolds_number,
+            def.lattice_speed,
+            def.lattice_speed * 3f32.sqrt(),
+            def.lattice_cells_per_voxel,
+            def.lattice_velocity_set
+        );
+        println!(
+            "  {} steps, {} ({:.3e} cell updates/s, {:.1} s)",
+            metrics.lattice_steps,
+            if metrics.converged {
+                "converged"
+            } else {
+                "NOT converged (raise --lattice-max-steps)"
+            },
+            cells_per_second.unwrap_or(0.0),
+            seconds
+        );
+    } else {
+        println!(
+            "air {:.1} mph, {} particles x {} bursts, seed {}",
+            def.air_speed_mph, def.particles, def.bursts, def.seed
+        );
+    }
     let m = &metrics;
     let rows: [(&str, String); 16] = [
         (
@@ -97,6 +168,9 @@ pub fn run(args: Args) -> CliResult {
     }
     if let Some(path) = &args.heatmap {
         println!("heat map -> {}", path.display());
+    }
+    if let Some(path) = &args.flow_png {
+        println!("flow picture -> {}", path.display());
     }
     Ok(())
 }

@@ -11,6 +11,7 @@ mod reproduce;
 mod rl_check;
 mod train;
 pub mod tunnel_args;
+mod validate;
 mod voxelize;
 
 /// Optimise vehicle shapes in a voxel wind tunnel.
@@ -35,6 +36,8 @@ enum Command {
     Voxelize(voxelize::Args),
     /// Train PPO on a reference environment (CartPole, Pendulum) as a check.
     RlCheck(rl_check::Args),
+    /// Check the lattice solver against a closed form or a published benchmark.
+    Validate(validate::Args),
 }
 
 /// A failed command: the message printed on standard error and the exit code.
@@ -99,6 +102,7 @@ pub fn main() -> ExitCode {
         Command::ExportOnnx(args) => export_onnx::run(args),
         Command::Voxelize(args) => voxelize::run(args),
         Command::RlCheck(args) => rl_check::run(args),
+        Command::Validate(args) => validate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use super::CliError;
+use crate::flow::Velocities;
 use crate::tunnel::{Solver, Surface, TunnelDef};
 
 /// Tunnel settings; each flag overrides the same field of `--config`.
@@ -36,9 +37,28 @@ pub struct TunnelArgs {
     /// Surface: voxel (paper's cubes) or smooth (bilinear).
     #[arg(long, value_parser = parse_surface)]
     pub surface: Option<Surface>,
-    /// Solver: free (independent particles) or collisional (particles collide).
+    /// Solver: free (independent particles), collisional (particles collide) or lattice
+    /// (continuum air, lattice Boltzmann).
     #[arg(long, value_parser = parse_solver)]
     pub solver: Option<Solver>,
+    /// Lattice solver: cells per voxel edge (1..8).
+    #[arg(long)]
+    pub lattice_cells_per_voxel: Option<u32>,
+    /// Lattice solver: inflow speed, cells per step (0.01..0.2).
+    #[arg(long, allow_negative_numbers = true)]
+    pub lattice_speed: Option<f32>,
+    /// Lattice solver: Reynolds number on the car length (0 = the real one).
+    #[arg(long, allow_negative_numbers = true)]
+    pub lattice_reynolds: Option<f32>,
+    /// Lattice solver: relative change of the drag's running mean that counts as converged.
+    #[arg(long, allow_negative_numbers = true)]
+    pub lattice_tolerance: Option<f32>,
+    /// Lattice solver: most steps per evaluation.
+    #[arg(long)]
+    pub lattice_max_steps: Option<u32>,
+    /// Lattice solver: velocity set, d3q19 or d3q27.
+    #[arg(long, value_parser = parse_velocities)]
+    pub velocity_set: Option<Velocities>,
     /// Seed of the particle streams.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -62,7 +82,20 @@ fn parse_solver(text: &str) -> Result<Solver, String> {
     match text {
         "free" => Ok(Solver::Free),
         "collisional" => Ok(Solver::Collisional),
-        _ => Err(format!("'{text}' is not a solver; use free or collisional")),
+        "lattice" => Ok(Solver::Lattice),
+        _ => Err(format!(
+            "'{text}' is not a solver; use free, collisional or lattice"
+        )),
+    }
+}
+
+fn parse_velocities(text: &str) -> Result<Velocities, String> {
+    match text {
+        "d3q19" => Ok(Velocities::D3Q19),
+        "d3q27" => Ok(Velocities::D3Q27),
+        _ => Err(format!(
+            "'{text}' is not a velocity set; use d3q19 or d3q27"
+        )),
     }
 }
 
@@ -99,7 +132,7 @@ impl TunnelArgs {
                 err
             )));
         }
-        let flags: [(&str, Option<f32>, &mut f32); 6] = [
+        let flags: [(&str, Option<f32>, &mut f32); 9] = [
             // (flag, value, field)
             ("--speed-mph", self.speed_mph, &mut def.air_speed_mph),
             ("--radius", self.radius, &mut def.particle_radius),
@@ -107,6 +140,21 @@ impl TunnelArgs {
             ("--friction", self.friction, &mut def.friction),
             ("--jitter", self.jitter, &mut def.jitter),
             ("--yaw-deg", self.yaw_deg, &mut def.yaw_deg),
+            (
+                "--lattice-speed",
+                self.lattice_speed,
+                &mut def.lattice_speed,
+            ),
+            (
+                "--lattice-reynolds",
+                self.lattice_reynolds,
+                &mut def.lattice_reynolds,
+            ),
+            (
+                "--lattice-tolerance",
+                self.lattice_tolerance,
+                &mut def.lattice_tolerance,
+            ),
         ];
         for (_, value, field) in flags {
             if let Some(v) = value {
@@ -131,6 +179,15 @@ impl TunnelArgs {
         if let Some(v) = self.threads {
             def.threads = v;
         }
+        if let Some(v) = self.lattice_cells_per_voxel {
+            def.lattice_cells_per_voxel = v;
+        }
+        if let Some(v) = self.lattice_max_steps {
+            def.lattice_max_steps = v;
+        }
+        if let Some(v) = self.velocity_set {
+            def.lattice_velocity_set = v;
+        }
         def.validate().map_err(|err| {
             let text = err.to_string();
             let text = text.trim_start_matches("invalid argument: ");
@@ -146,7 +203,13 @@ impl TunnelArgs {
 }
 
 /// `TunnelDef` field → the flag that sets it (for error messages).
-const FIELD_FLAGS: [(&str, &str); 12] = [
+const FIELD_FLAGS: [(&str, &str); 18] = [
+    ("lattice_cells_per_voxel", "--lattice-cells-per-voxel"),
+    ("lattice_speed", "--lattice-speed"),
+    ("lattice_reynolds", "--lattice-reynolds"),
+    ("lattice_tolerance", "--lattice-tolerance"),
+    ("lattice_max_steps", "--lattice-max-steps"),
+    ("the lattice solver", "--lattice-reynolds"),
     ("air_speed_mph", "--speed-mph"),
     ("particles", "--particles"),
     ("bursts", "--bursts"),

@@ -198,6 +198,9 @@ fn fieldwise(samples: &[Metrics], f: impl Fn(&[f64]) -> f64) -> Metrics {
         particles_exited: count(|m| m.particles_exited),
         particles_absorbed: count(|m| m.particles_absorbed),
         heightmap_sum: col(|m| m.heightmap_sum),
+        reynolds_number: col(|m| m.reynolds_number),
+        lattice_steps: count(|m| m.lattice_steps),
+        converged: samples.iter().all(|m| m.converged),
         simulated_time: col(|m| m.simulated_time),
     }
 }

@@ -140,6 +140,10 @@ impl<'a> Reader<'a> {
             particles_absorbed: self.u64()?,
             heightmap_sum: self.f64()?,
             simulated_time: self.f64()?,
+            // Not stored in snapshots: the design report does not use them.
+            reynolds_number: 0.0,
+            lattice_steps: 0,
+            converged: true,
         })
     }
     pub fn best(&mut self, cells: usize, columns: usize) -> Result<Option<BestDesign>> {

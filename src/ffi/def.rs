@@ -1,5 +1,6 @@
 //! `AeroTunnelDef`: the C mirror of [`TunnelDef`], with a validity cookie (Box2D style).
 
+use crate::flow::Velocities;
 use crate::tunnel::{Solver, Surface, TunnelDef};
 
 use super::status::{Failure, AERO_ERROR_UNINITIALIZED};
@@ -17,6 +18,16 @@ pub type AeroSolver = u32;
 pub const AERO_SOLVER_FREE: AeroSolver = 0;
 /// Hard-sphere particle-particle collisions, time-stepped (slower).
 pub const AERO_SOLVER_COLLISIONAL: AeroSolver = 1;
+/// Continuum air: lattice-Boltzmann large-eddy simulation on the voxel grid, run until the
+/// drag settles (seconds per evaluation; sees the wake and the shape).
+pub const AERO_SOLVER_LATTICE: AeroSolver = 2;
+
+/// Velocity set of the lattice solver, one of the `AERO_VELOCITIES_*` values.
+pub type AeroVelocities = u32;
+/// 19 velocities (default).
+pub const AERO_VELOCITIES_D3Q19: AeroVelocities = 0;
+/// 27 velocities: better isotropy, 40 % more memory traffic.
+pub const AERO_VELOCITIES_D3Q27: AeroVelocities = 1;
 
 /// Marks a def made by `aero_tunnel_def_default()`; a zeroed or stack-garbage struct is then
 /// rejected with `AERO_ERROR_UNINITIALIZED` instead of being used.
@@ -45,7 +56,7 @@ pub struct AeroTunnelDef {
     pub friction: f32,
     /// `AERO_SURFACE_VOXEL` (default) or `AERO_SURFACE_SMOOTH`.
     pub surface: AeroSurface,
-    /// `AERO_SOLVER_FREE` (default) or `AERO_SOLVER_COLLISIONAL`.
+    /// `AERO_SOLVER_FREE` (default), `AERO_SOLVER_COLLISIONAL` or `AERO_SOLVER_LATTICE`.
     pub solver: AeroSolver,
     /// Turbulence intensity: standard deviation of each inflow velocity component as a
     /// fraction of the air speed, 0..1. Default 0.
@@ -67,6 +78,25 @@ pub struct AeroTunnelDef {
     pub seed: u64,
     /// Worker threads, 0..256, 0 = all cores; results do not depend on it. Default 0.
     pub threads: u32,
+    /// Lattice solver: cells per voxel edge, 1..8. Default 1.
+    pub lattice_cells_per_voxel: u32,
+    /// Lattice solver: inflow speed, cells per step, 0.01..0.2 (Mach = sqrt(3) x this).
+    /// Default 0.1.
+    pub lattice_speed: f32,
+    /// Lattice solver: Reynolds number on the car length that the lattice runs at, >= 0;
+    /// 0 = the car's real one in air (the subgrid model carries the dissipation). Default 0.
+    pub lattice_reynolds: f32,
+    /// Lattice solver: Smagorinsky constant, 0..0.5. Default 0.16.
+    pub lattice_smagorinsky: f32,
+    /// Lattice solver: converged when the drag's running mean changes by less than this
+    /// fraction between two windows, 0..1 (exclusive). Default 0.005.
+    pub lattice_tolerance: f32,
+    /// Lattice solver: running-mean window, steps; 0 = automatic. Default 0.
+    pub lattice_window: u32,
+    /// Lattice solver: most steps per evaluation, >= 2. Default 20000.
+    pub lattice_max_steps: u32,
+    /// Lattice solver: `AERO_VELOCITIES_D3Q19` (default) or `AERO_VELOCITIES_D3Q27`.
+    pub lattice_velocity_set: AeroVelocities,
     /// Set by `aero_tunnel_def_default()`; do not change.
     pub internal_cookie: u32,
 }
@@ -89,6 +119,7 @@ impl From<&TunnelDef> for AeroTunnelDef {
             solver: match def.solver {
                 Solver::Free => AERO_SOLVER_FREE,
                 Solver::Collisional => AERO_SOLVER_COLLISIONAL,
+                Solver::Lattice => AERO_SOLVER_LATTICE,
             },
             jitter: def.jitter,
             yaw_deg: def.yaw_deg,
@@ -99,6 +130,17 @@ impl From<&TunnelDef> for AeroTunnelDef {
             margin_top: def.margin_top,
             seed: def.seed,
             threads: def.threads,
+            lattice_cells_per_voxel: def.lattice_cells_per_voxel,
+            lattice_speed: def.lattice_speed,
+            lattice_reynolds: def.lattice_reynolds,
+            lattice_smagorinsky: def.lattice_smagorinsky,
+            lattice_tolerance: def.lattice_tolerance,
+            lattice_window: def.lattice_window,
+            lattice_max_steps: def.lattice_max_steps,
+            lattice_velocity_set: match def.lattice_velocity_set {
+                Velocities::D3Q19 => AERO_VELOCITIES_D3Q19,
+                Velocities::D3Q27 => AERO_VELOCITIES_D3Q27,
+            },
             internal_cookie: TUNNEL_DEF_COOKIE,
         }
     }
@@ -127,9 +169,19 @@ impl AeroTunnelDef {
         let solver = match self.solver {
             AERO_SOLVER_FREE => Solver::Free,
             AERO_SOLVER_COLLISIONAL => Solver::Collisional,
+            AERO_SOLVER_LATTICE => Solver::Lattice,
             other => {
                 return Err(Failure::invalid(format!(
-                    "solver {other} is not AERO_SOLVER_FREE (0) or AERO_SOLVER_COLLISIONAL (1)"
+                    "solver {other} is not AERO_SOLVER_FREE (0), AERO_SOLVER_COLLISIONAL (1) or AERO_SOLVER_LATTICE (2)"
+                )))
+            }
+        };
+        let lattice_velocity_set = match self.lattice_velocity_set {
+            AERO_VELOCITIES_D3Q19 => Velocities::D3Q19,
+            AERO_VELOCITIES_D3Q27 => Velocities::D3Q27,
+            other => {
+                return Err(Failure::invalid(format!(
+                    "lattice_velocity_set {other} is not AERO_VELOCITIES_D3Q19 (0) or AERO_VELOCITIES_D3Q27 (1)"
                 )))
             }
         };
@@ -161,6 +213,14 @@ impl AeroTunnelDef {
             margin_top: self.margin_top,
             seed: self.seed,
             threads: self.threads,
+            lattice_cells_per_voxel: self.lattice_cells_per_voxel,
+            lattice_speed: self.lattice_speed,
+            lattice_reynolds: self.lattice_reynolds,
+            lattice_smagorinsky: self.lattice_smagorinsky,
+            lattice_tolerance: self.lattice_tolerance,
+            lattice_window: self.lattice_window,
+            lattice_max_steps: self.lattice_max_steps,
+            lattice_velocity_set,
         };
         def.validate()?;
         Ok(def)

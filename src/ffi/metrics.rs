@@ -41,6 +41,14 @@ pub struct AeroMetrics {
     pub heightmap_sum: f64,
     /// Simulated time over the evaluation, s.
     pub simulated_time: f64,
+    /// Reynolds number on the car length that the flow was computed at (lattice solver);
+    /// 0 for the particle solvers.
+    pub reynolds_number: f64,
+    /// Lattice time steps of the evaluation; 0 for the particle solvers.
+    pub lattice_steps: u64,
+    /// The lattice drag settled before lattice_max_steps; always true for the particle
+    /// solvers.
+    pub converged: bool,
 }
 
 impl From<&Metrics> for AeroMetrics {
@@ -62,6 +70,9 @@ impl From<&Metrics> for AeroMetrics {
             particles_absorbed: m.particles_absorbed,
             heightmap_sum: m.heightmap_sum,
             simulated_time: m.simulated_time,
+            reynolds_number: m.reynolds_number,
+            lattice_steps: m.lattice_steps,
+            converged: m.converged,
         }
     }
 }
@@ -89,6 +100,9 @@ mod tests {
             particles_absorbed: 14,
             heightmap_sum: 15.0,
             simulated_time: 16.0,
+            reynolds_number: 17.0,
+            lattice_steps: 18,
+            converged: true,
         };
         // Serialised field by field in declaration order, so names, order and values must
         // all agree.

@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::flow::Velocities;
 use crate::{Error, Result};
 
 /// One mile per hour in m/s.
@@ -31,7 +32,15 @@ pub enum Solver {
     Free,
     /// Hard-sphere particle–particle collisions, time-stepped on a uniform grid.
     Collisional,
+    /// Continuum air: a lattice-Boltzmann large-eddy simulation on the voxel grid, run until
+    /// the drag settles. Sees the wake and the shape, not only the frontal area.
+    Lattice,
 }
+
+/// Accepted lattice speeds, cells/step (Mach 0.02–0.35).
+pub const LATTICE_SPEED_RANGE: (f32, f32) = (0.01, 0.2);
+/// Most lattice cells per voxel edge.
+pub const MAX_LATTICE_CELLS_PER_VOXEL: u32 = 8;
 
 /// Configuration of a wind-tunnel evaluation. Defaults are documented per field.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,6 +86,29 @@ pub struct TunnelDef {
     pub seed: u64,
     /// Worker threads; 0 = all cores. Results do not depend on it. Default 0.
     pub threads: u32,
+    /// Lattice solver: cells per voxel edge, 1–8. Default 1 (one cell per voxel).
+    pub lattice_cells_per_voxel: u32,
+    /// Lattice solver: inflow speed in cells per step, 0.01–0.2 (Mach = √3 × this). Lower is
+    /// more accurate and takes proportionally more steps. Default 0.1.
+    pub lattice_speed: f32,
+    /// Lattice solver: Reynolds number on the car's length that the lattice runs at; 0 = the
+    /// car's real one in air at this speed (the subgrid model then carries the dissipation).
+    /// Default 0.
+    pub lattice_reynolds: f32,
+    /// Lattice solver: Smagorinsky constant of the subgrid model, 0–0.5. Default 0.16.
+    pub lattice_smagorinsky: f32,
+    /// Lattice solver: converged when the drag's running mean changes between two windows by
+    /// less than this fraction, or by no more than the windows' own noise (an unsteady wake).
+    /// Default 0.005.
+    pub lattice_tolerance: f32,
+    /// Lattice solver: window of the running mean, steps; 0 = automatic (the time the air
+    /// takes to pass the car). Default 0.
+    pub lattice_window: u32,
+    /// Lattice solver: most steps per evaluation; a run that has not converged by then
+    /// reports `converged = false`. Default 20 000.
+    pub lattice_max_steps: u32,
+    /// Lattice solver: velocity set, `d3q19` or `d3q27`. Default `d3q19`.
+    pub lattice_velocity_set: Velocities,
 }
 
 impl Default for TunnelDef {
@@ -101,6 +133,14 @@ impl Default for TunnelDef {
             margin_top: 0.5,
             seed: 1,
             threads: 0,
+            lattice_cells_per_voxel: 1,
+            lattice_speed: 0.1,
+            lattice_reynolds: 0.0,
+            lattice_smagorinsky: 0.16,
+            lattice_tolerance: 0.005,
+            lattice_window: 0,
+            lattice_max_steps: 20_000,
+            lattice_velocity_set: Velocities::D3Q19,
         }
     }
 }
@@ -155,6 +195,46 @@ impl TunnelDef {
         non_negative("margin_downstream", self.margin_downstream)?;
         non_negative("margin_side", self.margin_side)?;
         non_negative("margin_top", self.margin_top)?;
+        if !(1..=MAX_LATTICE_CELLS_PER_VOXEL).contains(&self.lattice_cells_per_voxel) {
+            return Err(Error::invalid(format!(
+                "lattice_cells_per_voxel must be within 1..={MAX_LATTICE_CELLS_PER_VOXEL}, got {}",
+                self.lattice_cells_per_voxel
+            )));
+        }
+        let (lo, hi) = LATTICE_SPEED_RANGE;
+        if !(self.lattice_speed >= lo && self.lattice_speed <= hi) {
+            return Err(Error::invalid(format!(
+                "lattice_speed must be within {lo}..{hi} cells/step, got {}",
+                self.lattice_speed
+            )));
+        }
+        non_negative("lattice_reynolds", self.lattice_reynolds)?;
+        if !(self.lattice_smagorinsky >= 0.0 && self.lattice_smagorinsky <= 0.5) {
+            return Err(Error::invalid(format!(
+                "lattice_smagorinsky must be within 0..0.5, got {}",
+                self.lattice_smagorinsky
+            )));
+        }
+        if !(self.lattice_tolerance > 0.0 && self.lattice_tolerance < 1.0) {
+            return Err(Error::invalid(format!(
+                "lattice_tolerance must be within 0..1 (exclusive), got {}",
+                self.lattice_tolerance
+            )));
+        }
+        if self.lattice_max_steps < 2 {
+            return Err(Error::invalid(format!(
+                "lattice_max_steps must be at least 2, got {}",
+                self.lattice_max_steps
+            )));
+        }
+        if self.solver == Solver::Lattice
+            && self.lattice_reynolds == 0.0
+            && self.lattice_smagorinsky == 0.0
+        {
+            return Err(Error::invalid(
+                "the lattice solver at the car's real Reynolds number needs the subgrid model: set lattice_smagorinsky > 0 or a finite lattice_reynolds",
+            ));
+        }
         Ok(())
     }
 }

@@ -3,6 +3,16 @@
 use serde::{Deserialize, Serialize};
 
 /// Results of an evaluation, averaged over bursts where it says so.
+///
+/// The lattice solver fills the same fields from the continuum flow, averaged over the last
+/// convergence window: forces by momentum exchange on the car's links (`drag_force_stderr`
+/// from batch means of the drag series); `kinetic_energy` is the kinetic energy carried out
+/// through the outlet during one flow-through time of the domain (length over air speed) and
+/// `kinetic_energy_ratio` the outlet's kinetic-energy flux over the inlet's;
+/// `collision_count` is the population mass the car bounces back per step, in units of one
+/// cell's rest mass, over `base_cycle_count`, and `collisions` that mass summed over the
+/// window; the particle counts are 0; the heat map holds the time-averaged surface pressure
+/// coefficient per column.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Metrics {
     /// Momentum given to the car per unit time along x, N (burst mean).
@@ -37,4 +47,15 @@ pub struct Metrics {
     pub heightmap_sum: f64,
     /// Simulated time over the evaluation, s.
     pub simulated_time: f64,
+    /// Reynolds number on the car's length that the flow was computed at (lattice solver);
+    /// 0 for the particle solvers, which have no viscosity.
+    #[serde(default)]
+    pub reynolds_number: f64,
+    /// Lattice time steps of the evaluation; 0 for the particle solvers.
+    #[serde(default)]
+    pub lattice_steps: u64,
+    /// The lattice drag settled within `lattice_tolerance` before `lattice_max_steps`; always
+    /// true for the particle solvers.
+    #[serde(default)]
+    pub converged: bool,
 }

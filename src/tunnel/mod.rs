@@ -9,6 +9,7 @@ mod body;
 mod collide;
 mod def;
 mod flight;
+mod lattice;
 mod metrics;
 mod rng;
 mod scene;
@@ -18,7 +19,11 @@ mod vec3;
 mod voxel;
 mod walk;
 
-pub use def::{Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, MAX_THREADS, MPH};
+pub use def::{
+    Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, LATTICE_SPEED_RANGE,
+    MAX_LATTICE_CELLS_PER_VOXEL, MAX_THREADS, MPH,
+};
+pub use lattice::{LatticeProgress, AIR_VISCOSITY, MIN_MARGINS};
 pub use metrics::Metrics;
 
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -54,6 +59,23 @@ pub struct Tunnel {
     stepped: Stepped,
     positions: Vec<[f32; 3]>,
     last_particle_steps: u64,
+    lattice: Option<lattice::LatticeTunnel>,
+    flow_plane: Option<FlowPlane>,
+    last_cell_updates: u64,
+}
+
+/// The time-averaged flow on the tunnel's centre plane (y = half width), side view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowPlane {
+    /// Cells along x and z.
+    pub nx: usize,
+    pub nz: usize,
+    /// Cell edge, m.
+    pub cell_size: f64,
+    /// Mean speed over the air speed, `[z][x]` (z = 0 is the floor); 0 in solid cells.
+    pub speed: Vec<f32>,
+    /// Solid (car) cells, `[z][x]`.
+    pub solid: Vec<bool>,
 }
 
 impl Tunnel {
@@ -105,6 +127,9 @@ impl Tunnel {
             stepped: Stepped::default(),
             positions: Vec::new(),
             last_particle_steps: 0,
+            lattice: None,
+            flow_plane: None,
+            last_cell_updates: 0,
         };
         tunnel.reset();
         Ok(tunnel)
@@ -150,6 +175,10 @@ impl Tunnel {
     /// Rebuilds the scene from the current heights in a domain sized for `domain_height` m and
     /// resets the stepped simulation.
     fn rebuild_scene(&mut self, domain_height: f64) {
+        if domain_height != self.scene.domain_height {
+            // A taller domain is another lattice: the next lattice run starts cold.
+            self.lattice = None;
+        }
         self.scene = Scene::new(
             &self.def,
             self.nx,
@@ -168,6 +197,10 @@ impl Tunnel {
         crate::model::check_heights(heights, self.nx, self.ny)?;
         self.heights.copy_from_slice(heights);
         self.rebuild_scene(self.scene.domain_height);
+        // The lattice keeps its flow and re-flags only the cells that changed (warm start).
+        if let Some(lt) = &mut self.lattice {
+            lt.set_heights(&self.heights, self.voxel_size)?;
+        }
         Ok(())
     }
 
@@ -190,6 +223,7 @@ impl Tunnel {
                 self.def.particle_radius as f64
             }
             Solver::Collisional => 0.25 * self.voxel_size as f64,
+            Solver::Lattice => 0.0,
         }
     }
 
@@ -198,6 +232,19 @@ impl Tunnel {
     /// The free solver flies every particle to its end in parallel (constant memory); the
     /// collisional solver steps the simulation until every burst has left the tunnel.
     pub fn run(&mut self) -> Result<&Metrics> {
+        self.run_with_progress(&mut |_| true)
+    }
+
+    /// [`Self::run`] that reports the lattice solver's progress every few dozen steps;
+    /// `progress` returning false stops the run with [`Error::Cancelled`]. The particle solvers
+    /// never call it.
+    pub fn run_with_progress(
+        &mut self,
+        progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
+    ) -> Result<&Metrics> {
+        if self.def.solver == Solver::Lattice {
+            return self.run_lattice(self.def.lattice_max_steps as u64, true, progress);
+        }
         self.reset();
         self.last_particle_steps = 0;
         let bursts = self.def.bursts as usize;
@@ -215,6 +262,7 @@ impl Tunnel {
                     None => work(),
                 }
             }
+            Solver::Lattice => unreachable!("handled above"),
             Solver::Collisional => {
                 let max_steps = self.max_steps();
                 let mut steps = 0u64;
@@ -232,7 +280,7 @@ impl Tunnel {
         };
         let time = match self.def.solver {
             Solver::Free => bursts as f64 * self.scene.burst_time,
-            Solver::Collisional => self.stepped.time,
+            Solver::Collisional | Solver::Lattice => self.stepped.time,
         };
         self.metrics = self.assemble(&tallies, time);
         self.last_particle_steps = self.stepped.particle_steps;
@@ -244,7 +292,15 @@ impl Tunnel {
     /// Advance the time-stepped simulation by `steps · dt`. Bursts are released one after the
     /// other; once all have left, further steps change nothing. Metrics and the heat map
     /// cover what has happened so far.
+    ///
+    /// With the lattice solver, advances the flow by `steps` lattice steps (rounded up to an
+    /// even number) from where it is, and the metrics cover those steps.
     pub fn step(&mut self, steps: u32) -> Result<()> {
+        if self.def.solver == Solver::Lattice {
+            let n = (steps as u64).div_ceil(2) * 2;
+            self.run_lattice(n.max(2), false, &mut |_| true)?;
+            return Ok(());
+        }
         let bursts = self.def.bursts as usize;
         for _ in 0..steps {
             if self.stepped.done(bursts) {
@@ -282,6 +338,114 @@ impl Tunnel {
             Some(pool) => pool.install(work),
             None => work(),
         }
+    }
+
+    /// Runs the lattice for at most `max_steps` from its current flow (built cold if there is
+    /// none; `cold_settle` then lets the starting impulse pass before averaging).
+    fn run_lattice(
+        &mut self,
+        max_steps: u64,
+        cold_settle: bool,
+        progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
+    ) -> Result<&Metrics> {
+        if self.lattice.is_none() {
+            let g = lattice::Geometry::new(
+                &self.def,
+                self.nx,
+                self.ny,
+                self.voxel_size,
+                self.scene.domain_height,
+            )?;
+            self.lattice = Some(lattice::LatticeTunnel::new(
+                &self.def,
+                g,
+                &self.heights,
+                self.voxel_size,
+            )?);
+        }
+        let (def, pool) = (&self.def, &self.pool);
+        let lt = self.lattice.as_mut().expect("built above");
+        let mut work = || lt.run(def, max_steps, cold_settle, progress);
+        let r = match pool {
+            Some(pool) => pool.install(work),
+            None => work(),
+        }?;
+        let lt = self.lattice.as_ref().expect("built above");
+        self.last_cell_updates = lt.cells() * r.steps;
+        self.metrics = self.assemble_lattice(lt, &r);
+        self.heatmap.copy_from_slice(&r.cp);
+        let g = &lt.geometry;
+        self.flow_plane = Some(FlowPlane {
+            nx: g.n[0],
+            nz: g.n[2],
+            cell_size: g.dx,
+            speed: r
+                .plane_speed
+                .iter()
+                .map(|v| (*v as f64 / g.u_lat) as f32)
+                .collect(),
+            solid: r.plane_solid.clone(),
+        });
+        Ok(&self.metrics)
+    }
+
+    /// Metrics in physical units from a lattice run.
+    fn assemble_lattice(&self, lt: &lattice::LatticeTunnel, r: &lattice::LatticeResult) -> Metrics {
+        let g = &lt.geometry;
+        let u = self.def.air_speed();
+        let rho = self.def.air_density as f64;
+        let speed_ratio = u / g.u_lat;
+        let force = rho * g.dx * g.dx * speed_ratio * speed_ratio;
+        let power = force * speed_ratio;
+        let drag = r.force[0] * force;
+        let frontal_area = self.scene.body.frontal_area();
+        let q = 0.5 * rho * u * u;
+        let flow_through = g.n[0] as f64 * g.dx / u;
+        let dt = g.u_lat * g.dx / u;
+        Metrics {
+            drag_force: drag,
+            lift_force: r.force[2] * force,
+            side_force: r.force[1] * force,
+            drag_force_stderr: r.drag_stderr * force,
+            drag_coefficient: if frontal_area > 0.0 {
+                drag / (q * frontal_area)
+            } else {
+                0.0
+            },
+            frontal_area,
+            kinetic_energy: r.ke_flux_out * power * flow_through,
+            kinetic_energy_ratio: if r.ke_flux_in > 0.0 {
+                r.ke_flux_out / r.ke_flux_in
+            } else {
+                0.0
+            },
+            collision_count: r.bounced / self.def.base_cycle_count as f64,
+            collisions: (r.bounced * r.window_steps as f64).round() as u64,
+            particles_emitted: 0,
+            particles_hit: 0,
+            particles_exited: 0,
+            particles_absorbed: 0,
+            heightmap_sum: crate::model::heightmap_sum(&self.heights, self.voxel_size),
+            simulated_time: r.steps as f64 * dt,
+            reynolds_number: g.reynolds,
+            lattice_steps: r.steps,
+            converged: r.converged,
+        }
+    }
+
+    /// The time-averaged centre-plane flow of the last lattice run (side view), if any.
+    pub fn flow_plane(&self) -> Option<&FlowPlane> {
+        self.flow_plane.as_ref()
+    }
+
+    /// Lattice cell updates (cells × steps) of the last lattice run; 0 otherwise.
+    pub fn cell_updates(&self) -> u64 {
+        self.last_cell_updates
+    }
+
+    /// Bytes per lattice cell of the current lattice, if one is built.
+    pub fn lattice_bytes_per_cell(&self) -> Option<f64> {
+        self.lattice.as_ref().map(|l| l.bytes_per_cell())
     }
 
     fn max_steps(&self) -> u64 {
@@ -376,6 +540,9 @@ impl Tunnel {
             particles_absorbed: total.absorbed,
             heightmap_sum: crate::model::heightmap_sum(&self.heights, self.voxel_size),
             simulated_time,
+            reynolds_number: 0.0,
+            lattice_steps: 0,
+            converged: true,
         }
     }
 }

@@ -22,6 +22,10 @@ pub const EXAMPLES: &[Example] = &[
         args: &["f1", "48", "3000", "2"],
     },
     Example {
+        name: "lattice",
+        args: &["f1", "16", "400"],
+    },
+    Example {
         name: "custom_heights",
         args: &["3000", "2"],
     },

@@ -37,11 +37,20 @@ namespace Aero
         Smooth = 1,
     }
 
-    /// <summary>How particles move (AERO_SOLVER_*).</summary>
+    /// <summary>How the air moves (AERO_SOLVER_*).</summary>
     public enum Solver : uint
     {
         Free = 0,
         Collisional = 1,
+        /// <summary>Continuum air: lattice-Boltzmann large-eddy simulation.</summary>
+        Lattice = 2,
+    }
+
+    /// <summary>Velocity set of the lattice solver (AERO_VELOCITIES_*).</summary>
+    public enum Velocities : uint
+    {
+        D3Q19 = 0,
+        D3Q27 = 1,
     }
 
     /// <summary>Hidden-layer activation of the policy networks (AERO_ACTIVATION_*).</summary>
@@ -112,6 +121,14 @@ namespace Aero
         public float margin_top;
         public ulong seed;
         public uint threads;
+        public uint lattice_cells_per_voxel;
+        public float lattice_speed;
+        public float lattice_reynolds;
+        public float lattice_smagorinsky;
+        public float lattice_tolerance;
+        public uint lattice_window;
+        public uint lattice_max_steps;
+        public uint lattice_velocity_set;
         public uint internal_cookie;
 
         /// <summary>The library's defaults (aero_tunnel_def_default()).</summary>
@@ -144,6 +161,10 @@ namespace Aero
         public ulong particles_absorbed;
         public double heightmap_sum;
         public double simulated_time;
+        public double reynolds_number;
+        public ulong lattice_steps;
+        [MarshalAs(UnmanagedType.U1)]
+        public bool converged;
     }
 
     /// <summary>

@@ -25,6 +25,9 @@ AERO_SURFACE_VOXEL = 0
 AERO_SURFACE_SMOOTH = 1
 AERO_SOLVER_FREE = 0
 AERO_SOLVER_COLLISIONAL = 1
+AERO_SOLVER_LATTICE = 2
+AERO_VELOCITIES_D3Q19 = 0
+AERO_VELOCITIES_D3Q27 = 1
 AERO_ACTIVATION_SWISH = 0
 AERO_ACTIVATION_TANH = 1
 AERO_SCHEDULE_LINEAR = 0
@@ -57,6 +60,14 @@ class AeroTunnelDef(ctypes.Structure):
         ("margin_top", ctypes.c_float),
         ("seed", ctypes.c_uint64),
         ("threads", ctypes.c_uint32),
+        ("lattice_cells_per_voxel", ctypes.c_uint32),
+        ("lattice_speed", ctypes.c_float),
+        ("lattice_reynolds", ctypes.c_float),
+        ("lattice_smagorinsky", ctypes.c_float),
+        ("lattice_tolerance", ctypes.c_float),
+        ("lattice_window", ctypes.c_uint32),
+        ("lattice_max_steps", ctypes.c_uint32),
+        ("lattice_velocity_set", ctypes.c_uint32),
         ("internal_cookie", ctypes.c_uint32),
     ]
 
@@ -81,6 +92,9 @@ class AeroMetrics(ctypes.Structure):
         ("particles_absorbed", ctypes.c_uint64),
         ("heightmap_sum", ctypes.c_double),
         ("simulated_time", ctypes.c_double),
+        ("reynolds_number", ctypes.c_double),
+        ("lattice_steps", ctypes.c_uint64),
+        ("converged", ctypes.c_bool),
     ]
 
 

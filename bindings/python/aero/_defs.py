@@ -11,6 +11,7 @@ from .errors import InvalidArgumentError
 ENUM_PREFIX = {
     "surface": "AERO_SURFACE_",
     "solver": "AERO_SOLVER_",
+    "lattice_velocity_set": "AERO_VELOCITIES_",
     "objective": "AERO_OBJECTIVE_",
     "activation": "AERO_ACTIVATION_",
     "learning_rate_schedule": "AERO_SCHEDULE_",

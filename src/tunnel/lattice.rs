@@ -1,0 +1,455 @@
+//! The lattice-Boltzmann tunnel: the car's columns as a solid mask on a [`flow::Lattice`],
+//! run until the drag settles, with results in physical units.
+//!
+//! **Units.** A cell is `voxel_size / cells_per_voxel` long. The inflow runs at the lattice
+//! speed `U_lat` cells/step (Mach `√3 U_lat`), so a step lasts `dt = U_lat dx / U`. Forces
+//! scale as `F = F_lat ρ dx² (U / U_lat)²`. The lattice viscosity is set by the Reynolds
+//! number the lattice runs at, based on the car's length: `ν_lat = U_lat L_cells / Re`. A car
+//! at road speed has Re ≈ 10⁷; a 64-cell car cannot resolve that, so by default the lattice
+//! runs at the car's real Re with the Smagorinsky model carrying the dissipation of the eddies
+//! the grid does not resolve (an under-resolved LES, no wall model). `Metrics::reynolds_number`
+//! reports the Re used.
+//!
+//! **Tunnel.** Velocity inlet upstream, pressure outlet downstream, free-slip sides and top,
+//! and a floor that moves at the air speed (a rolling road), so no boundary layer grows on it
+//! ahead of the car. The margins are those of the [`TunnelDef`], each widened to at least
+//! [`MIN_MARGINS`] times the car's size, which keeps blockage and outlet reflections small.
+
+use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally};
+use crate::model::round_to_voxels;
+use crate::{Error, Result};
+
+use super::TunnelDef;
+
+/// Dynamic viscosity of air at 15 °C, Pa·s.
+pub const AIR_VISCOSITY: f64 = 1.81e-5;
+
+/// Smallest margins of the lattice tunnel as multiples of the car's size: upstream and
+/// downstream of its length, each side of its width, above its height.
+pub const MIN_MARGINS: [f64; 4] = [0.5, 1.0, 0.75, 1.5];
+
+/// Steps between samples of the surface pressure, fluxes and the flow picture.
+const SAMPLE_EVERY: u64 = 8;
+/// Steps between checks that the flow is still physical.
+const HEALTH_EVERY: u64 = 256;
+
+/// Where the car sits in the lattice, and the unit conversions.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Geometry {
+    /// Lattice cells along x, y, z.
+    pub n: [usize; 3],
+    /// Cells per voxel edge.
+    pub per_voxel: usize,
+    /// First cell of the car along x and y.
+    pub offset: [usize; 2],
+    /// Columns of the car.
+    pub columns: [usize; 2],
+    /// Cell edge, m.
+    pub dx: f64,
+    /// Inflow speed, cells/step, and its direction in the x–y plane.
+    pub u_lat: f64,
+    pub inflow: [f32; 3],
+    /// Lattice kinematic viscosity, cells²/step.
+    pub nu: f64,
+    /// Reynolds number on the car's length that the lattice runs at.
+    pub reynolds: f64,
+}
+
+impl Geometry {
+    /// The lattice for a car of `nx × ny` columns of `voxel_size` m, in a domain sized for
+    /// cars up to `domain_height` m.
+    pub fn new(
+        def: &TunnelDef,
+        nx: usize,
+        ny: usize,
+        voxel_size: f32,
+        domain_height: f64,
+    ) -> Result<Self> {
+        let per_voxel = def.lattice_cells_per_voxel as usize;
+        let dx = voxel_size as f64 / per_voxel as f64;
+        let cells = |m: f64| (m / dx - 1e-9).ceil().max(0.0) as usize;
+        let (length, width) = (nx as f64 * voxel_size as f64, ny as f64 * voxel_size as f64);
+        let height = domain_height.max(voxel_size as f64);
+        let up = cells((def.margin_upstream as f64).max(MIN_MARGINS[0] * length)).max(2);
+        let down = cells((def.margin_downstream as f64).max(MIN_MARGINS[1] * length)).max(2);
+        let side = cells((def.margin_side as f64).max(MIN_MARGINS[2] * width)).max(2);
+        let top = cells((def.margin_top as f64).max(MIN_MARGINS[3] * height)).max(2);
+        let n = [
+            up + nx * per_voxel + down,
+            2 * side + ny * per_voxel,
+            cells(height) + top,
+        ];
+        let total = n[0] as u128 * n[1] as u128 * n[2] as u128;
+        if total > flow::MAX_CELLS as u128 {
+            return Err(Error::invalid(format!(
+                "the lattice tunnel would need {} x {} x {} cells, over the limit of {}: lower lattice_cells_per_voxel or the margins",
+                n[0], n[1], n[2], flow::MAX_CELLS
+            )));
+        }
+        let u_lat = def.lattice_speed as f64;
+        let yaw = (def.yaw_deg as f64).to_radians();
+        let length_cells = (nx * per_voxel) as f64;
+        let reynolds = if def.lattice_reynolds > 0.0 {
+            def.lattice_reynolds as f64
+        } else {
+            def.air_speed() * length / (AIR_VISCOSITY / def.air_density as f64)
+        };
+        Ok(Geometry {
+            n,
+            per_voxel,
+            offset: [up, side],
+            columns: [nx, ny],
+            dx,
+            u_lat,
+            inflow: [(u_lat * yaw.cos()) as f32, (u_lat * yaw.sin()) as f32, 0.0],
+            nu: u_lat * length_cells / reynolds,
+            reynolds,
+        })
+    }
+
+    /// Solid mask `[z][y][x]` of the car with `heights` (m, `[ny][nx]`, rounded to voxels).
+    pub fn mask(&self, heights: &[f32], voxel_size: f32) -> Vec<bool> {
+        let [nx, ny, nz] = self.n;
+        let k = self.per_voxel;
+        let mut solid = vec![false; nx * ny * nz];
+        for j in 0..self.columns[1] {
+            for i in 0..self.columns[0] {
+                let h = round_to_voxels(heights[j * self.columns[0] + i], voxel_size);
+                let top = ((h / voxel_size).round() as usize * k).min(nz);
+                for z in 0..top {
+                    for y in self.offset[1] + j * k..self.offset[1] + (j + 1) * k {
+                        let row = nx * (y + ny * z);
+                        for x in self.offset[0] + i * k..self.offset[0] + (i + 1) * k {
+                            solid[row + x] = true;
+                        }
+                    }
+                }
+            }
+        }
+        solid
+    }
+
+    /// The car's column at cell `(x, y)`, if any.
+    fn column(&self, x: usize, y: usize) -> Option<usize> {
+        let (i, j) = (
+            x.checked_sub(self.offset[0])?,
+            y.checked_sub(self.offset[1])?,
+        );
+        let (i, j) = (i / self.per_voxel, j / self.per_voxel);
+        (i < self.columns[0] && j < self.columns[1]).then_some(j * self.columns[0] + i)
+    }
+
+    fn domain(&self, solid: Vec<bool>) -> Domain {
+        let mut d = Domain::periodic(self.n);
+        d.solid = solid;
+        d.faces = [
+            Face::Inlet,
+            Face::Outlet,
+            Face::Slip,
+            Face::Slip,
+            Face::Wall([self.inflow[0], 0.0, 0.0]),
+            Face::Slip,
+        ];
+        d.set_uniform_inflow(self.inflow);
+        d
+    }
+}
+
+/// How far a run has come, for progress bars.
+#[derive(Debug, Clone, Copy)]
+pub struct LatticeProgress {
+    /// Steps taken in this run.
+    pub steps: u64,
+    /// Step cap of this run.
+    pub max_steps: u64,
+    /// Relative change of the drag's running mean between the last two windows (NaN before
+    /// there are two).
+    pub change: f64,
+    /// Mean drag over the last window, N.
+    pub drag: f64,
+}
+
+/// Averages of one run, lattice units unless said otherwise.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct LatticeResult {
+    /// Mean force on the car over the last window.
+    pub force: [f64; 3],
+    pub drag_stderr: f64,
+    /// Mass bounced back by the car per step.
+    pub bounced: f64,
+    /// Kinetic-energy flux Σ ½ ρ |u|² u_x through the first and the last layer.
+    pub ke_flux_in: f64,
+    pub ke_flux_out: f64,
+    /// Time-averaged pressure coefficient per column `[ny][nx]`.
+    pub cp: Vec<f32>,
+    /// Time-averaged speed on the centre plane `[z][x]`, cells/step, and solid flags.
+    pub plane_speed: Vec<f32>,
+    pub plane_solid: Vec<bool>,
+    pub steps: u64,
+    /// Steps the averages cover.
+    pub window_steps: u64,
+    pub converged: bool,
+}
+
+/// Sums over one convergence window.
+#[derive(Debug, Clone, Default)]
+struct Window {
+    samples: u64,
+    ke_in: f64,
+    ke_out: f64,
+    probe_rho: Vec<f64>,
+    plane: Vec<f64>,
+    tallies: Vec<StepTally>,
+}
+
+/// The lattice of one car, kept between runs so a changed design starts from the last flow.
+pub(crate) struct LatticeTunnel {
+    pub geometry: Geometry,
+    lattice: Lattice,
+    /// Fluid cells next to a car cell (x, y, z) and that cell's column.
+    probes: Vec<([usize; 3], usize)>,
+    plane_y: usize,
+}
+
+impl LatticeTunnel {
+    pub fn new(
+        def: &TunnelDef,
+        geometry: Geometry,
+        heights: &[f32],
+        voxel_size: f32,
+    ) -> Result<Self> {
+        let solid = geometry.mask(heights, voxel_size);
+        let relax = Relaxation::for_viscosity(geometry.nu as f32, def.lattice_smagorinsky);
+        let domain = geometry.domain(solid);
+        let lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, geometry.inflow)?;
+        let plane_y = geometry.n[1] / 2;
+        let mut t = LatticeTunnel {
+            geometry,
+            lattice,
+            probes: Vec::new(),
+            plane_y,
+        };
+        t.probes = t.find_probes(&domain.solid);
+        Ok(t)
+    }
+
+    fn find_probes(&self, solid: &[bool]) -> Vec<([usize; 3], usize)> {
+        let [nx, ny, nz] = self.geometry.n;
+        let at = |x: usize, y: usize, z: usize| solid[x + nx * (y + ny * z)];
+        let mut probes = Vec::new();
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    if !at(x, y, z) {
+                        continue;
+                    }
+                    let Some(col) = self.geometry.column(x, y) else {
+                        continue;
+                    };
+                    let faces = [
+                        (x.wrapping_sub(1), y, z),
+                        (x + 1, y, z),
+                        (x, y.wrapping_sub(1), z),
+                        (x, y + 1, z),
+                        (x, y, z + 1),
+                    ];
+                    for (a, b, c) in faces {
+                        if a < nx && b < ny && c < nz && !at(a, b, c) {
+                            probes.push(([a, b, c], col));
+                        }
+                    }
+                }
+            }
+        }
+        probes
+    }
+
+    /// Replaces the car's heights, keeping the flow; returns the cells that changed.
+    pub fn set_heights(&mut self, heights: &[f32], voxel_size: f32) -> Result<usize> {
+        let solid = self.geometry.mask(heights, voxel_size);
+        let changed = self.lattice.set_solid(&solid)?;
+        if changed > 0 {
+            self.probes = self.find_probes(&solid);
+        }
+        Ok(changed)
+    }
+
+    /// Lattice cells.
+    pub fn cells(&self) -> u64 {
+        let n = self.geometry.n;
+        (n[0] * n[1] * n[2]) as u64
+    }
+
+    /// Memory per cell, bytes.
+    pub fn bytes_per_cell(&self) -> f64 {
+        self.lattice.bytes_per_cell()
+    }
+
+    /// Runs until the drag's running mean settles (or the step cap), from the current flow.
+    pub fn run(
+        &mut self,
+        def: &TunnelDef,
+        max_steps: u64,
+        cold_settle: bool,
+        progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
+    ) -> Result<LatticeResult> {
+        let g = &self.geometry;
+        let length_cells = (g.columns[0] * g.per_voxel) as f64;
+        let window = match def.lattice_window {
+            0 => (length_cells / g.u_lat).round().max(64.0) as usize,
+            w => w as usize,
+        };
+        let window = window + window % 2;
+        // A cold start first lets the starting impulse leave the domain.
+        let settle = if cold_settle && self.lattice.steps() == 0 {
+            ((g.n[0] as f64 / g.u_lat) as u64).min(max_steps / 2)
+        } else {
+            0
+        };
+        let mut mon = Monitor::new(window, def.lattice_tolerance as f64);
+        let (mut current, mut last) = (self.empty_window(), None::<Window>);
+        let mut steps = 0u64;
+        let mut converged = false;
+        let hint = "lower lattice_speed, raise lattice_smagorinsky or lower lattice_reynolds";
+        while steps < max_steps {
+            for _ in 0..2 {
+                let t = self.lattice.step();
+                steps += 1;
+                if steps > settle {
+                    mon.push(t.force[0]);
+                    current.tallies.push(t);
+                }
+                if steps % 2 == 1 {
+                    if steps > settle && steps % SAMPLE_EVERY == 1 {
+                        self.sample(&mut current);
+                    }
+                    if steps % HEALTH_EVERY == 1 {
+                        flow::check_health(&self.lattice, hint)?;
+                    }
+                }
+            }
+            if current.tallies.len() >= window {
+                last = Some(std::mem::replace(&mut current, self.empty_window()));
+            }
+            if !mon.is_empty() && !mon.mean().is_finite() {
+                return Err(Error::Numerical(format!(
+                    "the lattice force became NaN after {steps} steps: {hint}"
+                )));
+            }
+            if steps.is_multiple_of(64) {
+                let drag = mon.mean();
+                let p = LatticeProgress {
+                    steps,
+                    max_steps,
+                    change: mon.change().unwrap_or(f64::NAN),
+                    drag,
+                };
+                if !progress(&p) {
+                    return Err(Error::Cancelled(format!(
+                        "lattice run stopped after {steps} steps"
+                    )));
+                }
+            }
+            // A cold start's transient can pause by chance, so it must hold still for two
+            // windows in a row; a warm start begins near the answer and needs one.
+            let confirmations = if settle > 0 { 2 } else { 1 };
+            if mon.settled(confirmations) {
+                converged = true;
+                break;
+            }
+        }
+        flow::check_health(&self.lattice, hint)?;
+        let w = match last {
+            Some(w) if current.tallies.len() < window / 2 => w,
+            _ => current,
+        };
+        Ok(self.result(&w, &mon, steps, converged))
+    }
+
+    fn empty_window(&self) -> Window {
+        Window {
+            probe_rho: vec![0.0; self.probes.len()],
+            plane: vec![0.0; self.geometry.n[0] * self.geometry.n[2]],
+            ..Window::default()
+        }
+    }
+
+    fn sample(&self, w: &mut Window) {
+        let [nx, ny, nz] = self.geometry.n;
+        w.samples += 1;
+        for (k, (p, _)) in self.probes.iter().enumerate() {
+            if let Some((rho, _)) = self.lattice.moments(p[0], p[1], p[2]) {
+                w.probe_rho[k] += rho as f64;
+            }
+        }
+        let flux = |x: usize| {
+            let mut s = 0.0;
+            for z in 0..nz {
+                for y in 0..ny {
+                    if let Some((rho, u)) = self.lattice.moments(x, y, z) {
+                        let u2 = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) as f64;
+                        s += 0.5 * rho as f64 * u2 * u[0] as f64;
+                    }
+                }
+            }
+            s
+        };
+        w.ke_in += flux(0);
+        w.ke_out += flux(nx - 1);
+        for z in 0..nz {
+            for x in 0..nx {
+                if let Some((_, u)) = self.lattice.moments(x, self.plane_y, z) {
+                    w.plane[z * nx + x] +=
+                        ((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) as f64).sqrt();
+                }
+            }
+        }
+    }
+
+    fn result(&self, w: &Window, mon: &Monitor, steps: u64, converged: bool) -> LatticeResult {
+        let g = &self.geometry;
+        let [nx, _, nz] = g.n;
+        let count = w.tallies.len().max(1) as f64;
+        let mut force = [0.0; 3];
+        let mut bounced = 0.0;
+        for t in &w.tallies {
+            for (sum, f) in force.iter_mut().zip(t.force) {
+                *sum += f / count;
+            }
+            bounced += t.bounced / count;
+        }
+        let samples = w.samples.max(1) as f64;
+        let columns = g.columns[0] * g.columns[1];
+        let (mut cp_sum, mut cp_n) = (vec![0.0f64; columns], vec![0u32; columns]);
+        let q_lat = 0.5 * g.u_lat * g.u_lat;
+        for (k, (_, col)) in self.probes.iter().enumerate() {
+            let rho = w.probe_rho[k] / samples;
+            cp_sum[*col] += (rho - 1.0) * flow::CS2 as f64 / q_lat;
+            cp_n[*col] += 1;
+        }
+        let cp = cp_sum
+            .iter()
+            .zip(&cp_n)
+            .map(|(s, &n)| if n > 0 { (s / n as f64) as f32 } else { 0.0 })
+            .collect();
+        let mut plane_solid = vec![false; nx * nz];
+        for z in 0..nz {
+            for x in 0..nx {
+                plane_solid[z * nx + x] = self.lattice.moments(x, self.plane_y, z).is_none();
+            }
+        }
+        LatticeResult {
+            force,
+            drag_stderr: mon.stderr(),
+            bounced,
+            ke_flux_in: w.ke_in / samples,
+            ke_flux_out: w.ke_out / samples,
+            cp,
+            plane_speed: w.plane.iter().map(|s| (s / samples) as f32).collect(),
+            plane_solid,
+            steps,
+            window_steps: w.tallies.len() as u64,
+            converged,
+        }
+    }
+}

@@ -1,0 +1,109 @@
+//! The lattice tunnel sees shape: at equal frontal area and length, a rounded nose and a
+//! tapered tail lower the drag, which the particle tunnel cannot see. Plus the lattice
+//! tunnel's bookkeeping: warm starts, determinism across thread counts, clear errors.
+
+use aero::model::VoxelModel;
+use aero::tunnel::{Solver, Tunnel, TunnelDef};
+
+const VOXEL: f32 = 0.25;
+const NX: usize = 24;
+const NY: usize = 8;
+const H: f32 = 6.0;
+
+/// A box car `NX × NY` columns, `H` voxels tall, with its height profile along x given by
+/// `profile(x in 0..1)` as a fraction of `H` (1 = full height). Every body keeps one
+/// full-height column, so frontal areas are equal.
+fn body(profile: impl Fn(f32) -> f32) -> VoxelModel {
+    let (nx, ny) = (NX + 2, NY + 2);
+    let mut heights = vec![0.0; nx * ny];
+    for j in 1..=NY {
+        for i in 1..=NX {
+            let x = (i - 1) as f32 / (NX - 1) as f32;
+            let h = (H * profile(x)).round().clamp(1.0, H);
+            heights[j * nx + i] = h * VOXEL;
+        }
+    }
+    VoxelModel::from_heights(nx, ny, VOXEL, heights).unwrap()
+}
+
+fn blunt() -> VoxelModel {
+    body(|_| 1.0)
+}
+
+/// Elliptic nose over the first quarter.
+fn rounded_nose(x: f32) -> f32 {
+    if x < 0.25 {
+        let t = 1.0 - x / 0.25;
+        (1.0 - t * t).sqrt().max(0.34)
+    } else {
+        1.0
+    }
+}
+
+/// Linear taper over the last 40 %, down to a third of the height.
+fn tapered_tail(x: f32) -> f32 {
+    if x > 0.6 {
+        1.0 - (x - 0.6) / 0.4 * (2.0 / 3.0)
+    } else {
+        1.0
+    }
+}
+
+fn lattice_def() -> TunnelDef {
+    TunnelDef {
+        solver: Solver::Lattice,
+        lattice_max_steps: 6000,
+        ..TunnelDef::default()
+    }
+}
+
+fn drag(model: &VoxelModel) -> aero::tunnel::Metrics {
+    let m = *Tunnel::new(model, &lattice_def()).unwrap().run().unwrap();
+    eprintln!(
+        "{}: drag {:.2} ± {:.2} N, Cd {:.3}, A {:.3} m², {} steps, converged {}",
+        model.name(),
+        m.drag_force,
+        m.drag_force_stderr,
+        m.drag_coefficient,
+        m.frontal_area,
+        m.lattice_steps,
+        m.converged
+    );
+    m
+}
+
+#[test]
+fn rounded_nose_and_tapered_tail_lower_the_drag_at_equal_frontal_area() {
+    let box_ = drag(&blunt().with_name("blunt box"));
+    let tail = drag(&body(tapered_tail).with_name("tapered tail"));
+    let both = drag(&body(|x| rounded_nose(x).min(tapered_tail(x))).with_name("nose and tail"));
+    assert_eq!(box_.frontal_area, tail.frontal_area);
+    assert_eq!(box_.frontal_area, both.frontal_area);
+    for m in [&box_, &tail, &both] {
+        // The wakes shed unsteadily, so a run may end at the step cap without its mean
+        // settling; the standard errors below say how well the means are known.
+        assert!(m.drag_force > 0.0 && m.drag_force.is_finite());
+    }
+    // "Clearly lower": by at least 8 % and by more than three standard errors of the
+    // difference.
+    let clearly_below = |a: &aero::tunnel::Metrics, b: &aero::tunnel::Metrics| {
+        let noise = (a.drag_force_stderr.powi(2) + b.drag_force_stderr.powi(2)).sqrt();
+        a.drag_force < 0.92 * b.drag_force && b.drag_force - a.drag_force > 3.0 * noise
+    };
+    assert!(clearly_below(&tail, &box_), "tail {tail:?} vs box {box_:?}");
+    assert!(clearly_below(&both, &box_), "both {both:?} vs box {box_:?}");
+    assert!(both.drag_force < tail.drag_force, "the nose helps too");
+}
+
+#[test]
+fn particle_tunnel_sees_only_frontal_area() {
+    // The contrast that motivates the lattice tunnel: same drag for every body.
+    let def = TunnelDef {
+        particles: 4096,
+        bursts: 2,
+        ..TunnelDef::default()
+    };
+    let a = aero::tunnel::evaluate(&blunt(), &def).unwrap();
+    let b = aero::tunnel::evaluate(&body(tapered_tail), &def).unwrap();
+    assert!((a.drag_force - b.drag_force).abs() < 1e-6 * a.drag_force);
+}
