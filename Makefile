@@ -67,9 +67,45 @@ header:
 	AERO_UPDATE_HEADER=1 $(CARGO) test --release --test c_header committed_header_matches_the_sources
 
 # pkg-config file for linking from this build tree: target/release/aero.pc
-# (PKG_CONFIG_PATH=target/release pkg-config --cflags --libs aero).
+# (PKG_CONFIG_PATH=target/release pkg-config --cflags --libs aero). It sets an rpath to the
+# build tree; the installed aero.pc does not.
 AERO_VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -n 1)
+AERO_MAJOR   := $(word 1,$(subst ., ,$(AERO_VERSION)))
+AERO_MINOR   := $(word 2,$(subst ., ,$(AERO_VERSION)))
+AERO_SONAME  := libaero.so.$(AERO_MAJOR)
 build: target/release/aero.pc
 target/release/aero.pc: aero.pc.in Cargo.toml
 	@mkdir -p $(@D)
-	sed -e 's|@PREFIX@|$(abspath .)|' -e 's|@VERSION@|$(AERO_VERSION)|' aero.pc.in > $@
+	sed -e 's|@PREFIX@|$(abspath .)|' -e 's|@LIBDIR@|$${prefix}/target/release|' \
+	    -e 's|@RPATH@|-Wl,-rpath,$${libdir} |' -e 's|@VERSION@|$(AERO_VERSION)|' aero.pc.in > $@
+
+# Install the C library: make install PREFIX=/opt/aero (default /usr/local; DESTDIR stages).
+#   include/aero.h, lib/libaero.so.X.Y.Z (SONAME libaero.so.X) with its two links,
+#   lib/libaero.a, lib/pkgconfig/aero.pc, lib/cmake/aero/aeroConfig{,Version}.cmake
+# The SONAME is set on the installed copy (patchelf), so programs linked in the build tree
+# keep finding target/release/libaero.so. `install-files` installs LIBSRC's libraries without
+# building (the tests install the libraries built with them).
+PREFIX  ?= /usr/local
+LIBSRC  ?= target/release
+DESTDIR ?=
+prefix  := $(abspath $(PREFIX))
+libdest := $(DESTDIR)$(prefix)/lib
+.PHONY: install install-files
+install: build
+	$(MAKE) --no-print-directory install-files
+install-files:
+	install -d $(DESTDIR)$(prefix)/include $(libdest)/pkgconfig $(libdest)/cmake/aero
+	install -m 644 include/aero.h $(DESTDIR)$(prefix)/include/aero.h
+	install -m 755 $(LIBSRC)/libaero.so $(libdest)/libaero.so.$(AERO_VERSION)
+	patchelf --set-soname $(AERO_SONAME) $(libdest)/libaero.so.$(AERO_VERSION)
+	ln -sf libaero.so.$(AERO_VERSION) $(libdest)/$(AERO_SONAME)
+	ln -sf $(AERO_SONAME) $(libdest)/libaero.so
+	install -m 644 $(LIBSRC)/libaero.a $(libdest)/libaero.a
+	sed -e 's|@PREFIX@|$(prefix)|' -e 's|@LIBDIR@|$${prefix}/lib|' -e 's|@RPATH@||' \
+	    -e 's|@VERSION@|$(AERO_VERSION)|' aero.pc.in > $(libdest)/pkgconfig/aero.pc
+	sed -e 's|@SHARED_FILE@|libaero.so.$(AERO_VERSION)|' -e 's|@SONAME@|$(AERO_SONAME)|' \
+	    cmake/aeroConfig.cmake.in > $(libdest)/cmake/aero/aeroConfig.cmake
+	sed -e 's|@VERSION@|$(AERO_VERSION)|' -e 's|@VERSION_MAJOR@|$(AERO_MAJOR)|' \
+	    -e 's|@VERSION_MINOR@|$(AERO_MINOR)|' \
+	    cmake/aeroConfigVersion.cmake.in > $(libdest)/cmake/aero/aeroConfigVersion.cmake
+

@@ -1,6 +1,7 @@
 //! The C examples under `examples_c/` (listed in `tests/common/examples.rs`): each compiles
 //! as strict C99 and runs, also under AddressSanitizer+UBSan and valgrind; the examples'
-//! Makefile (shared and static), CMakeLists.txt and the pkg-config template build them too.
+//! Makefile (shared and static) and the build-tree pkg-config file build them too; the
+//! CMakeLists.txt builds them against an installed prefix in `tests/c_install.rs`.
 
 mod common;
 
@@ -173,29 +174,6 @@ fn examples_makefile_builds_shared_and_static() {
 }
 
 #[test]
-fn examples_cmake_project_builds() {
-    if !have_tools("examples_cmake_project_builds", &["cmake", "cc"]) {
-        return;
-    }
-    let dir = scratch_dir("cmake");
-    let source = repo_root().join("examples_c");
-    let lib = lib_dir();
-    tool(
-        "cmake",
-        &[
-            "-S",
-            &source.display().to_string(),
-            "-B",
-            &dir.display().to_string(),
-            &format!("-DAERO_LIB_DIR={}", lib.display()),
-        ],
-        &dir,
-    );
-    tool("cmake", &["--build", &dir.display().to_string()], &dir);
-    run_built(&dir);
-}
-
-#[test]
 fn pkg_config_file_links_an_example() {
     if !have_tools("pkg_config_file_links_an_example", &["pkg-config", "cc"]) {
         return;
@@ -205,6 +183,8 @@ fn pkg_config_file_links_an_example() {
     let template = std::fs::read_to_string(repo_root().join("aero.pc.in")).unwrap();
     let pc = template
         .replace("@PREFIX@", &repo_root().display().to_string())
+        .replace("@LIBDIR@", "${prefix}/target/release")
+        .replace("@RPATH@", "-Wl,-rpath,${libdir} ")
         .replace("@VERSION@", env!("CARGO_PKG_VERSION"));
     std::fs::write(dir.join("aero.pc"), pc).unwrap();
     let flags = Command::new("pkg-config")
