@@ -109,3 +109,29 @@ install-files:
 	    -e 's|@VERSION_MINOR@|$(AERO_MINOR)|' \
 	    cmake/aeroConfigVersion.cmake.in > $(libdest)/cmake/aero/aeroConfigVersion.cmake
 
+# Packaging tools (build, auditwheel, mypy) in the test venv.
+.PHONY: venv-dist
+test: venv-dist
+venv-dist: $(VENV)/.stamp-dist
+$(VENV)/.stamp-dist: $(VENV)/.stamp tests/requirements-dist.txt
+	$(PY) -m pip install --quiet -r tests/requirements-dist.txt
+	touch $@
+
+# Python wheel with libaero.so and the aero CLI inside the package, made manylinux by
+# auditwheel: dist/aero-VERSION-py3-none-manylinux_*.whl. `wheel-files` packs LIBSRC's
+# libraries (and BINSRC's CLI) without building; WHEEL_OUT is where the wheel goes.
+BINSRC     ?= target/release
+WHEEL_OUT  ?= dist
+WHEEL_WORK ?= target/wheel
+.PHONY: wheel wheel-files
+wheel: build venv-dist
+	$(MAKE) --no-print-directory wheel-files
+wheel-files:
+	rm -rf $(WHEEL_WORK) && mkdir -p $(WHEEL_WORK)/src/aero/bin $(WHEEL_OUT)
+	cp bindings/python/pyproject.toml bindings/python/setup.py bindings/python/README.md \
+	   LICENSE $(WHEEL_WORK)/src/
+	cp bindings/python/aero/*.py bindings/python/aero/py.typed $(WHEEL_WORK)/src/aero/
+	cp $(LIBSRC)/libaero.so $(WHEEL_WORK)/src/aero/
+	cp $(BINSRC)/aero $(WHEEL_WORK)/src/aero/bin/
+	$(PY) -m build --wheel --outdir $(WHEEL_WORK)/linux $(WHEEL_WORK)/src
+	PATH=$(abspath $(dir $(PY))):$$PATH $(PY) -m auditwheel repair --wheel-dir $(WHEEL_OUT) $(WHEEL_WORK)/linux/aero-*.whl

@@ -994,6 +994,18 @@ AeroStatus aero_env_step(struct AeroEnv *e,
 AeroStatus aero_env_heights(const struct AeroEnv *e, float *out, size_t len);
 
 /**
+ * Metrics of the current design (measured by the last step; the original's after a reset)
+ * and of the original design, both in the env's tunnel.
+ *
+ * @param current  receives the current design's metrics.
+ * @param original receives the original design's metrics.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ */
+AeroStatus aero_env_metrics(const struct AeroEnv *e,
+                            struct AeroMetrics *current,
+                            struct AeroMetrics *original);
+
+/**
  * Releases an environment; NULL is a no-op.
  */
 void aero_env_free(struct AeroEnv *e);

@@ -111,6 +111,17 @@ fn env_resets_steps_and_checks_its_arguments() {
             AERO_OK
         );
         assert_ne!(heights, original, "four steps of +0.5 changed the car");
+        let (mut current, mut before) = (AeroMetrics::default(), AeroMetrics::default());
+        assert_eq!(
+            aero_env_metrics(e.as_ref(), Some(&mut current), None),
+            AERO_ERROR_NULL_POINTER
+        );
+        assert_eq!(
+            aero_env_metrics(e.as_ref(), Some(&mut current), Some(&mut before)),
+            AERO_OK
+        );
+        assert!(current.drag_force > 0.0 && before.drag_force > 0.0);
+        assert_ne!(current.drag_force, before.drag_force, "the design changed");
         aero_env_free(Box::from_raw(e).into());
         aero_env_free(None);
         aero_model_free(Box::from_raw(m).into());

@@ -5,8 +5,8 @@ use crate::design::{DesignConfig, DesignEnv, EnvConfig, Objective};
 use crate::rl::Env;
 
 use super::{
-    call, call_value, input_slice, into_handle, required, write_buffer, AeroModel, AeroStatus,
-    AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
+    call, call_value, input_slice, into_handle, required, write_buffer, AeroMetrics, AeroModel,
+    AeroStatus, AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
 };
 
 const ENV_DEF_COOKIE: u32 = 0xAE50_E1D5;
@@ -260,6 +260,30 @@ pub unsafe extern "C" fn aero_env_heights(
         let env = &required(e, "e")?.env;
         // SAFETY: `out` is valid for `len` floats (header contract).
         unsafe { write_buffer(out, len, "out", env.heights()) }
+    })
+}
+
+/// Metrics of the current design (measured by the last step; the original's after a reset)
+/// and of the original design, both in the env's tunnel.
+///
+/// @param current  receives the current design's metrics.
+/// @param original receives the original design's metrics.
+/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+#[no_mangle]
+pub extern "C" fn aero_env_metrics(
+    e: Option<&AeroEnv>,
+    current: Option<&mut AeroMetrics>,
+    original: Option<&mut AeroMetrics>,
+) -> AeroStatus {
+    call("aero_env_metrics", || {
+        let env = &required(e, "e")?.env;
+        let (current, original) = (
+            required(current, "current")?,
+            required(original, "original")?,
+        );
+        *current = AeroMetrics::from(env.metrics());
+        *original = AeroMetrics::from(env.original_metrics());
+        Ok(())
     })
 }
 

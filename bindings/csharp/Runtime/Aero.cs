@@ -356,6 +356,9 @@ namespace Aero
         public static extern uint aero_env_heights(EnvHandle env, [Out] float[] heights, UIntPtr len);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_env_metrics(EnvHandle env, out Metrics current, out Metrics original);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern void aero_env_free(IntPtr env);
 
         // ---- trainers ----
@@ -640,6 +643,14 @@ namespace Aero
             float[] out_ = new float[columns];
             AeroException.Check(Native.aero_env_heights(Handle, out_, (UIntPtr)out_.Length));
             return out_;
+        }
+
+        /// <summary>Metrics of the current design (measured by the last step) and of the original.</summary>
+        public Metrics Metrics(out Metrics original)
+        {
+            Metrics current;
+            AeroException.Check(Native.aero_env_metrics(Handle, out current, out original));
+            return current;
         }
 
         public void Dispose() { Handle.Dispose(); }

@@ -181,6 +181,13 @@ public static class Smoke
                     float[] after = env.Heights();
                     for (int k = 0; k < after.Length; k++) { sumBefore += before[k]; sumAfter += after[k]; }
                     Check(steps == 3 && sumAfter > sumBefore, "episode of 3 steps raised the design");
+                    if (Has("aero_env_metrics"))
+                    {
+                        Metrics original;
+                        Metrics current = env.Metrics(out original);
+                        Check(current.drag_force > 0 && original.drag_force > 0
+                              && current.drag_force != original.drag_force, "env metrics follow the design");
+                    }
                     Check(StatusOf(() => env.Step(new float[1])) != AeroStatus.Ok, "wrong action length rejected");
                 }
             }

@@ -1,13 +1,15 @@
 """aero: optimise vehicle shapes in a particle wind tunnel — Python bindings over `libaero`.
 
     import aero
+    print(aero.evaluate("f1", nx=64, particles=4096).drag_force)
     with aero.Model.preset("f1", nx=64) as car, aero.Tunnel(car, particles=4096) as tunnel:
         print(tunnel.run().drag_force)
 
 The library is found through `AERO_LIBRARY`, next to this package, or in the source tree's
-`target/release`. Every failure raises a subclass of `aero.AeroError` carrying the library's
+`target/release` (a wheel carries it inside the package). Every failure raises a subclass of `aero.AeroError` carrying the library's
 message. `aero.gym.DesignEnv` (needs gymnasium) wraps the design environment as a
-`gymnasium.Env`.
+`gymnasium.Env`, registered as `gymnasium.make("aero/Design-v0", car=..., objective=...)`.
+`python -m aero` runs the aero CLI.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ __all__ = [
     "UninitializedError",
     "UnsupportedError",
     "env_def",
+    "evaluate",
     "last_error",
     "library_path",
     "ort_init",
@@ -69,7 +72,7 @@ PRESETS = ("f1", "duesen-bayern", "corvette-c8")
 
 def version() -> str:
     """Version of the loaded library, "MAJOR.MINOR.PATCH"."""
-    return _lib.raw("aero_version_string")().decode()
+    return str(_lib.raw("aero_version_string")().decode())
 
 
 def version_number() -> int:
@@ -84,3 +87,16 @@ def library_path() -> str:
 
 last_error = _lib.last_error
 status_string = _lib.status_string
+
+
+def evaluate(car: str | Model = "f1", nx: int = 64, **fields: object) -> Metrics:
+    """Measures a car once in a fresh tunnel and returns the metrics.
+
+    `car` is a preset name (built with `nx` columns along x) or an `aero.Model`; `fields` are
+    `AeroTunnelDef` fields (`particles=`, `speed_mph=`, `seed=`, ...).
+    """
+    if isinstance(car, Model):
+        with Tunnel(car, **fields) as tunnel:
+            return tunnel.run()
+    with Model.preset(car, nx) as model, Tunnel(model, **fields) as tunnel:
+        return tunnel.run()

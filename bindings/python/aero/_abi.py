@@ -173,6 +173,7 @@ FUNCTIONS = {
     "aero_env_reset": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_uint64, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('e', 'seed', 'obs', 'obs_len')),
     "aero_env_step": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_uint32)), ('e', 'action', 'action_len', 'obs', 'obs_len', 'reward', 'done')),
     "aero_env_heights": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('e', 'out', 'len')),
+    "aero_env_metrics": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroMetrics), ctypes.POINTER(AeroMetrics)), ('e', 'current', 'original')),
     "aero_env_free": (None, (ctypes.c_void_p,), ('e',)),
     "aero_trainer_def_default": (AeroTrainerDef, (), ()),
     "aero_trainer_def_preset": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_uint64, ctypes.POINTER(AeroTrainerDef)), ('name', 'steps', 'out')),

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import ctypes
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from .errors import InvalidArgumentError
 
@@ -12,7 +14,9 @@ FLOAT_P = ctypes.POINTER(ctypes.c_float)
 UINT32_P = ctypes.POINTER(ctypes.c_uint32)
 
 
-def as_float32(values, name: str, shape: tuple[int, ...] | None = None) -> np.ndarray:
+def as_float32(
+    values: npt.ArrayLike, name: str, shape: tuple[int, ...] | None = None
+) -> npt.NDArray[np.float32]:
     """`values` as a C-contiguous float32 array (no copy when it already is one).
 
     Integer, boolean and floating arrays are converted; other dtypes (complex, strings,
@@ -31,7 +35,7 @@ def as_float32(values, name: str, shape: tuple[int, ...] | None = None) -> np.nd
     return arr
 
 
-def as_uint32(values, name: str, columns: int) -> np.ndarray:
+def as_uint32(values: npt.ArrayLike, name: str, columns: int) -> npt.NDArray[np.uint32]:
     """`values` as a C-contiguous uint32 array of shape (n, columns)."""
     arr = np.asarray(values)
     if arr.dtype.kind not in "iu":
@@ -48,17 +52,17 @@ def as_uint32(values, name: str, columns: int) -> np.ndarray:
     return arr
 
 
-def fptr(arr: np.ndarray):
+def fptr(arr: npt.NDArray[np.float32]) -> "ctypes._Pointer[ctypes.c_float]":
     """`float *` to a float32 array's data."""
     return arr.ctypes.data_as(FLOAT_P)
 
 
-def uptr(arr: np.ndarray):
+def uptr(arr: npt.NDArray[np.uint32]) -> "ctypes._Pointer[ctypes.c_uint32]":
     """`uint32_t *` to a uint32 array's data."""
     return arr.ctypes.data_as(UINT32_P)
 
 
-def check_uint(value, name: str, bits: int = 32) -> int:
+def check_uint(value: Any, name: str, bits: int = 32) -> int:
     """`value` as a Python int within the unsigned `bits`-bit range, else a clear error."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import ctypes
 import math
+from types import ModuleType
+from typing import Any
 
 from .errors import InvalidArgumentError
 
@@ -32,12 +34,12 @@ _RANGES = {
 }
 
 
-def public_fields(struct_type) -> list[str]:
+def public_fields(struct_type: type[ctypes.Structure]) -> list[str]:
     """Field names a caller may set (the validity cookie is the library's)."""
     return [name for name, *_ in struct_type._fields_ if name not in _HIDDEN]
 
 
-def _enum_value(abi, field: str, value) -> int:
+def _enum_value(abi: ModuleType, field: str, value: Any) -> Any:
     prefix = ENUM_PREFIX[field]
     if isinstance(value, str):
         key = prefix + value.upper().replace("+", "_").replace("-", "_")
@@ -52,7 +54,7 @@ def _enum_value(abi, field: str, value) -> int:
     return value
 
 
-def apply(struct, fields: dict, abi) -> None:
+def apply(struct: ctypes.Structure, fields: dict[str, Any], abi: ModuleType) -> None:
     """Sets `fields` on a ctypes def struct; unknown names and out-of-range values raise."""
     types = {name: ctype for name, ctype, *_ in struct._fields_}
     for name, value in fields.items():
@@ -87,9 +89,9 @@ def apply(struct, fields: dict, abi) -> None:
         setattr(struct, name, value)
 
 
-def as_dict(struct) -> dict:
+def as_dict(struct: ctypes.Structure) -> dict[str, Any]:
     """The public fields of a def struct as a plain dict (nested structs as dicts)."""
-    out = {}
+    out: dict[str, Any] = {}
     for name in public_fields(type(struct)):
         v = getattr(struct, name)
         out[name] = as_dict(v) if isinstance(v, ctypes.Structure) else v

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import ctypes
+from typing import TypeVar
 
 from . import _lib
 from .errors import ClosedError
+
+
+_H = TypeVar("_H", bound="Handle")
 
 
 class Handle:
@@ -34,6 +38,7 @@ class Handle:
         p = self.__dict__.get("_ptr")
         if p is None:
             raise ClosedError(f"{type(self).__name__} is closed")
+        assert isinstance(p, ctypes.c_void_p)
         return p
 
     @property
@@ -47,14 +52,14 @@ class Handle:
         if p is not None:
             _lib.raw(self._free_fn)(p)
 
-    def __enter__(self):
+    def __enter__(self: _H) -> _H:
         self.ptr  # noqa: B018 — entering a closed handle is an error
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def __del__(self):
+    def __del__(self) -> None:
         try:
             self.close()
         except Exception:  # noqa: BLE001 — interpreter shutdown: the library may be gone

@@ -48,7 +48,8 @@ class Param:
 
     ctype: str
     name: str
-    array: int | None = None
+    #: Array length: a number, or the name of the constant that holds it.
+    array: int | str | None = None
 
 
 @dataclasses.dataclass
@@ -80,7 +81,7 @@ def _strip_comments(text: str) -> str:
 def _split_decl(decl: str) -> Param:
     """`const float *heights` → Param('const float *', 'heights'); handles `x[3]`."""
     decl = " ".join(decl.replace("*", " * ").split())
-    array = None
+    array: str | None = None
     m = re.match(r"^(.*\S)\s*\[\s*(\w+)\s*\]$", decl)
     if m:
         decl, array = m.group(1), m.group(2)
@@ -101,8 +102,8 @@ def _params(text: str) -> list[Param]:
 def parse(text: str) -> Header:
     """Parses cbindgen output. Unknown constructs raise ValueError naming them."""
     defines: dict[str, str] = {}
-    for m in re.finditer(r"^\s*#\s*define\s+(AERO_\w+)[ \t]+(.+?)\s*$", text, flags=re.M):
-        defines[m.group(1)] = _strip_comments(m.group(2)).strip()
+    for define in re.finditer(r"^\s*#\s*define\s+(AERO_\w+)[ \t]+(.+?)\s*$", text, flags=re.M):
+        defines[define.group(1)] = _strip_comments(define.group(2)).strip()
     body = _strip_comments(text)
     body = re.sub(r"^\s*#[^\n]*$", " ", body, flags=re.M)  # other preprocessor lines
     body = re.sub(r'extern\s+"C"\s*\{', " ", body)
@@ -128,15 +129,17 @@ def parse(text: str) -> Header:
         stmt = stmt.lstrip("}").strip()
         if not stmt:
             continue
-        m = re.match(r"^typedef (?:struct|enum) (\w+)? ?\{(.*)\} (\w+)$", stmt)
-        if m:
-            name = m.group(3)
-            fields = [_split_decl(f) for f in m.group(2).split(";") if f.strip()]
+        typedef = re.match(r"^typedef (?:struct|enum) (\w+)? ?\{(.*)\} (\w+)$", stmt)
+        if typedef:
+            name = typedef.group(3)
+            fields = [_split_decl(f) for f in typedef.group(2).split(";") if f.strip()]
             structs[name] = fields
             continue
-        m = re.match(r"^(?:typedef )?struct (\w+) \{(.*)\}$", stmt)
-        if m:
-            structs[m.group(1)] = [_split_decl(f) for f in m.group(2).split(";") if f.strip()]
+        plain = re.match(r"^(?:typedef )?struct (\w+) \{(.*)\}$", stmt)
+        if plain:
+            structs[plain.group(1)] = [
+                _split_decl(f) for f in plain.group(2).split(";") if f.strip()
+            ]
             continue
         m = re.match(r"^typedef struct (\w+) (\w+)$", stmt)
         if m:

@@ -11,6 +11,7 @@ import ctypes
 import os
 import sys
 import threading
+from typing import Any
 
 from . import _abi
 from .errors import AeroError, UnsupportedError, for_status
@@ -55,7 +56,7 @@ class _Library:
             fn.restype = restype
             fn.argtypes = argtypes
 
-    def fn(self, name: str):
+    def fn(self, name: str) -> Any:
         if name not in _abi.FUNCTIONS:
             raise UnsupportedError(f"{name} is not declared in aero.h")
         if name in self.missing:
@@ -106,18 +107,18 @@ def check(status: int) -> None:
         raise for_status(status, message)
 
 
-def _unwrap(arg):
+def _unwrap(arg: Any) -> Any:
     # Handles become their raw pointer here (not inside ctypes), so that a closed handle
     # raises ClosedError itself rather than a ctypes.ArgumentError around it.
     return arg.ptr if hasattr(arg, "_free_fn") else arg
 
 
-def call(name: str, *args) -> None:
+def call(name: str, *args: Any) -> None:
     """Calls a status-returning function and raises on failure."""
     fn = library().fn(name)
     check(fn(*[_unwrap(a) for a in args]))
 
 
-def raw(name: str):
+def raw(name: str) -> Any:
     """The bound foreign function `name` (for functions that return a value, not a status)."""
     return library().fn(name)

@@ -1,15 +1,19 @@
-"""`Env`: the car-design environment (DESIGN.md §6) over `aero_env_*`. One thread at a time."""
+"""`Env`: the car-design environment over `aero_env_*`. One thread at a time."""
 
 from __future__ import annotations
 
 import ctypes
 
+from typing import Any, Union
+
 import numpy as np
+import numpy.typing as npt
 
 from . import _abi, _defs, _lib
 from ._arrays import as_float32, check_uint, fptr
 from ._handle import Handle, new_handle_slot
 from .errors import InvalidArgumentError
+from .metrics import Metrics
 from .model import Model
 
 # The end-of-episode flags aero_env_step writes after the reward, as the header names them
@@ -20,12 +24,15 @@ _STEP_FLAGS = tuple(
 ) or ("done",)
 
 
-#: The paper's objectives as weights (w_ke, w_df, w_vcc) of DESIGN.md §6's potential; the
+#: An objective: "ke", "ke+df", "ke+df+vcc", or a dict of weights (`w_ke`, `w_df`, ...).
+Objective = Union[str, dict[str, float]]
+
+#: The paper's objectives as weights (w_ke, w_df, w_vcc) of the design potential; the
 #: height-sum weight keeps the library's default.
 OBJECTIVES = {"ke": (1.0, 0.0, 0.0), "ke+df": (1.0, 1.0, 0.0), "ke+df+vcc": (1.0, 1.0, 1.0)}
 
 
-def _objective_fields(struct, objective) -> dict:
+def _objective_fields(struct: ctypes.Structure, objective: Objective) -> dict[str, Any]:
     names = {name for name, *_ in type(struct)._fields_}
     if isinstance(objective, dict):
         return dict(objective)
@@ -39,13 +46,15 @@ def _objective_fields(struct, objective) -> dict:
     return dict(zip(("w_ke", "w_df", "w_vcc"), OBJECTIVES[key]))
 
 
-def env_def(objective=None, tunnel: dict | None = None, **fields):
+def env_def(
+    objective: Objective | None = None, tunnel: dict[str, Any] | None = None, **fields: Any
+) -> "_abi.AeroEnvDef":
     """`aero_env_def_default()` with `fields` set (names of `AeroEnvDef`).
 
     `objective` takes "ke", "ke+df" or "ke+df+vcc" (or a dict of weights); `tunnel` is a dict
     of `AeroTunnelDef` fields for the evaluations inside the env.
     """
-    d = _lib.raw("aero_env_def_default")()
+    d: _abi.AeroEnvDef = _lib.raw("aero_env_def_default")()
     if objective is not None:
         fields = {**_objective_fields(d, objective), **fields}
     if tunnel is not None:
@@ -60,7 +69,13 @@ class Env(Handle):
 
     _free_fn = "aero_env_free"
 
-    def __init__(self, model: Model, objective: str | None = None, tunnel: dict | None = None, **fields):
+    def __init__(
+        self,
+        model: Model,
+        objective: Objective | None = None,
+        tunnel: dict[str, Any] | None = None,
+        **fields: Any,
+    ):
         if not isinstance(model, Model):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         d = env_def(objective, tunnel, **fields)
@@ -76,13 +91,13 @@ class Env(Handle):
         self._shape = model.shape
         self._metrics = _abi.AeroMetrics()
 
-    def reset(self, seed: int = 0) -> np.ndarray:
+    def reset(self, seed: int = 0) -> npt.NDArray[np.float32]:
         """Back to the original design; returns the first observation (float32)."""
         obs = np.empty(self.observation_size, dtype=np.float32)
         _lib.call("aero_env_reset", self, check_uint(seed, "seed", 64), fptr(obs), obs.size)
         return obs
 
-    def step(self, action):
+    def step(self, action: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], float, bool, bool]:
         """Applies one action in [-1, 1]^K; returns `(obs, reward, terminated, truncated)`."""
         a = as_float32(action, "action", (self.action_size,))
         obs = np.empty(self.observation_size, dtype=np.float32)
@@ -104,8 +119,15 @@ class Env(Handle):
         truncated = ended.get("truncated", ended.get("done", False))
         return obs, float(reward.value), terminated, truncated
 
-    def heights(self) -> np.ndarray:
+    def heights(self) -> npt.NDArray[np.float32]:
         """The current design's column heights, m, float32 `[ny][nx]`."""
         out = np.empty(self._shape, dtype=np.float32)
         _lib.call("aero_env_heights", self, fptr(out), out.size)
         return out
+
+    def metrics(self) -> tuple[Metrics, Metrics]:
+        """`(current, original)`: the metrics of the current design (measured by the last
+        step; the original's after a reset) and of the original design."""
+        current, original = _abi.AeroMetrics(), _abi.AeroMetrics()
+        _lib.call("aero_env_metrics", self, ctypes.byref(current), ctypes.byref(original))
+        return Metrics(current), Metrics(original)

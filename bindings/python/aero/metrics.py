@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from . import _abi
 
 #: Field names of `AeroMetrics`, in header order.
@@ -9,7 +11,7 @@ FIELDS = tuple(name for name, *_ in _abi.AeroMetrics._fields_)
 
 
 class Metrics:
-    """One evaluation's metrics; attributes are the fields of `AeroMetrics` (DESIGN.md §5).
+    """One evaluation's metrics; attributes are the fields of `AeroMetrics`.
 
     Forces in N, energies in J, areas in m², times in s, `heightmap_sum` in voxel units,
     counts as ints.
@@ -17,18 +19,22 @@ class Metrics:
 
     __slots__ = FIELDS
 
+    if TYPE_CHECKING:
+        # The fields follow the header (FIELDS); each is a float or, for counts, an int.
+        def __getattr__(self, name: str) -> float: ...
+
     def __init__(self, raw: "_abi.AeroMetrics"):
         for name in FIELDS:
             object.__setattr__(self, name, getattr(raw, name))
 
-    def __setattr__(self, name, value):
+    def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError("Metrics is read-only")
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The metrics as a plain dict (JSON-ready)."""
         return {name: getattr(self, name) for name in FIELDS}
 
-    def __eq__(self, other) -> bool:
+    def __eq__(self, other: object) -> bool:
         return isinstance(other, Metrics) and self.as_dict() == other.as_dict()
 
     def __repr__(self) -> str:

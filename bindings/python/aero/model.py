@@ -6,9 +6,11 @@ import ctypes
 import os
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _lib
 from ._arrays import as_float32, as_uint32, check_uint, fptr, uptr
+from ._types import StrPath
 from ._handle import Handle, new_handle_slot
 from .errors import InvalidArgumentError
 
@@ -37,7 +39,7 @@ class Model(Handle):
         return cls(out)
 
     @classmethod
-    def from_heights(cls, heights, voxel_size: float) -> "Model":
+    def from_heights(cls, heights: npt.ArrayLike, voxel_size: float) -> "Model":
         """A model from a 2-D array `[ny][nx]` of column heights (m) and a column width (m)."""
         arr = as_float32(heights, "heights")
         if arr.ndim != 2:
@@ -55,7 +57,9 @@ class Model(Handle):
         return cls(out)
 
     @classmethod
-    def from_mesh(cls, vertices, triangles, nx: int = 256) -> "Model":
+    def from_mesh(
+        cls, vertices: npt.ArrayLike, triangles: npt.ArrayLike, nx: int = 256
+    ) -> "Model":
         """Voxelises a triangle mesh: `vertices` (n, 3) in metres (x forward, y left, z up),
         `triangles` (m, 3) vertex indices; `nx` columns along the car."""
         v = as_float32(vertices, "vertices")
@@ -77,7 +81,7 @@ class Model(Handle):
         return cls(out)
 
     @classmethod
-    def load(cls, path, voxel_size: float = 0.0) -> "Model":
+    def load(cls, path: StrPath, voxel_size: float = 0.0) -> "Model":
         """A model from a height-map PNG, OBJ or STL file; `voxel_size` 0 = from the file."""
         out = new_handle_slot()
         _lib.call("aero_model_load", os.fsencode(path), float(voxel_size), ctypes.byref(out))
@@ -103,7 +107,7 @@ class Model(Handle):
         """`(ny, nx)`: the shape of `heights()`."""
         return (self.ny, self.nx)
 
-    def heights(self) -> np.ndarray:
+    def heights(self) -> npt.NDArray[np.float32]:
         """Column heights, m, as a new float32 array `[ny][nx]`."""
         out = np.empty(self.shape, dtype=np.float32)
         _lib.call("aero_model_heights", self, fptr(out), out.size)

@@ -6,14 +6,16 @@ import ctypes
 import os
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _lib
 from ._arrays import as_float32, fptr
 from ._handle import Handle, new_handle_slot
+from ._types import StrPath
 from .errors import InvalidArgumentError
 
 
-def ort_init(library_path=None) -> None:
+def ort_init(library_path: StrPath | None = None) -> None:
     """Loads ONNX Runtime for `.onnx` policies from `library_path` (None: `ORT_DYLIB_PATH`).
 
     Optional: without it the first `.onnx` load uses `ORT_DYLIB_PATH`. One runtime per process.
@@ -39,13 +41,13 @@ class Policy(Handle):
         self.action_size = act.value
 
     @classmethod
-    def load(cls, path) -> "Policy":
+    def load(cls, path: StrPath) -> "Policy":
         """Loads a policy file (`.safetensors` or `.onnx`)."""
         out = new_handle_slot()
         _lib.call("aero_policy_load", os.fsencode(path), ctypes.byref(out))
         return cls(out)
 
-    def act(self, obs) -> np.ndarray:
+    def act(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
         """Deterministic action for one observation `(observation_size,)` → `(action_size,)`,
         or for a batch `(batch, observation_size)` → `(batch, action_size)`.
 
@@ -55,7 +57,7 @@ class Policy(Handle):
         o = as_float32(obs, "obs")
         if o.ndim == 1:
             o = as_float32(o, "obs", (self.observation_size,))
-            shape = (self.action_size,)
+            shape: tuple[int, ...] = (self.action_size,)
         elif o.ndim == 2 and o.shape[1] == self.observation_size and o.shape[0] > 0:
             shape = (o.shape[0], self.action_size)
         else:
@@ -72,12 +74,12 @@ class Policy(Handle):
         """Clears the recurrent memory (no-op for a feed-forward policy)."""
         _lib.call("aero_policy_reset", self)
 
-    def save(self, path) -> None:
+    def save(self, path: StrPath) -> None:
         """Writes the policy as `.safetensors`."""
         _lib.call("aero_policy_save", self, os.fsencode(path))
 
-    def export_onnx(self, path) -> None:
-        """Writes the policy as ONNX with the Unity ML-Agents interface (DESIGN.md §8)."""
+    def export_onnx(self, path: StrPath) -> None:
+        """Writes the policy as ONNX with the Unity ML-Agents interface."""
         _lib.call("aero_policy_export_onnx", self, os.fsencode(path))
 
     def __repr__(self) -> str:

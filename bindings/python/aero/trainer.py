@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import ctypes
 import os
+from typing import Any, Callable
 
 import numpy as np
+import numpy.typing as npt
 
 from . import _abi, _defs, _lib
 from ._arrays import check_uint, fptr
 from ._handle import Handle, new_handle_slot
+from ._types import StrPath
 from .env import env_def
 from .errors import CancelledError
 from .metrics import Metrics
@@ -26,7 +29,7 @@ class Progress:
 
     __slots__ = ("step", "mean_reward", "metrics")
 
-    def __init__(self, step, mean_reward, metrics):
+    def __init__(self, step: int, mean_reward: float, metrics: Metrics | None):
         self.step = int(step)
         self.mean_reward = float(mean_reward)
         self.metrics = metrics
@@ -46,8 +49,15 @@ class Trainer(Handle):
 
     _free_fn = "aero_trainer_free"
 
-    def __init__(self, model: Model, objective: str | None = None, tunnel: dict | None = None,
-                 env: dict | None = None, preset: str | None = None, **fields):
+    def __init__(
+        self,
+        model: Model,
+        objective: str | dict[str, float] | None = None,
+        tunnel: dict[str, Any] | None = None,
+        env: dict[str, Any] | None = None,
+        preset: str | None = None,
+        **fields: Any,
+    ):
         if not isinstance(model, Model):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         e = env_def(objective, tunnel, **(env or {}))
@@ -66,7 +76,7 @@ class Trainer(Handle):
         self.model = model
         self.definition = _defs.as_dict(d)
 
-    def train(self, steps: int, progress=None) -> None:
+    def train(self, steps: int, progress: Callable[[Progress], object] | None = None) -> None:
         """Trains until `steps` more environment steps are done.
 
         `progress(p: Progress)` is called after every PPO update (on the calling thread); it
@@ -74,10 +84,10 @@ class Trainer(Handle):
         `progress` stops training and is re-raised here.
         """
         steps = check_uint(steps, "steps", 64)
-        failure = []
-        stopped = []
+        failure: list[BaseException] = []
+        stopped: list[bool] = []
 
-        def on_progress(step, mean_reward, metrics_ptr, _user):
+        def on_progress(step: int, mean_reward: float, metrics_ptr: Any, _user: object) -> int:
             if progress is None:
                 return 0
             try:
@@ -105,16 +115,16 @@ class Trainer(Handle):
         _lib.call("aero_trainer_policy", self, ctypes.byref(out))
         return Policy(out)
 
-    def best_heights(self) -> np.ndarray:
+    def best_heights(self) -> npt.NDArray[np.float32]:
         """The best design seen so far (by the training objective), m, float32 `[ny][nx]`."""
         out = np.empty(self.model.shape, dtype=np.float32)
         _lib.call("aero_trainer_best_heights", self, fptr(out), out.size)
         return out
 
-    def save_checkpoint(self, path) -> None:
+    def save_checkpoint(self, path: StrPath) -> None:
         """Writes a resumable checkpoint (atomically)."""
         _lib.call("aero_trainer_save_checkpoint", self, os.fsencode(path))
 
-    def load_checkpoint(self, path) -> None:
+    def load_checkpoint(self, path: StrPath) -> None:
         """Restores a checkpoint written by `save_checkpoint`."""
         _lib.call("aero_trainer_load_checkpoint", self, os.fsencode(path))

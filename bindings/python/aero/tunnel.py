@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import ctypes
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 
 from . import _abi, _defs, _lib
 from ._arrays import as_float32, check_uint, fptr
@@ -13,12 +16,12 @@ from .metrics import Metrics
 from .model import Model
 
 
-def tunnel_def(**fields) -> "_abi.AeroTunnelDef":
+def tunnel_def(**fields: Any) -> "_abi.AeroTunnelDef":
     """`aero_tunnel_def_default()` with `fields` set (names of `AeroTunnelDef`).
 
     `surface` takes "voxel"/"smooth", `solver` "free"/"collisional" (or the integer codes).
     """
-    d = _lib.raw("aero_tunnel_def_default")()
+    d: _abi.AeroTunnelDef = _lib.raw("aero_tunnel_def_default")()
     _defs.apply(d, fields, _abi)
     return d
 
@@ -32,7 +35,7 @@ class Tunnel(Handle):
 
     _free_fn = "aero_tunnel_free"
 
-    def __init__(self, model: Model, **fields):
+    def __init__(self, model: Model, **fields: Any):
         if not isinstance(model, Model):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         d = tunnel_def(**fields)
@@ -78,7 +81,7 @@ class Tunnel(Handle):
         _lib.call("aero_tunnel_heatmap", self, fptr(out), out.size)
         return out
 
-    def set_heights(self, heights) -> None:
+    def set_heights(self, heights: npt.ArrayLike) -> None:
         """Replaces the column heights (m, `[ny][nx]`) for the next evaluation. The domain keeps
         its size while the car fits under it, and grows for a taller car."""
         arr = as_float32(heights, "heights", self._shape)

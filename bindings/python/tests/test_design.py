@@ -33,6 +33,46 @@ def test_env_episode(f1):
         aero.Env(f1, max_step=-1.0)
 
 
+@requires(*ENV_FUNCTIONS, "aero_env_metrics")
+def test_env_metrics_follow_the_design(f1):
+    with aero.Env(f1, objective="ke+df+vcc", tunnel=SMALL) as env:
+        env.reset(5)
+        current, original = env.metrics()
+        assert current == original and original.drag_force > 0
+        env.step(np.ones(env.action_size))
+        current, after = env.metrics()
+        assert after == original
+        assert current.drag_force != original.drag_force  # the car grew
+
+
+@requires(*ENV_FUNCTIONS, "aero_env_metrics")
+def test_gymnasium_id_and_info_metrics():
+    import gymnasium
+
+    import aero.gym
+
+    spec = gymnasium.spec("aero/Design-v0")
+    assert spec.kwargs == {"car": "f1", "nx": 32, "objective": "ke+df+vcc"}
+    env = gymnasium.make("aero/Design-v0", car="corvette-c8", nx=24, objective="ke+df",
+                         tunnel=SMALL, time_horizon=2)
+    assert isinstance(env.unwrapped, aero.gym.DesignEnv)
+    _, info = env.reset(seed=3)
+    assert info["drag_force"] == info["original"]["drag_force"] > 0
+    _, _, _, _, info = env.step(np.ones(env.action_space.shape, dtype=np.float32))
+    assert set(aero.Metrics.__slots__) <= set(info)
+    assert info["drag_force"] != info["original"]["drag_force"]
+    env.close()
+    aero.gym.register_envs()  # again: a no-op
+
+
+def test_evaluate_shortcut(f1):
+    m = aero.evaluate("f1", nx=32, **SMALL)
+    assert isinstance(m, aero.Metrics) and m.drag_force > 0
+    assert aero.evaluate(f1, **SMALL) == aero.evaluate(f1, **SMALL)  # same seed, same result
+    with pytest.raises(TypeError):
+        aero.evaluate("f1", nx=32, no_such_field=1)
+
+
 @requires(*ENV_FUNCTIONS)
 def test_gymnasium_env_checker(f1):
     from gymnasium.utils.env_checker import check_env
