@@ -135,3 +135,12 @@ wheel-files:
 	cp $(BINSRC)/aero $(WHEEL_WORK)/src/aero/bin/
 	$(PY) -m build --wheel --outdir $(WHEEL_WORK)/linux $(WHEEL_WORK)/src
 	PATH=$(abspath $(dir $(PY))):$$PATH $(PY) -m auditwheel repair --wheel-dir $(WHEEL_OUT) $(WHEEL_WORK)/linux/aero-*.whl
+
+# Windows, cross-built with mingw-w64 (rustup target add x86_64-pc-windows-gnu): aero.dll, its
+# import library libaero.dll.a, libaero.a and aero.exe in target/x86_64-pc-windows-gnu/release.
+# tests/windows_wine.rs runs the C examples built against it under Wine.
+WINDOWS_TARGET := x86_64-pc-windows-gnu
+WINDOWS_DIR    := target/$(WINDOWS_TARGET)/release
+.PHONY: windows
+windows:
+	$(CARGO) build --release --lib --bin aero --target $(WINDOWS_TARGET)
