@@ -117,24 +117,51 @@ $(VENV)/.stamp-dist: $(VENV)/.stamp tests/requirements-dist.txt
 	$(PY) -m pip install --quiet -r tests/requirements-dist.txt
 	touch $@
 
-# Python wheel with libaero.so and the aero CLI inside the package, made manylinux by
+# Python wheel with libaero.so and the aero CLI (aero/aero) inside the package, made manylinux by
 # auditwheel: dist/aero-VERSION-py3-none-manylinux_*.whl. `wheel-files` packs LIBSRC's
 # libraries (and BINSRC's CLI) without building; WHEEL_OUT is where the wheel goes.
 BINSRC     ?= target/release
 WHEEL_OUT  ?= dist
 WHEEL_WORK ?= target/wheel
-.PHONY: wheel wheel-files
+.PHONY: wheel wheel-files wheel-windows wheel-windows-files
 wheel: build venv-dist
 	$(MAKE) --no-print-directory wheel-files
 wheel-files:
-	rm -rf $(WHEEL_WORK) && mkdir -p $(WHEEL_WORK)/src/aero/bin $(WHEEL_OUT)
-	cp bindings/python/pyproject.toml bindings/python/setup.py bindings/python/README.md \
-	   LICENSE $(WHEEL_WORK)/src/
-	cp bindings/python/aero/*.py bindings/python/aero/py.typed $(WHEEL_WORK)/src/aero/
-	cp $(LIBSRC)/libaero.so $(WHEEL_WORK)/src/aero/
-	cp $(BINSRC)/aero $(WHEEL_WORK)/src/aero/bin/
+	$(call stage-python,$(WHEEL_WORK)/src,$(LIBSRC)/libaero.so,$(BINSRC)/aero)
 	$(PY) -m build --wheel --outdir $(WHEEL_WORK)/linux $(WHEEL_WORK)/src
 	PATH=$(abspath $(dir $(PY))):$$PATH $(PY) -m auditwheel repair --wheel-dir $(WHEEL_OUT) $(WHEEL_WORK)/linux/aero-*.whl
+
+# The same package for Windows with aero.dll and aero.exe: aero-VERSION-py3-none-win_amd64.whl.
+wheel-windows: windows venv-dist
+	$(MAKE) --no-print-directory wheel-windows-files
+wheel-windows-files:
+	$(call stage-python,$(WHEEL_WORK)/src-windows,$(WINDOWS_DIR)/aero.dll,$(WINDOWS_DIR)/aero.exe)
+	# The mingw build keeps its symbol tables (about 3 MB of aero.dll's 12 MB).
+	x86_64-w64-mingw32-strip --strip-unneeded $(WHEEL_WORK)/src-windows/aero/aero.dll \
+	    $(WHEEL_WORK)/src-windows/aero/aero.exe
+	$(PY) -m build --wheel --outdir $(WHEEL_OUT) -C--build-option=--plat-name=win_amd64 \
+	    $(WHEEL_WORK)/src-windows
+
+# $(call stage-python,DIR,LIBRARY,CLI): the Python package in DIR, LIBRARY and CLI inside it.
+define stage-python
+rm -rf $(1) && mkdir -p $(1)/aero $(WHEEL_OUT)
+cp bindings/python/pyproject.toml bindings/python/setup.py bindings/python/README.md \
+   LICENSE $(1)/
+cp bindings/python/aero/*.py bindings/python/aero/py.typed $(1)/aero/
+cp $(2) $(1)/aero/
+cp $(3) $(1)/aero/
+endef
+
+# Blender extension zips, one per platform (aero_tunnel-VERSION-{linux,windows}_x64.zip), built
+# by Blender's own `extension build --split-platforms` from the Blender venv, with the wheels in
+# BLENDER_WHEELS (default: the ones in dist/) inside.
+BLENDER_PY     := $(BLENDER_VENV)/bin/python
+BLENDER_WHEELS ?= $(wildcard dist/aero-$(AERO_VERSION)-*.whl)
+BLENDER_OUT    ?= dist
+.PHONY: blender-extension
+blender-extension: venv-blender
+	$(BLENDER_PY) scripts/build_blender_extension.py --out $(BLENDER_OUT) \
+	    --work target/blender $(BLENDER_WHEELS)
 
 # Windows, cross-built with mingw-w64 (rustup target add x86_64-pc-windows-gnu): aero.dll, its
 # import library libaero.dll.a, libaero.a and aero.exe in target/x86_64-pc-windows-gnu/release.

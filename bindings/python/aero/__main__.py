@@ -1,5 +1,6 @@
-"""`python -m aero ARGS` (and the `aero` console script): runs the aero CLI shipped with the
-package, `aero/bin/aero`, or the source tree's `target/release/aero`, with ARGS."""
+"""`python -m aero ARGS` (and the `aero` console script): runs the aero CLI shipped inside the
+package (`aero/aero`, `aero/aero.exe` on Windows), or the source tree's `target/release/aero`,
+with ARGS."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ def cli_path() -> str:
     exe = "aero.exe" if sys.platform == "win32" else "aero"
     here = os.path.dirname(os.path.abspath(__file__))
     tried = [
-        os.path.join(here, "bin", exe),
+        os.path.join(here, exe),
         os.path.normpath(os.path.join(here, "..", "..", "..", "target", "release", exe)),
     ]
     for path in tried:

@@ -1,4 +1,4 @@
-"""`python -m aero` runs the aero CLI (the wheel ships it in `aero/bin`; a source tree uses
+"""`python -m aero` runs the aero CLI (the wheel ships it inside the package; a source tree uses
 `target/release/aero`)."""
 
 import os
