@@ -1,11 +1,16 @@
 """Headless test of the Blender add-on in real Blender (`bpy` module).
 
-    python run_tests.py --scratch DIR --car-obj CAR.obj
+    python run_tests.py --scratch DIR --car-obj CAR.obj [--zip EXTENSION.zip]
 
 Installs the extension from a zip into a scratch user profile (BLENDER_USER_RESOURCES must point
 into DIR before bpy is imported), enables it, builds a cube and a car imported from a preset's
 OBJ, runs every operator and checks the objects, metrics and files they produce. Prints one line
 per check and a closing "N passed, N failed" line; exit code 1 on any failure.
+
+Without --zip the add-on is zipped from the source tree and imports `aero` from
+bindings/python (with AERO_LIBRARY). With --zip it installs that zip — the one
+`make blender-extension` builds and users get — and everything, the aero package and libaero
+included, must come from it: Voxelise and Run Tunnel are run.
 """
 
 import argparse
@@ -20,11 +25,15 @@ ADDON_DIR = os.path.join(os.path.dirname(HERE), "aero_tunnel")
 PYTHON_BINDINGS = os.path.join(os.path.dirname(os.path.dirname(HERE)), "python")
 
 RESULTS = {"passed": 0, "failed": 0}
+ARGS = None
 HEADER_FUNCTIONS = set(filter(None, os.environ.get("AERO_HEADER_FUNCTIONS", "").split(",")))
 
 
 def has(*functions):
-    """True when the header has every function; else prints a skip line (they arrive later)."""
+    """True when the header has every function; else prints a skip line (they arrive later).
+    A built extension (--zip) carries the whole library: every function is there."""
+    if ARGS is not None and ARGS.zip:
+        return True
     absent = [f for f in functions if f not in HEADER_FUNCTIONS]
     if absent:
         print(f"skip (not in aero.h yet: {', '.join(absent)})", flush=True)
@@ -93,7 +102,8 @@ def mesh_has_heat(obj):
 
 
 def run(args):
-    sys.path.insert(0, PYTHON_BINDINGS)  # the add-on imports `aero` from sys.path when not vendored
+    if not args.zip:
+        sys.path.insert(0, PYTHON_BINDINGS)  # the add-on imports `aero` from sys.path when not vendored
     import bpy  # first: it puts Blender's own modules (addon_utils) on sys.path
     import addon_utils
     import numpy as np
@@ -107,11 +117,19 @@ def run(args):
 
     # ---- install and enable the extension ----
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    archive = zip_addon(os.path.join(scratch, "aero_tunnel.zip"))
+    archive = args.zip or zip_addon(os.path.join(scratch, "aero_tunnel.zip"))
     bpy.ops.extensions.package_install_files(filepath=archive, repo="user_default", enable_on_install=True)
     module = "bl_ext.user_default.aero_tunnel"
     loaded, enabled = addon_utils.check(module)
     check(loaded and enabled, f"extension {module} installed and enabled")
+    if args.zip:
+        import aero
+
+        inside = os.path.realpath(scratch)
+        check(os.path.realpath(aero.__file__).startswith(inside),
+              f"aero comes from the extension's wheel ({aero.__file__})")
+        check(os.path.realpath(aero.library_path()).startswith(inside),
+              f"libaero comes from the extension's wheel ({aero.library_path()})")
     addon = sys.modules[module]
     ops = sys.modules[module + ".operators"]
     check(hasattr(bpy.types, "AERO_PT_panel"), "sidebar panel registered")
@@ -125,7 +143,8 @@ def run(args):
 
     if has("aero_model_from_mesh"):
         voxelise_and_run(bpy, np, ops, settings, args)
-    if has("aero_model_from_mesh", "aero_trainer_new", "aero_trainer_train", "aero_policy_export_onnx"):
+    if not args.zip and has("aero_model_from_mesh", "aero_trainer_new", "aero_trainer_train",
+                            "aero_policy_export_onnx"):
         optimise_and_export(bpy, np, ops, settings, args)
 
     # ---- disable ----
@@ -256,7 +275,10 @@ def main():
     parser.add_argument("--car-obj", required=True)
     parser.add_argument("--train-steps", type=int, default=96)
     parser.add_argument("--timeout", type=float, default=240.0)
+    parser.add_argument("--zip", help="install this built extension instead of the source tree")
     args = parser.parse_args()
+    global ARGS
+    ARGS = args
     try:
         run(args)
     except Exception:  # a crash in the middle is a failure with its traceback
