@@ -171,3 +171,27 @@ WINDOWS_DIR    := target/$(WINDOWS_TARGET)/release
 .PHONY: windows
 windows:
 	$(CARGO) build --release --lib --bin aero --target $(WINDOWS_TARGET)
+
+# Unity package (UPM) as a folder and a tarball: dist/com.aero.bindings/ and
+# dist/com.aero.bindings-VERSION.tgz (npm layout, top folder `package/`). It adds to
+# bindings/csharp LICENSE.md, CHANGELOG.md and Plugins/x86_64/{libaero.so,aero.dll}, whose
+# committed .meta files (importer settings per platform) come from bindings/csharp/Dist~.
+UNITY_PACKAGE     := com.aero.bindings
+UNITY_OUT         ?= dist
+UNITY_LINUX_LIB   ?= $(LIBSRC)/libaero.so
+UNITY_WINDOWS_LIB ?= $(WINDOWS_DIR)/aero.dll
+unity_dir = $(UNITY_OUT)/$(UNITY_PACKAGE)
+.PHONY: unity unity-files
+unity: build windows
+	$(MAKE) --no-print-directory unity-files
+unity-files:
+	rm -rf $(unity_dir) && mkdir -p $(unity_dir)
+	tar -C bindings/csharp --exclude='./Tests~' --exclude='./Dist~' -cf - . | tar -C $(unity_dir) -xf -
+	cp -r bindings/csharp/Dist~/. $(unity_dir)/
+	cp LICENSE $(unity_dir)/LICENSE.md
+	cp CHANGELOG.md $(unity_dir)/CHANGELOG.md
+	cp $(UNITY_LINUX_LIB) $(unity_dir)/Plugins/x86_64/libaero.so
+	cp $(UNITY_WINDOWS_LIB) $(unity_dir)/Plugins/x86_64/aero.dll
+	x86_64-w64-mingw32-strip --strip-unneeded $(unity_dir)/Plugins/x86_64/aero.dll
+	tar -C $(unity_dir) --sort=name --owner=0 --group=0 --numeric-owner --mtime=@0 \
+	    --transform 's,^\.,package,' -czf $(UNITY_OUT)/$(UNITY_PACKAGE)-$(AERO_VERSION).tgz .

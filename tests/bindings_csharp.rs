@@ -170,3 +170,154 @@ fn csharp_smoke_program_runs_under_mono() {
         );
     }
 }
+
+/// The C# files of a folder of the package (recursively), sorted.
+fn cs_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            out.extend(cs_files(&path));
+        } else if path.extension().is_some_and(|e| e == "cs") {
+            out.push(path);
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The Unity samples compile against stand-in UnityEngine and ML-Agents types (with and
+/// without the ML-Agents define), and the DesignAgent sample plays an episode under Mono.
+#[test]
+fn unity_samples_compile_against_stubs_and_the_agent_runs() {
+    if !support::tool_runs("mcs", "--version") || !support::tool_runs("mono", "--version") {
+        return support::missing("Mono is not installed (Debian: mono-mcs mono-runtime)");
+    }
+    let dir = support::scratch("csharp-samples");
+    let package = csharp_dir();
+    let samples = cs_files(&package.join("Samples~"));
+    assert!(samples.len() >= 3, "samples: {samples:?}");
+    let stubs = package.join("Tests~/Stubs");
+
+    // Without ML-Agents (AERO_MLAGENTS unset) the agent sample compiles to nothing.
+    let out = support::run(
+        Command::new("mcs")
+            .args(["-warnaserror+", "-langversion:7.2", "-target:library"])
+            .arg(format!("-out:{}", dir.join("NoMlAgents.dll").display()))
+            .arg(package.join("Runtime/Aero.cs"))
+            .args(&samples)
+            .arg(stubs.join("UnityEngine.cs")),
+    );
+    assert!(
+        out.status.success(),
+        "samples without ML-Agents do not compile"
+    );
+
+    let exe = dir.join("SamplesCheck.exe");
+    let out = support::run(
+        Command::new("mcs")
+            // `in` parameters (Agent.Heuristic) need C# 7.2; Unity compiles C# 9.
+            .args(["-warnaserror+", "-langversion:7.2", "-define:AERO_MLAGENTS"])
+            .arg(format!("-out:{}", exe.display()))
+            .arg(package.join("Runtime/Aero.cs"))
+            .args(&samples)
+            .arg(stubs.join("UnityEngine.cs"))
+            .arg(stubs.join("MLAgents.cs"))
+            .arg(package.join("Tests~/SamplesCheck.cs")),
+    );
+    assert!(
+        out.status.success(),
+        "samples with ML-Agents do not compile"
+    );
+    let lib = support::library();
+    std::fs::copy(&lib, dir.join(lib.file_name().unwrap())).unwrap();
+    let out = support::run(Command::new("mono").arg(&exe).env("LD_LIBRARY_PATH", &dir));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "SamplesCheck failed:\n{text}");
+    assert!(text.trim_end().ends_with(" passed, 0 failed"), "{text}");
+}
+
+/// Every file and folder Unity imports from the package (all but `~` folders and `.meta`
+/// files themselves) has a `.meta` with its own GUID, so a package installed from git or a
+/// tarball keeps its assets and references.
+#[test]
+fn every_unity_package_asset_has_a_meta_file() {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            if name.ends_with('~') || name.starts_with('.') || name.ends_with(".meta") {
+                continue;
+            }
+            out.push(path.clone());
+            if path.is_dir() {
+                walk(&path, out);
+            }
+        }
+    }
+    // The package as committed, and the files `make unity` adds (Dist~ holds their metas).
+    let mut assets = Vec::new();
+    walk(&csharp_dir(), &mut assets);
+    assert!(assets.len() >= 5, "{assets:?}");
+    let mut guids = BTreeMap::new();
+    let mut check_meta = |asset: &Path, meta: &Path| {
+        let text = std::fs::read_to_string(meta)
+            .unwrap_or_else(|_| panic!("{} has no .meta file", asset.display()));
+        assert!(
+            text.starts_with("fileFormatVersion: 2\n"),
+            "{}",
+            meta.display()
+        );
+        let guid = text
+            .lines()
+            .find_map(|l| l.strip_prefix("guid: "))
+            .unwrap_or_else(|| panic!("{} has no guid", meta.display()));
+        assert!(
+            guid.len() == 32 && guid.chars().all(|c| c.is_ascii_hexdigit()),
+            "{}: bad guid {guid}",
+            meta.display()
+        );
+        assert_eq!(
+            asset.is_dir(),
+            text.contains("folderAsset: yes"),
+            "{}",
+            meta.display()
+        );
+        if let Some(other) = guids.insert(guid.to_string(), meta.to_path_buf()) {
+            panic!(
+                "{} and {} share guid {guid}",
+                meta.display(),
+                other.display()
+            );
+        }
+    };
+    for asset in &assets {
+        check_meta(asset, &PathBuf::from(format!("{}.meta", asset.display())));
+    }
+    let plugins = csharp_dir().join("Dist~");
+    for (asset, is_dir) in [
+        ("LICENSE.md", false),
+        ("CHANGELOG.md", false),
+        ("Plugins", true),
+        ("Plugins/x86_64", true),
+        ("Plugins/x86_64/libaero.so", false),
+        ("Plugins/x86_64/aero.dll", false),
+    ] {
+        let meta = plugins.join(format!("{asset}.meta"));
+        let stand_in = if is_dir {
+            plugins.clone()
+        } else {
+            meta.clone()
+        };
+        check_meta(&stand_in, &meta);
+    }
+    for (library, os) in [("libaero.so", "Linux"), ("aero.dll", "Windows")] {
+        let meta = std::fs::read_to_string(plugins.join(format!("Plugins/x86_64/{library}.meta")))
+            .unwrap();
+        assert!(meta.contains("PluginImporter:"), "{library}.meta");
+        assert!(
+            meta.contains(&format!("OS: {os}")),
+            "{library}.meta: editor OS {os}"
+        );
+    }
+}

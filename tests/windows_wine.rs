@@ -4,7 +4,8 @@
 //! except for measured times (the `timing` example's `*_ms_*` / `*_ns` fields). Files an example
 //! writes must be byte-identical (text files up to Windows' CR LF line ends), except the weights of a policy trained on Windows: those come
 //! from `exp`/`ln`/`tanh` of the platform's math library (msvcrt, not glibc), whose last-bit
-//! differences training compounds to about 1e-7; they are compared to 1e-6.
+//! differences training compounds to about 1e-7; they are compared to 1e-6. Also: the Unity
+//! package tarball, which carries the Windows plugin next to the Linux one.
 
 mod common;
 
@@ -209,4 +210,64 @@ fn assert_same_policy_model(windows: &[u8], linux: &[u8], label: &str) {
         }
     }
     assert!(windows == linux, "{label}: graphs or metadata differ");
+}
+
+/// `make unity-files` with the Linux library built with these tests and the cross-built
+/// aero.dll: the UPM tarball has both plugins, with their importer settings, and a `.meta`
+/// beside every asset Unity imports.
+#[test]
+fn unity_package_tarball_carries_both_plugins_and_every_meta() {
+    if !have_tools(
+        "unity_package_tarball",
+        &["make", "tar", "x86_64-w64-mingw32-strip"],
+    ) {
+        return;
+    }
+    let windows = windows_library();
+    let out = scratch_dir("unity");
+    checked(
+        Command::new("make")
+            .current_dir(repo_root())
+            .args(["-s", "unity-files"])
+            .arg(format!("UNITY_OUT={}", out.display()))
+            .arg(format!(
+                "UNITY_LINUX_LIB={}",
+                common::lib_dir().join("libaero.so").display()
+            ))
+            .arg(format!(
+                "UNITY_WINDOWS_LIB={}",
+                windows.join("aero.dll").display()
+            )),
+    );
+    let tarball = out.join(format!(
+        "com.aero.bindings-{}.tgz",
+        env!("CARGO_PKG_VERSION")
+    ));
+    let listing = checked(Command::new("tar").arg("-tzf").arg(&tarball));
+    let entries: Vec<&str> = listing.lines().map(|l| l.trim_end_matches('/')).collect();
+    for needed in [
+        "package/package.json",
+        "package/Runtime/Aero.cs",
+        "package/LICENSE.md",
+        "package/Plugins/x86_64/libaero.so",
+        "package/Plugins/x86_64/aero.dll",
+        "package/Samples~/DesignAgent/AeroDesignAgent.cs",
+    ] {
+        assert!(entries.contains(&needed), "{needed} not in the tarball");
+    }
+    for entry in &entries {
+        let imported = *entry != "package" && !entry.contains("~") && !entry.ends_with(".meta");
+        if imported {
+            let meta = format!("{entry}.meta");
+            assert!(
+                entries.contains(&meta.as_str()),
+                "{entry} has no .meta in the tarball"
+            );
+        }
+    }
+    let plugins = out.join("com.aero.bindings/Plugins/x86_64");
+    let so = std::fs::read(plugins.join("libaero.so")).unwrap();
+    let dll = std::fs::read(plugins.join("aero.dll")).unwrap();
+    assert_eq!(&so[..4], b"\x7fELF", "libaero.so is not an ELF file");
+    assert_eq!(&dll[..2], b"MZ", "aero.dll is not a PE file");
 }

@@ -228,6 +228,17 @@ namespace Aero
     [UnmanagedFunctionPointer(CallingConvention.Cdecl)]
     public delegate int ProgressFn(ulong step, double mean_reward, IntPtr metrics, IntPtr user);
 
+    /// <summary>
+    /// Marks a static method that native code calls back. IL2CPP recognises the attribute by
+    /// its name, so the package needs no UnityEngine reference (AOT.MonoPInvokeCallback).
+    /// </summary>
+    [AttributeUsage(AttributeTargets.Method)]
+    public sealed class MonoPInvokeCallbackAttribute : Attribute
+    {
+        public MonoPInvokeCallbackAttribute(Type delegateType) { DelegateType = delegateType; }
+        public Type DelegateType { get; private set; }
+    }
+
     /// <summary>Raw P/Invoke declarations, one per function of aero.h.</summary>
     public static class Native
     {
@@ -523,25 +534,21 @@ namespace Aero
         /// </summary>
         public bool Train(ulong steps, Func<ulong, double, Metrics, bool> progress)
         {
-            Exception failure = null;
-            ProgressFn callback = (step, meanReward, metrics, user) =>
+            TrainCall call = new TrainCall(progress);
+            GCHandle pinned = GCHandle.Alloc(call);
+            uint status;
+            try
             {
-                try
-                {
-                    Metrics m = (Metrics)Marshal.PtrToStructure(metrics, typeof(Metrics));
-                    return progress(step, meanReward, m) ? 0 : 1;
-                }
-                catch (Exception e)
-                {
-                    failure = e;  // never let an exception cross into native code
-                    return 1;
-                }
-            };
-            uint status = Native.aero_trainer_train(Handle, steps, progress == null ? null : callback, IntPtr.Zero);
-            GC.KeepAlive(callback);
-            if (failure != null)
+                status = Native.aero_trainer_train(
+                    Handle, steps, progress == null ? null : Trampoline, GCHandle.ToIntPtr(pinned));
+            }
+            finally
             {
-                throw failure;
+                pinned.Free();
+            }
+            if (call.Failure != null)
+            {
+                throw call.Failure;
             }
             if (status == (uint)AeroStatus.Cancelled)
             {
@@ -549,6 +556,35 @@ namespace Aero
             }
             AeroException.Check(status);
             return true;
+        }
+
+        /// <summary>What one Train call hands to the trampoline through the user pointer.</summary>
+        private sealed class TrainCall
+        {
+            public readonly Func<ulong, double, Metrics, bool> Progress;
+            public Exception Failure;
+            public TrainCall(Func<ulong, double, Metrics, bool> progress) { Progress = progress; }
+        }
+
+        // IL2CPP (Unity's AOT backend) can only hand static methods marked
+        // [MonoPInvokeCallback] to native code, not closures: the per-call state travels in
+        // the user pointer instead. One delegate instance lives as long as the class.
+        private static readonly ProgressFn Trampoline = ProgressTrampoline;
+
+        [MonoPInvokeCallback(typeof(ProgressFn))]
+        private static int ProgressTrampoline(ulong step, double meanReward, IntPtr metrics, IntPtr user)
+        {
+            TrainCall call = (TrainCall)GCHandle.FromIntPtr(user).Target;
+            try
+            {
+                Metrics m = (Metrics)Marshal.PtrToStructure(metrics, typeof(Metrics));
+                return call.Progress(step, meanReward, m) ? 0 : 1;
+            }
+            catch (Exception e)
+            {
+                call.Failure = e;  // never let an exception cross into native code
+                return 1;
+            }
         }
 
         /// <summary>A snapshot of the current policy.</summary>

@@ -221,6 +221,15 @@ public static class Smoke
                     Check(finished && updates >= 2, "trained 64 steps with " + updates + " progress calls");
                     bool stopped = !trainer.Train(1000, (step, reward, m) => false);
                     Check(stopped, "progress callback stops training");
+                    bool rethrown = false;
+                    try { trainer.Train(64, (step, reward, m) => { throw new InvalidOperationException("from the callback"); }); }
+                    catch (InvalidOperationException e) { rethrown = e.Message == "from the callback"; }
+                    Check(rethrown, "an exception in the callback comes back out of Train");
+                    MethodInfo trampoline = typeof(Trainer).GetMethod(
+                        "ProgressTrampoline", BindingFlags.NonPublic | BindingFlags.Static);
+                    Check(trampoline != null
+                          && trampoline.GetCustomAttributes(typeof(MonoPInvokeCallbackAttribute), false).Length == 1,
+                          "the native callback is a static [MonoPInvokeCallback] trampoline (IL2CPP)");
                     Check(trainer.BestHeights().Length == car.Nx * car.Ny, "best design heights");
                     using (Policy trained = trainer.GetPolicy())
                     {

@@ -1,5 +1,4 @@
-// Unity sample (needs UnityEngine; not compiled by the Mono tests): drives a car design with a
-// trained policy. Each step observes the design, asks the policy for an action (aero_policy_act)
+// Unity sample: drives a car design with a trained policy. Each step observes the design, asks the policy for an action (aero_policy_act)
 // and applies it through the design environment; the heights are drawn as a grid of cubes.
 using Aero;
 using UnityEngine;
@@ -8,6 +7,9 @@ public class AeroPolicyDesigner : MonoBehaviour
 {
     [Tooltip("Policy file (.safetensors or .onnx) from `aero train` or Policy.ExportOnnx")]
     public string policyPath = "policy.onnx";
+    [Tooltip("ONNX Runtime library for .onnx policies (onnxruntime.dll / libonnxruntime.so); "
+             + "empty: the ORT_DYLIB_PATH environment variable")]
+    public string onnxRuntimePath = "";
     public string preset = "f1";
     public int nx = 32;
     [Tooltip("Seconds between design steps")]
@@ -25,6 +27,11 @@ public class AeroPolicyDesigner : MonoBehaviour
     {
         model = Model.Preset(preset, nx);
         env = new DesignEnv(model, EnvDef.Default());
+        if (policyPath.EndsWith(".onnx", System.StringComparison.OrdinalIgnoreCase))
+        {
+            // .onnx policies run in ONNX Runtime, which the library loads at run time.
+            Policy.InitOnnxRuntime(onnxRuntimePath.Length > 0 ? onnxRuntimePath : null);
+        }
         policy = Policy.Load(policyPath);
         obs = env.Reset(1);
         action = new float[policy.ActionSize];
