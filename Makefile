@@ -82,7 +82,9 @@ target/release/aero.pc: aero.pc.in Cargo.toml
 # Install the C library: make install PREFIX=/opt/aero (default /usr/local; DESTDIR stages).
 #   include/aero.h, lib/libaero.so.X.Y.Z (SONAME libaero.so.X) with its two links,
 #   lib/libaero.a, lib/pkgconfig/aero.pc, lib/cmake/aero/aeroConfig{,Version}.cmake
-# The SONAME is set on the installed copy (patchelf), so programs linked in the build tree
+# aero.pc and the CMake files find the prefix from their own location, so an installed tree can
+# be moved (make dist packs one). The SONAME is set on the installed copy (patchelf), so
+# programs linked in the build tree
 # keep finding target/release/libaero.so. `install-files` installs LIBSRC's libraries without
 # building (the tests install the libraries built with them).
 PREFIX  ?= /usr/local
@@ -101,7 +103,8 @@ install-files:
 	ln -sf libaero.so.$(AERO_VERSION) $(libdest)/$(AERO_SONAME)
 	ln -sf $(AERO_SONAME) $(libdest)/libaero.so
 	install -m 644 $(LIBSRC)/libaero.a $(libdest)/libaero.a
-	sed -e 's|@PREFIX@|$(prefix)|' -e 's|@LIBDIR@|$${prefix}/lib|' -e 's|@RPATH@||' \
+	strip --strip-debug $(libdest)/libaero.a
+	sed -e 's|@PREFIX@|$${pcfiledir}/../..|' -e 's|@LIBDIR@|$${prefix}/lib|' -e 's|@RPATH@||' \
 	    -e 's|@VERSION@|$(AERO_VERSION)|' aero.pc.in > $(libdest)/pkgconfig/aero.pc
 	sed -e 's|@SHARED_FILE@|libaero.so.$(AERO_VERSION)|' -e 's|@SONAME@|$(AERO_SONAME)|' \
 	    cmake/aeroConfig.cmake.in > $(libdest)/cmake/aero/aeroConfig.cmake
@@ -195,3 +198,38 @@ unity-files:
 	x86_64-w64-mingw32-strip --strip-unneeded $(unity_dir)/Plugins/x86_64/aero.dll
 	tar -C $(unity_dir) --sort=name --owner=0 --group=0 --numeric-owner --mtime=@0 \
 	    --transform 's,^\.,package,' -czf $(UNITY_OUT)/$(UNITY_PACKAGE)-$(AERO_VERSION).tgz .
+
+# Every artefact, versioned from Cargo.toml, into dist/:
+#   aero-VERSION-linux-x86_64.tar.gz     the `make install` tree (header, libaero.so.VERSION with
+#                                        its links, libaero.a, aero.pc, CMake package, CLI)
+#   aero-VERSION-windows-x86_64.zip      aero.dll, libaero.dll.a, libaero.a, aero.exe, aero.h
+#   aero-VERSION-py3-none-manylinux_*.whl, aero-VERSION-py3-none-win_amd64.whl
+#   aero_tunnel-VERSION-{linux,windows}_x64.zip          Blender extensions
+#   com.aero.bindings/, com.aero.bindings-VERSION.tgz    Unity package
+#   SHA256SUMS
+linux_tree   := aero-$(AERO_VERSION)-linux-x86_64
+windows_tree := aero-$(AERO_VERSION)-windows-x86_64
+.PHONY: dist
+dist: build windows venv-dist venv-blender
+	rm -rf dist target/dist && mkdir -p dist target/dist
+	$(MAKE) --no-print-directory install-files PREFIX=target/dist/$(linux_tree)
+	install -d target/dist/$(linux_tree)/bin target/dist/$(linux_tree)/share/doc/aero
+	install -m 755 target/release/aero target/dist/$(linux_tree)/bin/aero
+	install -m 644 LICENSE CHANGELOG.md README.md target/dist/$(linux_tree)/share/doc/aero/
+	tar -C target/dist --sort=name --owner=0 --group=0 --numeric-owner \
+	    -czf dist/$(linux_tree).tar.gz $(linux_tree)
+	install -d target/dist/$(windows_tree)/bin target/dist/$(windows_tree)/lib \
+	    target/dist/$(windows_tree)/include
+	install -m 755 $(WINDOWS_DIR)/aero.dll $(WINDOWS_DIR)/aero.exe target/dist/$(windows_tree)/bin/
+	x86_64-w64-mingw32-strip --strip-unneeded target/dist/$(windows_tree)/bin/aero.dll \
+	    target/dist/$(windows_tree)/bin/aero.exe
+	install -m 644 $(WINDOWS_DIR)/libaero.dll.a $(WINDOWS_DIR)/libaero.a \
+	    target/dist/$(windows_tree)/lib/
+	install -m 644 include/aero.h target/dist/$(windows_tree)/include/
+	install -m 644 LICENSE CHANGELOG.md README.md target/dist/$(windows_tree)/
+	cd target/dist && $(abspath $(PY)) -m zipfile -c $(abspath dist)/$(windows_tree).zip $(windows_tree)
+	$(MAKE) --no-print-directory wheel-files wheel-windows-files
+	$(MAKE) --no-print-directory blender-extension
+	$(MAKE) --no-print-directory unity-files
+	cd dist && sha256sum *.tar.gz *.zip *.whl *.tgz > SHA256SUMS
+	@ls -l dist

@@ -1,4 +1,4 @@
-// Unity sample (needs UnityEngine; not compiled by the Mono tests): runs the wind tunnel frame
+// Unity sample: runs the wind tunnel frame
 // by frame with aero_tunnel_step and draws the live particles as points.
 using Aero;
 using UnityEngine;
