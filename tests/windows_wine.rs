@@ -42,7 +42,16 @@ fn windows_library() -> PathBuf {
     checked(
         Command::new(env!("CARGO"))
             .current_dir(repo_root())
-            .args(["build", "--release", "--lib", "--target", TARGET])
+            // The CLI too, as `make windows` builds it, so `make dist` later finds both fresh.
+            .args([
+                "build",
+                "--release",
+                "--lib",
+                "--bin",
+                "aero",
+                "--target",
+                TARGET,
+            ])
             .arg("--target-dir")
             .arg(&target_dir),
     );
