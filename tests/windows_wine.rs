@@ -280,3 +280,64 @@ fn unity_package_tarball_carries_both_plugins_and_every_meta() {
     assert_eq!(&so[..4], b"\x7fELF", "libaero.so is not an ELF file");
     assert_eq!(&dll[..2], b"MZ", "aero.dll is not a PE file");
 }
+
+/// `make wheel-windows-files` packs the cross-built aero.dll and aero.exe into a
+/// `py3-none-win_amd64` wheel beside the Python package (installing it needs Windows).
+#[test]
+fn windows_wheel_carries_the_dll_and_the_cli() {
+    let python = std::env::var_os("AERO_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join(".venv/bin/python"));
+    let has_build = Command::new(&python)
+        .args(["-c", "import build"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_build {
+        assert!(
+            !common::test_all(),
+            "AERO_TEST_ALL=1 and {} lacks `build` (make venv-dist)",
+            python.display()
+        );
+        eprintln!("SKIPPED windows_wheel: no test venv with `build` (make venv-dist)");
+        return;
+    }
+    if !have_tools("windows_wheel", &["make", "x86_64-w64-mingw32-strip"]) {
+        return;
+    }
+    let windows = windows_library();
+    let out = scratch_dir("windows-wheel");
+    checked(
+        Command::new("make")
+            .current_dir(repo_root())
+            .args(["-s", "wheel-windows-files"])
+            .arg(format!("PY={}", python.display()))
+            .arg(format!("WINDOWS_DIR={}", windows.display()))
+            .arg(format!("WHEEL_WORK={}", out.join("work").display()))
+            .arg(format!("WHEEL_OUT={}", out.display())),
+    );
+    let wheel = out.join(format!(
+        "aero-{}-py3-none-win_amd64.whl",
+        env!("CARGO_PKG_VERSION")
+    ));
+    let listing = checked(
+        Command::new(&python)
+            .args(["-m", "zipfile", "-l"])
+            .arg(&wheel),
+    );
+    for file in [
+        "aero/aero.dll",
+        "aero/aero.exe",
+        "aero/__init__.py",
+        "aero/py.typed",
+    ] {
+        assert!(
+            listing.contains(file),
+            "{file} not in {}:\n{listing}",
+            wheel.display()
+        );
+    }
+    assert!(
+        !listing.contains("libaero.so"),
+        "a Linux library in the Windows wheel"
+    );
+}
