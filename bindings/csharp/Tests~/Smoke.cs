@@ -181,6 +181,13 @@ public static class Smoke
                     float[] after = env.Heights();
                     for (int k = 0; k < after.Length; k++) { sumBefore += before[k]; sumAfter += after[k]; }
                     Check(steps == 3 && sumAfter > sumBefore, "episode of 3 steps raised the design");
+                    if (Has("aero_env_metrics"))
+                    {
+                        Metrics original;
+                        Metrics current = env.Metrics(out original);
+                        Check(current.drag_force > 0 && original.drag_force > 0
+                              && current.drag_force != original.drag_force, "env metrics follow the design");
+                    }
                     Check(StatusOf(() => env.Step(new float[1])) != AeroStatus.Ok, "wrong action length rejected");
                 }
             }
@@ -214,6 +221,15 @@ public static class Smoke
                     Check(finished && updates >= 2, "trained 64 steps with " + updates + " progress calls");
                     bool stopped = !trainer.Train(1000, (step, reward, m) => false);
                     Check(stopped, "progress callback stops training");
+                    bool rethrown = false;
+                    try { trainer.Train(64, (step, reward, m) => { throw new InvalidOperationException("from the callback"); }); }
+                    catch (InvalidOperationException e) { rethrown = e.Message == "from the callback"; }
+                    Check(rethrown, "an exception in the callback comes back out of Train");
+                    MethodInfo trampoline = typeof(Trainer).GetMethod(
+                        "ProgressTrampoline", BindingFlags.NonPublic | BindingFlags.Static);
+                    Check(trampoline != null
+                          && trampoline.GetCustomAttributes(typeof(MonoPInvokeCallbackAttribute), false).Length == 1,
+                          "the native callback is a static [MonoPInvokeCallback] trampoline (IL2CPP)");
                     Check(trainer.BestHeights().Length == car.Nx * car.Ny, "best design heights");
                     using (Policy trained = trainer.GetPolicy())
                     {
