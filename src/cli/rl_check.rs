@@ -5,13 +5,15 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use super::{print_json, CliError, CliResult};
-use crate::rl::{CartPole, Env, Pendulum, Trainer, TrainerConfig, UpdateStats};
+use crate::rl::{CartPole, CartPoleNoVel, Env, Pendulum, Trainer, TrainerConfig, UpdateStats};
 
 /// Reference environments.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RefEnv {
     /// gymnasium CartPole-v1 (discrete).
     Cartpole,
+    /// CartPole-v1 without the velocities in the observation (needs memory).
+    CartpoleNovel,
     /// gymnasium Pendulum-v1 (continuous).
     Pendulum,
 }
@@ -20,6 +22,7 @@ impl RefEnv {
     fn name(self) -> &'static str {
         match self {
             RefEnv::Cartpole => "cartpole",
+            RefEnv::CartpoleNovel => "cartpole-novel",
             RefEnv::Pendulum => "pendulum",
         }
     }
@@ -30,7 +33,8 @@ pub struct Args {
     /// Reference environment.
     #[arg(long, value_enum)]
     pub env: RefEnv,
-    /// Hyperparameter preset (paper, cartpole, pendulum); default: the environment's own.
+    /// Hyperparameter preset (paper, cartpole, cartpole-lstm, pendulum); default: the
+    /// environment's own (cartpole-lstm for cartpole-novel).
     #[arg(long)]
     pub preset: Option<String>,
     /// Full configuration as TOML (fields not given take the paper defaults); replaces
@@ -125,16 +129,18 @@ pub fn run(args: Args) -> CliResult {
                 .map_err(|e| CliError::from(crate::Error::format(path, e.to_string())))?
         }
         None => {
-            let preset = args
-                .preset
-                .clone()
-                .unwrap_or_else(|| args.env.name().to_string());
+            let own = match args.env {
+                RefEnv::CartpoleNovel => "cartpole-lstm",
+                other => other.name(),
+            };
+            let preset = args.preset.clone().unwrap_or_else(|| own.to_string());
             TrainerConfig::preset(&preset)?
         }
     };
     config.max_steps = args.steps;
     let report = match args.env {
         RefEnv::Cartpole => train(&args, config, CartPole::new)?,
+        RefEnv::CartpoleNovel => train(&args, config, CartPoleNoVel::new)?,
         RefEnv::Pendulum => train(&args, config, Pendulum::new)?,
     };
     if args.json {

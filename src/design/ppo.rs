@@ -68,18 +68,18 @@ impl PpoSettings {
 /// A trainer preset for the design task. Both set the trajectory horizon to the episode
 /// length and let the linear schedules span the whole run (`max_steps = steps`).
 /// - `paper`: the paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2,
-///   λ 0.95, 5 epochs, 2 × 128 units, γ 0.99). Without the LSTM (not implemented).
+///   λ 0.95, 5 epochs, 2 × 128 units, γ 0.99, memory 256 with sequences of 64 steps).
 /// - `tuned`: greedy credit and many small updates (measured in BENCHMARKS.md): γ = 0 and
 ///   λ = 0, because an edit persists and its reward `Φ(s_t) − Φ(s_{t−1})` is already its whole
 ///   marginal effect, so discounted returns only add the noise of later edits; buffer 512,
 ///   batch 128, 8 epochs, lr 1e-3, constant ε = 0.5 (with 128 action dimensions the joint
 ///   probability ratio leaves ε = 0.2 on most samples and slows learning), beta 1e-3,
-///   2 × 64 tanh units, initial log-std −0.5, rewards × 10.
+///   2 × 64 tanh units, initial log-std −0.5, rewards × 10, no memory.
 pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<TrainerConfig> {
     let paper = TrainerConfig {
         time_horizon,
         max_steps: steps.max(1),
-        ..TrainerConfig::default()
+        ..TrainerConfig::preset("paper")?
     };
     match name.trim().to_ascii_lowercase().as_str() {
         "paper" => Ok(paper),
@@ -97,6 +97,8 @@ pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<Tra
             activation: crate::rl::Activation::Tanh,
             initial_log_std: -0.5,
             reward_scale: 10.0,
+            memory_size: 0,
+            sequence_length: 0,
             ..paper
         }),
         other => Err(Error::invalid(format!(

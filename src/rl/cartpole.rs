@@ -140,9 +140,87 @@ impl Env for CartPole {
     }
 }
 
+/// CartPole-v1 with the velocities removed from the observation: `[x (m), θ (rad)]` only, a
+/// standard partially observed task (rl-baselines3-zoo's CartPoleNoVel-v1). Acting well needs
+/// memory: the velocities must be inferred from successive observations. Dynamics, actions,
+/// rewards and limits are [`CartPole`]'s.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CartPoleNoVel {
+    /// The full environment.
+    pub inner: CartPole,
+    full: [f32; 4],
+}
+
+impl CartPoleNoVel {
+    /// An environment at the origin (call [`Env::reset`] before stepping).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn write_observation(&self, observation: &mut [f32]) {
+        observation[0] = self.full[0];
+        observation[1] = self.full[2];
+    }
+}
+
+impl Env for CartPoleNoVel {
+    fn observation_size(&self) -> usize {
+        2
+    }
+
+    fn action_space(&self) -> ActionSpace {
+        ActionSpace::Discrete(vec![2])
+    }
+
+    fn reset(&mut self, seed: u64, observation: &mut [f32]) -> crate::Result<()> {
+        check_len(observation, 2)?;
+        self.inner.reset(seed, &mut self.full)?;
+        self.write_observation(observation);
+        Ok(())
+    }
+
+    fn step(&mut self, action: &[f32], observation: &mut [f32]) -> crate::Result<Transition> {
+        check_len(observation, 2)?;
+        let t = self.inner.step(action, &mut self.full)?;
+        self.write_observation(observation);
+        Ok(t)
+    }
+
+    fn save_state(&self) -> Option<Vec<u8>> {
+        self.inner.save_state()
+    }
+
+    fn load_state(&mut self, state: &[u8]) -> crate::Result<()> {
+        self.inner.load_state(state)?;
+        self.inner.write_observation(&mut self.full);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn no_velocity_variant_shows_position_and_angle_only() {
+        let (mut full, mut novel) = (CartPole::new(), CartPoleNoVel::new());
+        let (mut a, mut b) = ([0.0f32; 4], [0.0f32; 2]);
+        full.reset(9, &mut a).unwrap();
+        novel.reset(9, &mut b).unwrap();
+        assert_eq!(b, [a[0], a[2]]);
+        for k in 0..20 {
+            let action = [(k % 3 == 0) as u8 as f32];
+            let ta = full.step(&action, &mut a).unwrap();
+            let tb = novel.step(&action, &mut b).unwrap();
+            assert_eq!(ta, tb);
+            assert_eq!(b, [a[0], a[2]]);
+        }
+        let saved = novel.save_state().unwrap();
+        let mut other = CartPoleNoVel::new();
+        other.load_state(&saved).unwrap();
+        assert_eq!(other, novel);
+        assert!(novel.step(&[0.0], &mut [0.0; 4]).is_err());
+    }
 
     #[test]
     fn one_push_right_from_rest_matches_hand_computation() {

@@ -6,7 +6,7 @@ use std::path::Path;
 use super::adam::Adam;
 use super::env::{ActionSpace, Env};
 use super::normaliser::Normaliser;
-use super::policy::{actor_outputs, read_mlp, write_mlp};
+use super::policy::{actor_outputs, read_mlp, read_recurrent, write_mlp, write_recurrent};
 use super::rng::Rng;
 use super::tensor_file::{TensorReader, TensorWriter};
 use super::trainer::{hidden_sizes, Networks, Trainer, Worker, RETURN_WINDOW};
@@ -77,6 +77,10 @@ impl<E: Env> Trainer<E> {
         w.meta("workers", json(&workers));
         write_mlp(&mut w, "actor", &self.nets.actor);
         write_mlp(&mut w, "critic", &self.nets.critic);
+        if let (Some(a), Some(c)) = (&self.nets.actor_memory, &self.nets.critic_memory) {
+            write_recurrent(&mut w, "actor_memory", a);
+            write_recurrent(&mut w, "critic_memory", c);
+        }
         if !self.nets.log_std.is_empty() {
             w.f32("log_std", &[self.nets.log_std.len()], &self.nets.log_std);
         }
@@ -89,6 +93,15 @@ impl<E: Env> Trainer<E> {
         }
         for (k, (worker, env)) in self.workers.iter().zip(&self.envs).enumerate() {
             w.f32(format!("env.{k}.observation"), &[n], &worker.obs);
+            if !worker.actor_memory.is_empty() {
+                let (ma, mc) = (worker.actor_memory.len(), worker.critic_memory.len());
+                w.f32(format!("env.{k}.actor_memory"), &[ma], &worker.actor_memory);
+                w.f32(
+                    format!("env.{k}.critic_memory"),
+                    &[mc],
+                    &worker.critic_memory,
+                );
+            }
             if let Some(state) = env.save_state() {
                 w.bytes(format!("env.{k}.state"), &state);
             }
@@ -161,15 +174,23 @@ impl<E: Env> Trainer<E> {
             ActionSpace::Continuous(n) => r.f32("log_std", &[n])?,
             ActionSpace::Discrete(_) => Vec::new(),
         };
+        let (actor_memory, critic_memory) = if config.memory_size > 0 {
+            let (f, m) = (config.hidden_units, config.memory_size);
+            (
+                Some(read_recurrent(&r, "actor_memory", f, m, outputs)?),
+                Some(read_recurrent(&r, "critic_memory", f, m, 1)?),
+            )
+        } else {
+            (None, None)
+        };
         let nets = Networks {
             actor,
             critic,
             log_std,
+            actor_memory,
+            critic_memory,
         };
-        if !(nets.actor.is_finite()
-            && nets.critic.is_finite()
-            && nets.log_std.iter().all(|v| v.is_finite()))
-        {
+        if !nets.is_finite() {
             return Err(fmt("network parameters are not finite".into()));
         }
         let normaliser = Normaliser {
@@ -196,6 +217,11 @@ impl<E: Env> Trainer<E> {
             worker.obs = r.f32(&format!("env.{k}.observation"), &[observation_size])?;
             worker.episode_return = f64::from_bits(m.episode_return_bits);
             worker.episode_length = m.episode_length;
+            if config.memory_size > 0 {
+                let mem = config.memory_size;
+                worker.actor_memory = r.f32(&format!("env.{k}.actor_memory"), &[mem])?;
+                worker.critic_memory = r.f32(&format!("env.{k}.critic_memory"), &[mem])?;
+            }
             workers.push(worker);
             let name = format!("env.{k}.state");
             states.push(if r.has(&name) {

@@ -34,7 +34,8 @@ impl Schedule {
     }
 }
 
-/// PPO training configuration. `Default` is the paper's Table I (ML-Agents' trainer names);
+/// PPO training configuration. `Default` is the paper's Table I without its memory (ML-Agents'
+/// trainer names; the `paper` preset adds the memory);
 /// anything else is an explicit [`TrainerConfig::preset`]. Reads from TOML or JSON with
 /// missing fields taken from the default.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -84,6 +85,12 @@ pub struct TrainerConfig {
     pub initial_log_std: f64,
     /// Rewards are multiplied by this before learning (returns are reported unscaled).
     pub reward_scale: f64,
+    /// Memory values per agent of the LSTM between the encoder and the heads (`[h, c]`, so
+    /// twice its hidden units); 0 = no memory (feed-forward networks).
+    pub memory_size: usize,
+    /// Steps per sequence of truncated backpropagation through time (with memory only);
+    /// `batch_size` must be a multiple of it.
+    pub sequence_length: usize,
 }
 
 impl Default for TrainerConfig {
@@ -111,20 +118,26 @@ impl Default for TrainerConfig {
             max_grad_norm: None,
             initial_log_std: 0.0,
             reward_scale: 1.0,
+            memory_size: 0,
+            sequence_length: 0,
         }
     }
 }
 
 /// Names accepted by [`TrainerConfig::preset`].
-pub const PRESETS: &[&str] = &["paper", "cartpole", "pendulum"];
+pub const PRESETS: &[&str] = &["paper", "cartpole", "cartpole-lstm", "pendulum"];
 
 impl TrainerConfig {
     /// A named preset:
-    /// - `paper`: Table I of the paper (= `Default`).
+    /// - `paper`: Table I of the paper: `Default` with its memory (`use_recurrent`, memory
+    ///   256 = an LSTM of 128 units, sequences of 64 steps).
     /// - `cartpole`: CartPole-v1 (after rl-baselines3-zoo's tuned PPO, with a smaller net) —
     ///   buffer 256 (8 envs × 32 steps), minibatch 256, 20 epochs, 2 × 32 tanh, lr 1e-3
     ///   linear, ε 0.2 linear, γ 0.98, λ 0.8, no entropy bonus, no value clipping, no
     ///   observation normalisation, gradient-norm clip 0.5.
+    /// - `cartpole-lstm`: CartPole without velocities (`cartpole-novel`) — `cartpole` with
+    ///   memory: a 1 × 64 tanh encoder, an LSTM of 64 units (memory 128), sequences of 32
+    ///   steps, observation normalisation.
     /// - `pendulum`: Pendulum-v1 — buffer 2048 (8 envs × 256 steps), minibatch 256,
     ///   10 epochs, 2 × 64 tanh, lr 1e-3 linear, ε 0.2 constant, γ 0.9, λ 0.95, no entropy
     ///   bonus, no value clipping, observation normalisation, rewards × 0.1, gradient-norm
@@ -132,7 +145,11 @@ impl TrainerConfig {
     pub fn preset(name: &str) -> crate::Result<Self> {
         let base = TrainerConfig::default();
         match name {
-            "paper" => Ok(base),
+            "paper" => Ok(TrainerConfig {
+                memory_size: 256,
+                sequence_length: 64,
+                ..base
+            }),
             "cartpole" => Ok(TrainerConfig {
                 batch_size: 256,
                 buffer_size: 256,
@@ -154,6 +171,14 @@ impl TrainerConfig {
                 clip_value_loss: false,
                 max_grad_norm: Some(0.5),
                 ..base
+            }),
+            "cartpole-lstm" => Ok(TrainerConfig {
+                num_layers: 1,
+                hidden_units: 64,
+                normalize: true,
+                memory_size: 128,
+                sequence_length: 32,
+                ..Self::preset("cartpole")?
             }),
             "pendulum" => Ok(TrainerConfig {
                 batch_size: 256,
@@ -238,6 +263,23 @@ impl TrainerConfig {
         if !(self.reward_scale.is_finite() && self.reward_scale > 0.0) {
             return bad("reward_scale", "must be positive");
         }
+        if self.memory_size > 0 {
+            if !self.memory_size.is_multiple_of(2) || self.memory_size > 1 << 16 {
+                return bad("memory_size", "must be even ([h, c]) and at most 65536");
+            }
+            if self.sequence_length == 0 {
+                return bad("sequence_length", "must be positive when memory_size > 0");
+            }
+            if !self.batch_size.is_multiple_of(self.sequence_length) {
+                return bad(
+                    "batch_size",
+                    "must be a multiple of sequence_length when memory_size > 0",
+                );
+            }
+            if self.num_layers == 0 {
+                return bad("num_layers", "must be at least 1 with memory (the encoder)");
+            }
+        }
         Ok(())
     }
 
@@ -289,7 +331,17 @@ mod tests {
         assert_eq!(c.learning_rate_schedule, Schedule::Linear);
         assert_eq!(c.beta_schedule, Schedule::Constant);
         assert_eq!(c.epsilon_schedule, Schedule::Linear);
-        assert_eq!(TrainerConfig::preset("paper").unwrap(), c);
+        assert_eq!((c.memory_size, c.sequence_length), (0, 0));
+        let paper = TrainerConfig::preset("paper").unwrap();
+        assert_eq!((paper.memory_size, paper.sequence_length), (256, 64));
+        assert_eq!(
+            TrainerConfig {
+                memory_size: 0,
+                sequence_length: 0,
+                ..paper
+            },
+            c
+        );
         for p in PRESETS {
             TrainerConfig::preset(p).unwrap().validate().unwrap();
         }

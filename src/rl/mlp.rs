@@ -121,7 +121,7 @@ impl Activation {
     }
 
     /// Multiply `delta` by the derivative at pre-activation `pre` / output `post`.
-    fn backprop_slice(self, pre: &[f32], post: &[f32], delta: &mut [f32]) {
+    pub(super) fn backprop_slice(self, pre: &[f32], post: &[f32], delta: &mut [f32]) {
         match self {
             Activation::Tanh => tanh_backprop_slice(post, delta),
             Activation::Swish => swish_backprop_slice(pre, post, delta),

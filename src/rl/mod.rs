@@ -11,16 +11,18 @@ mod config;
 mod distribution;
 mod env;
 mod kernels;
+mod lstm;
 mod mlp;
 mod normaliser;
 pub mod pendulum;
 mod policy;
+mod recurrent;
 mod rng;
 mod tensor_file;
 mod trainer;
 
 pub use adam::{clip_global_norm, global_norm, Adam, ADAM_EPSILON};
-pub use cartpole::CartPole;
+pub use cartpole::{CartPole, CartPoleNoVel};
 pub use checkpoint::CHECKPOINT_FORMAT;
 pub use config::{
     Schedule, TrainerConfig, BETA_FLOOR, EPSILON_FLOOR, LEARNING_RATE_FLOOR, PRESETS,
@@ -28,9 +30,11 @@ pub use config::{
 pub use distribution::{gaussian_entropy, gaussian_log_prob, log_softmax};
 pub use env::{ActionSpace, Env, Transition};
 pub use kernels::{dot, linear_backward_input, linear_backward_params, linear_forward};
+pub use lstm::{Lstm, LstmCache, LstmWeightsT};
 pub use mlp::{Activation, Dense, Mlp, MlpCache, MlpGrad};
 pub use normaliser::Normaliser;
 pub use pendulum::Pendulum;
 pub use policy::{actor_outputs, Policy, ACTION_CLIP, POLICY_FORMAT, POLICY_FORMAT_VERSION};
+pub use recurrent::Recurrent;
 pub use rng::Rng;
 pub use trainer::{Trainer, UpdateStats, RETURN_WINDOW};

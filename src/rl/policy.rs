@@ -6,6 +6,7 @@ use std::path::Path;
 use super::env::ActionSpace;
 use super::mlp::{Activation, Dense, Mlp};
 use super::normaliser::Normaliser;
+use super::recurrent::{self, Recurrent, StepScratch};
 use super::tensor_file::{TensorReader, TensorWriter};
 
 /// Value of the `format` metadata entry of a policy file.
@@ -22,6 +23,9 @@ pub const ACTION_CLIP: f32 = 3.0;
 /// `normaliser.var` `[observation_size]`; metadata `format` = `aero.policy`,
 /// `format_version`, `observation_size`, `action_space` (JSON), `activation`, `actor_sizes`
 /// (JSON array), `normaliser_count`, `config` (the training configuration as JSON).
+/// A recurrent policy adds metadata `memory_size` and tensors `memory.lstm.w_input`
+/// `[4h, features]`, `memory.lstm.w_hidden` `[4h, h]`, `memory.lstm.bias` `[4h]` (gate blocks
+/// i, o, f, c), `memory.head.weight` `[outputs, h]` and `memory.head.bias` `[outputs]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Policy {
     /// Observation length.
@@ -30,8 +34,12 @@ pub struct Policy {
     pub action_space: ActionSpace,
     /// Observation normaliser applied before the actor.
     pub normaliser: Normaliser,
-    /// Continuous: `n` outputs = action mean; discrete: `Σ branches` logits.
+    /// Continuous: `n` outputs = action mean; discrete: `Σ branches` logits. For a recurrent
+    /// policy, the observation encoder (every layer followed by the activation).
     pub actor: Mlp,
+    /// Recurrent policies: the LSTM over the encoder's output and the head that gives the
+    /// actor outputs. Each agent then carries `memory_size()` values from step to step.
+    pub memory: Option<Recurrent>,
     /// Continuous: `n` state-independent log standard deviations; discrete: empty.
     pub log_std: Vec<f32>,
     /// The training configuration, as JSON (metadata).
@@ -80,6 +88,53 @@ pub(crate) fn read_mlp(
     Ok(Mlp { layers, activation })
 }
 
+/// Write `m` as `{prefix}.lstm.{w_input,w_hidden,bias}` and `{prefix}.head.{weight,bias}`.
+pub(crate) fn write_recurrent(w: &mut TensorWriter, prefix: &str, m: &Recurrent) {
+    let (l, h) = (&m.lstm, &m.head);
+    let g = 4 * l.hidden;
+    w.f32(format!("{prefix}.lstm.w_input"), &[g, l.inputs], &l.w_input);
+    w.f32(
+        format!("{prefix}.lstm.w_hidden"),
+        &[g, l.hidden],
+        &l.w_hidden,
+    );
+    w.f32(format!("{prefix}.lstm.bias"), &[g], &l.bias);
+    w.f32(
+        format!("{prefix}.head.weight"),
+        &[h.outputs, h.inputs],
+        &h.weight,
+    );
+    w.f32(format!("{prefix}.head.bias"), &[h.outputs], &h.bias);
+}
+
+/// Read what [`write_recurrent`] wrote for `features` inputs, `memory_size` memory and
+/// `outputs` head outputs.
+pub(crate) fn read_recurrent(
+    r: &TensorReader,
+    prefix: &str,
+    features: usize,
+    memory_size: usize,
+    outputs: usize,
+) -> crate::Result<Recurrent> {
+    let hidden = memory_size / 2;
+    let g = 4 * hidden;
+    Ok(Recurrent {
+        lstm: super::lstm::Lstm {
+            inputs: features,
+            hidden,
+            w_input: r.f32(&format!("{prefix}.lstm.w_input"), &[g, features])?,
+            w_hidden: r.f32(&format!("{prefix}.lstm.w_hidden"), &[g, hidden])?,
+            bias: r.f32(&format!("{prefix}.lstm.bias"), &[g])?,
+        },
+        head: Dense {
+            inputs: hidden,
+            outputs,
+            weight: r.f32(&format!("{prefix}.head.weight"), &[outputs, hidden])?,
+            bias: r.f32(&format!("{prefix}.head.bias"), &[outputs])?,
+        },
+    })
+}
+
 impl Policy {
     /// A freshly initialised policy: actor widths `[observation_size, hidden.., outputs]`,
     /// orthogonal weights (gain √2 hidden, 0.01 head), log-std 0, identity normaliser.
@@ -104,6 +159,7 @@ impl Policy {
             action_space,
             normaliser: Normaliser::new(observation_size),
             actor,
+            memory: None,
             log_std,
             config_json: "{}".into(),
         };
@@ -136,10 +192,16 @@ impl Policy {
                 self.observation_size
             )));
         }
-        if self.actor.output_size() != outputs {
+        let head_outputs = match &self.memory {
+            Some(m) => {
+                m.check(self.actor.output_size())?;
+                m.head.outputs
+            }
+            None => self.actor.output_size(),
+        };
+        if head_outputs != outputs {
             return Err(crate::Error::invalid(format!(
-                "actor has {} outputs, the action space needs {outputs}",
-                self.actor.output_size()
+                "actor has {head_outputs} outputs, the action space needs {outputs}"
             )));
         }
         let want_log_std = match self.action_space {
@@ -153,7 +215,10 @@ impl Policy {
             )));
         }
         self.normaliser.validate(self.observation_size)?;
-        if !self.actor.is_finite() || !self.log_std.iter().all(|v| v.is_finite()) {
+        if !self.actor.is_finite()
+            || !self.log_std.iter().all(|v| v.is_finite())
+            || !self.memory.as_ref().is_none_or(Recurrent::is_finite)
+        {
             return Err(crate::Error::Numerical(
                 "policy parameters are not finite".into(),
             ));
@@ -161,9 +226,84 @@ impl Policy {
         Ok(())
     }
 
+    /// Memory values each agent carries between steps (`[h, c]`); 0 for a feed-forward
+    /// policy.
+    pub fn memory_size(&self) -> usize {
+        self.memory.as_ref().map_or(0, Recurrent::memory_size)
+    }
+
+    /// Number of actor outputs (action means or logits).
+    pub fn output_size(&self) -> usize {
+        match &self.memory {
+            Some(m) => m.head.outputs,
+            None => self.actor.output_size(),
+        }
+    }
+
     /// Raw actor output for one observation: continuous → action mean (before clamping),
-    /// discrete → logits. Errors on wrong lengths or non-finite input.
+    /// discrete → logits. Errors on wrong lengths or non-finite input, and on a recurrent
+    /// policy (which needs its memory: [`Policy::actor_output_with_memory`]).
     pub fn actor_output(&self, obs: &[f32], out: &mut [f32]) -> crate::Result<()> {
+        if self.memory.is_some() {
+            return Err(crate::Error::invalid(format!(
+                "the policy is recurrent (memory of {} values per agent): act with memory",
+                self.memory_size()
+            )));
+        }
+        self.check_obs_out(obs, out)?;
+        let mut x = vec![0.0; self.observation_size];
+        self.normaliser.normalise(obs, &mut x);
+        let width = self.actor.max_width();
+        let (mut a, mut b) = (vec![0.0; width], vec![0.0; width]);
+        self.actor.forward_one(&x, out, &mut a, &mut b);
+        Ok(())
+    }
+
+    /// [`Policy::actor_output`] of a recurrent policy: `memory_in` is the agent's memory
+    /// before this step (zeros at an episode start), `memory_out` receives it after
+    /// (`memory_size()` values each). A feed-forward policy takes empty memories.
+    pub fn actor_output_with_memory(
+        &self,
+        obs: &[f32],
+        memory_in: &[f32],
+        memory_out: &mut [f32],
+        out: &mut [f32],
+    ) -> crate::Result<()> {
+        let m = self.memory_size();
+        if memory_in.len() != m || memory_out.len() != m {
+            return Err(crate::Error::invalid(format!(
+                "memory buffers have {} and {} values, the policy carries {m}",
+                memory_in.len(),
+                memory_out.len()
+            )));
+        }
+        let Some(rec) = &self.memory else {
+            return self.actor_output(obs, out);
+        };
+        self.check_obs_out(obs, out)?;
+        if let Some(k) = memory_in.iter().position(|v| !v.is_finite()) {
+            return Err(crate::Error::invalid(format!(
+                "memory[{k}] = {} is not finite",
+                memory_in[k]
+            )));
+        }
+        let mut x = vec![0.0; self.observation_size];
+        self.normaliser.normalise(obs, &mut x);
+        memory_out.copy_from_slice(memory_in);
+        let wt = recurrent::transposed(&self.actor, rec);
+        recurrent::step(
+            &self.actor,
+            rec,
+            &wt,
+            &x,
+            memory_out,
+            out,
+            &mut StepScratch::default(),
+        );
+        Ok(())
+    }
+
+    fn check_obs_out(&self, obs: &[f32], out: &[f32]) -> crate::Result<()> {
         if obs.len() != self.observation_size {
             return Err(crate::Error::invalid(format!(
                 "observation has {} values, the policy expects {}",
@@ -171,7 +311,7 @@ impl Policy {
                 self.observation_size
             )));
         }
-        let outputs = self.actor.output_size();
+        let outputs = self.output_size();
         if out.len() != outputs {
             return Err(crate::Error::invalid(format!(
                 "actor output buffer has {} values, expected {outputs}",
@@ -184,11 +324,6 @@ impl Policy {
                 obs[k]
             )));
         }
-        let mut x = vec![0.0; self.observation_size];
-        self.normaliser.normalise(obs, &mut x);
-        let width = self.actor.max_width();
-        let (mut a, mut b) = (vec![0.0; width], vec![0.0; width]);
-        self.actor.forward_one(&x, out, &mut a, &mut b);
         Ok(())
     }
 
@@ -202,8 +337,28 @@ impl Policy {
                 self.action_space.len()
             )));
         }
-        let mut out = vec![0.0; self.actor.output_size()];
+        let mut out = vec![0.0; self.output_size()];
         self.actor_output(obs, &mut out)?;
+        self.action_from_output(&out, action)
+    }
+
+    /// [`Policy::act_deterministic`] with memory (see [`Policy::actor_output_with_memory`]).
+    pub fn act_deterministic_with_memory(
+        &self,
+        obs: &[f32],
+        memory_in: &[f32],
+        memory_out: &mut [f32],
+        action: &mut [f32],
+    ) -> crate::Result<()> {
+        if action.len() != self.action_space.len() {
+            return Err(crate::Error::invalid(format!(
+                "action buffer has {} values, the policy produces {}",
+                action.len(),
+                self.action_space.len()
+            )));
+        }
+        let mut out = vec![0.0; self.output_size()];
+        self.actor_output_with_memory(obs, memory_in, memory_out, &mut out)?;
         self.action_from_output(&out, action)
     }
 
@@ -266,6 +421,10 @@ impl Policy {
         w.meta("normaliser_count", format!("{:?}", self.normaliser.count));
         w.meta("config", self.config_json.clone());
         write_mlp(w, "actor", &self.actor);
+        if let Some(m) = &self.memory {
+            w.meta("memory_size", m.memory_size().to_string());
+            write_recurrent(w, "memory", m);
+        }
         if !self.log_std.is_empty() {
             w.f32("log_std", &[self.log_std.len()], &self.log_std);
         }
@@ -309,6 +468,26 @@ impl Policy {
             ));
         }
         let actor = read_mlp(r, "actor", &sizes, activation)?;
+        let memory = match r.meta("memory_size") {
+            Ok(text) => {
+                let m: usize = text
+                    .parse()
+                    .ok()
+                    .filter(|m: &usize| m.is_multiple_of(2) && (2..=1 << 16).contains(m))
+                    .ok_or_else(|| {
+                        crate::Error::format(path, format!("memory_size {text:?} is not valid"))
+                    })?;
+                let outputs = actor_outputs(&action_space);
+                Some(read_recurrent(
+                    r,
+                    "memory",
+                    actor.output_size(),
+                    m,
+                    outputs,
+                )?)
+            }
+            Err(_) => None,
+        };
         let log_std = match action_space {
             ActionSpace::Continuous(n) => r.f32("log_std", &[n])?,
             ActionSpace::Discrete(_) => Vec::new(),
@@ -323,6 +502,7 @@ impl Policy {
             action_space,
             normaliser,
             actor,
+            memory,
             log_std,
             config_json: r.meta("config")?.to_string(),
         };

@@ -13,6 +13,7 @@ use super::env::{ActionSpace, Env};
 use super::mlp::{Mlp, MlpCache, MlpGrad};
 use super::normaliser::Normaliser;
 use super::policy::{actor_outputs, Policy, ACTION_CLIP};
+use super::recurrent::{self, Recurrent, RecurrentCache, RecurrentWeightsT, StepScratch};
 use super::rng::Rng;
 
 /// Completed episodes averaged in [`UpdateStats::mean_episode_return`].
@@ -49,25 +50,98 @@ pub struct UpdateStats {
     pub steps_per_second: f64,
 }
 
-/// Actor, critic and log-std.
+/// Actor, critic and log-std. With memory, `actor` and `critic` are the observation
+/// encoders and `actor_memory` / `critic_memory` their LSTM and head.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct Networks {
     pub actor: Mlp,
     pub critic: Mlp,
     pub log_std: Vec<f32>,
+    pub actor_memory: Option<Recurrent>,
+    pub critic_memory: Option<Recurrent>,
+}
+
+/// Every parameter tensor of a network set (or of its gradient), in the fixed order Adam,
+/// gradient clipping and checkpoints use: actor layers, critic layers, log-std (continuous
+/// only), actor memory, critic memory.
+fn tensors_of<'a>(
+    actor: &'a [super::mlp::Dense],
+    critic: &'a [super::mlp::Dense],
+    log_std: &'a [f32],
+    actor_memory: Option<&'a Recurrent>,
+    critic_memory: Option<&'a Recurrent>,
+) -> Vec<&'a [f32]> {
+    let mut v: Vec<&[f32]> = Vec::new();
+    for l in actor.iter().chain(critic) {
+        v.push(&l.weight);
+        v.push(&l.bias);
+    }
+    if !log_std.is_empty() {
+        v.push(log_std);
+    }
+    for m in actor_memory.into_iter().chain(critic_memory) {
+        v.extend(m.tensors());
+    }
+    v
+}
+
+/// [`tensors_of`], mutably.
+fn tensors_of_mut<'a>(
+    actor: &'a mut [super::mlp::Dense],
+    critic: &'a mut [super::mlp::Dense],
+    log_std: &'a mut [f32],
+    actor_memory: Option<&'a mut Recurrent>,
+    critic_memory: Option<&'a mut Recurrent>,
+) -> Vec<&'a mut [f32]> {
+    let mut v: Vec<&mut [f32]> = Vec::new();
+    for l in actor.iter_mut().chain(critic.iter_mut()) {
+        v.push(&mut l.weight);
+        v.push(&mut l.bias);
+    }
+    if !log_std.is_empty() {
+        v.push(log_std);
+    }
+    for m in actor_memory.into_iter().chain(critic_memory) {
+        v.extend(m.tensors_mut());
+    }
+    v
 }
 
 impl Networks {
+    pub fn tensors(&self) -> Vec<&[f32]> {
+        tensors_of(
+            &self.actor.layers,
+            &self.critic.layers,
+            &self.log_std,
+            self.actor_memory.as_ref(),
+            self.critic_memory.as_ref(),
+        )
+    }
+
+    pub fn tensors_mut(&mut self) -> Vec<&mut [f32]> {
+        tensors_of_mut(
+            &mut self.actor.layers,
+            &mut self.critic.layers,
+            &mut self.log_std,
+            self.actor_memory.as_mut(),
+            self.critic_memory.as_mut(),
+        )
+    }
+
     pub fn tensor_lengths(&self) -> Vec<usize> {
-        let mut v = Vec::new();
-        for l in self.actor.layers.iter().chain(&self.critic.layers) {
-            v.push(l.weight.len());
-            v.push(l.bias.len());
-        }
-        if !self.log_std.is_empty() {
-            v.push(self.log_std.len());
-        }
-        v
+        self.tensors().iter().map(|t| t.len()).collect()
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.tensors()
+            .iter()
+            .all(|t| t.iter().all(|v| v.is_finite()))
+    }
+
+    /// Memory values per agent of the actor and of the critic (0 without memory).
+    pub fn memory_sizes(&self) -> (usize, usize) {
+        let size = |m: &Option<Recurrent>| m.as_ref().map_or(0, Recurrent::memory_size);
+        (size(&self.actor_memory), size(&self.critic_memory))
     }
 }
 
@@ -85,12 +159,17 @@ struct Segment {
     next_values: Vec<f32>,
     advantages: Vec<f32>,
     returns: Vec<f32>,
+    /// True where the memory was zeroed before the step (an episode started there).
+    resets: Vec<bool>,
+    /// Actor and critic memory entering each step, `[step][memory]` (empty without memory).
+    actor_memory: Vec<f32>,
+    critic_memory: Vec<f32>,
     completed: Vec<f64>,
     reward_sum: f64,
 }
 
 impl Segment {
-    fn new(steps: usize, obs: usize, act: usize) -> Self {
+    fn new(steps: usize, obs: usize, act: usize, memory: (usize, usize)) -> Self {
         Segment {
             obs_raw: vec![0.0; steps * obs],
             obs: vec![0.0; steps * obs],
@@ -102,6 +181,9 @@ impl Segment {
             next_values: vec![0.0; steps],
             advantages: vec![0.0; steps],
             returns: vec![0.0; steps],
+            resets: vec![false; steps],
+            actor_memory: vec![0.0; steps * memory.0],
+            critic_memory: vec![0.0; steps * memory.1],
             completed: Vec::new(),
             reward_sum: 0.0,
         }
@@ -116,6 +198,9 @@ pub(super) struct Worker {
     pub obs: Vec<f32>,
     pub episode_return: f64,
     pub episode_length: u64,
+    /// Memory of the actor and of the critic (`[h, c]`; empty without memory).
+    pub actor_memory: Vec<f32>,
+    pub critic_memory: Vec<f32>,
     segment: Segment,
     norm: Vec<f32>,
     out: Vec<f32>,
@@ -123,6 +208,8 @@ pub(super) struct Worker {
     scratch_b: Vec<f32>,
     env_action: Vec<f32>,
     log_probs: Vec<f32>,
+    step_scratch: StepScratch,
+    peek: PeekScratch,
 }
 
 /// Minibatch buffers, per-chunk work areas and the summed gradients.
@@ -133,13 +220,26 @@ struct UpdateWorkspace {
     advantages: Vec<f32>,
     returns: Vec<f32>,
     old_values: Vec<f32>,
+    /// With memory: 1 on real steps, 0 on the padding after a segment's end.
+    mask: Vec<f32>,
+    /// With memory: memory zeroed before the row (time-major within each chunk).
+    resets: Vec<bool>,
+    /// With memory: the memory each sequence starts from, `[sequence][memory]`.
+    actor_init: Vec<f32>,
+    critic_init: Vec<f32>,
+    /// Steps per sequence (0 without memory: rows are independent samples).
+    sequence_length: usize,
     /// Rows per chunk (the last chunk may be shorter); fixed by the batch size alone, so
-    /// gradients are identical whatever the thread count.
+    /// gradients are identical whatever the thread count. With memory a chunk holds whole
+    /// sequences, time-major: row `t · n + j` is step `t` of the chunk's sequence `j`.
     chunk_rows: usize,
     chunks: Vec<ChunkWork>,
     actor_grad: MlpGrad,
     critic_grad: MlpGrad,
     log_std_grad: Vec<f32>,
+    actor_memory_grad: Option<Recurrent>,
+    critic_memory_grad: Option<Recurrent>,
+    /// A permutation of the samples (without memory) or of the sequences (with memory).
     indices: Vec<u32>,
     /// Weights transposed once per minibatch, shared by the chunks.
     actor_wt: Vec<Vec<f32>>,
@@ -156,6 +256,10 @@ struct ChunkWork {
     actor_grad: MlpGrad,
     critic_grad: MlpGrad,
     log_std_grad: Vec<f32>,
+    actor_recurrent: Option<RecurrentCache>,
+    critic_recurrent: Option<RecurrentCache>,
+    actor_memory_grad: Option<Recurrent>,
+    critic_memory_grad: Option<Recurrent>,
 }
 
 /// One chunk's slice of the minibatch.
@@ -166,6 +270,12 @@ struct ChunkData<'a> {
     advantages: &'a [f32],
     returns: &'a [f32],
     old_values: &'a [f32],
+    /// With memory (else empty): padding mask, resets, initial memories, steps per sequence.
+    mask: &'a [f32],
+    resets: &'a [bool],
+    actor_init: &'a [f32],
+    critic_init: &'a [f32],
+    sequence_length: usize,
 }
 
 /// Loss settings of one update.
@@ -208,6 +318,8 @@ struct RolloutModel<'a> {
     nets: &'a Networks,
     actor_wt: Vec<Vec<f32>>,
     critic_wt: Vec<Vec<f32>>,
+    actor_memory_wt: Option<RecurrentWeightsT>,
+    critic_memory_wt: Option<RecurrentWeightsT>,
     normaliser: &'a Normaliser,
     normalize: bool,
     action_space: &'a ActionSpace,
@@ -230,12 +342,26 @@ impl RolloutModel<'_> {
             .forward_one_t(&self.critic_wt, norm_obs, &mut v, a, b);
         v[0]
     }
+
+    /// The critic's value of `norm_obs` after `memory` (which is advanced).
+    fn value_with_memory(&self, norm_obs: &[f32], memory: &mut [f32], s: &mut StepScratch) -> f32 {
+        let mut v = [0.0f32];
+        let rec = self.nets.critic_memory.as_ref().expect("recurrent critic");
+        let wt = self.critic_memory_wt.as_ref().expect("recurrent critic");
+        recurrent::step(&self.nets.critic, rec, wt, norm_obs, memory, &mut v, s);
+        v[0]
+    }
 }
 
+/// Widths of the actor's (`output` = its outputs) or critic's (`output` = 1) MLP: hidden
+/// layers then the output; with memory, only the encoder `[input, hidden..]` (the output
+/// belongs to the head after the LSTM).
 pub(super) fn hidden_sizes(config: &TrainerConfig, input: usize, output: usize) -> Vec<usize> {
     let mut s = vec![input];
     s.extend(std::iter::repeat_n(config.hidden_units, config.num_layers));
-    s.push(output);
+    if config.memory_size == 0 {
+        s.push(output);
+    }
     s
 }
 
@@ -272,28 +398,48 @@ impl<E: Env> Trainer<E> {
         }
         let outputs = actor_outputs(&action_space);
         let mut init_rng = Rng::stream(seed, u64::MAX);
+        let recurrent = config.memory_size > 0;
+        // An encoder's last layer is a hidden layer (gain √2); a plain MLP's is the head.
+        let gain = |head: f32| {
+            if recurrent {
+                std::f32::consts::SQRT_2
+            } else {
+                head
+            }
+        };
         let actor = Mlp::orthogonal(
             &hidden_sizes(&config, observation_size, outputs),
             config.activation,
             std::f32::consts::SQRT_2,
-            0.01,
+            gain(0.01),
             &mut init_rng,
         )?;
         let critic = Mlp::orthogonal(
             &hidden_sizes(&config, observation_size, 1),
             config.activation,
             std::f32::consts::SQRT_2,
-            1.0,
+            gain(1.0),
             &mut init_rng,
         )?;
         let log_std = match action_space {
             ActionSpace::Continuous(n) => vec![config.initial_log_std as f32; n],
             ActionSpace::Discrete(_) => Vec::new(),
         };
+        let (actor_memory, critic_memory) = if recurrent {
+            let (m, f) = (config.memory_size, config.hidden_units);
+            (
+                Some(Recurrent::init(f, m, outputs, 0.01, &mut init_rng)),
+                Some(Recurrent::init(f, m, 1, 1.0, &mut init_rng)),
+            )
+        } else {
+            (None, None)
+        };
         let nets = Networks {
             actor,
             critic,
             log_std,
+            actor_memory,
+            critic_memory,
         };
         let adam = Adam::new(&nets.tensor_lengths());
         let n_envs = envs.len();
@@ -314,7 +460,8 @@ impl<E: Env> Trainer<E> {
             &nets,
             observation_size,
             &action_space,
-            steps_per_env * n_envs,
+            steps_per_env,
+            n_envs,
         );
         let mut trainer = Trainer {
             config,
@@ -396,6 +543,7 @@ impl<E: Env> Trainer<E> {
             action_space: self.action_space.clone(),
             normaliser,
             actor: self.nets.actor.clone(),
+            memory: self.nets.actor_memory.clone(),
             log_std: self.nets.log_std.clone(),
             config_json: self.config.to_json(),
         }
@@ -474,6 +622,10 @@ impl<E: Env> Trainer<E> {
             nets: &self.nets,
             actor_wt: self.nets.actor.transposed_weights(),
             critic_wt: self.nets.critic.transposed_weights(),
+            actor_memory_wt: (self.nets.actor_memory.as_ref())
+                .map(|m| recurrent::transposed(&self.nets.actor, m)),
+            critic_memory_wt: (self.nets.critic_memory.as_ref())
+                .map(|m| recurrent::transposed(&self.nets.critic, m)),
             normaliser: &self.normaliser,
             normalize: self.config.normalize,
             action_space: &self.action_space,
@@ -558,7 +710,17 @@ impl<E: Env> Trainer<E> {
         let epsilon = cfg.epsilon_at(self.env_steps) as f32;
         let beta = cfg.beta_at(self.env_steps) as f32;
         let batch = cfg.batch_size;
-        let total = self.steps_per_env * self.envs.len();
+        let seq = cfg.sequence_length;
+        let recurrent = cfg.memory_size > 0;
+        // Shuffled units: samples, or whole sequences with memory.
+        let (units, per_batch) = if recurrent {
+            (
+                self.steps_per_env.div_ceil(seq) * self.envs.len(),
+                batch / seq,
+            )
+        } else {
+            (self.steps_per_env * self.envs.len(), batch)
+        };
         let ws = &mut self.workspace;
         let mut sums = LossSums::default();
         for _ in 0..cfg.num_epoch {
@@ -568,14 +730,18 @@ impl<E: Env> Trainer<E> {
                 *i = k as u32;
             }
             self.rng.shuffle(&mut ws.indices);
-            for mb in 0..total / batch {
-                ws.gather(
-                    mb * batch..(mb + 1) * batch,
-                    &self.workers,
+            for mb in 0..units / per_batch {
+                let range = mb * per_batch..(mb + 1) * per_batch;
+                let (steps, obs, act) = (
                     self.steps_per_env,
                     self.observation_size,
                     self.action_space.len(),
                 );
+                if recurrent {
+                    ws.gather_sequences(range, &self.workers, steps, obs, act);
+                } else {
+                    ws.gather(range, &self.workers, steps, obs, act);
+                }
                 let mb_sums =
                     ws.gradients(&self.nets, &self.action_space, cfg, epsilon, beta, batch);
                 if !(mb_sums.policy_loss.is_finite() && mb_sums.value_loss.is_finite()) {
@@ -585,44 +751,22 @@ impl<E: Env> Trainer<E> {
                     )));
                 }
                 sums.add(&mb_sums);
-                let nets = &mut self.nets;
-                let mut grads: Vec<&mut [f32]> = Vec::new();
-                for l in ws
-                    .actor_grad
-                    .layers
-                    .iter_mut()
-                    .chain(ws.critic_grad.layers.iter_mut())
-                {
-                    grads.push(&mut l.weight);
-                    grads.push(&mut l.bias);
-                }
-                if !nets.log_std.is_empty() {
-                    grads.push(&mut ws.log_std_grad);
-                }
+                let mut grads = tensors_of_mut(
+                    &mut ws.actor_grad.layers,
+                    &mut ws.critic_grad.layers,
+                    &mut ws.log_std_grad,
+                    ws.actor_memory_grad.as_mut(),
+                    ws.critic_memory_grad.as_mut(),
+                );
                 if let Some(max) = cfg.max_grad_norm {
                     clip_global_norm(&mut grads, max);
                 }
                 let grads: Vec<&[f32]> = grads.into_iter().map(|g| &*g).collect();
-                let mut params: Vec<&mut [f32]> = Vec::new();
-                for l in nets
-                    .actor
-                    .layers
-                    .iter_mut()
-                    .chain(nets.critic.layers.iter_mut())
-                {
-                    params.push(&mut l.weight);
-                    params.push(&mut l.bias);
-                }
-                if !nets.log_std.is_empty() {
-                    params.push(&mut nets.log_std);
-                }
+                let mut params = self.nets.tensors_mut();
                 self.adam.step(&mut params, &grads, lr as f32);
             }
         }
-        if !(self.nets.actor.is_finite()
-            && self.nets.critic.is_finite()
-            && self.nets.log_std.iter().all(|v| v.is_finite()))
-        {
+        if !self.nets.is_finite() {
             return Err(crate::Error::Numerical(format!(
                 "training diverged at update {}: parameters are not finite",
                 self.updates + 1
@@ -662,7 +806,8 @@ impl<E: Env> Trainer<E> {
             &self.nets,
             self.observation_size,
             &self.action_space,
-            self.steps_per_env * n_envs,
+            self.steps_per_env,
+            n_envs,
         );
     }
 }
@@ -701,22 +846,36 @@ impl Worker {
             obs: vec![0.0; obs],
             episode_return: 0.0,
             episode_length: 0,
-            segment: Segment::new(0, 0, 0),
+            actor_memory: Vec::new(),
+            critic_memory: Vec::new(),
+            segment: Segment::new(0, 0, 0, (0, 0)),
             norm: Vec::new(),
             out: Vec::new(),
             scratch_a: Vec::new(),
             scratch_b: Vec::new(),
             env_action: Vec::new(),
             log_probs: Vec::new(),
+            step_scratch: StepScratch::default(),
+            peek: PeekScratch::default(),
         };
         w.resize(nets, obs, space, steps);
+        let (ma, mc) = nets.memory_sizes();
+        w.actor_memory = vec![0.0; ma];
+        w.critic_memory = vec![0.0; mc];
         w
     }
 
     fn resize(&mut self, nets: &Networks, obs: usize, space: &ActionSpace, steps: usize) {
         let width = nets.actor.max_width().max(nets.critic.max_width());
         let outputs = actor_outputs(space);
-        self.segment = Segment::new(steps, obs, space.len());
+        self.segment = Segment::new(steps, obs, space.len(), nets.memory_sizes());
+        self.peek = PeekScratch {
+            norm: vec![0.0; obs],
+            a: vec![0.0; width],
+            b: vec![0.0; width],
+            memory: vec![0.0; nets.memory_sizes().1],
+            step: StepScratch::default(),
+        };
         self.norm = vec![0.0; obs];
         self.out = vec![0.0; outputs];
         self.scratch_a = vec![0.0; width];
@@ -732,6 +891,8 @@ impl Worker {
         check_finite(&self.obs, "reset observation")?;
         self.episode_return = 0.0;
         self.episode_length = 0;
+        self.actor_memory.fill(0.0);
+        self.critic_memory.fill(0.0);
         Ok(())
     }
 
@@ -750,14 +911,35 @@ impl Worker {
             s.obs_raw[t * obs_size..(t + 1) * obs_size].copy_from_slice(&self.obs);
             model.normalise(&self.obs, &mut self.norm);
             s.obs[t * obs_size..(t + 1) * obs_size].copy_from_slice(&self.norm);
-            model.nets.actor.forward_one_t(
-                &model.actor_wt,
-                &self.norm,
-                &mut self.out,
-                &mut self.scratch_a,
-                &mut self.scratch_b,
-            );
-            s.values[t] = model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+            s.resets[t] = self.episode_length == 0;
+            if let (Some(rec), Some(wt)) = (&model.nets.actor_memory, &model.actor_memory_wt) {
+                let (ma, mc) = (self.actor_memory.len(), self.critic_memory.len());
+                s.actor_memory[t * ma..(t + 1) * ma].copy_from_slice(&self.actor_memory);
+                s.critic_memory[t * mc..(t + 1) * mc].copy_from_slice(&self.critic_memory);
+                recurrent::step(
+                    &model.nets.actor,
+                    rec,
+                    wt,
+                    &self.norm,
+                    &mut self.actor_memory,
+                    &mut self.out,
+                    &mut self.step_scratch,
+                );
+                s.values[t] = model.value_with_memory(
+                    &self.norm,
+                    &mut self.critic_memory,
+                    &mut self.step_scratch,
+                );
+            } else {
+                model.nets.actor.forward_one_t(
+                    &model.actor_wt,
+                    &self.norm,
+                    &mut self.out,
+                    &mut self.scratch_a,
+                    &mut self.scratch_b,
+                );
+                s.values[t] = model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+            }
             let action = &mut s.actions[t * act_len..(t + 1) * act_len];
             match model.action_space {
                 ActionSpace::Continuous(_) => {
@@ -805,9 +987,8 @@ impl Worker {
                 s.next_values[t] = 0.0;
             } else if tr.truncated {
                 s.ends[t] = 2;
-                model.normalise(&self.obs, &mut self.norm);
                 s.next_values[t] =
-                    model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+                    peek_value(model, &self.obs, &self.critic_memory, &mut self.peek);
             } else {
                 s.ends[t] = 0;
             }
@@ -820,11 +1001,31 @@ impl Worker {
             }
         }
         if steps > 0 && self.segment.ends[steps - 1] == 0 {
-            model.normalise(&self.obs, &mut self.norm);
             self.segment.next_values[steps - 1] =
-                model.value(&self.norm, &mut self.scratch_a, &mut self.scratch_b);
+                peek_value(model, &self.obs, &self.critic_memory, &mut self.peek);
         }
         Ok(())
+    }
+}
+
+/// Buffers of [`peek_value`].
+#[derive(Debug, Clone, Default)]
+struct PeekScratch {
+    norm: Vec<f32>,
+    a: Vec<f32>,
+    b: Vec<f32>,
+    memory: Vec<f32>,
+    step: StepScratch,
+}
+
+/// The critic's value of `obs` after the critic memory `memory` (left unchanged).
+fn peek_value(model: &RolloutModel, obs: &[f32], memory: &[f32], p: &mut PeekScratch) -> f32 {
+    model.normalise(obs, &mut p.norm);
+    if model.nets.critic_memory.is_some() {
+        p.memory.copy_from_slice(memory);
+        model.value_with_memory(&p.norm, &mut p.memory, &mut p.step)
+    } else {
+        model.value(&p.norm, &mut p.a, &mut p.b)
     }
 }
 
@@ -844,14 +1045,39 @@ impl UpdateWorkspace {
         nets: &Networks,
         obs: usize,
         space: &ActionSpace,
-        total: usize,
+        steps_per_env: usize,
+        n_envs: usize,
     ) -> Self {
         let b = cfg.batch_size;
-        let chunk_rows = b.div_ceil(4).max(32).min(b);
+        let seq = if cfg.memory_size > 0 {
+            cfg.sequence_length
+        } else {
+            0
+        };
+        let (chunk_rows, units) = if let Some(per_batch) = b.checked_div(seq) {
+            // Whole sequences per chunk, about half the minibatch each (the recurrent products
+            // run one step at a time over the chunk's sequences, so wider is faster).
+            let chunk_seqs = per_batch
+                .div_ceil(2)
+                .max(32usize.div_ceil(seq))
+                .min(per_batch);
+            (chunk_seqs * seq, steps_per_env.div_ceil(seq) * n_envs)
+        } else {
+            (b.div_ceil(4).max(32).min(b), steps_per_env * n_envs)
+        };
         let n_chunks = b.div_ceil(chunk_rows);
         let outputs = actor_outputs(space);
+        let (ma, mc) = nets.memory_sizes();
+        let per_batch = b.checked_div(seq).unwrap_or(0);
+        let zeros_like = |m: &Option<Recurrent>| m.as_ref().map(Recurrent::zeros_like);
         let chunks = (0..n_chunks)
             .map(|_| ChunkWork {
+                actor_recurrent: (nets.actor_memory.as_ref())
+                    .map(|_| RecurrentCache::new(&nets.actor, chunk_rows)),
+                critic_recurrent: (nets.critic_memory.as_ref())
+                    .map(|_| RecurrentCache::new(&nets.critic, chunk_rows)),
+                actor_memory_grad: zeros_like(&nets.actor_memory),
+                critic_memory_grad: zeros_like(&nets.critic_memory),
                 d_actor: vec![0.0; chunk_rows * outputs],
                 d_critic: vec![0.0; chunk_rows],
                 log_softmax: vec![0.0; outputs],
@@ -869,12 +1095,19 @@ impl UpdateWorkspace {
             advantages: vec![0.0; b],
             returns: vec![0.0; b],
             old_values: vec![0.0; b],
+            mask: vec![1.0; if seq > 0 { b } else { 0 }],
+            resets: vec![false; if seq > 0 { b } else { 0 }],
+            actor_init: vec![0.0; per_batch * ma],
+            critic_init: vec![0.0; per_batch * mc],
+            sequence_length: seq,
             chunk_rows,
             chunks,
             actor_grad: nets.actor.zero_grad(),
             critic_grad: nets.critic.zero_grad(),
             log_std_grad: vec![0.0; nets.log_std.len()],
-            indices: (0..total as u32).collect(),
+            actor_memory_grad: zeros_like(&nets.actor_memory),
+            critic_memory_grad: zeros_like(&nets.critic_memory),
+            indices: (0..units as u32).collect(),
             actor_wt: nets.actor.transposed_weights(),
             critic_wt: nets.critic.transposed_weights(),
         }
@@ -902,6 +1135,67 @@ impl UpdateWorkspace {
         }
     }
 
+    /// Gather the sequences `indices[range]` (sequence `q` = steps `k·L..(k+1)·L` of
+    /// environment `q / per_env`, `k = q % per_env`), time-major within each chunk, padding
+    /// the steps past a segment's end (mask 0), with each sequence's initial memories.
+    fn gather_sequences(
+        &mut self,
+        range: std::ops::Range<usize>,
+        workers: &[Worker],
+        steps: usize,
+        obs: usize,
+        act: usize,
+    ) {
+        let l = self.sequence_length;
+        let per_env = steps.div_ceil(l);
+        let count = range.len();
+        let chunk_seqs = self.chunk_rows / l;
+        let (ma, mc) = (
+            self.actor_init.len() / count.max(1),
+            self.critic_init.len() / count.max(1),
+        );
+        for q in 0..count {
+            let id = self.indices[range.start + q] as usize;
+            let (e, k) = (id / per_env, id % per_env);
+            let s = &workers[e].segment;
+            let (c, j) = (q / chunk_seqs, q % chunk_seqs);
+            let n_c = chunk_seqs.min(count - c * chunk_seqs);
+            let base = c * chunk_seqs * l;
+            let first = k * l;
+            self.actor_init[q * ma..(q + 1) * ma]
+                .copy_from_slice(&s.actor_memory[first * ma..(first + 1) * ma]);
+            self.critic_init[q * mc..(q + 1) * mc]
+                .copy_from_slice(&s.critic_memory[first * mc..(first + 1) * mc]);
+            for t in 0..l {
+                let row = base + t * n_c + j;
+                let st = first + t;
+                let (o, a) = (
+                    &mut self.obs[row * obs..(row + 1) * obs],
+                    &mut self.actions[row * act..(row + 1) * act],
+                );
+                if st < steps {
+                    o.copy_from_slice(&s.obs[st * obs..(st + 1) * obs]);
+                    a.copy_from_slice(&s.actions[st * act..(st + 1) * act]);
+                    self.old_log_probs[row] = s.log_probs[st];
+                    self.advantages[row] = s.advantages[st];
+                    self.returns[row] = s.returns[st];
+                    self.old_values[row] = s.values[st];
+                    self.resets[row] = s.resets[st];
+                    self.mask[row] = 1.0;
+                } else {
+                    o.fill(0.0);
+                    a.fill(0.0);
+                    self.old_log_probs[row] = 0.0;
+                    self.advantages[row] = 0.0;
+                    self.returns[row] = 0.0;
+                    self.old_values[row] = 0.0;
+                    self.resets[row] = false;
+                    self.mask[row] = 0.0;
+                }
+            }
+        }
+    }
+
     /// Loss gradients of the gathered minibatch into `actor_grad`, `critic_grad` and
     /// `log_std_grad`: chunks run in parallel, their gradients are summed in chunk order.
     fn gradients(
@@ -913,21 +1207,27 @@ impl UpdateWorkspace {
         beta: f32,
         rows: usize,
     ) -> LossSums {
-        // Per-minibatch advantage normalisation.
-        let n = rows as f64;
-        let mean = self.advantages[..rows]
-            .iter()
-            .map(|&a| a as f64)
+        // Per-minibatch advantage normalisation over the real (unpadded) samples.
+        let mask = &self.mask;
+        let valid = |k: usize| mask.is_empty() || mask[k] > 0.0;
+        let n = (0..rows).filter(|&k| valid(k)).count().max(1) as f64;
+        let mean = (0..rows)
+            .filter(|&k| valid(k))
+            .map(|k| self.advantages[k] as f64)
             .sum::<f64>()
             / n;
-        let var = self.advantages[..rows]
-            .iter()
-            .map(|&a| (a as f64 - mean).powi(2))
+        let var = (0..rows)
+            .filter(|&k| valid(k))
+            .map(|k| (self.advantages[k] as f64 - mean).powi(2))
             .sum::<f64>()
             / (n - 1.0).max(1.0);
         let std = var.sqrt() + 1e-8;
-        for a in &mut self.advantages[..rows] {
-            *a = ((*a as f64 - mean) / std) as f32;
+        for k in 0..rows {
+            self.advantages[k] = if valid(k) {
+                ((self.advantages[k] as f64 - mean) / std) as f32
+            } else {
+                0.0
+            };
         }
         nets.actor.transpose_into(&mut self.actor_wt);
         nets.critic.transpose_into(&mut self.critic_wt);
@@ -940,7 +1240,7 @@ impl UpdateWorkspace {
             beta,
             value_coef: cfg.value_coef as f32,
             clip_value_loss: cfg.clip_value_loss,
-            inv_batch: 1.0 / rows as f32,
+            inv_batch: (1.0 / n) as f32,
         };
         let obs_size = nets.actor.input_size();
         let act = space.len();
@@ -952,6 +1252,10 @@ impl UpdateWorkspace {
             &self.returns,
             &self.old_values,
         );
+        let (mask, resets, seq) = (&self.mask, &self.resets, self.sequence_length);
+        let (ai, ci) = (&self.actor_init, &self.critic_init);
+        let seqs = rows.checked_div(seq).unwrap_or(1);
+        let (ma, mc) = (ai.len() / seqs, ci.len() / seqs);
         let parts: Vec<LossSums> = self
             .chunks
             .par_iter_mut()
@@ -965,6 +1269,12 @@ impl UpdateWorkspace {
                     advantages: &adv[a..b],
                     returns: &ret[a..b],
                     old_values: &ov[a..b],
+                    mask: if seq > 0 { &mask[a..b] } else { &[] },
+                    resets: if seq > 0 { &resets[a..b] } else { &[] },
+                    // Empty without memory (ma = mc = 0).
+                    actor_init: &ai[a / seq.max(1) * ma..b / seq.max(1) * ma],
+                    critic_init: &ci[a / seq.max(1) * mc..b / seq.max(1) * mc],
+                    sequence_length: seq,
                 };
                 work.gradients(&params, &data, b - a)
             })
@@ -972,6 +1282,13 @@ impl UpdateWorkspace {
         self.actor_grad.zero();
         self.critic_grad.zero();
         self.log_std_grad.fill(0.0);
+        for m in self
+            .actor_memory_grad
+            .iter_mut()
+            .chain(&mut self.critic_memory_grad)
+        {
+            m.zero();
+        }
         let mut sums = LossSums {
             minibatches: 1,
             ..LossSums::default()
@@ -979,6 +1296,12 @@ impl UpdateWorkspace {
         for (work, part) in self.chunks.iter().zip(&parts) {
             add_grad(&mut self.actor_grad, &work.actor_grad);
             add_grad(&mut self.critic_grad, &work.critic_grad);
+            if let (Some(t), Some(p)) = (&mut self.actor_memory_grad, &work.actor_memory_grad) {
+                t.add(p);
+            }
+            if let (Some(t), Some(p)) = (&mut self.critic_memory_grad, &work.critic_memory_grad) {
+                t.add(p);
+            }
             for (t, g) in self.log_std_grad.iter_mut().zip(&work.log_std_grad) {
                 *t += g;
             }
@@ -1019,22 +1342,63 @@ impl ChunkWork {
     fn gradients(&mut self, p: &LossParams, data: &ChunkData, rows: usize) -> LossSums {
         let nets = p.nets;
         let (epsilon, beta) = (p.epsilon, p.beta);
-        nets.actor
-            .forward_transposed(p.actor_wt, data.obs, rows, &mut self.actor_cache);
-        nets.critic
-            .forward_transposed(p.critic_wt, data.obs, rows, &mut self.critic_cache);
-        let outputs = nets.actor.output_size();
+        let seq = data.sequence_length;
+        let recurrent = seq > 0;
+        let seqs = if recurrent { rows / seq } else { 0 };
+        if let (Some(ra), Some(rc), Some(ca), Some(cc)) = (
+            &nets.actor_memory,
+            &mut self.actor_recurrent,
+            &nets.critic_memory,
+            &mut self.critic_recurrent,
+        ) {
+            recurrent::forward_sequences(
+                &nets.actor,
+                p.actor_wt,
+                ra,
+                data.obs,
+                seq,
+                seqs,
+                data.actor_init,
+                data.resets,
+                rc,
+            );
+            recurrent::forward_sequences(
+                &nets.critic,
+                p.critic_wt,
+                ca,
+                data.obs,
+                seq,
+                seqs,
+                data.critic_init,
+                data.resets,
+                cc,
+            );
+        } else {
+            nets.actor
+                .forward_transposed(p.actor_wt, data.obs, rows, &mut self.actor_cache);
+            nets.critic
+                .forward_transposed(p.critic_wt, data.obs, rows, &mut self.critic_cache);
+        }
+        let outputs = actor_outputs(p.space);
         let act = p.space.len();
         let inv_rows = p.inv_batch;
         self.log_std_grad.fill(0.0);
         let (mut pl, mut vl, mut ent, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        let out_all = self.actor_cache.output();
-        let values = self.critic_cache.output();
+        let (out_all, values) = match (&self.actor_recurrent, &self.critic_recurrent) {
+            (Some(a), Some(c)) if recurrent => (a.output(), c.output()),
+            _ => (self.actor_cache.output(), self.critic_cache.output()),
+        };
         let inv_std: Vec<f32> = nets.log_std.iter().map(|ls| (-ls).exp()).collect();
         for i in 0..rows {
             let out = &out_all[i * outputs..(i + 1) * outputs];
             let action = &data.actions[i * act..(i + 1) * act];
             let d = &mut self.d_actor[i * outputs..(i + 1) * outputs];
+            if !data.mask.is_empty() && data.mask[i] == 0.0 {
+                // Padding after a segment's end: no loss, no gradient.
+                d.fill(0.0);
+                self.d_critic[i] = 0.0;
+                continue;
+            }
             let adv = data.advantages[i];
             let (logp, entropy) = match p.space {
                 ActionSpace::Continuous(_) => (
@@ -1117,18 +1481,50 @@ impl ChunkWork {
         }
         self.actor_grad.zero();
         self.critic_grad.zero();
-        nets.actor.backward(
-            data.obs,
-            &self.d_actor,
-            &mut self.actor_cache,
-            &mut self.actor_grad,
-        );
-        nets.critic.backward(
-            data.obs,
-            &self.d_critic,
-            &mut self.critic_cache,
-            &mut self.critic_grad,
-        );
+        if let (Some(ra), Some(rc), Some(ga), Some(ca), Some(cc), Some(gc)) = (
+            &nets.actor_memory,
+            &mut self.actor_recurrent,
+            &mut self.actor_memory_grad,
+            &nets.critic_memory,
+            &mut self.critic_recurrent,
+            &mut self.critic_memory_grad,
+        ) {
+            ga.zero();
+            gc.zero();
+            recurrent::backward_sequences(
+                &nets.actor,
+                ra,
+                data.obs,
+                data.resets,
+                &self.d_actor[..rows * outputs],
+                rc,
+                &mut self.actor_grad,
+                ga,
+            );
+            recurrent::backward_sequences(
+                &nets.critic,
+                ca,
+                data.obs,
+                data.resets,
+                &self.d_critic[..rows],
+                cc,
+                &mut self.critic_grad,
+                gc,
+            );
+        } else {
+            nets.actor.backward(
+                data.obs,
+                &self.d_actor,
+                &mut self.actor_cache,
+                &mut self.actor_grad,
+            );
+            nets.critic.backward(
+                data.obs,
+                &self.d_critic,
+                &mut self.critic_cache,
+                &mut self.critic_grad,
+            );
+        }
         LossSums {
             minibatches: 1,
             policy_loss: pl,
@@ -1151,7 +1547,12 @@ mod tests {
         let (steps, obs, act) = (t.steps_per_env, t.observation_size, t.action_space.len());
         let cfg = t.config.clone();
         let ws = &mut t.workspace;
-        ws.gather(0..rows, &t.workers, steps, obs, act);
+        if cfg.memory_size > 0 {
+            let seqs = rows / cfg.sequence_length;
+            ws.gather_sequences(0..seqs, &t.workers, steps, obs, act);
+        } else {
+            ws.gather(0..rows, &t.workers, steps, obs, act);
+        }
         let sums = ws.gradients(
             &t.nets,
             &t.action_space,
@@ -1161,35 +1562,29 @@ mod tests {
             rows,
         );
         let loss = sums.policy_loss + cfg.value_coef * sums.value_loss - cfg.beta * sums.entropy;
-        let mut g = Vec::new();
-        for l in ws.actor_grad.layers.iter().chain(&ws.critic_grad.layers) {
-            g.extend(&l.weight);
-            g.extend(&l.bias);
-        }
-        g.extend(&ws.log_std_grad);
+        let g = tensors_of(
+            &ws.actor_grad.layers,
+            &ws.critic_grad.layers,
+            &ws.log_std_grad,
+            ws.actor_memory_grad.as_ref(),
+            ws.critic_memory_grad.as_ref(),
+        )
+        .concat();
         (loss, g)
     }
 
     fn param(t: &mut Trainer<impl Env>, k: usize) -> &mut f32 {
-        let nets = &mut t.nets;
-        let mut all: Vec<&mut f32> = Vec::new();
-        for l in nets
-            .actor
-            .layers
-            .iter_mut()
-            .chain(nets.critic.layers.iter_mut())
-        {
-            all.extend(l.weight.iter_mut());
-            all.extend(l.bias.iter_mut());
-        }
-        all.extend(nets.log_std.iter_mut());
+        let mut all: Vec<&mut f32> = t.nets.tensors_mut().into_iter().flatten().collect();
         all.swap_remove(k)
     }
 
     fn check<E: Env>(mut t: Trainer<E>) {
         t.update_once().unwrap();
         // Sharpen the policy so the entropy term has a gradient (it vanishes at uniform).
-        let head = t.nets.actor.layers.last_mut().unwrap();
+        let head = match &mut t.nets.actor_memory {
+            Some(m) => &mut m.head,
+            None => t.nets.actor.layers.last_mut().unwrap(),
+        };
         for w in head.weight.iter_mut().chain(head.bias.iter_mut()) {
             *w = *w * 30.0 + 0.3;
         }
@@ -1240,6 +1635,32 @@ mod tests {
     #[test]
     fn loss_gradient_matches_finite_differences_continuous() {
         let mut c = test_config();
+        c.activation = crate::rl::Activation::Tanh;
+        let envs = (0..2).map(|_| Pendulum::new()).collect();
+        check(Trainer::new(c, envs, 4).unwrap());
+    }
+
+    fn recurrent_config() -> TrainerConfig {
+        TrainerConfig {
+            memory_size: 6,
+            sequence_length: 8,
+            // 2 envs × 100 steps: the last sequence of each segment is half padding.
+            buffer_size: 200,
+            batch_size: 64,
+            time_horizon: 30,
+            ..test_config()
+        }
+    }
+
+    #[test]
+    fn recurrent_loss_gradient_matches_finite_differences_discrete() {
+        let envs = (0..2).map(|_| crate::rl::CartPoleNoVel::new()).collect();
+        check(Trainer::new(recurrent_config(), envs, 4).unwrap());
+    }
+
+    #[test]
+    fn recurrent_loss_gradient_matches_finite_differences_continuous() {
+        let mut c = recurrent_config();
         c.activation = crate::rl::Activation::Tanh;
         let envs = (0..2).map(|_| Pendulum::new()).collect();
         check(Trainer::new(c, envs, 4).unwrap());

@@ -160,6 +160,7 @@ pub fn random_policy(
             count: 100.0,
         },
         actor: Mlp { layers, activation },
+        memory: None,
         log_std,
         config_json: format!("{{\"seed\":{seed},\"hidden\":{hidden:?}}}"),
     }
