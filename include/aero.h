@@ -880,6 +880,52 @@ AeroStatus aero_policy_act(struct AeroPolicy *p,
                            size_t action_len);
 
 /**
+ * Floats of memory each agent carries between steps: 0 for a memoryless policy, the LSTM
+ * memory (`[h, c]`) for a recurrent one.
+ *
+ * @param p   the policy.
+ * @param out receives the memory size.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ */
+AeroStatus aero_policy_memory_size(const struct AeroPolicy *p, uint32_t *out);
+
+/**
+ * Deterministic actions of a recurrent policy, with the memory held by the caller: one row
+ * of `aero_policy_memory_size` floats per agent, zeros at the start of an agent's episode.
+ * Each row of `obs` acts with its row of `memory_in`; the memory after the step is written to
+ * `memory_out`, which the caller passes back as `memory_in` next step. The handle keeps no
+ * memory of these calls, so any number of agents, in any order or batch size, can share one
+ * policy. `memory_out` may be the same buffer as `memory_in` (updated in place); it must not
+ * overlap `obs` or `action`.
+ *
+ * @param p          the policy (must have memory: `aero_policy_memory_size` > 0).
+ * @param obs        `obs_len` floats: `batch` observations.
+ * @param obs_len    a positive multiple of the observation size.
+ * @param memory_in  `memory_len` floats: `batch` rows of memory.
+ * @param memory_out receives `memory_len` floats: the new memory rows.
+ * @param memory_len exactly `batch * memory_size`.
+ * @param action     receives `batch` actions of the policy's action size.
+ * @param action_len exactly `batch * act` floats.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (memoryless
+ *         policy, lengths that do not match, NaN or infinite observation or memory),
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
+ *         failure nothing is written. Not thread-safe per policy.
+ *
+ * # Safety
+ * `obs` must be NULL or point to `obs_len` readable floats, `memory_in` NULL or to
+ * `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
+ * `action` NULL or to `action_len` writable floats.
+ */
+AeroStatus aero_policy_act_recurrent(struct AeroPolicy *p,
+                                     const float *obs,
+                                     size_t obs_len,
+                                     const float *memory_in,
+                                     float *memory_out,
+                                     size_t memory_len,
+                                     float *action,
+                                     size_t action_len);
+
+/**
  * Clears a policy's recurrent memory (start of a new episode). No-op for policies without
  * memory.
  *

@@ -17,6 +17,9 @@ pub struct AeroPolicy {
     kind: PolicyKind,
     /// Actions of the call in progress, copied out only on success.
     actions: Vec<f32>,
+    /// Memory after the call in progress (`aero_policy_act_recurrent`), copied out only on
+    /// success.
+    memory: Vec<f32>,
 }
 
 enum PolicyKind {
@@ -50,7 +53,7 @@ impl NativePolicy {
         let width = policy.actor.max_width();
         Ok(NativePolicy {
             normalised: vec![0.0; policy.observation_size],
-            head: vec![0.0; policy.actor.output_size()],
+            head: vec![0.0; policy.output_size()],
             a: vec![0.0; width],
             b: vec![0.0; width],
             cache: policy.actor.cache(1),
@@ -68,6 +71,13 @@ impl NativePolicy {
             )));
         }
         let p = &self.policy;
+        if p.memory.is_some() {
+            return Err(crate::Error::invalid(format!(
+                "the policy is recurrent (memory of {} floats per agent): act with \
+                 aero_policy_act_recurrent",
+                p.memory_size()
+            )));
+        }
         let (obs_size, act_size) = (p.observation_size, p.action_space.len());
         let rows = observations.len() / obs_size;
         self.normalised.resize(observations.len(), 0.0);
@@ -94,6 +104,29 @@ impl NativePolicy {
             .zip(actions.chunks_exact_mut(act_size))
         {
             p.action_from_output(out, action)?;
+        }
+        Ok(())
+    }
+
+    /// Deterministic actions of a recurrent policy, row by row with each row's memory
+    /// (`memory_in` / `memory_out`: `[rows][memory_size]`).
+    fn act_recurrent(
+        &mut self,
+        observations: &[f32],
+        memory_in: &[f32],
+        memory_out: &mut [f32],
+        actions: &mut [f32],
+    ) -> crate::Result<()> {
+        let p = &self.policy;
+        let (obs_size, act_size, m) = (p.observation_size, p.action_space.len(), p.memory_size());
+        for (((obs, action), m_in), m_out) in observations
+            .chunks_exact(obs_size)
+            .zip(actions.chunks_exact_mut(act_size))
+            .zip(memory_in.chunks_exact(m.max(1)))
+            .zip(memory_out.chunks_exact_mut(m.max(1)))
+        {
+            p.actor_output_with_memory(obs, m_in, m_out, &mut self.head)?;
+            p.action_from_output(&self.head, action)?;
         }
         Ok(())
     }
@@ -127,6 +160,7 @@ impl AeroPolicy {
         Ok(AeroPolicy {
             kind: PolicyKind::Native(Box::new(NativePolicy::new(policy)?)),
             actions: Vec::new(),
+            memory: Vec::new(),
         })
     }
 
@@ -149,6 +183,7 @@ impl AeroPolicy {
                 model,
             },
             actions: Vec::new(),
+            memory: Vec::new(),
         })
     }
 
@@ -189,10 +224,70 @@ impl AeroPolicy {
         }
     }
 
-    /// Deterministic actions of `batch = observations.len() / observation_size` rows, computed
-    /// into the handle's own buffer after checking that `action_len` is exactly
-    /// `batch * action_size`.
-    fn compute(&mut self, observations: &[f32], action_len: usize) -> Result<&[f32], Failure> {
+    /// Floats of memory per agent (0 for a memoryless policy).
+    pub fn memory_size(&self) -> usize {
+        match &self.kind {
+            PolicyKind::Native(native) => native.policy.memory_size(),
+            #[cfg(feature = "onnxruntime")]
+            PolicyKind::Onnx { policy, .. } => policy.memory_size(),
+        }
+    }
+
+    /// Deterministic actions of a recurrent policy with caller-held memory: `memory_in` holds
+    /// `batch` rows of [`AeroPolicy::memory_size`] floats; returns the actions and the new
+    /// memory (the handle's own buffers). A memoryless policy is an error.
+    fn compute_recurrent(
+        &mut self,
+        observations: &[f32],
+        memory_in: &[f32],
+        action_len: usize,
+    ) -> Result<(&[f32], &[f32]), Failure> {
+        let m = self.memory_size();
+        if m == 0 {
+            return Err(Failure::invalid(
+                "the policy has no memory: act with aero_policy_act",
+            ));
+        }
+        let batch = self.check_lengths(observations, action_len)?;
+        if memory_in.len() != batch * m {
+            return Err(Failure::invalid(format!(
+                "memory_len is {}; {batch} agent(s) with {m} floats of memory each need {}",
+                memory_in.len(),
+                batch * m
+            )));
+        }
+        if let Some(k) = memory_in.iter().position(|v| !v.is_finite()) {
+            return Err(Failure::invalid(format!(
+                "memory value {k} is {}",
+                memory_in[k]
+            )));
+        }
+        self.actions.resize(action_len, 0.0);
+        self.memory.resize(memory_in.len(), 0.0);
+        match &mut self.kind {
+            PolicyKind::Native(native) => native.act_recurrent(
+                observations,
+                memory_in,
+                &mut self.memory,
+                &mut self.actions,
+            )?,
+            #[cfg(feature = "onnxruntime")]
+            PolicyKind::Onnx { policy, .. } => {
+                // The handle's own memory is left as it was.
+                let kept = policy.memory().to_vec();
+                policy.set_memory(batch, memory_in)?;
+                let result = policy.act(observations, &mut self.actions);
+                self.memory.copy_from_slice(policy.memory());
+                policy.set_memory(kept.len() / m, &kept)?;
+                result?;
+            }
+        }
+        Ok((&self.actions, &self.memory))
+    }
+
+    /// `batch = observations.len() / observation_size` after checking that it is whole and
+    /// positive and that `action_len` is exactly `batch * action_size`.
+    fn check_lengths(&self, observations: &[f32], action_len: usize) -> Result<usize, Failure> {
         let (obs_size, act_size) = (self.observation_size(), self.action_size());
         if observations.is_empty() || !observations.len().is_multiple_of(obs_size) {
             return Err(Failure::invalid(format!(
@@ -210,6 +305,15 @@ impl AeroPolicy {
                 "action_len is {action_len}; {batch} observation(s) give exactly {needed} floats"
             )));
         }
+        Ok(batch)
+    }
+
+    /// Deterministic actions of `batch = observations.len() / observation_size` rows, computed
+    /// into the handle's own buffer after checking that `action_len` is exactly
+    /// `batch * action_size`.
+    fn compute(&mut self, observations: &[f32], action_len: usize) -> Result<&[f32], Failure> {
+        let needed = self.check_lengths(observations, action_len)?;
+        let needed = needed * self.action_size();
         self.actions.resize(needed, 0.0);
         match &mut self.kind {
             PolicyKind::Native(native) => native.act(observations, &mut self.actions)?,
@@ -389,6 +493,82 @@ pub unsafe extern "C" fn aero_policy_act(
         let actions = p.compute(obs, action_len)?;
         // SAFETY: `action_len` writable floats (header contract), not overlapping the policy.
         unsafe { write_buffer(action, action_len, "action", actions) }
+    })
+}
+
+/// Floats of memory each agent carries between steps: 0 for a memoryless policy, the LSTM
+/// memory (`[h, c]`) for a recurrent one.
+///
+/// @param p   the policy.
+/// @param out receives the memory size.
+/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+#[no_mangle]
+pub extern "C" fn aero_policy_memory_size(
+    p: Option<&AeroPolicy>,
+    out: Option<&mut u32>,
+) -> AeroStatus {
+    call("aero_policy_memory_size", || {
+        let p = required(p, "p")?;
+        let out = required(out, "out")?;
+        *out = u32::try_from(p.memory_size())
+            .map_err(|_| Failure::invalid("memory size does not fit in 32 bits"))?;
+        Ok(())
+    })
+}
+
+/// Deterministic actions of a recurrent policy, with the memory held by the caller: one row
+/// of `aero_policy_memory_size` floats per agent, zeros at the start of an agent's episode.
+/// Each row of `obs` acts with its row of `memory_in`; the memory after the step is written to
+/// `memory_out`, which the caller passes back as `memory_in` next step. The handle keeps no
+/// memory of these calls, so any number of agents, in any order or batch size, can share one
+/// policy. `memory_out` may be the same buffer as `memory_in` (updated in place); it must not
+/// overlap `obs` or `action`.
+///
+/// @param p          the policy (must have memory: `aero_policy_memory_size` > 0).
+/// @param obs        `obs_len` floats: `batch` observations.
+/// @param obs_len    a positive multiple of the observation size.
+/// @param memory_in  `memory_len` floats: `batch` rows of memory.
+/// @param memory_out receives `memory_len` floats: the new memory rows.
+/// @param memory_len exactly `batch * memory_size`.
+/// @param action     receives `batch` actions of the policy's action size.
+/// @param action_len exactly `batch * act` floats.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (memoryless
+///         policy, lengths that do not match, NaN or infinite observation or memory),
+///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
+///         failure nothing is written. Not thread-safe per policy.
+///
+/// # Safety
+/// `obs` must be NULL or point to `obs_len` readable floats, `memory_in` NULL or to
+/// `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
+/// `action` NULL or to `action_len` writable floats.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn aero_policy_act_recurrent(
+    p: Option<&mut AeroPolicy>,
+    obs: *const f32,
+    obs_len: usize,
+    memory_in: *const f32,
+    memory_out: *mut f32,
+    memory_len: usize,
+    action: *mut f32,
+    action_len: usize,
+) -> AeroStatus {
+    call("aero_policy_act_recurrent", || {
+        let p = required(p, "p")?;
+        // SAFETY: `obs_len` readable floats (header contract).
+        let obs = unsafe { input_slice(obs, obs_len, "obs") }?;
+        // Copied first: `memory_out` may alias `memory_in`.
+        // SAFETY: `memory_len` readable floats (header contract).
+        let memory = unsafe { input_slice(memory_in, memory_len, "memory_in") }?.to_vec();
+        // SAFETY: writing nothing reads no caller memory.
+        unsafe { write_buffer(action, action_len, "action", &[]) }?;
+        // SAFETY: as above.
+        unsafe { write_buffer(memory_out, memory_len, "memory_out", &[]) }?;
+        let (actions, new_memory) = p.compute_recurrent(obs, &memory, action_len)?;
+        // SAFETY: `action_len` / `memory_len` writable floats (header contract), not
+        // overlapping the policy.
+        unsafe { write_buffer(action, action_len, "action", actions) }?;
+        unsafe { write_buffer(memory_out, memory_len, "memory_out", new_memory) }
     })
 }
 

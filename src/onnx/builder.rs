@@ -81,6 +81,22 @@ impl GraphBuilder {
         output
     }
 
+    /// Append a node with `outputs` new values (e.g. LSTM's `Y, Y_h, Y_c`); returns their
+    /// names. An input name `""` is an omitted optional input.
+    pub fn node_outputs(
+        &mut self,
+        op_type: &str,
+        inputs: &[&str],
+        attrs: &[(&str, Attr)],
+        outputs: usize,
+    ) -> Vec<String> {
+        let names: Vec<String> = (0..outputs).map(|_| self.fresh(op_type)).collect();
+        self.node_into(op_type, inputs, attrs, &names[0]);
+        let node = self.graph.node.last_mut().expect("node just added");
+        node.output = names.clone();
+        names
+    }
+
     /// Append a node `op_type(inputs) -> output` writing a value of a given name (used for
     /// the graph's named outputs).
     pub fn node_into(

@@ -12,6 +12,15 @@
 //!
 //! The interface constants (`version_number`, `memory_size`, `*_output_shape`) are graph
 //! outputs, produced by Identity from initializers. The batch axis is the symbol `batch`.
+//!
+//! A recurrent policy (LSTM memory) follows ML-Agents' recurrent layout, as in its Hallway
+//! example: input `recurrent_in` `[batch, 1, memory_size]` holding `[h, c]`, output
+//! `recurrent_out` of the same shape, `memory_size` set. Every encoder layer is followed by
+//! the activation; then `Transpose` + `Slice` split the memory into `initial_h` / `initial_c`
+//! for the standard ONNX `LSTM` operator (one step, gates i, o, f, c as aero stores them,
+//! recurrent bias zero), whose `Y_h` feeds the head and whose `Concat(Y_h, Y_c)` is the new
+//! memory. The `LSTM` operator (rather than unrolled gates) is what ML-Agents itself exports,
+//! and runtimes ship fused kernels for it.
 
 use std::io::Write;
 use std::path::Path;
@@ -61,7 +70,13 @@ pub fn policy_model(policy: &Policy) -> crate::Result<ModelProto> {
     let scaled = g.node("Div", &[&centred, &std], &[]);
     let mut x = g.node("Clip", &[&scaled], &clip_attrs(OBS_CLIP));
 
-    let last = policy.actor.layers.len() - 1;
+    // A recurrent policy's actor MLP is its encoder: every layer is followed by the
+    // activation.
+    let last = if policy.memory.is_some() {
+        usize::MAX
+    } else {
+        policy.actor.layers.len() - 1
+    };
     for (k, layer) in policy.actor.layers.iter().enumerate() {
         let dims = [layer.outputs as i64, layer.inputs as i64];
         let w = g.float_initializer(&format!("actor.{k}.weight"), &dims, &layer.weight);
@@ -86,10 +101,14 @@ pub fn policy_model(policy: &Policy) -> crate::Result<ModelProto> {
             };
         }
     }
-    let head = x;
+    let head = match &policy.memory {
+        Some(m) => recurrent_head(&mut g, &x, m),
+        None => x,
+    };
 
     constant_output(&mut g, "version_number", &[1], &[MLAGENTS_API_VERSION]);
-    constant_output(&mut g, "memory_size", &[1], &[0.0]);
+    let memory_size = policy.memory_size() as f32;
+    constant_output(&mut g, "memory_size", &[1], &[memory_size]);
     match &policy.action_space {
         ActionSpace::Continuous(n) => continuous_head(&mut g, &head, *n, &policy.log_std),
         ActionSpace::Discrete(branches) => discrete_head(&mut g, &head, branches),
@@ -173,6 +192,74 @@ fn constant_output(g: &mut GraphBuilder, name: &str, dims: &[i64], values: &[f32
     g.node_into("Identity", &[&init], &[], name);
     let dims = dims.iter().map(|d| Dimension::fixed(*d)).collect();
     g.output(ValueInfoProto::tensor(name, DATA_TYPE_FLOAT, dims));
+}
+
+/// `recurrent_in` → LSTM over the encoded `features` → head output; declares
+/// `recurrent_in` and `recurrent_out` (`[batch, 1, memory_size]`, `[h, c]`).
+fn recurrent_head(g: &mut GraphBuilder, features: &str, m: &crate::rl::Recurrent) -> String {
+    let (l, h) = (&m.lstm, m.lstm.hidden as i64);
+    let memory_dims = || {
+        vec![
+            Dimension::symbolic(BATCH),
+            Dimension::fixed(1),
+            Dimension::fixed(2 * h),
+        ]
+    };
+    let memory_in = g.input(ValueInfoProto::tensor(
+        "recurrent_in",
+        DATA_TYPE_FLOAT,
+        memory_dims(),
+    ));
+    let perm = [("perm", Attr::Ints(vec![1, 0, 2]))];
+    let memory = g.node("Transpose", &[&memory_in], &perm);
+    let half = |start: i64, end: i64| {
+        [
+            ("axes", Attr::Ints(vec![2])),
+            ("starts", Attr::Ints(vec![start])),
+            ("ends", Attr::Ints(vec![end])),
+        ]
+    };
+    let h0 = g.node("Slice", &[&memory], &half(0, h));
+    let c0 = g.node("Slice", &[&memory], &half(h, 2 * h));
+    let x = g.node("Unsqueeze", &[features], &[("axes", Attr::Ints(vec![0]))]);
+    let gates = 4 * h;
+    let w = g.float_initializer("memory.lstm.W", &[1, gates, l.inputs as i64], &l.w_input);
+    let r = g.float_initializer("memory.lstm.R", &[1, gates, h], &l.w_hidden);
+    // ONNX splits the bias into input and recurrent halves; aero has one bias.
+    let mut bias = l.bias.clone();
+    bias.resize(2 * gates as usize, 0.0);
+    let b = g.float_initializer("memory.lstm.B", &[1, 2 * gates], &bias);
+    let outs = g.node_outputs(
+        "LSTM",
+        &[&x, &w, &r, &b, "", &h0, &c0],
+        &[("hidden_size", Attr::Int(h))],
+        3,
+    );
+    let (y_h, y_c) = (&outs[1], &outs[2]);
+    let both = g.node("Concat", &[y_h, y_c], &[("axis", Attr::Int(2))]);
+    g.node_into("Transpose", &[&both], &perm, "recurrent_out");
+    g.output(ValueInfoProto::tensor(
+        "recurrent_out",
+        DATA_TYPE_FLOAT,
+        memory_dims(),
+    ));
+    let hidden = g.node("Squeeze", &[y_h], &[("axes", Attr::Ints(vec![0]))]);
+    let head = &m.head;
+    let w = g.float_initializer(
+        "memory.head.weight",
+        &[head.outputs as i64, head.inputs as i64],
+        &head.weight,
+    );
+    let b = g.float_initializer("memory.head.bias", &[head.outputs as i64], &head.bias);
+    g.node(
+        "Gemm",
+        &[&hidden, &w, &b],
+        &[
+            ("alpha", Attr::Float(1.0)),
+            ("beta", Attr::Float(1.0)),
+            ("transB", Attr::Int(1)),
+        ],
+    )
 }
 
 fn continuous_head(g: &mut GraphBuilder, mean: &str, n: usize, log_std: &[f32]) {

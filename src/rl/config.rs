@@ -137,7 +137,8 @@ impl TrainerConfig {
     ///   observation normalisation, gradient-norm clip 0.5.
     /// - `cartpole-lstm`: CartPole without velocities (`cartpole-novel`) — `cartpole` with
     ///   memory: a 1 × 64 tanh encoder, an LSTM of 64 units (memory 128), sequences of 32
-    ///   steps, observation normalisation.
+    ///   steps, observation normalisation, rewards × 0.1 (returns of up to 50 otherwise give
+    ///   value gradients that take most of the shared gradient-norm budget).
     /// - `pendulum`: Pendulum-v1 — buffer 2048 (8 envs × 256 steps), minibatch 256,
     ///   10 epochs, 2 × 64 tanh, lr 1e-3 linear, ε 0.2 constant, γ 0.9, λ 0.95, no entropy
     ///   bonus, no value clipping, observation normalisation, rewards × 0.1, gradient-norm
@@ -178,6 +179,7 @@ impl TrainerConfig {
                 normalize: true,
                 memory_size: 128,
                 sequence_length: 32,
+                reward_scale: 0.1,
                 ..Self::preset("cartpole")?
             }),
             "pendulum" => Ok(TrainerConfig {

@@ -345,6 +345,27 @@ impl OnnxPolicy {
         self.observation_inputs.iter().map(|o| o.1).collect()
     }
 
+    /// Replace the recurrent memory by `state` (`batch` rows of
+    /// [`memory_size`](Self::memory_size) floats), as if the previous call had had `batch`
+    /// rows and returned `state`. Errors on a length mismatch or for a model without memory
+    /// (unless `state` is empty).
+    pub fn set_memory(&mut self, batch: usize, state: &[f32]) -> crate::Result<()> {
+        match &mut self.memory {
+            Some(memory) if state.len() == batch * memory.size => {
+                memory.batch = batch;
+                memory.state = state.to_vec();
+                Ok(())
+            }
+            Some(memory) => Err(Error::invalid(format!(
+                "memory of {} floats for {batch} agents of {} floats each",
+                state.len(),
+                memory.size
+            ))),
+            None if state.is_empty() => Ok(()),
+            None => Err(Error::invalid("the model has no recurrent memory")),
+        }
+    }
+
     /// Clear the recurrent memory (start of an episode). No-op without memory.
     pub fn reset(&mut self) {
         if let Some(memory) = &mut self.memory {
