@@ -323,3 +323,19 @@ fn memoryless_policies_refuse_recurrent_acting() {
     // SAFETY: a live handle, released once.
     aero_policy_free(Some(unsafe { Box::from_raw(p) }));
 }
+
+/// The recurrent policy fixture the Python and C# binding tests and `act_recurrent.c` use.
+const RECURRENT_FIXTURE: &str = "tests/onnx/recurrent_policy.safetensors";
+
+#[test]
+fn recurrent_fixture_is_current() {
+    let path = repo().join(RECURRENT_FIXTURE);
+    let expected = trained("pendulum", (0..2).map(|_| Pendulum::new()).collect());
+    if std::env::var("AERO_UPDATE_FIXTURE").is_ok_and(|v| v == "1") {
+        expected.save(&path).unwrap();
+    }
+    let loaded = Policy::load(&path).unwrap_or_else(|e| {
+        panic!("{e}; regenerate with AERO_UPDATE_FIXTURE=1 cargo test --release --test onnx_recurrent recurrent_fixture_is_current")
+    });
+    assert_eq!(loaded, expected, "regenerate with AERO_UPDATE_FIXTURE=1");
+}

@@ -163,6 +163,8 @@ FUNCTIONS = {
     "aero_policy_load": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.POINTER(ctypes.c_void_p)), ('path', 'out')),
     "aero_policy_sizes": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32)), ('p', 'obs', 'act')),
     "aero_policy_act": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('p', 'obs', 'obs_len', 'action', 'action_len')),
+    "aero_policy_memory_size": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32)), ('p', 'out')),
+    "aero_policy_act_recurrent": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('p', 'obs', 'obs_len', 'memory_in', 'memory_out', 'memory_len', 'action', 'action_len')),
     "aero_policy_reset": (ctypes.c_uint32, (ctypes.c_void_p,), ('p',)),
     "aero_policy_save": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('p', 'path')),
     "aero_policy_export_onnx": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('p', 'path')),

@@ -25,8 +25,12 @@ def ort_init(library_path=None) -> None:
 class Policy(Handle):
     """A policy loaded from `.safetensors` (native) or `.onnx` (through ONNX Runtime).
 
-    `act(obs)` gives the deterministic action; a recurrent policy keeps memory between calls
-    until `reset()`. One thread at a time.
+    `act(obs)` gives the deterministic action. A recurrent policy (`memory_size > 0`) acts
+    with memory held by the caller, one row per agent: `act_recurrent(obs, memory)` returns
+    the action and the new memory to pass next step (start each episode from
+    `initial_memory()`); `act` then fails with InvalidArgumentError, except on recurrent ONNX
+    models, which also keep a memory per batch row inside the handle until `reset()`. One
+    thread at a time.
     """
 
     _free_fn = "aero_policy_free"
@@ -37,6 +41,9 @@ class Policy(Handle):
         _lib.call("aero_policy_sizes", self, ctypes.byref(obs), ctypes.byref(act))
         self.observation_size = obs.value
         self.action_size = act.value
+        memory = ctypes.c_uint32()
+        _lib.call("aero_policy_memory_size", self, ctypes.byref(memory))
+        self.memory_size = memory.value
 
     @classmethod
     def load(cls, path) -> "Policy":
@@ -68,6 +75,39 @@ class Policy(Handle):
         _lib.call("aero_policy_act", self, fptr(o), o.size, fptr(action), action.size)
         return action
 
+    def initial_memory(self, batch=None) -> np.ndarray:
+        """Zero memory, the start of an episode: `(memory_size,)` or `(batch, memory_size)`."""
+        shape = (self.memory_size,) if batch is None else (batch, self.memory_size)
+        return np.zeros(shape, dtype=np.float32)
+
+    def act_recurrent(self, obs, memory):
+        """Deterministic action of a recurrent policy with the agent's memory: one observation
+        `(observation_size,)` and memory `(memory_size,)`, or a batch `(batch, ·)` of both
+        (one row per agent). Returns `(action, new_memory)`; `memory` is not modified.
+        """
+        self.ptr  # noqa: B018
+        o = as_float32(obs, "obs")
+        m = as_float32(memory, "memory")
+        if o.ndim == 1 and m.ndim == 1:
+            o = as_float32(o, "obs", (self.observation_size,))
+            m = as_float32(m, "memory", (self.memory_size,))
+            shape = (self.action_size,)
+        elif (o.ndim == 2 and o.shape[1] == self.observation_size and o.shape[0] > 0
+              and m.shape == (o.shape[0], self.memory_size)):
+            shape = (o.shape[0], self.action_size)
+        else:
+            raise InvalidArgumentError(
+                f"obs {o.shape} and memory {m.shape} must be ({self.observation_size},) and "
+                f"({self.memory_size},), or (batch, {self.observation_size}) and "
+                f"(batch, {self.memory_size})",
+                1,
+            )
+        action = np.empty(shape, dtype=np.float32)
+        new_memory = np.empty(m.shape, dtype=np.float32)
+        _lib.call("aero_policy_act_recurrent", self, fptr(o), o.size, fptr(m), fptr(new_memory),
+                  m.size, fptr(action), action.size)
+        return action, new_memory
+
     def reset(self) -> None:
         """Clears the recurrent memory (no-op for a feed-forward policy)."""
         _lib.call("aero_policy_reset", self)
@@ -83,4 +123,5 @@ class Policy(Handle):
     def __repr__(self) -> str:
         if self.closed:
             return "Policy(closed)"
-        return f"Policy(obs={self.observation_size}, act={self.action_size})"
+        memory = f", memory={self.memory_size}" if self.memory_size else ""
+        return f"Policy(obs={self.observation_size}, act={self.action_size}{memory})"
