@@ -323,6 +323,14 @@ namespace Aero
             PolicyHandle policy, float[] obs, UIntPtr obs_len, [Out] float[] action, UIntPtr action_len);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_memory_size(PolicyHandle policy, out uint memory);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_policy_act_recurrent(
+            PolicyHandle policy, float[] obs, UIntPtr obs_len, float[] memory_in, [Out] float[] memory_out,
+            UIntPtr memory_len, [Out] float[] action, UIntPtr action_len);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_policy_reset(PolicyHandle policy);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
@@ -846,14 +854,35 @@ namespace Aero
         public int ObservationSize { get; private set; }
         /// <summary>Action length.</summary>
         public int ActionSize { get; private set; }
+        /// <summary>
+        /// Floats of memory each agent carries between steps (0: feed-forward policy). A
+        /// recurrent policy acts with <see cref="ActRecurrent"/>; <see cref="Act"/> then fails
+        /// (except on recurrent ONNX models, which keep a memory per batch row in the handle).
+        /// </summary>
+        public int MemorySize { get; private set; }
 
         internal Policy(PolicyHandle handle)
         {
             Handle = handle;
-            uint obs, act;
+            uint obs, act, memory;
             AeroException.Check(Native.aero_policy_sizes(handle, out obs, out act));
             ObservationSize = (int)obs;
             ActionSize = (int)act;
+            AeroException.Check(Native.aero_policy_memory_size(handle, out memory));
+            MemorySize = (int)memory;
+        }
+
+        /// <summary>
+        /// Deterministic action of a recurrent policy with memory held by the caller: one
+        /// observation per agent row, <paramref name="memoryIn"/> that agent's memory (zeros at
+        /// the start of its episode; <see cref="MemorySize"/> floats per agent); the memory
+        /// after the step goes to <paramref name="memoryOut"/>, which may be the same array.
+        /// </summary>
+        public void ActRecurrent(float[] obs, float[] memoryIn, float[] memoryOut, float[] action)
+        {
+            AeroException.Check(Native.aero_policy_act_recurrent(
+                Handle, obs, (UIntPtr)obs.Length, memoryIn, memoryOut, (UIntPtr)memoryIn.Length,
+                action, (UIntPtr)action.Length));
         }
 
         /// <summary>Loads a policy file.</summary>

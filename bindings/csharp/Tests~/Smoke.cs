@@ -241,6 +241,34 @@ public static class Smoke
                 policy.Reset();
                 Check(StatusOf(() => policy.Act(new float[policy.ObservationSize + 1])) != AeroStatus.Ok,
                     "wrong observation length rejected");
+                Check(policy.MemorySize == 0, "feed-forward policy has no memory");
+                string recurrentPath = Path.Combine(Path.GetDirectoryName(policyPath), "recurrent_policy.safetensors");
+                if (Has("aero_policy_act_recurrent", "aero_policy_memory_size") && File.Exists(recurrentPath))
+                {
+                    using (Policy rec = Policy.Load(recurrentPath))
+                    {
+                        Check(rec.MemorySize > 0, "recurrent policy carries " + rec.MemorySize + " floats of memory");
+                        float[] robs = new float[rec.ObservationSize];
+                        float[] memory = new float[rec.MemorySize];
+                        float[] first = new float[rec.ActionSize];
+                        float[] later = new float[rec.ActionSize];
+                        rec.ActRecurrent(robs, memory, memory, first);
+                        bool moved = false;
+                        foreach (float m in memory) moved |= m != 0;
+                        Check(moved, "memory is updated in place");
+                        for (int t = 0; t < 10; t++) rec.ActRecurrent(robs, memory, memory, later);
+                        float[] fresh = new float[rec.MemorySize];
+                        float[] restarted = new float[rec.ActionSize];
+                        rec.ActRecurrent(robs, new float[rec.MemorySize], fresh, restarted);
+                        bool restart = true;
+                        for (int k = 0; k < restarted.Length; k++) restart &= restarted[k] == first[k];
+                        Check(restart, "zero memory restarts the episode");
+                        Check(StatusOf(() => rec.Act(robs)) == AeroStatus.InvalidArgument,
+                            "plain act on a recurrent policy is refused");
+                        Check(StatusOf(() => rec.ActRecurrent(robs, new float[1], new float[1], first)) == AeroStatus.InvalidArgument,
+                            "wrong memory length rejected");
+                    }
+                }
                 string onnx = Path.Combine(outDir, "smoke_policy.onnx");
                 policy.ExportOnnx(onnx);
                 Check(File.Exists(onnx) && new FileInfo(onnx).Length > 0, "exported " + onnx);
