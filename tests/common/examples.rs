@@ -42,6 +42,10 @@ pub const EXAMPLES: &[Example] = &[
         ],
     },
     Example {
+        name: "act_recurrent",
+        args: &["{root}/tests/onnx/recurrent_policy.safetensors", "3", "20"],
+    },
+    Example {
         name: "timing",
         args: &["corvette-c8", "32", "500", "1", "3", "1000"],
     },
