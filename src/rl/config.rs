@@ -134,11 +134,12 @@ impl TrainerConfig {
     /// - `cartpole`: CartPole-v1 (after rl-baselines3-zoo's tuned PPO, with a smaller net) —
     ///   buffer 256 (8 envs × 32 steps), minibatch 256, 20 epochs, 2 × 32 tanh, lr 1e-3
     ///   linear, ε 0.2 linear, γ 0.98, λ 0.8, no entropy bonus, no value clipping, no
-    ///   observation normalisation, gradient-norm clip 0.5.
+    ///   observation normalisation, gradient-norm clip 0.5, rewards × 0.1. Unscaled, the
+    ///   critic's targets reach 1/(1 − γ) = 50 and its gradients share the one clipped norm
+    ///   with the actor's; seed 1 then stalls near 270 (BENCHMARKS.md).
     /// - `cartpole-lstm`: CartPole without velocities (`cartpole-novel`) — `cartpole` with
     ///   memory: a 1 × 64 tanh encoder, an LSTM of 64 units (memory 128), sequences of 32
-    ///   steps, observation normalisation, rewards × 0.1 (returns of up to 50 otherwise give
-    ///   value gradients that take most of the shared gradient-norm budget).
+    ///   steps, observation normalisation.
     /// - `pendulum`: Pendulum-v1 — buffer 2048 (8 envs × 256 steps), minibatch 256,
     ///   10 epochs, 2 × 64 tanh, lr 1e-3 linear, ε 0.2 constant, γ 0.9, λ 0.95, no entropy
     ///   bonus, no value clipping, observation normalisation, rewards × 0.1, gradient-norm
@@ -171,6 +172,7 @@ impl TrainerConfig {
                 normalize: false,
                 clip_value_loss: false,
                 max_grad_norm: Some(0.5),
+                reward_scale: 0.1,
                 ..base
             }),
             "cartpole-lstm" => Ok(TrainerConfig {
@@ -179,7 +181,6 @@ impl TrainerConfig {
                 normalize: true,
                 memory_size: 128,
                 sequence_length: 32,
-                reward_scale: 0.1,
                 ..Self::preset("cartpole")?
             }),
             "pendulum" => Ok(TrainerConfig {
