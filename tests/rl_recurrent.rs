@@ -162,12 +162,19 @@ fn bad_memory_settings_are_clear_errors() {
 
 #[test]
 fn memory_learns_cartpole_without_velocities() {
-    // 40 k steps of the cartpole-lstm preset (linear schedules over 200 k): the policy must
-    // already balance far longer than any memoryless policy can on positions alone.
-    let mut c = TrainerConfig::preset("cartpole-lstm").unwrap();
-    c.max_steps = 200_000;
-    let mut t = Trainer::new(c, novels(8), 1).unwrap();
-    t.train(40_000, &mut |_| true).unwrap();
-    let last = t.mean_episode_return();
-    assert!(last > 100.0, "mean return {last}");
+    // 40 k steps (linear schedules over 200 k) of the recurrent preset and of the same PPO
+    // without memory: positions alone do not tell which way the pole is falling.
+    let run = |preset: &str| {
+        let mut c = TrainerConfig::preset(preset).unwrap();
+        c.max_steps = 200_000;
+        let mut t = Trainer::new(c, novels(8), 1).unwrap();
+        t.train(40_000, &mut |_| true).unwrap();
+        t.mean_episode_return()
+    };
+    let (with_memory, without) = (run("cartpole-lstm"), run("cartpole"));
+    assert!(without < 80.0, "memoryless mean return {without}");
+    assert!(
+        with_memory > 100.0 && with_memory > 2.0 * without,
+        "with memory {with_memory}, without {without}"
+    );
 }
