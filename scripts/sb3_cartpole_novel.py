@@ -51,7 +51,7 @@ def main():
     print(json.dumps({
         "env": "CartPoleNoVel-v1 (sb3-contrib RecurrentPPO)", "steps": model.num_timesteps,
         "mean_return_last_100": float(np.mean(returns)) if returns else None,
-        "episodes": len(returns), "steps_per_second": model.num_timesteps / seconds,
+        "episodes_in_mean": len(returns), "steps_per_second": model.num_timesteps / seconds,
         "seconds": seconds,
     }))
 
