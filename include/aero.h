@@ -857,7 +857,9 @@ AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t
  * Deterministic actions: continuous `clamp(mean, -3, 3) / 3`, discrete the most likely
  * index per branch (all actions allowed). Several observations may be passed at once
  * (a batch, row after row). Recurrent ONNX policies carry their memory from call to call
- * (per batch row; a change of batch size restarts it) until `aero_policy_reset`.
+ * (per batch row; a change of batch size restarts it) until `aero_policy_reset`. A native
+ * recurrent policy (trained with memory) is refused with `AERO_ERROR_INVALID_ARGUMENT`
+ * rather than run without memory: act with `aero_policy_act_recurrent`.
  *
  * @param p          the policy.
  * @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
@@ -865,7 +867,8 @@ AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t
  * @param action     receives `batch` actions of the policy's action size.
  * @param action_len exactly `batch * act` floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
- *         not a multiple, action_len too long, NaN or infinite observation),
+ *         not a multiple, action_len too long, NaN or infinite observation, native
+ *         recurrent policy),
  *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
  *         failure nothing is written and memory is unchanged. Not thread-safe per policy.
  *
@@ -1053,7 +1056,8 @@ struct AeroTrainerDef aero_trainer_def_default(void);
 
 /**
  * The design-task preset `name` for a run of `steps` environment steps (the linear schedules
- * end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
+ * end there), as `aero train` uses it: `"paper"` (Table I; without its LSTM memory, which
+ * `AeroTrainerDef` cannot express yet, so training from C is feed-forward) or `"tuned"` (the default of
  * `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
  * 8 environments, seed 1.
  *
@@ -1065,7 +1069,9 @@ struct AeroTrainerDef aero_trainer_def_default(void);
  * # Safety
  * `name` must be NULL or a NUL-terminated UTF-8 string.
  */
-AeroStatus aero_trainer_def_preset(const char *name, uint64_t steps, struct AeroTrainerDef *out);
+AeroStatus aero_trainer_def_preset(const char *name,
+                                   uint64_t steps,
+                                   struct AeroTrainerDef *out);
 
 /**
  * Creates a trainer: `def->envs` design environments of the car, a fresh policy.

@@ -460,7 +460,9 @@ pub extern "C" fn aero_policy_sizes(
 /// Deterministic actions: continuous `clamp(mean, -3, 3) / 3`, discrete the most likely
 /// index per branch (all actions allowed). Several observations may be passed at once
 /// (a batch, row after row). Recurrent ONNX policies carry their memory from call to call
-/// (per batch row; a change of batch size restarts it) until `aero_policy_reset`.
+/// (per batch row; a change of batch size restarts it) until `aero_policy_reset`. A native
+/// recurrent policy (trained with memory) is refused with `AERO_ERROR_INVALID_ARGUMENT`
+/// rather than run without memory: act with `aero_policy_act_recurrent`.
 ///
 /// @param p          the policy.
 /// @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
@@ -468,7 +470,8 @@ pub extern "C" fn aero_policy_sizes(
 /// @param action     receives `batch` actions of the policy's action size.
 /// @param action_len exactly `batch * act` floats.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
-///         not a multiple, action_len too long, NaN or infinite observation),
+///         not a multiple, action_len too long, NaN or infinite observation, native
+///         recurrent policy),
 ///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
 ///         failure nothing is written and memory is unchanged. Not thread-safe per policy.
 ///

@@ -216,7 +216,8 @@ pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
 }
 
 /// The design-task preset `name` for a run of `steps` environment steps (the linear schedules
-/// end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
+/// end there), as `aero train` uses it: `"paper"` (Table I; without its LSTM memory, which
+/// `AeroTrainerDef` cannot express yet, so training from C is feed-forward) or `"tuned"` (the default of
 /// `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
 /// 8 environments, seed 1.
 ///
