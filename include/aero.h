@@ -927,7 +927,9 @@ AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t
  * Deterministic actions: continuous `clamp(mean, -3, 3) / 3`, discrete the most likely
  * index per branch (all actions allowed). Several observations may be passed at once
  * (a batch, row after row). Recurrent ONNX policies carry their memory from call to call
- * (per batch row; a change of batch size restarts it) until `aero_policy_reset`.
+ * (per batch row; a change of batch size restarts it) until `aero_policy_reset`. A native
+ * recurrent policy (trained with memory) is refused with `AERO_ERROR_INVALID_ARGUMENT`
+ * rather than run without memory: act with `aero_policy_act_recurrent`.
  *
  * @param p          the policy.
  * @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
@@ -935,7 +937,8 @@ AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t
  * @param action     receives `batch` actions of the policy's action size.
  * @param action_len exactly `batch * act` floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
- *         not a multiple, action_len too long, NaN or infinite observation),
+ *         not a multiple, action_len too long, NaN or infinite observation, native
+ *         recurrent policy),
  *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
  *         failure nothing is written and memory is unchanged. Not thread-safe per policy.
  *
@@ -948,6 +951,52 @@ AeroStatus aero_policy_act(struct AeroPolicy *p,
                            size_t obs_len,
                            float *action,
                            size_t action_len);
+
+/**
+ * Floats of memory each agent carries between steps: 0 for a memoryless policy, the LSTM
+ * memory (`[h, c]`) for a recurrent one.
+ *
+ * @param p   the policy.
+ * @param out receives the memory size.
+ * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ */
+AeroStatus aero_policy_memory_size(const struct AeroPolicy *p, uint32_t *out);
+
+/**
+ * Deterministic actions of a recurrent policy, with the memory held by the caller: one row
+ * of `aero_policy_memory_size` floats per agent, zeros at the start of an agent's episode.
+ * Each row of `obs` acts with its row of `memory_in`; the memory after the step is written to
+ * `memory_out`, which the caller passes back as `memory_in` next step. The handle keeps no
+ * memory of these calls, so any number of agents, in any order or batch size, can share one
+ * policy. `memory_out` may be the same buffer as `memory_in` (updated in place); it must not
+ * overlap `obs` or `action`.
+ *
+ * @param p          the policy (must have memory: `aero_policy_memory_size` > 0).
+ * @param obs        `obs_len` floats: `batch` observations.
+ * @param obs_len    a positive multiple of the observation size.
+ * @param memory_in  `memory_len` floats: `batch` rows of memory.
+ * @param memory_out receives `memory_len` floats: the new memory rows.
+ * @param memory_len exactly `batch * memory_size`.
+ * @param action     receives `batch` actions of the policy's action size.
+ * @param action_len exactly `batch * act` floats.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (memoryless
+ *         policy, lengths that do not match, NaN or infinite observation or memory),
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
+ *         failure nothing is written. Not thread-safe per policy.
+ *
+ * # Safety
+ * `obs` must be NULL or point to `obs_len` readable floats, `memory_in` NULL or to
+ * `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
+ * `action` NULL or to `action_len` writable floats.
+ */
+AeroStatus aero_policy_act_recurrent(struct AeroPolicy *p,
+                                     const float *obs,
+                                     size_t obs_len,
+                                     const float *memory_in,
+                                     float *memory_out,
+                                     size_t memory_len,
+                                     float *action,
+                                     size_t action_len);
 
 /**
  * Clears a policy's recurrent memory (start of a new episode). No-op for policies without
@@ -1089,7 +1138,8 @@ struct AeroTrainerDef aero_trainer_def_default(void);
 
 /**
  * The design-task preset `name` for a run of `steps` environment steps (the linear schedules
- * end there), as `aero train` uses it: `"paper"` (Table I) or `"tuned"` (the default of
+ * end there), as `aero train` uses it: `"paper"` (Table I; without its LSTM memory, which
+ * `AeroTrainerDef` cannot express yet, so training from C is feed-forward) or `"tuned"` (the default of
  * `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
  * 8 environments, seed 1.
  *
@@ -1101,7 +1151,9 @@ struct AeroTrainerDef aero_trainer_def_default(void);
  * # Safety
  * `name` must be NULL or a NUL-terminated UTF-8 string.
  */
-AeroStatus aero_trainer_def_preset(const char *name, uint64_t steps, struct AeroTrainerDef *out);
+AeroStatus aero_trainer_def_preset(const char *name,
+                                   uint64_t steps,
+                                   struct AeroTrainerDef *out);
 
 /**
  * Creates a trainer: `def->envs` design environments of the car, a fresh policy.
