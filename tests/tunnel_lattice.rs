@@ -107,3 +107,85 @@ fn particle_tunnel_sees_only_frontal_area() {
     let b = aero::tunnel::evaluate(&body(tapered_tail), &def).unwrap();
     assert!((a.drag_force - b.drag_force).abs() < 1e-6 * a.drag_force);
 }
+
+/// A laminar lattice (Re 1000 on the car length) whose drag settles to a steady value.
+fn laminar_def(threads: u32) -> TunnelDef {
+    TunnelDef {
+        solver: Solver::Lattice,
+        lattice_reynolds: 1000.0,
+        lattice_tolerance: 0.01,
+        lattice_max_steps: 12_000,
+        threads,
+        ..TunnelDef::default()
+    }
+}
+
+#[test]
+fn warm_start_after_a_one_column_edit_takes_a_fraction_of_the_cold_steps() {
+    let model = body(tapered_tail);
+    let mut tunnel = Tunnel::new(&model, &laminar_def(0)).unwrap();
+    let cold = *tunnel.run().unwrap();
+    assert!(cold.converged, "cold run: {} steps", cold.lattice_steps);
+    let mut heights = model.heights().to_vec();
+    let (nx, j, i) = (NX + 2, NY / 2, NX - 3);
+    heights[j * nx + i] -= VOXEL;
+    tunnel.set_heights(&heights).unwrap();
+    let warm = *tunnel.run().unwrap();
+    assert!(warm.converged, "warm run: {} steps", warm.lattice_steps);
+    let fresh = *Tunnel::new(
+        &VoxelModel::from_heights(nx, NY + 2, VOXEL, heights).unwrap(),
+        &laminar_def(0),
+    )
+    .unwrap()
+    .run()
+    .unwrap();
+    eprintln!(
+        "cold {} steps, warm {} steps; warm drag {:.3} N vs fresh {:.3} N",
+        cold.lattice_steps, warm.lattice_steps, warm.drag_force, fresh.drag_force
+    );
+    assert!(
+        warm.lattice_steps * 100 <= 40 * cold.lattice_steps,
+        "warm {} vs cold {}",
+        warm.lattice_steps,
+        cold.lattice_steps
+    );
+    // Warm and cold runs of the edited car agree within the tolerance's reach.
+    assert!((warm.drag_force - fresh.drag_force).abs() < 0.02 * fresh.drag_force);
+}
+
+#[test]
+fn lattice_results_do_not_depend_on_the_thread_count() {
+    let model = body(rounded_nose);
+    let short = |threads| TunnelDef {
+        lattice_max_steps: 600,
+        ..laminar_def(threads)
+    };
+    let one = *Tunnel::new(&model, &short(1)).unwrap().run().unwrap();
+    let two = *Tunnel::new(&model, &short(2)).unwrap().run().unwrap();
+    assert_eq!(
+        serde_json::to_string(&one).unwrap(),
+        serde_json::to_string(&two).unwrap()
+    );
+    assert!(one.drag_force.is_finite() && one.reynolds_number == 1000.0);
+}
+
+#[test]
+fn an_unstable_lattice_setting_is_refused_with_the_fields_named() {
+    let def = TunnelDef {
+        solver: Solver::Lattice,
+        lattice_smagorinsky: 0.0,
+        ..TunnelDef::default()
+    };
+    let err = Tunnel::new(&blunt(), &def).err().unwrap().to_string();
+    assert!(
+        err.contains("lattice_smagorinsky") && err.contains("lattice_reynolds"),
+        "{err}"
+    );
+    let def = TunnelDef {
+        solver: Solver::Lattice,
+        lattice_speed: 0.5,
+        ..TunnelDef::default()
+    };
+    let err = Tunnel::new(&blunt(), &def).err().unwrap().to_string();
+    assert!(err.contains("lattice_speed"), "{err}");
+}

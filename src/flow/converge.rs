@@ -76,47 +76,71 @@ impl Monitor {
         })
     }
 
-    /// The running mean has settled: at the end of a window, the means of the last
-    /// `confirmations + 1` windows each differ from the next by at most the tolerance, or by
-    /// no more than their own noise (twice the standard error of the difference, from batch
-    /// means). The second test is what lets an unsteady flow, whose shedding makes every
-    /// window mean wobble by more than any useful tolerance, count as converged once its
-    /// mean no longer drifts.
+    /// The running mean has settled, judged at the end of a window, in either of two ways:
+    /// - steady: the means of the last `confirmations + 1` windows each differ from the next
+    ///   by at most the tolerance;
+    /// - unsteady (a shedding wake makes every window mean wobble by more than any useful
+    ///   tolerance): over the last four windows, the mean of the newer two differs from the
+    ///   mean of the older two by no more than the scatter (standard deviation) of the four.
+    ///   A drift of Δ per window gives a difference of 2Δ against a scatter of 1.3Δ, so a
+    ///   run still drifting is not taken for settled.
     pub fn settled(&self, confirmations: usize) -> bool {
         let n = self.samples.len();
-        if n == 0 || !n.is_multiple_of(self.window) || n / self.window < confirmations + 1 {
+        if n == 0 || !n.is_multiple_of(self.window) {
             return false;
         }
-        (0..confirmations).all(
-            |back| match (self.window_back(back), self.window_back(back + 1)) {
-                (Some(last), Some(prev)) => {
-                    let (l, p) = (mean(last), mean(prev));
-                    let noise = (batch_stderr(last).powi(2) + batch_stderr(prev).powi(2)).sqrt();
-                    (l - p).abs() <= (self.tolerance * l.abs()).max(2.0 * noise)
-                }
-                _ => false,
-            },
-        )
+        let means: Vec<f64> = (0..(n / self.window).min(4))
+            .filter_map(|back| self.window_mean(back))
+            .collect();
+        let steady = means.len() > confirmations
+            && (0..confirmations)
+                .all(|b| (means[b] - means[b + 1]).abs() <= self.tolerance * means[b].abs());
+        let unsteady = means.len() == 4 && {
+            let newer = 0.5 * (means[0] + means[1]);
+            let older = 0.5 * (means[2] + means[3]);
+            (newer - older).abs() <= scatter(&means)
+        };
+        steady || unsteady
     }
 
-    /// Mean over the last window (or all samples if there is not yet a full one).
+    /// Mean over the last four windows, or as many as there are (all samples before the
+    /// first window is complete).
     pub fn mean(&self) -> f64 {
-        let w = self.last_window();
+        let w = self.recent();
         if w.is_empty() {
             return f64::NAN;
         }
-        w.iter().sum::<f64>() / w.len() as f64
+        mean(w)
     }
 
-    fn last_window(&self) -> &[f64] {
-        let n = self.samples.len().min(self.window);
-        &self.samples[self.samples.len() - n..]
+    /// The samples of the last four complete windows, or all samples before the first
+    /// window is complete.
+    fn recent(&self) -> &[f64] {
+        let full = (self.samples.len() / self.window).min(4);
+        if full == 0 {
+            return &self.samples;
+        }
+        let end = self.samples.len() - self.samples.len() % self.window;
+        &self.samples[end - full * self.window..end]
     }
 
-    /// Standard error of [`Self::mean`] from batch means; NaN with too few samples.
+    /// Standard error of [`Self::mean`]: with four windows, the scatter of their means over
+    /// √4, which holds the slow wake oscillations; before that, from batch means of the
+    /// samples (NaN with too few).
     pub fn stderr(&self) -> f64 {
-        batch_stderr(self.last_window())
+        let full = self.samples.len() / self.window;
+        if full >= 4 {
+            let means: Vec<f64> = (0..4).filter_map(|b| self.window_mean(b)).collect();
+            return scatter(&means) / 2.0;
+        }
+        batch_stderr(self.recent())
     }
+}
+
+/// Sample standard deviation.
+fn scatter(v: &[f64]) -> f64 {
+    let m = mean(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
 }
 
 fn mean(w: &[f64]) -> f64 {

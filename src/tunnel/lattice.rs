@@ -30,6 +30,8 @@ pub const MIN_MARGINS: [f64; 4] = [0.5, 1.0, 0.75, 1.5];
 
 /// Steps between samples of the surface pressure, fluxes and the flow picture.
 const SAMPLE_EVERY: u64 = 8;
+/// Complete windows the reported averages cover (the convergence test looks at as many).
+const AVERAGED: usize = 4;
 /// Steps between checks that the flow is still physical.
 const HEALTH_EVERY: u64 = 256;
 
@@ -172,7 +174,7 @@ pub struct LatticeProgress {
 /// Averages of one run, lattice units unless said otherwise.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct LatticeResult {
-    /// Mean force on the car over the last window.
+    /// Mean force on the car over the last (up to four) windows.
     pub force: [f64; 3],
     pub drag_stderr: f64,
     /// Mass bounced back by the car per step.
@@ -302,12 +304,14 @@ impl LatticeTunnel {
         let window = window + window % 2;
         // A cold start first lets the starting impulse leave the domain.
         let settle = if cold_settle && self.lattice.steps() == 0 {
-            ((g.n[0] as f64 / g.u_lat) as u64).min(max_steps / 2)
+            // Even, so that windows end on the whole step pairs the loop checks at.
+            (((g.n[0] as f64 / g.u_lat) as u64).min(max_steps / 2) + 1) & !1
         } else {
             0
         };
         let mut mon = Monitor::new(window, def.lattice_tolerance as f64);
-        let (mut current, mut last) = (self.empty_window(), None::<Window>);
+        // The last AVERAGED complete windows; the result averages over them.
+        let (mut current, mut recent) = (self.empty_window(), Vec::<Window>::new());
         let mut steps = 0u64;
         let mut converged = false;
         let hint = "lower lattice_speed, raise lattice_smagorinsky or lower lattice_reynolds";
@@ -329,7 +333,10 @@ impl LatticeTunnel {
                 }
             }
             if current.tallies.len() >= window {
-                last = Some(std::mem::replace(&mut current, self.empty_window()));
+                recent.push(std::mem::replace(&mut current, self.empty_window()));
+                if recent.len() > AVERAGED {
+                    recent.remove(0);
+                }
             }
             if !mon.is_empty() && !mon.mean().is_finite() {
                 return Err(Error::Numerical(format!(
@@ -359,11 +366,29 @@ impl LatticeTunnel {
             }
         }
         flow::check_health(&self.lattice, hint)?;
-        let w = match last {
-            Some(w) if current.tallies.len() < window / 2 => w,
-            _ => current,
-        };
+        if recent.is_empty() || current.tallies.len() >= window / 2 {
+            recent.push(current);
+        }
+        let w = self.merge(recent);
         Ok(self.result(&w, &mon, steps, converged))
+    }
+
+    /// One window's worth of sums covering all of `windows`.
+    fn merge(&self, windows: Vec<Window>) -> Window {
+        let mut all = self.empty_window();
+        for w in windows {
+            all.samples += w.samples;
+            all.ke_in += w.ke_in;
+            all.ke_out += w.ke_out;
+            for (a, b) in all.probe_rho.iter_mut().zip(&w.probe_rho) {
+                *a += b;
+            }
+            for (a, b) in all.plane.iter_mut().zip(&w.plane) {
+                *a += b;
+            }
+            all.tallies.extend(w.tallies);
+        }
+        all
     }
 
     fn empty_window(&self) -> Window {

@@ -1,0 +1,49 @@
+//! Lattice-Boltzmann throughput (BENCHMARKS.md): cell updates per second of one time step on
+//! a periodic box of 256 x 128 x 128 cells (4.2 M cells, far larger than the caches), D3Q19
+//! and D3Q27, TRT with the Smagorinsky model as the tunnel runs it, and the machine's copy
+//! bandwidth, which bounds any streaming kernel: a D3Q19 FP32 update moves 152 bytes.
+//! `scripts/lbm_speed.py` runs lbmpy's D3Q19 kernel on the same box beside it.
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+
+use aero::flow::{Domain, Lattice, Relaxation, Velocities};
+
+const BOX: [usize; 3] = [256, 128, 128];
+
+fn copy_bandwidth(c: &mut Criterion) {
+    // 256 MB each way: read + write bytes per second.
+    let n = 64 << 20;
+    let src = vec![1.0f32; n];
+    let mut dst = vec![0.0f32; n];
+    let mut group = c.benchmark_group("lattice");
+    group.sample_size(10);
+    group.throughput(Throughput::Bytes((2 * n * 4) as u64));
+    group.bench_function("copy_bandwidth_256MB", |b| {
+        b.iter(|| {
+            dst.copy_from_slice(black_box(&src));
+            black_box(dst[n / 2])
+        })
+    });
+    group.finish();
+}
+
+fn step(c: &mut Criterion) {
+    let mut group = c.benchmark_group("lattice");
+    group.sample_size(10);
+    let cells = (BOX[0] * BOX[1] * BOX[2]) as u64;
+    group.throughput(Throughput::Elements(cells));
+    for (name, velocities) in [
+        ("d3q19_trt_smagorinsky_4M", Velocities::D3Q19),
+        ("d3q27_trt_smagorinsky_4M", Velocities::D3Q27),
+    ] {
+        let d = Domain::periodic(BOX);
+        let relax = Relaxation::for_viscosity(1e-4, 0.16);
+        let mut lattice = Lattice::new(velocities, &d, relax, [0.05, 0.01, 0.0]).unwrap();
+        eprintln!("{name}: {:.1} bytes per cell", lattice.bytes_per_cell());
+        group.bench_function(name, |b| b.iter(|| lattice.step().bounced));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, copy_bandwidth, step);
+criterion_main!(benches);

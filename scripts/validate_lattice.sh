@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The lattice solver's validation table (BENCHMARKS.md): every `aero validate` case at the
+# resolution the table quotes, printed as Markdown.
+#   scripts/validate_lattice.sh [threads]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+threads=${1:-2}
+cargo build --release --quiet
+aero=target/release/aero
+cases=(
+    "--case poiseuille --cells 16"
+    "--case shear-wave --cells 64"
+    "--case sphere --re 10 --radius 4"
+    "--case sphere --re 100 --radius 4"
+    "--case sphere --re 10 --radius 8"
+    "--case sphere --re 100 --radius 8"
+    "--case cylinder --cells 10"
+)
+echo "| case | parameters | quantity | computed | reference | relative error | cells | steps | seconds |"
+echo "|---|---|---|---|---|---|---|---|---|"
+for c in "${cases[@]}"; do
+    # shellcheck disable=SC2086
+    $aero validate $c --threads "$threads" --json | python3 -c '
+import json, sys
+v = json.load(sys.stdin)
+print(f"| {v[\"case\"]} | {v[\"parameters\"]} | {v[\"quantity\"]} | {v[\"computed\"]:.5g} | {v[\"reference\"]:.5g} | {100 * v[\"relative_error\"]:.2f} % | {v[\"cells\"]} | {v[\"steps\"]} | {v[\"seconds\"]:.1f} |")
+'
+done
