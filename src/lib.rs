@@ -17,6 +17,7 @@ pub mod ffi;
 pub mod model;
 pub mod onnx;
 pub mod rl;
+pub mod safe_file;
 pub mod tunnel;
 
 pub use error::{Error, Result};

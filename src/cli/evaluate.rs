@@ -33,6 +33,14 @@ struct Output {
 /// Runs `aero evaluate`.
 pub fn run(args: Args) -> CliResult {
     let def = args.tunnel.to_def()?;
+    if let Some(path) = &args.heatmap {
+        let inputs: Vec<_> = [&args.car.heightmap, &args.car.mesh]
+            .into_iter()
+            .flatten()
+            .collect();
+        let inputs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
+        crate::safe_file::check_distinct(path, &inputs)?;
+    }
     let model = args.car.load()?;
     let mut tunnel = Tunnel::new(&model, &def)?;
     let start = Instant::now();

@@ -23,6 +23,7 @@ struct Summary<'a> {
 }
 
 pub fn run(args: Args) -> CliResult {
+    crate::safe_file::check_distinct(&args.output, &[&args.policy])?;
     let policy = crate::rl::Policy::load(&args.policy)?;
     crate::onnx::write_policy_onnx(&policy, &args.output)?;
     let bytes = std::fs::metadata(&args.output)

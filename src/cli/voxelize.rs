@@ -113,6 +113,10 @@ pub fn options(args: &Args) -> Result<MeshOptions, CliError> {
 /// Runs `aero voxelize`.
 pub fn run(args: Args) -> CliResult {
     let mut options = options(&args)?;
+    crate::safe_file::check_distinct(&args.out, &[&args.mesh])?;
+    if let Some(path) = &args.obj {
+        crate::safe_file::check_distinct(path, &[&args.mesh, &args.out])?;
+    }
     let loaded = mesh::load_mesh(&args.mesh)?;
     // Files that record their axes (aero's own OBJ export) need no orientation flags.
     if args.from.is_none() && args.forward.is_none() {

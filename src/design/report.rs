@@ -1,7 +1,6 @@
 //! The report of a design run: `report.json`, `report.md` and `curves.csv`.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -10,7 +9,7 @@ use super::measure::{Comparison, Improvement};
 use super::objective::Objective;
 use super::search::CurvePoint;
 use crate::tunnel::Metrics;
-use crate::{Error, Result};
+use crate::Result;
 
 /// Everything `aero train` reports (the keys of `report.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -238,14 +237,9 @@ pub fn curves_csv_rows(method: &str, curve: &[CurvePoint], out: &mut String) {
     }
 }
 
-/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+/// Writes `bytes` to `path` atomically with [`crate::safe_file::write`].
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    f.write_all(bytes).map_err(|e| Error::io(&tmp, e))?;
-    f.sync_all().map_err(|e| Error::io(&tmp, e))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    crate::safe_file::write(path, bytes)
 }
 
 #[cfg(test)]

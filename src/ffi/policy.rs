@@ -245,9 +245,7 @@ impl AeroPolicy {
         match &self.kind {
             PolicyKind::Native(native) => crate::onnx::write_policy_onnx(&native.policy, path),
             #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { model, .. } => {
-                std::fs::write(path, model).map_err(|e| crate::Error::io(path, e))
-            }
+            PolicyKind::Onnx { model, .. } => crate::safe_file::write(path, model),
         }
     }
 }

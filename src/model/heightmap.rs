@@ -6,7 +6,7 @@
 //! loads without further arguments. 8- and 16-bit grayscale images are accepted.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter};
+use std::io::BufReader;
 use std::path::Path;
 
 use super::{file_stem, VoxelModel, MAX_GRID_SIDE};
@@ -104,8 +104,8 @@ pub fn save_png(model: &VoxelModel, path: &Path) -> Result<()> {
     for s in &samples {
         bytes.extend_from_slice(&s.to_be_bytes());
     }
-    let file = File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut encoder = png::Encoder::new(BufWriter::new(file), model.nx() as u32, model.ny() as u32);
+    let mut png_bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png_bytes, model.nx() as u32, model.ny() as u32);
     encoder.set_color(png::ColorType::Grayscale);
     encoder.set_depth(png::BitDepth::Sixteen);
     let write_err = |e: png::EncodingError| Error::io(path, e);
@@ -117,7 +117,8 @@ pub fn save_png(model: &VoxelModel, path: &Path) -> Result<()> {
         .map_err(write_err)?;
     let mut writer = encoder.write_header().map_err(write_err)?;
     writer.write_image_data(&bytes).map_err(write_err)?;
-    writer.finish().map_err(write_err)
+    writer.finish().map_err(write_err)?;
+    crate::safe_file::write(path, &png_bytes)
 }
 
 /// Loads an editable mask: a PNG of exactly `nx` × `ny` pixels, non-zero = editable.

@@ -5,8 +5,6 @@
 //! scaled up by a whole factor so the long side is at least [`MIN_LONG_SIDE`] pixels (at most
 //! [`MAX_UPSCALE`] times), each column a square block of pixels.
 
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 
 use super::{VoxelModel, MAX_GRID_SIDE};
@@ -182,12 +180,13 @@ fn write_rgb(path: &Path, nx: usize, ny: usize, colours: &[[u8; 3]]) -> Result<(
             pixels.extend_from_slice(&row);
         }
     }
-    let file = File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut encoder = png::Encoder::new(BufWriter::new(file), w as u32, h as u32);
+    let mut png_bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut png_bytes, w as u32, h as u32);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let write_err = |e: png::EncodingError| Error::io(path, e);
     let mut writer = encoder.write_header().map_err(write_err)?;
     writer.write_image_data(&pixels).map_err(write_err)?;
-    writer.finish().map_err(write_err)
+    writer.finish().map_err(write_err)?;
+    crate::safe_file::write(path, &png_bytes)
 }

@@ -10,12 +10,11 @@
 //! with its default settings (forward −Z, up Y) turns that back into `(x, y, z)`, so the car
 //! opens upright with aero's axes. [`ObjUp::Z`] writes aero coordinates unchanged.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 use super::VoxelModel;
-use crate::{Error, Result};
+use crate::Result;
 
 /// Which OBJ axis is up in the written file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -34,14 +33,10 @@ pub fn save_obj(model: &VoxelModel, path: &Path) -> Result<()> {
 
 /// Writes `model` as a closed OBJ mesh with the chosen up axis.
 pub fn save_obj_with(model: &VoxelModel, path: &Path, up: ObjUp) -> Result<()> {
-    let file = File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut out = BufWriter::new(file);
-    write_obj(model, up, &mut out)
-        .and_then(|_| out.flush())
-        .map_err(|e| Error::io(path, e))
+    crate::safe_file::write_with(path, |out| write_obj(model, up, out))
 }
 
-fn write_obj(model: &VoxelModel, up: ObjUp, out: &mut impl Write) -> std::io::Result<()> {
+fn write_obj(model: &VoxelModel, up: ObjUp, out: &mut dyn Write) -> std::io::Result<()> {
     let dx = model.voxel_size();
     writeln!(out, "# aero voxel model {:?}", model.name())?;
     writeln!(

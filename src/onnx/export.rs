@@ -13,7 +13,6 @@
 //! The interface constants (`version_number`, `memory_size`, `*_output_shape`) are graph
 //! outputs, produced by Identity from initializers. The batch axis is the symbol `batch`.
 
-use std::io::Write;
 use std::path::Path;
 
 use prost::Message;
@@ -137,26 +136,10 @@ pub fn policy_onnx_bytes(policy: &Policy) -> crate::Result<Vec<u8>> {
     Ok(policy_model(policy)?.encode_to_vec())
 }
 
-/// Write the ONNX model of `policy` to `path` (through a temporary file renamed into place,
-/// so a failed write never leaves a truncated model).
+/// Write the ONNX model of `policy` to `path` with [`crate::safe_file`] (a failed write never
+/// leaves a truncated model, and a device or directory at `path` is refused).
 pub fn write_policy_onnx(policy: &Policy, path: &Path) -> crate::Result<()> {
-    let bytes = policy_onnx_bytes(policy)?;
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| crate::Error::invalid(format!("{}: not a file path", path.display())))?;
-    let mut tmp_name = file_name.to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let write = || -> std::io::Result<()> {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(&bytes)?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        crate::Error::io(path, e)
-    })
+    crate::safe_file::write(path, &policy_onnx_bytes(policy)?)
 }
 
 fn clip_attrs(limit: f32) -> [(&'static str, Attr); 2] {

@@ -57,27 +57,9 @@ impl TensorWriter {
     }
 }
 
-/// Write `bytes` to `path` through a temporary sibling file and a rename.
+/// Write `bytes` to `path` with [`crate::safe_file::write`].
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> crate::Result<()> {
-    use std::io::Write;
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| crate::Error::invalid(format!("{}: not a file path", path.display())))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(file_name);
-    tmp_name.push(format!(".tmp{}", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(crate::Error::io(path, e));
-    }
-    Ok(())
+    crate::safe_file::write(path, bytes)
 }
 
 /// A parsed safetensors file.
