@@ -42,6 +42,67 @@
 #define AERO_VERSION_NUMBER (((AERO_VERSION_MAJOR * 1000000) + (AERO_VERSION_MINOR * 1000)) + AERO_VERSION_PATCH)
 
 /**
+ * Most particles per burst (`AeroTunnelDef.particles`), free solver: 16 777 216.
+ */
+#define AERO_MAX_PARTICLES 16777216
+
+/**
+ * Most particles per burst of the collisional solver (it stores them): 4 194 304.
+ */
+#define AERO_MAX_COLLISIONAL_PARTICLES 4194304
+
+/**
+ * Most bursts per evaluation (`AeroTunnelDef.bursts`): 65 536.
+ */
+#define AERO_MAX_BURSTS 65536
+
+/**
+ * Most particle flights per evaluation, `particles * bursts`: 4 294 967 296.
+ */
+#define AERO_MAX_PARTICLE_FLIGHTS 4294967296
+
+/**
+ * Largest particle radius in voxel sizes (`particle_radius / voxel_size`): 4.
+ */
+#define AERO_MAX_RADIUS_VOXELS 4.0
+
+/**
+ * Largest clearance margin of a tunnel, m: 100.
+ */
+#define AERO_MAX_MARGIN 100.0
+
+/**
+ * Largest air density, kg/m^3: 1000.
+ */
+#define AERO_MAX_AIR_DENSITY 1000.0
+
+/**
+ * Most columns per side of a model (and pixels per side of a height-map PNG): 8192.
+ */
+#define AERO_MAX_GRID_SIDE 8192
+
+/**
+ * Most columns of a model, `nx * ny` (and pixels of a height-map or mask PNG, checked
+ * from the header before decoding): 4 194 304.
+ */
+#define AERO_MAX_COLUMNS 4194304
+
+/**
+ * Smallest voxel size (column width), m: 0.0001.
+ */
+#define AERO_MIN_VOXEL_SIZE 0.0001
+
+/**
+ * Largest voxel size (column width), m: 10.
+ */
+#define AERO_MAX_VOXEL_SIZE 10.0
+
+/**
+ * Tallest column (and `aero_tunnel_reserve_height`), m: 1000.
+ */
+#define AERO_MAX_HEIGHT 1000.0
+
+/**
  * A design environment around one car. Use one env from one thread at a time. Release it
  * with `aero_env_free`.
  */
@@ -62,7 +123,10 @@ typedef struct AeroPolicy AeroPolicy;
 
 /**
  * PPO over parallel design environments of one car. Use one trainer from one thread at a
- * time (it runs its environments on the library's worker threads). Release it with
+ * time (it runs its environments on the library's worker threads). A call that finds the
+ * trainer in use (from its own progress callback, or from another thread) returns
+ * `AERO_ERROR_BUSY`; inside the callback the reading calls (`aero_trainer_policy`,
+ * `aero_trainer_best_heights`, `aero_trainer_save_checkpoint`) work. Release it with
  * `aero_trainer_free`.
  */
 typedef struct AeroTrainer AeroTrainer;
@@ -478,6 +542,17 @@ typedef int32_t (*AeroProgressFn)(uint64_t step,
 #define AERO_ERROR_PANIC 10
 
 /**
+ * A large allocation failed (the request was too big for this machine); nothing changed.
+ */
+#define AERO_ERROR_OUT_OF_MEMORY 11
+
+/**
+ * The handle is in use: a call that changes it was made from inside one of its own
+ * callbacks, or while another thread uses it. Nothing changed; retry once it is free.
+ */
+#define AERO_ERROR_BUSY 12
+
+/**
  * Union of axis-aligned voxel boxes, heights rounded to whole voxels (paper-faithful).
  */
 #define AERO_SURFACE_VOXEL 0
@@ -729,7 +804,8 @@ AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
  * threads; the result does not depend on their number.
  *
  * @param t the tunnel.
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL` (a metric came out
+ *         NaN or infinite), `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`),
  *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
  *         time per tunnel; the worker threads are the library's own.
  */
@@ -808,6 +884,19 @@ AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t le
 void aero_tunnel_free(struct AeroTunnel *t);
 
 /**
+ * Asks the tunnel's running `aero_tunnel_run` or `aero_tunnel_step` to stop; it then
+ * returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver) or
+ * one time step (stepped solvers), with the metrics and heat map reset. When no call is
+ * running, the next one stops at once. Safe to call from any thread, also while another
+ * thread is inside a call on the same tunnel (the only such exception).
+ *
+ * @param t the tunnel (a live handle from `aero_tunnel_new`).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`t` is not
+ *         a live tunnel handle).
+ */
+AeroStatus aero_tunnel_cancel(const struct AeroTunnel *t);
+
+/**
  * Loads ONNX Runtime for ONNX policies. Optional: without it, the first `.onnx` load uses
  * the library named by the environment variable `ORT_DYLIB_PATH`.
  *
@@ -866,8 +955,10 @@ AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t
  * @param action_len exactly `batch * act` floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
  *         not a multiple, action_len too long, NaN or infinite observation),
- *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
- *         failure nothing is written and memory is unchanged. Not thread-safe per policy.
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL` (an
+ *         action came out NaN or infinite, e.g. a model with NaN weights); on failure
+ *         nothing is written (a recurrent ONNX policy's memory has then advanced). Not
+ *         thread-safe per policy.
  *
  * # Safety
  * `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to
@@ -1036,12 +1127,20 @@ AeroStatus aero_trainer_new(const struct AeroModel *m,
  * Trains for `steps` more environment steps (the last update may overshoot by less than one
  * buffer), calling `progress` (may be NULL) after every update.
  *
+ * Inside `progress` the trainer may be read (`aero_trainer_policy`,
+ * `aero_trainer_best_heights`, `aero_trainer_save_checkpoint`); a call that would change it
+ * (`aero_trainer_train`, `aero_trainer_load_checkpoint`) returns `AERO_ERROR_BUSY`, and
+ * `aero_trainer_free` is carried out when this call returns (which is then
+ * `AERO_ERROR_CANCELLED`; do not use the handle again).
+ *
  * @return `AERO_OK`; `AERO_ERROR_CANCELLED` when the callback returned non-zero (training
- *         stopped cleanly after that update: the trainer stays usable and can be saved);
+ *         stopped cleanly after that update: the trainer stays usable and can be saved) or
+ *         freed the trainer; `AERO_ERROR_BUSY` (the trainer is in use by another call);
  *         `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`.
  *
  * # Safety
- * `progress`, when not NULL, must be safe to call with `user` on this thread.
+ * `t` must be NULL or a live trainer; `progress`, when not NULL, must be safe to call with
+ * `user` on this thread.
  */
 AeroStatus aero_trainer_train(struct AeroTrainer *t,
                               uint64_t steps,
@@ -1084,15 +1183,20 @@ AeroStatus aero_trainer_save_checkpoint(const struct AeroTrainer *t, const char 
  * settings.
  *
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_FORMAT`,
- *         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes).
+ *         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes), `AERO_ERROR_BUSY`
+ *         (called from the progress callback or while another thread uses the trainer).
  *
  * # Safety
  * `path` must be NULL or a NUL-terminated UTF-8 string.
  */
-AeroStatus aero_trainer_load_checkpoint(struct AeroTrainer *t, const char *path);
+AeroStatus aero_trainer_load_checkpoint(const struct AeroTrainer *t, const char *path);
 
 /**
- * Releases a trainer; NULL is a no-op.
+ * Releases a trainer; NULL is a no-op. Called while a call on the trainer is running (from
+ * its progress callback), the release happens when that call returns.
+ *
+ * # Safety
+ * `t` must be NULL or a live trainer, not used again after this call.
  */
 void aero_trainer_free(struct AeroTrainer *t);
 

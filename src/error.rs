@@ -23,6 +23,13 @@ pub enum Error {
     /// Work was stopped on request (callback, Ctrl-C); state up to that point is kept.
     #[error("cancelled: {0}")]
     Cancelled(String),
+    /// A large allocation failed; nothing was changed.
+    #[error("out of memory: {0}")]
+    OutOfMemory(String),
+    /// The handle is in use by another call (a nested call from a callback, or another
+    /// thread); nothing was changed.
+    #[error("busy: {0}")]
+    Busy(String),
 }
 
 /// `Result` with [`Error`].

@@ -14,6 +14,7 @@ pub mod cli;
 pub mod design;
 pub mod error;
 pub mod ffi;
+pub mod memory;
 pub mod model;
 pub mod onnx;
 pub mod rl;

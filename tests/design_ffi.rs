@@ -159,23 +159,20 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
         );
         let mut calls = 0u32;
         let status = aero_trainer_train(
-            t.as_mut(),
+            t,
             160,
             Some(stop_after_two),
             &mut calls as *mut u32 as *mut c_void,
         );
         assert_eq!(status, AERO_ERROR_CANCELLED);
         assert_eq!(calls, 2);
-        assert_eq!(
-            aero_trainer_train(t.as_mut(), 16, None, ptr::null_mut()),
-            AERO_OK
-        );
+        assert_eq!(aero_trainer_train(t, 16, None, ptr::null_mut()), AERO_OK);
         assert_eq!(
             aero_trainer_save_checkpoint(t.as_ref(), ckpt.as_ptr()),
             AERO_OK
         );
         assert_eq!(
-            aero_trainer_load_checkpoint(t.as_mut(), ckpt.as_ptr()),
+            aero_trainer_load_checkpoint(t.as_ref(), ckpt.as_ptr()),
             AERO_OK
         );
         let mut policy = ptr::null_mut();
@@ -195,7 +192,7 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
         );
         assert!(best.iter().all(|&h| h >= 0.0));
         aero_policy_free(Box::from_raw(policy).into());
-        aero_trainer_free(Box::from_raw(t).into());
+        aero_trainer_free(t);
         aero_model_free(Box::from_raw(m).into());
     }
 }
@@ -267,7 +264,7 @@ fn trainer_presets_and_enum_fields_are_checked() {
             aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
             AERO_OK
         );
-        aero_trainer_free(Box::from_raw(t).into());
+        aero_trainer_free(t);
         aero_model_free(Box::from_raw(m).into());
     }
 }

@@ -33,6 +33,10 @@ pub struct CarArgs {
 impl CarArgs {
     /// Builds or loads the model, naming the flag of any bad value.
     pub fn load(&self) -> Result<VoxelModel, CliError> {
+        if let Some(v) = self.voxel_size {
+            crate::model::check_voxel_size(v)
+                .map_err(|e| CliError::usage(format!("--voxel-size: {e}")))?;
+        }
         for (flag, value) in [
             ("--voxel-size", self.voxel_size),
             ("--height-scale", self.height_scale),

@@ -64,6 +64,11 @@ pub struct Args {
 
 /// Loads the car named by the arguments, with the mask applied.
 pub fn load_car(args: &Args) -> Result<VoxelModel, CliError> {
+    // 0 means "from the file"; anything else (NaN included) must be a physical size.
+    if args.voxel_size != 0.0 {
+        crate::model::check_voxel_size(args.voxel_size)
+            .map_err(|e| CliError::usage(format!("--voxel-size: {e}")))?;
+    }
     let model = match (&args.car, &args.heightmap, &args.mesh) {
         (Some(name), None, None) => VoxelModel::preset(name, args.nx)?,
         (None, Some(path), None) => {

@@ -66,7 +66,12 @@ fn parse_solver(text: &str) -> Result<Solver, String> {
     }
 }
 
+/// Tables of a design config (`aero train --config`) that may sit beside `[tunnel]`.
+const DESIGN_TABLES: [&str; 4] = ["env", "objective", "heldout", "ppo"];
+
 /// Reads a `TunnelDef` from TOML: the `[tunnel]` table if there is one, else the top level.
+/// Beside `[tunnel]` only the other tables of a design config may appear; anything else
+/// (a top-level key that would be silently ignored) is an error.
 pub fn load_tunnel_config(path: &Path) -> Result<TunnelDef, CliError> {
     let text =
         std::fs::read_to_string(path).map_err(|e| CliError::from(crate::Error::io(path, e)))?;
@@ -74,7 +79,22 @@ pub fn load_tunnel_config(path: &Path) -> Result<TunnelDef, CliError> {
         .parse()
         .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;
     let table = match value.get("tunnel") {
-        Some(toml::Value::Table(t)) => t.clone(),
+        Some(toml::Value::Table(t)) => {
+            if let Some(key) = value
+                .iter()
+                .find(|(k, v)| {
+                    *k != "tunnel" && !(v.is_table() && DESIGN_TABLES.contains(&k.as_str()))
+                })
+                .map(|(k, _)| k)
+            {
+                return Err(CliError::usage(format!(
+                    "--config {}: key `{key}` is outside the [tunnel] table; move it into [tunnel] (or one of the tables {})",
+                    path.display(),
+                    DESIGN_TABLES.join(", ")
+                )));
+            }
+            t.clone()
+        }
         _ => value,
     };
     table

@@ -83,6 +83,9 @@ pub fn default_training_tunnel() -> TunnelDef {
     }
 }
 
+/// Most held-out seeds (`[heldout] seeds`): 1024.
+pub const MAX_HELDOUT_SEEDS: usize = 1024;
+
 /// How final designs are re-measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -136,13 +139,18 @@ impl DesignConfig {
         self.env.validate()?;
         self.objective.validate()?;
         self.tunnel.validate()?;
-        if self.heldout.seeds < 2 {
-            return Err(Error::invalid(
-                "heldout.seeds must be at least 2 (a standard error needs two measurements)",
-            ));
+        if !(2..=MAX_HELDOUT_SEEDS).contains(&self.heldout.seeds) {
+            return Err(Error::invalid(format!(
+                "heldout.seeds must be within 2..={MAX_HELDOUT_SEEDS} (a standard error needs two measurements), got {}",
+                self.heldout.seeds
+            )));
         }
-        if self.heldout.bursts == 0 {
-            return Err(Error::invalid("heldout.bursts must be at least 1"));
+        if !(1..=crate::tunnel::MAX_BURSTS).contains(&self.heldout.bursts) {
+            return Err(Error::invalid(format!(
+                "heldout.bursts must be within 1..={}, got {}",
+                crate::tunnel::MAX_BURSTS,
+                self.heldout.bursts
+            )));
         }
         self.ppo.validate()
     }
@@ -158,8 +166,9 @@ impl DesignConfig {
     /// Reads and validates a TOML file.
     pub fn load(path: &Path) -> Result<DesignConfig> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let config: DesignConfig =
-            toml::from_str(&text).map_err(|e| Error::format(path, e.to_string()))?;
+        // A bad key or value is the user's input, like a bad flag (exit code 2 in the CLI).
+        let config: DesignConfig = toml::from_str(&text)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
         config.validate()?;
         Ok(config)
     }

@@ -19,7 +19,8 @@ pub struct ControlGrid {
 
 impl ControlGrid {
     /// A `grid_x × grid_y` grid over the bounding box of the model's editable columns.
-    /// Errors when no column is editable or a side is 0.
+    /// Errors when no column is editable, a side is 0, or a side has more cells than the
+    /// editable footprint has columns (cells would be empty, and the policy needlessly big).
     pub fn new(model: &VoxelModel, grid_x: usize, grid_y: usize) -> Result<ControlGrid> {
         if grid_x == 0 || grid_y == 0 {
             return Err(Error::invalid(format!(
@@ -45,6 +46,11 @@ impl ControlGrid {
             ));
         }
         let (wx, wy) = (i1 - i0 + 1, j1 - j0 + 1);
+        if grid_x > wx || grid_y > wy {
+            return Err(Error::invalid(format!(
+                "control grid {grid_x} x {grid_y} has more cells per side than the car's editable {wx} x {wy} columns; use at most {wx} x {wy} cells"
+            )));
+        }
         let mut cell_of = vec![None; nx * ny];
         let mut columns_per_cell = vec![0u32; grid_x * grid_y];
         for j in j0..=j1 {

@@ -20,7 +20,9 @@ mod search;
 mod snapshot;
 mod transfer;
 
-pub use config::{default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig};
+pub use config::{
+    default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig, MAX_HELDOUT_SEEDS,
+};
 pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
 pub use figures::{font_available, plot_curves, Series};
 pub use grid::ControlGrid;

@@ -47,6 +47,8 @@ mod version;
 // Conventions shared by every export: checked arguments, the panic boundary, statuses.
 mod args;
 mod boundary;
+mod in_use;
+mod limits;
 mod status;
 
 // Voxel car models and the wind tunnel.
@@ -55,6 +57,9 @@ mod model;
 mod def;
 mod metrics;
 mod tunnel;
+
+// Stopping long calls from another thread.
+mod cancel;
 
 // Trained policies (native and ONNX Runtime).
 mod policy;
@@ -67,11 +72,13 @@ pub(crate) use args::{c_path, c_str};
 pub(crate) use args::{input_slice, into_handle, required, write_buffer};
 pub use boundary::aero_last_error;
 pub(crate) use boundary::{call, call_value};
+pub use cancel::aero_tunnel_cancel;
 pub use def::{
     AeroSolver, AeroSurface, AeroTunnelDef, AERO_SOLVER_COLLISIONAL, AERO_SOLVER_FREE,
     AERO_SURFACE_SMOOTH, AERO_SURFACE_VOXEL,
 };
 pub use env::*;
+pub use limits::*;
 pub use metrics::AeroMetrics;
 pub use model::*;
 pub use policy::*;

@@ -216,6 +216,14 @@ impl AeroPolicy {
             #[cfg(feature = "onnxruntime")]
             PolicyKind::Onnx { policy, .. } => policy.act(observations, &mut self.actions)?,
         }
+        // A model with NaN weights (a damaged or hostile file) must not hand NaN to the host.
+        if let Some(k) = self.actions.iter().position(|a| !a.is_finite()) {
+            return Err(crate::Error::Numerical(format!(
+                "the policy produced action value {k} = {}; its weights are not finite",
+                self.actions[k]
+            ))
+            .into());
+        }
         Ok(&self.actions)
     }
 
@@ -363,8 +371,10 @@ pub extern "C" fn aero_policy_sizes(
 /// @param action_len exactly `batch * act` floats.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
 ///         not a multiple, action_len too long, NaN or infinite observation),
-///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
-///         failure nothing is written and memory is unchanged. Not thread-safe per policy.
+///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL` (an
+///         action came out NaN or infinite, e.g. a model with NaN weights); on failure
+///         nothing is written (a recurrent ONNX policy's memory has then advanced). Not
+///         thread-safe per policy.
 ///
 /// # Safety
 /// `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to

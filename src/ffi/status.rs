@@ -30,6 +30,11 @@ pub const AERO_ERROR_CANCELLED: AeroStatus = 8;
 pub const AERO_ERROR_UNINITIALIZED: AeroStatus = 9;
 /// A bug inside the library was caught at the boundary; the handle involved should be freed.
 pub const AERO_ERROR_PANIC: AeroStatus = 10;
+/// A large allocation failed (the request was too big for this machine); nothing changed.
+pub const AERO_ERROR_OUT_OF_MEMORY: AeroStatus = 11;
+/// The handle is in use: a call that changes it was made from inside one of its own
+/// callbacks, or while another thread uses it. Nothing changed; retry once it is free.
+pub const AERO_ERROR_BUSY: AeroStatus = 12;
 
 /// A failed call as the C API reports it: a status and the detail for `aero_last_error()`.
 #[derive(Debug, Clone, PartialEq)]
@@ -72,6 +77,8 @@ impl From<Error> for Failure {
             Error::Unsupported(_) => AERO_ERROR_UNSUPPORTED,
             Error::Numerical(_) => AERO_ERROR_NUMERICAL,
             Error::Cancelled(_) => AERO_ERROR_CANCELLED,
+            Error::OutOfMemory(_) => AERO_ERROR_OUT_OF_MEMORY,
+            Error::Busy(_) => AERO_ERROR_BUSY,
         };
         Failure::new(status, err.to_string())
     }
@@ -93,6 +100,8 @@ fn status_name(status: AeroStatus) -> &'static CStr {
             c"AERO_ERROR_UNINITIALIZED: definition not from its aero_*_def_default()"
         }
         AERO_ERROR_PANIC => c"AERO_ERROR_PANIC: internal error caught at the C boundary",
+        AERO_ERROR_OUT_OF_MEMORY => c"AERO_ERROR_OUT_OF_MEMORY: allocation too large",
+        AERO_ERROR_BUSY => c"AERO_ERROR_BUSY: the handle is in use by another call",
         _ => c"unknown AeroStatus",
     }
 }
@@ -114,7 +123,7 @@ mod tests {
     #[test]
     fn every_status_has_its_own_name() {
         let mut seen = std::collections::HashSet::new();
-        for status in AERO_OK..=AERO_ERROR_PANIC {
+        for status in AERO_OK..=AERO_ERROR_BUSY {
             // SAFETY: aero_status_string returns a static NUL-terminated string.
             let text = unsafe { CStr::from_ptr(aero_status_string(status)) };
             let text = text.to_str().unwrap();
@@ -133,6 +142,8 @@ mod tests {
             (Error::Unsupported("x".into()), AERO_ERROR_UNSUPPORTED),
             (Error::Numerical("x".into()), AERO_ERROR_NUMERICAL),
             (Error::Cancelled("x".into()), AERO_ERROR_CANCELLED),
+            (Error::OutOfMemory("x".into()), AERO_ERROR_OUT_OF_MEMORY),
+            (Error::Busy("x".into()), AERO_ERROR_BUSY),
             (Error::io(std::path::Path::new("p"), "gone"), AERO_ERROR_IO),
             (
                 Error::format(std::path::Path::new("p"), "bad"),

@@ -1,11 +1,13 @@
 //! `AeroTrainer`: PPO on design environments from C — train with a progress callback, take
 //! the policy and the best design, checkpoint and resume.
 
+use std::cell::UnsafeCell;
 use std::ffi::{c_char, c_void};
 
 use crate::design::{trainer_preset, BestDesign, DesignConfig, DesignEnv};
 use crate::rl::{Activation, Schedule, Trainer, TrainerConfig};
 
+use super::in_use::InUse;
 use super::{
     c_path, c_str, call, call_value, into_handle, required, write_buffer, AeroEnvDef, AeroMetrics,
     AeroModel, AeroPolicy, AeroStatus, Failure, AERO_ERROR_CANCELLED, AERO_ERROR_UNINITIALIZED,
@@ -259,15 +261,51 @@ pub type AeroProgressFn = Option<
 >;
 
 /// PPO over parallel design environments of one car. Use one trainer from one thread at a
-/// time (it runs its environments on the library's worker threads). Release it with
+/// time (it runs its environments on the library's worker threads). A call that finds the
+/// trainer in use (from its own progress callback, or from another thread) returns
+/// `AERO_ERROR_BUSY`; inside the callback the reading calls (`aero_trainer_policy`,
+/// `aero_trainer_best_heights`, `aero_trainer_save_checkpoint`) work. Release it with
 /// `aero_trainer_free`.
 pub struct AeroTrainer {
+    in_use: InUse,
+    /// Reached only through `in_use`: exclusively while changing, shared while reading.
+    state: UnsafeCell<TrainerState>,
+}
+
+struct TrainerState {
     trainer: Trainer<DesignEnv>,
     original: Vec<f32>,
     best: Option<BestDesign>,
 }
 
 impl AeroTrainer {
+    /// Runs `body` with the state for reading (`AERO_ERROR_BUSY` while a change runs).
+    fn read<R>(&self, body: impl FnOnce(&TrainerState) -> R) -> Result<R, Failure> {
+        let _reading = self.in_use.read("trainer")?;
+        // SAFETY: the read hold excludes every changing access until it is dropped.
+        Ok(body(unsafe { &*self.state.get() }))
+    }
+
+    /// Runs `body` with the state for changing (`AERO_ERROR_BUSY` while any call is inside).
+    fn change<R>(&self, body: impl FnOnce(&mut TrainerState) -> R) -> Result<R, Failure> {
+        let changing = self.in_use.change("trainer")?;
+        // SAFETY: the change hold excludes every other access until it is released.
+        let result = body(unsafe { &mut *self.state.get() });
+        changing.finish();
+        Ok(result)
+    }
+}
+
+/// A trainer handle from C, or `AERO_ERROR_NULL_POINTER`.
+///
+/// # Safety
+/// `t` must be NULL or a live handle from `aero_trainer_new`.
+unsafe fn trainer_ref<'a>(t: *const AeroTrainer) -> Result<&'a AeroTrainer, Failure> {
+    // SAFETY: forwarded contract.
+    unsafe { t.as_ref() }.ok_or_else(|| Failure::null("t"))
+}
+
+impl TrainerState {
     fn update_best(&mut self) {
         for env in self.trainer.envs() {
             if let Some(b) = env.best() {
@@ -302,9 +340,12 @@ pub extern "C" fn aero_trainer_new(
         into_handle(
             out,
             AeroTrainer {
-                trainer,
-                original: model.heights().to_vec(),
-                best: None,
+                in_use: InUse::default(),
+                state: UnsafeCell::new(TrainerState {
+                    trainer,
+                    original: model.heights().to_vec(),
+                    best: None,
+                }),
             },
         );
         Ok(())
@@ -314,29 +355,60 @@ pub extern "C" fn aero_trainer_new(
 /// Trains for `steps` more environment steps (the last update may overshoot by less than one
 /// buffer), calling `progress` (may be NULL) after every update.
 ///
+/// Inside `progress` the trainer may be read (`aero_trainer_policy`,
+/// `aero_trainer_best_heights`, `aero_trainer_save_checkpoint`); a call that would change it
+/// (`aero_trainer_train`, `aero_trainer_load_checkpoint`) returns `AERO_ERROR_BUSY`, and
+/// `aero_trainer_free` is carried out when this call returns (which is then
+/// `AERO_ERROR_CANCELLED`; do not use the handle again).
+///
 /// @return `AERO_OK`; `AERO_ERROR_CANCELLED` when the callback returned non-zero (training
-///         stopped cleanly after that update: the trainer stays usable and can be saved);
+///         stopped cleanly after that update: the trainer stays usable and can be saved) or
+///         freed the trainer; `AERO_ERROR_BUSY` (the trainer is in use by another call);
 ///         `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`.
 ///
 /// # Safety
-/// `progress`, when not NULL, must be safe to call with `user` on this thread.
+/// `t` must be NULL or a live trainer; `progress`, when not NULL, must be safe to call with
+/// `user` on this thread.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_train(
-    t: Option<&mut AeroTrainer>,
+    t: *mut AeroTrainer,
     steps: u64,
     progress: AeroProgressFn,
     user: *mut c_void,
 ) -> AeroStatus {
     call("aero_trainer_train", || {
-        let handle = required(t, "t")?;
-        let target = handle.trainer.env_steps().saturating_add(steps);
-        while handle.trainer.env_steps() < target {
-            let stats = handle.trainer.update_once()?;
-            handle.update_best();
-            if let Some(callback) = progress {
-                let metrics = AeroMetrics::from(handle.trainer.envs()[0].metrics());
+        // SAFETY: NULL or live (header contract).
+        let handle = unsafe { trainer_ref(t) }?;
+        let mut changing = handle.in_use.change("trainer")?;
+        let result = (|| {
+            // SAFETY: the change hold excludes other access; the reference is dropped before
+            // the state is lent to the callback.
+            let target = unsafe { &*handle.state.get() }
+                .trainer
+                .env_steps()
+                .saturating_add(steps);
+            loop {
+                let (stats, metrics) = {
+                    // SAFETY: as above; this borrow ends before the callback runs.
+                    let state = unsafe { &mut *handle.state.get() };
+                    if state.trainer.env_steps() >= target {
+                        return Ok(());
+                    }
+                    let stats = state.trainer.update_once()?;
+                    state.update_best();
+                    (stats, AeroMetrics::from(state.trainer.envs()[0].metrics()))
+                };
+                let Some(callback) = progress else { continue };
                 // SAFETY: the caller vouches for the callback and its user pointer.
-                let stop = unsafe { callback(stats.env_steps, stats.mean_reward, &metrics, user) };
+                let stop = changing.during_callback(|| unsafe {
+                    callback(stats.env_steps, stats.mean_reward, &metrics, user)
+                });
+                if changing.free_requested() {
+                    return Err(Failure::new(
+                        AERO_ERROR_CANCELLED,
+                        "the trainer was freed by the progress callback; training stopped",
+                    ));
+                }
                 if stop != 0 {
                     return Err(Failure::new(
                         AERO_ERROR_CANCELLED,
@@ -347,8 +419,13 @@ pub unsafe extern "C" fn aero_trainer_train(
                     ));
                 }
             }
+        })();
+        if changing.finish() {
+            // SAFETY: a free was requested while this call held the trainer; nothing refers
+            // to it any more, and `t` came from Box::into_raw in aero_trainer_new.
+            drop(unsafe { Box::from_raw(t) });
         }
-        Ok(())
+        result
     })
 }
 
@@ -364,7 +441,7 @@ pub extern "C" fn aero_trainer_policy(
     call("aero_trainer_policy", || {
         let handle = required(t, "t")?;
         let out = required(out, "out")?;
-        let policy = AeroPolicy::from_policy(handle.trainer.policy())?;
+        let policy = handle.read(|s| AeroPolicy::from_policy(s.trainer.policy()))??;
         into_handle(out, policy);
         Ok(())
     })
@@ -386,12 +463,14 @@ pub unsafe extern "C" fn aero_trainer_best_heights(
 ) -> AeroStatus {
     call("aero_trainer_best_heights", || {
         let handle = required(t, "t")?;
-        let heights = handle
-            .best
-            .as_ref()
-            .map_or(handle.original.as_slice(), |b| b.heights.as_slice());
-        // SAFETY: `out` is valid for `len` floats (header contract).
-        unsafe { write_buffer(out, len, "out", heights) }
+        handle.read(|s| {
+            let heights = s
+                .best
+                .as_ref()
+                .map_or(s.original.as_slice(), |b| b.heights.as_slice());
+            // SAFETY: `out` is valid for `len` floats (header contract).
+            unsafe { write_buffer(out, len, "out", heights) }
+        })?
     })
 }
 
@@ -411,7 +490,7 @@ pub unsafe extern "C" fn aero_trainer_save_checkpoint(
         let handle = required(t, "t")?;
         // SAFETY: NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        Ok(handle.trainer.save_checkpoint(&path)?)
+        Ok(handle.read(|s| s.trainer.save_checkpoint(&path))??)
     })
 }
 
@@ -419,28 +498,45 @@ pub unsafe extern "C" fn aero_trainer_save_checkpoint(
 /// settings.
 ///
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_FORMAT`,
-///         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes).
+///         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes), `AERO_ERROR_BUSY`
+///         (called from the progress callback or while another thread uses the trainer).
 ///
 /// # Safety
 /// `path` must be NULL or a NUL-terminated UTF-8 string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_load_checkpoint(
-    t: Option<&mut AeroTrainer>,
+    t: Option<&AeroTrainer>,
     path: *const c_char,
 ) -> AeroStatus {
     call("aero_trainer_load_checkpoint", || {
         let handle = required(t, "t")?;
         // SAFETY: NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        handle.trainer.load_checkpoint(&path)?;
-        handle.best = None;
-        handle.update_best();
+        handle.change(|s| {
+            s.trainer.load_checkpoint(&path)?;
+            s.best = None;
+            s.update_best();
+            Ok::<(), crate::Error>(())
+        })??;
         Ok(())
     })
 }
 
-/// Releases a trainer; NULL is a no-op.
+/// Releases a trainer; NULL is a no-op. Called while a call on the trainer is running (from
+/// its progress callback), the release happens when that call returns.
+///
+/// # Safety
+/// `t` must be NULL or a live trainer, not used again after this call.
 #[no_mangle]
-pub extern "C" fn aero_trainer_free(t: Option<Box<AeroTrainer>>) {
-    call_value((), || drop(t));
+pub unsafe extern "C" fn aero_trainer_free(t: *mut AeroTrainer) {
+    call_value((), || {
+        // SAFETY: NULL or live (header contract).
+        let Some(handle) = (unsafe { t.as_ref() }) else {
+            return;
+        };
+        if handle.in_use.request_free() {
+            // SAFETY: no call holds the trainer; `t` came from Box::into_raw.
+            drop(unsafe { Box::from_raw(t) });
+        }
+    });
 }

@@ -43,7 +43,9 @@ pub extern "C" fn aero_tunnel_new(
         let def = required(def, "def")?.to_tunnel_def()?;
         let out = required(out, "out")?;
         let tunnel = Tunnel::new(model, &def)?;
+        let flag = tunnel.cancel_flag();
         into_handle(out, AeroTunnel { tunnel });
+        super::cancel::register(*out, flag);
         Ok(())
     })
 }
@@ -98,7 +100,8 @@ pub extern "C" fn aero_tunnel_reserve_height(
 /// threads; the result does not depend on their number.
 ///
 /// @param t the tunnel.
-/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL` (a metric came out
+///         NaN or infinite), `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`),
 ///         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
 ///         time per tunnel; the worker threads are the library's own.
 #[no_mangle]
@@ -216,5 +219,10 @@ pub unsafe extern "C" fn aero_tunnel_heatmap(
 /// calls on the same tunnel.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_free(t: Option<Box<AeroTunnel>>) {
-    call_value((), || drop(t))
+    call_value((), || {
+        if let Some(t) = &t {
+            super::cancel::unregister(&**t);
+        }
+        drop(t)
+    })
 }

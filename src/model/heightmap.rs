@@ -9,7 +9,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::Path;
 
-use super::{file_stem, VoxelModel, MAX_GRID_SIDE};
+use super::{file_stem, VoxelModel, MAX_COLUMNS, MAX_GRID_SIDE};
 use crate::{Error, Result};
 
 /// Text chunk holding the column width, m.
@@ -39,7 +39,7 @@ pub fn load_png(
     voxel_size: Option<f32>,
     height_scale: Option<f32>,
 ) -> Result<VoxelModel> {
-    let image = read_gray(path, false)?;
+    let image = read_gray(path, false, None)?;
     let chunk = |text: &Option<String>, key: &str| -> Result<Option<f32>> {
         match text {
             None => Ok(None),
@@ -126,16 +126,7 @@ pub fn save_png(model: &VoxelModel, path: &Path) -> Result<()> {
 /// Grayscale, RGB and palette images are accepted (any non-zero colour channel counts;
 /// alpha is ignored). A different size is an error naming both sizes.
 pub fn load_mask_png(path: &Path, nx: usize, ny: usize) -> Result<Vec<bool>> {
-    let image = read_gray(path, true)?;
-    if image.width != nx || image.height != ny {
-        return Err(Error::format(
-            path,
-            format!(
-                "mask is {} x {} pixels but the model is {nx} x {ny} columns",
-                image.width, image.height
-            ),
-        ));
-    }
+    let image = read_gray(path, true, Some((nx, ny)))?;
     Ok(image.samples.iter().map(|&s| s != 0).collect())
 }
 
@@ -151,7 +142,9 @@ fn positive(v: f32, what: &str) -> Result<f32> {
 
 /// Decodes a PNG into one sample per pixel. Height maps (`any_colour = false`) must be 8- or
 /// 16-bit grayscale; masks take any colour type, reduced to the largest colour channel.
-fn read_gray(path: &Path, any_colour: bool) -> Result<GrayImage> {
+/// The size in the header is checked (against [`MAX_COLUMNS`], and against `expected` when
+/// given) before any pixel is decoded, so a small file cannot make aero allocate much.
+fn read_gray(path: &Path, any_colour: bool, expected: Option<(usize, usize)>) -> Result<GrayImage> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let mut decoder = png::Decoder::new(BufReader::new(file));
     decoder.set_transformations(if any_colour {
@@ -170,11 +163,21 @@ fn read_gray(path: &Path, any_colour: bool) -> Result<GrayImage> {
             format!("image is empty ({width} x {height})"),
         ));
     }
-    if width > MAX_GRID_SIDE || height > MAX_GRID_SIDE {
+    if width > MAX_GRID_SIDE || height > MAX_GRID_SIDE || width * height > MAX_COLUMNS {
         return Err(Error::format(
             path,
-            format!("image {width} x {height} exceeds the {MAX_GRID_SIDE}-pixel limit per side"),
+            format!(
+                "image {width} x {height} exceeds the limits of {MAX_GRID_SIDE} pixels per side and {MAX_COLUMNS} pixels in all"
+            ),
         ));
+    }
+    if let Some((nx, ny)) = expected {
+        if (width, height) != (nx, ny) {
+            return Err(Error::format(
+                path,
+                format!("mask is {width} x {height} pixels but the model is {nx} x {ny} columns"),
+            ));
+        }
     }
     let (colour, depth) = (info.color_type, info.bit_depth);
     let gray_8_or_16 = colour == png::ColorType::Grayscale
@@ -203,7 +206,7 @@ fn read_gray(path: &Path, any_colour: bool) -> Result<GrayImage> {
     let voxel_size = text(VOXEL_SIZE_KEY);
     let height_scale = text(HEIGHT_SCALE_KEY);
 
-    let mut buffer = vec![0u8; reader.output_buffer_size()];
+    let mut buffer = crate::memory::zeroed_vec::<u8>(reader.output_buffer_size(), "PNG pixels")?;
     let frame = reader
         .next_frame(&mut buffer)
         .map_err(|e| Error::format(path, format!("image data is damaged or truncated ({e})")))?;

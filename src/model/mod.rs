@@ -35,6 +35,38 @@ pub use preset::{NX_RANGE, PRESETS};
 
 /// Largest accepted grid side, in columns. Guards against absurd sizes from files or callers.
 pub const MAX_GRID_SIDE: usize = 8192;
+/// Most columns of a model, `nx · ny`: 4 194 304 (2048 × 2048). Image headers are checked
+/// against it before any pixel is decoded.
+pub const MAX_COLUMNS: usize = 1 << 22;
+/// Accepted voxel sizes (column width), m: 0.1 mm to 10 m.
+pub const VOXEL_SIZE_RANGE: (f32, f32) = (1e-4, 10.0);
+/// Tallest accepted column, m: 1000.
+pub const MAX_HEIGHT: f32 = 1000.0;
+
+/// Checks a voxel size (m) against [`VOXEL_SIZE_RANGE`].
+pub fn check_voxel_size(voxel_size: f32) -> Result<()> {
+    let (lo, hi) = VOXEL_SIZE_RANGE;
+    if voxel_size.is_finite() && (lo..=hi).contains(&voxel_size) {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "voxel size must be within {lo}..={hi} m, got {voxel_size}"
+        )))
+    }
+}
+
+/// Checks a grid size against [`MAX_GRID_SIDE`] and [`MAX_COLUMNS`].
+pub fn check_grid(nx: usize, ny: usize) -> Result<()> {
+    if nx == 0 || ny == 0 {
+        return Err(Error::invalid(format!("height map is empty ({nx} x {ny})")));
+    }
+    if nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE || nx * ny > MAX_COLUMNS {
+        return Err(Error::invalid(format!(
+            "height map {nx} x {ny} exceeds the limits of {MAX_GRID_SIDE} columns per side and {MAX_COLUMNS} columns in all"
+        )));
+    }
+    Ok(())
+}
 
 /// A solid voxel car as a height map.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,20 +91,9 @@ impl VoxelModel {
     /// a length mismatch, a non-positive or non-finite voxel size, or a negative or non-finite
     /// height (naming the first bad column).
     pub fn from_heights(nx: usize, ny: usize, voxel_size: f32, heights: Vec<f32>) -> Result<Self> {
-        if nx == 0 || ny == 0 {
-            return Err(Error::invalid(format!("height map is empty ({nx} x {ny})")));
-        }
-        if nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE {
-            return Err(Error::invalid(format!(
-                "height map {nx} x {ny} exceeds the {MAX_GRID_SIDE}-column limit per side"
-            )));
-        }
+        check_grid(nx, ny)?;
         check_heights(&heights, nx, ny)?;
-        if !(voxel_size.is_finite() && voxel_size > 0.0) {
-            return Err(Error::invalid(format!(
-                "voxel size must be a positive number of metres, got {voxel_size}"
-            )));
-        }
+        check_voxel_size(voxel_size)?;
         let editable = heights.iter().map(|&h| h > 0.0).collect();
         Ok(VoxelModel {
             name: "custom".to_string(),
@@ -311,10 +332,10 @@ pub fn check_heights(heights: &[f32], nx: usize, ny: usize) -> Result<()> {
     if let Some((k, h)) = heights
         .iter()
         .enumerate()
-        .find(|(_, h)| !(h.is_finite() && **h >= 0.0))
+        .find(|(_, h)| !(h.is_finite() && (0.0..=MAX_HEIGHT).contains(*h)))
     {
         return Err(Error::invalid(format!(
-            "height at column (i={}, j={}) is {h}; heights must be finite and >= 0 m",
+            "height at column (i={}, j={}) is {h}; heights must be within 0..={MAX_HEIGHT} m",
             k % nx,
             k / nx
         )));

@@ -10,6 +10,23 @@ pub const MPH: f64 = 0.44704;
 pub const MAX_THREADS: u32 = 256;
 /// Accepted air-speed range at the interface, mph (the paper's 10–120 mph).
 pub const AIR_SPEED_RANGE_MPH: (f32, f32) = (10.0, 120.0);
+/// Most particles per burst: 16 777 216 (2^24).
+pub const MAX_PARTICLES: u32 = 1 << 24;
+/// Most particles per burst of the collisional solver, which keeps every live particle in
+/// memory (about 100 bytes each): 4 194 304 (2^22).
+pub const MAX_COLLISIONAL_PARTICLES: u32 = 1 << 22;
+/// Most bursts per evaluation: 65 536 (2^16).
+pub const MAX_BURSTS: u32 = 1 << 16;
+/// Most particle flights per evaluation, `particles × bursts`: 2^32 (about an hour of work
+/// on two cores; longer runs should be split or cancelled).
+pub const MAX_PARTICLE_FLIGHTS: u64 = 1 << 32;
+/// Largest particle radius in voxels (`particle_radius / voxel_size`): 4. A particle wider
+/// than a few voxels no longer resolves the shape it measures.
+pub const MAX_RADIUS_VOXELS: f32 = 4.0;
+/// Largest clearance margin around the car, m: 100.
+pub const MAX_MARGIN: f32 = 100.0;
+/// Largest air density, kg/m³: 1000 (water; air at sea level is 1.225).
+pub const MAX_AIR_DENSITY: f32 = 1000.0;
 
 /// How the car's surface is represented.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -121,11 +138,33 @@ impl TunnelDef {
             )));
         }
         positive("air_density", self.air_density)?;
-        if self.particles == 0 {
-            return Err(Error::invalid("particles must be at least 1"));
+        if self.air_density > MAX_AIR_DENSITY {
+            return Err(Error::invalid(format!(
+                "air_density must be at most {MAX_AIR_DENSITY} kg/m^3, got {}",
+                self.air_density
+            )));
         }
-        if self.bursts == 0 {
-            return Err(Error::invalid("bursts must be at least 1"));
+        let max_particles = match self.solver {
+            Solver::Collisional => MAX_COLLISIONAL_PARTICLES,
+            _ => MAX_PARTICLES,
+        };
+        if !(1..=max_particles).contains(&self.particles) {
+            return Err(Error::invalid(format!(
+                "particles must be within 1..={max_particles} for the {:?} solver, got {}",
+                self.solver, self.particles
+            )));
+        }
+        if !(1..=MAX_BURSTS).contains(&self.bursts) {
+            return Err(Error::invalid(format!(
+                "bursts must be within 1..={MAX_BURSTS}, got {}",
+                self.bursts
+            )));
+        }
+        let flights = self.particles as u64 * self.bursts as u64;
+        if flights > MAX_PARTICLE_FLIGHTS {
+            return Err(Error::invalid(format!(
+                "particles x bursts = {flights} exceeds the limit of {MAX_PARTICLE_FLIGHTS} particle flights per evaluation"
+            )));
         }
         positive("base_cycle_count", self.base_cycle_count)?;
         non_negative("particle_radius", self.particle_radius)?;
@@ -155,6 +194,31 @@ impl TunnelDef {
         non_negative("margin_downstream", self.margin_downstream)?;
         non_negative("margin_side", self.margin_side)?;
         non_negative("margin_top", self.margin_top)?;
+        for (name, margin) in [
+            ("margin_upstream", self.margin_upstream),
+            ("margin_downstream", self.margin_downstream),
+            ("margin_side", self.margin_side),
+            ("margin_top", self.margin_top),
+        ] {
+            if margin > MAX_MARGIN {
+                return Err(Error::invalid(format!(
+                    "{name} must be at most {MAX_MARGIN} m, got {margin}"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the fields that depend on the car's voxel size `voxel_size` (m): the particle
+    /// radius may be at most [`MAX_RADIUS_VOXELS`] voxels.
+    pub fn validate_for_voxel_size(&self, voxel_size: f32) -> Result<()> {
+        let max_radius = MAX_RADIUS_VOXELS * voxel_size;
+        if self.particle_radius > max_radius {
+            return Err(Error::invalid(format!(
+                "particle_radius {} m exceeds {MAX_RADIUS_VOXELS} voxels of {voxel_size} m ({max_radius} m)",
+                self.particle_radius
+            )));
+        }
         Ok(())
     }
 }

@@ -38,3 +38,28 @@ pub struct Metrics {
     /// Simulated time over the evaluation, s.
     pub simulated_time: f64,
 }
+
+impl Metrics {
+    /// `Err(Numerical)` naming the first field that is NaN or infinite (`drag_force_stderr`
+    /// may be NaN: it is undefined for one burst).
+    pub fn check_finite(&self) -> crate::Result<()> {
+        let fields = [
+            ("drag_force", self.drag_force),
+            ("lift_force", self.lift_force),
+            ("side_force", self.side_force),
+            ("drag_coefficient", self.drag_coefficient),
+            ("frontal_area", self.frontal_area),
+            ("kinetic_energy", self.kinetic_energy),
+            ("kinetic_energy_ratio", self.kinetic_energy_ratio),
+            ("collision_count", self.collision_count),
+            ("heightmap_sum", self.heightmap_sum),
+            ("simulated_time", self.simulated_time),
+        ];
+        match fields.iter().find(|(_, v)| !v.is_finite()) {
+            Some((name, v)) => Err(crate::Error::Numerical(format!(
+                "the evaluation gave {name} = {v}; check the car's size and the tunnel settings"
+            ))),
+            None => Ok(()),
+        }
+    }
+}

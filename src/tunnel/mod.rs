@@ -18,10 +18,15 @@ mod vec3;
 mod voxel;
 mod walk;
 
-pub use def::{Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, MAX_THREADS, MPH};
+pub use def::{
+    Solver, Surface, TunnelDef, AIR_SPEED_RANGE_MPH, MAX_AIR_DENSITY, MAX_BURSTS,
+    MAX_COLLISIONAL_PARTICLES, MAX_MARGIN, MAX_PARTICLES, MAX_PARTICLE_FLIGHTS, MAX_RADIUS_VOXELS,
+    MAX_THREADS, MPH,
+};
 pub use metrics::Metrics;
 
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::Arc;
 
 use crate::model::VoxelModel;
 use crate::{Error, Result};
@@ -30,11 +35,12 @@ use scene::Scene;
 use solve::Stepped;
 
 fn check_domain_height(height: f64) -> Result<()> {
-    if height.is_finite() && height >= 0.0 {
+    let max = crate::model::MAX_HEIGHT as f64;
+    if height.is_finite() && (0.0..=max).contains(&height) {
         Ok(())
     } else {
         Err(Error::invalid(format!(
-            "reserved height must be a finite number of metres >= 0, got {height}"
+            "reserved height must be within 0..={max} m, got {height}"
         )))
     }
 }
@@ -54,6 +60,8 @@ pub struct Tunnel {
     stepped: Stepped,
     positions: Vec<[f32; 3]>,
     last_particle_steps: u64,
+    /// Set (from any thread) to stop the running evaluation; see [`Self::cancel_flag`].
+    cancel: Arc<AtomicBool>,
 }
 
 impl Tunnel {
@@ -71,6 +79,7 @@ impl Tunnel {
         domain_height: f64,
     ) -> Result<Self> {
         def.validate()?;
+        def.validate_for_voxel_size(model.voxel_size())?;
         check_domain_height(domain_height)?;
         let pool = match def.threads {
             0 => None,
@@ -105,9 +114,29 @@ impl Tunnel {
             stepped: Stepped::default(),
             positions: Vec::new(),
             last_particle_steps: 0,
+            cancel: Arc::new(AtomicBool::new(false)),
         };
         tunnel.reset();
         Ok(tunnel)
+    }
+
+    /// The tunnel's cancel flag. Setting it (from any thread) stops the `run` or `step` in
+    /// progress, or the next one when none is running, with [`Error::Cancelled`]; the call it
+    /// stops clears it. A cancelled evaluation leaves the metrics and heat map reset.
+    pub fn cancel_flag(&self) -> Arc<AtomicBool> {
+        self.cancel.clone()
+    }
+
+    /// `Err(Cancelled)` once the cancel flag is set (and clears it). Solvers call this between
+    /// units of work.
+    fn check_cancelled(&mut self) -> Result<()> {
+        if self.cancel.swap(false, Ordering::SeqCst) {
+            self.reset();
+            return Err(Error::Cancelled(
+                "the tunnel evaluation was cancelled".to_string(),
+            ));
+        }
+        Ok(())
     }
 
     /// The configuration.
@@ -202,18 +231,27 @@ impl Tunnel {
         self.last_particle_steps = 0;
         let bursts = self.def.bursts as usize;
         let particles = self.def.particles as usize;
+        self.check_cancelled()?;
         let tallies = match self.def.solver {
             Solver::Free => {
                 let (scene, heat, seed) = (&self.scene, &self.heat, self.def.seed);
+                let cancel = &*self.cancel;
                 let work = || {
-                    (0..bursts as u64)
-                        .map(|b| solve::free_burst(scene, seed, b, particles, heat))
-                        .collect::<Vec<_>>()
+                    let mut tallies = Vec::with_capacity(bursts);
+                    for b in 0..bursts as u64 {
+                        if cancel.load(Ordering::Relaxed) {
+                            break;
+                        }
+                        tallies.push(solve::free_burst(scene, seed, b, particles, heat, cancel));
+                    }
+                    tallies
                 };
-                match &self.pool {
+                let tallies = match &self.pool {
                     Some(pool) => pool.install(work),
                     None => work(),
-                }
+                };
+                self.check_cancelled()?;
+                tallies
             }
             Solver::Collisional => {
                 let max_steps = self.max_steps();
@@ -224,7 +262,8 @@ impl Tunnel {
                             "collisional run did not finish within {max_steps} steps"
                         )));
                     }
-                    self.advance();
+                    self.check_cancelled()?;
+                    self.advance()?;
                     steps += 1;
                 }
                 std::mem::take(&mut self.stepped.finished)
@@ -234,7 +273,12 @@ impl Tunnel {
             Solver::Free => bursts as f64 * self.scene.burst_time,
             Solver::Collisional => self.stepped.time,
         };
-        self.metrics = self.assemble(&tallies, time);
+        let metrics = self.assemble(&tallies, time);
+        if let Err(e) = metrics.check_finite() {
+            self.reset();
+            return Err(e);
+        }
+        self.metrics = metrics;
         self.last_particle_steps = self.stepped.particle_steps;
         self.stepped = Stepped::default();
         self.sync_heatmap();
@@ -250,13 +294,15 @@ impl Tunnel {
             if self.stepped.done(bursts) {
                 break;
             }
-            self.advance();
+            self.check_cancelled()?;
+            self.advance()?;
         }
         let mut tallies = self.stepped.finished.clone();
         if self.stepped.current.emitted > 0 {
             tallies.push(self.stepped.current);
         }
         self.metrics = self.assemble(&tallies, self.stepped.time);
+        self.metrics.check_finite()?;
         self.positions.clear();
         self.positions.extend(
             self.stepped
@@ -268,7 +314,7 @@ impl Tunnel {
         Ok(())
     }
 
-    fn advance(&mut self) {
+    fn advance(&mut self) -> Result<()> {
         let dt = self.time_step();
         let contact = self.contact_radius();
         let (bursts, particles, seed) = (

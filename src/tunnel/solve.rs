@@ -2,7 +2,7 @@
 //! time-stepped simulation (with or without particle–particle contacts) for hosts that render
 //! frames. Both produce one [`Tally`] per burst.
 
-use std::sync::atomic::AtomicU32;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 use rayon::prelude::*;
 
@@ -13,18 +13,23 @@ use super::scene::Scene;
 /// Particles per parallel task; partial sums are combined in task order (determinism).
 const CHUNK: usize = 1024;
 
-/// One burst of the free solver: every particle flown to the end, in parallel.
+/// One burst of the free solver: every particle flown to the end, in parallel. Chunks not
+/// yet started when `cancel` is set are skipped (the caller then discards the burst).
 pub(crate) fn free_burst(
     scene: &Scene,
     seed: u64,
     burst: u64,
     particles: usize,
     heat: &[AtomicU32],
+    cancel: &AtomicBool,
 ) -> Tally {
     let parts: Vec<Tally> = (0..particles.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let mut tally = Tally::default();
+            if cancel.load(Ordering::Relaxed) {
+                return tally;
+            }
             for k in c * CHUNK..((c + 1) * CHUNK).min(particles) {
                 let mut p = emit(scene, seed, burst, k as u64, false, &mut tally);
                 fly(
@@ -64,7 +69,8 @@ pub(crate) struct Stepped {
 
 impl Stepped {
     /// Advance by one step of `dt` seconds. `contact_radius` > 0 enables particle–particle
-    /// contacts. Does nothing once `bursts` bursts are finished.
+    /// contacts. Does nothing once `bursts` bursts are finished. Fails, changing nothing, when
+    /// the burst's particles cannot be allocated.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
@@ -75,14 +81,16 @@ impl Stepped {
         dt: f64,
         contact_radius: f64,
         heat: &[AtomicU32],
-    ) {
+    ) -> crate::Result<()> {
         if self.finished.len() >= bursts {
-            return;
+            return Ok(());
         }
         if !self.in_burst {
             let burst = self.finished.len() as u64;
-            let current = &mut self.current;
             self.particles.clear();
+            crate::memory::reserve(&mut self.particles, particles, "the burst's particles")?;
+            crate::memory::reserve(&mut self.fates, particles, "the particle fates")?;
+            let current = &mut self.current;
             self.particles
                 .extend((0..particles as u64).map(|k| emit(scene, seed, burst, k, true, current)));
             self.in_burst = true;
@@ -123,6 +131,7 @@ impl Stepped {
             self.finished.push(std::mem::take(&mut self.current));
             self.in_burst = false;
         }
+        Ok(())
     }
 
     /// True when every burst has finished.

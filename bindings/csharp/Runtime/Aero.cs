@@ -28,6 +28,8 @@ namespace Aero
         Cancelled = 8,
         Uninitialized = 9,
         Panic = 10,
+        OutOfMemory = 11,
+        Busy = 12,
     }
 
     /// <summary>How the car's surface is represented (AERO_SURFACE_*).</summary>
@@ -294,6 +296,9 @@ namespace Aero
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_tunnel_reset(TunnelHandle tunnel);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_tunnel_cancel(TunnelHandle tunnel);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_metrics(TunnelHandle tunnel, out Metrics metrics);
@@ -764,6 +769,13 @@ namespace Aero
         public void Step(int steps)
         {
             AeroException.Check(Native.aero_tunnel_step(Handle, checked((uint)steps)));
+        }
+
+        /// <summary>Stops a Run or Step in progress on another thread (it then throws with
+        /// status Cancelled), or the next one when none is running. Thread-safe.</summary>
+        public void Cancel()
+        {
+            AeroException.Check(Native.aero_tunnel_cancel(Handle));
         }
 
         /// <summary>Clears particles, metrics and heat map.</summary>

@@ -10,6 +10,18 @@ AERO_VERSION_MAJOR = 0
 AERO_VERSION_MINOR = 1
 AERO_VERSION_PATCH = 0
 AERO_VERSION_NUMBER = (((AERO_VERSION_MAJOR * 1000000) + (AERO_VERSION_MINOR * 1000)) + AERO_VERSION_PATCH)
+AERO_MAX_PARTICLES = 16777216
+AERO_MAX_COLLISIONAL_PARTICLES = 4194304
+AERO_MAX_BURSTS = 65536
+AERO_MAX_PARTICLE_FLIGHTS = 4294967296
+AERO_MAX_RADIUS_VOXELS = 4.0
+AERO_MAX_MARGIN = 100.0
+AERO_MAX_AIR_DENSITY = 1000.0
+AERO_MAX_GRID_SIDE = 8192
+AERO_MAX_COLUMNS = 4194304
+AERO_MIN_VOXEL_SIZE = 0.0001
+AERO_MAX_VOXEL_SIZE = 10.0
+AERO_MAX_HEIGHT = 1000.0
 AERO_OK = 0
 AERO_ERROR_INVALID_ARGUMENT = 1
 AERO_ERROR_NULL_POINTER = 2
@@ -21,6 +33,8 @@ AERO_ERROR_NUMERICAL = 7
 AERO_ERROR_CANCELLED = 8
 AERO_ERROR_UNINITIALIZED = 9
 AERO_ERROR_PANIC = 10
+AERO_ERROR_OUT_OF_MEMORY = 11
+AERO_ERROR_BUSY = 12
 AERO_SURFACE_VOXEL = 0
 AERO_SURFACE_SMOOTH = 1
 AERO_SOLVER_FREE = 0
@@ -159,6 +173,7 @@ FUNCTIONS = {
     "aero_tunnel_particles": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_size_t)), ('t', 'xyz', 'capacity', 'count')),
     "aero_tunnel_heatmap": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('t', 'out', 'len')),
     "aero_tunnel_free": (None, (ctypes.c_void_p,), ('t',)),
+    "aero_tunnel_cancel": (ctypes.c_uint32, (ctypes.c_void_p,), ('t',)),
     "aero_ort_init": (ctypes.c_uint32, (ctypes.c_char_p,), ('library_path',)),
     "aero_policy_load": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.POINTER(ctypes.c_void_p)), ('path', 'out')),
     "aero_policy_sizes": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32)), ('p', 'obs', 'act')),

@@ -85,6 +85,19 @@ class PanicError(AeroError):
     status = 10
 
 
+class OutOfMemoryError(AeroError, MemoryError):
+    """A large allocation failed; nothing changed (AERO_ERROR_OUT_OF_MEMORY)."""
+
+    status = 11
+
+
+class BusyError(AeroError):
+    """The handle is in use by another call, e.g. from its own progress callback
+    (AERO_ERROR_BUSY)."""
+
+    status = 12
+
+
 class ClosedError(NullPointerError):
     """A handle was used after `close()`; raised before the library is called."""
 
@@ -103,6 +116,8 @@ BY_STATUS: dict[int, type[AeroError]] = {
         CancelledError,
         UninitializedError,
         PanicError,
+        OutOfMemoryError,
+        BusyError,
     )
 }
 

@@ -52,6 +52,11 @@ class Tunnel(Handle):
         """Advances the stepped simulation by `n` time steps."""
         _lib.call("aero_tunnel_step", self, check_uint(n, "n"))
 
+    def cancel(self) -> None:
+        """Stops a `run()` or `step()` in progress on another thread (it then raises
+        `aero.CancelledError`), or the next one when none is running. Thread-safe."""
+        _lib.call("aero_tunnel_cancel", self)
+
     def reset(self) -> None:
         """Clears particles, metrics and the heat map; keeps the heights."""
         _lib.call("aero_tunnel_reset", self)
