@@ -47,6 +47,7 @@ fn ppo_update(c: &mut Criterion) {
         config: config.clone(),
         checkpoint_dir: None,
         resume: false,
+        cancel: None,
     };
     let mut trainer = design_trainer(&model, &spec, &config.ppo).expect("trainer");
     let mut group = c.benchmark_group("design_ppo");

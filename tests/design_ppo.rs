@@ -26,6 +26,7 @@ fn spec(dir: &std::path::Path, resume: bool) -> RunSpec {
         config,
         checkpoint_dir: Some(dir.to_path_buf()),
         resume,
+        cancel: None,
     }
 }
 
@@ -53,7 +54,7 @@ fn interrupted_ppo_resumes_exactly() {
     .err()
     .expect("stopped");
     assert!(matches!(err, Error::Cancelled(_)), "{err}");
-    assert!(dir.join("trainer.ckpt").exists());
+    assert!(aero::design::manifest::exists(&dir));
     let resumed = run_ppo_design(&model, &spec(&dir, true), &mut |_| true).unwrap();
     // The curve and best design saved as JSON round-trip to within an ulp or so; the policy,
     // the environments and the designs themselves resume bit for bit.
@@ -130,6 +131,7 @@ fn tuned_ppo_learns_to_improve_the_design() {
         config: config.clone(),
         checkpoint_dir: None,
         resume: false,
+        cancel: None,
     };
     let mut trainer = aero::design::design_trainer(&model, &spec, &config.ppo).unwrap();
     let before = deterministic_improvement(&model, &config, &trainer.policy());

@@ -158,6 +158,7 @@ fn run_one(
         config,
         checkpoint_dir: Some(dir.join("checkpoint")),
         resume: false,
+        cancel: Some(super::train::interrupt_flag()),
     };
     let label = format!("{} {} {}", model.name(), objective, method.name());
     let outcome = optimise(model, &spec, &label)?;

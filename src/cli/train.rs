@@ -55,8 +55,11 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Continue an interrupted run from `OUT/checkpoint/`.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "force")]
     pub resume: bool,
+    /// Start afresh in an OUT that already holds a run (its checkpoint is replaced).
+    #[arg(long)]
+    pub force: bool,
     /// Print report.json on standard output.
     #[arg(long)]
     pub json: bool,
@@ -105,6 +108,22 @@ pub fn load_config(
     }
     c.validate()?;
     Ok(c)
+}
+
+/// Refuses to start a fresh run in `dir` when it holds one (a checkpoint or a report), which
+/// would silently replace it, unless `--resume` or `--force` says what to do.
+pub fn check_fresh_out_dir(dir: &Path, resume: bool, force: bool) -> Result<(), CliError> {
+    let checkpoint = dir.join("checkpoint");
+    let holds_run = crate::design::manifest::exists(&checkpoint)
+        || checkpoint.join("search.json").exists()
+        || dir.join("report.json").exists();
+    if holds_run && !resume && !force {
+        return Err(CliError::usage(format!(
+            "--out {}: the folder already holds a run; continue it with --resume or replace it with --force",
+            dir.display()
+        )));
+    }
+    Ok(())
 }
 
 /// Creates `dir` and checks that files can be written in it.
@@ -176,6 +195,7 @@ pub fn run(args: Args) -> CliResult {
     if args.steps == 0 {
         return Err(CliError::usage("--steps must be at least 1"));
     }
+    check_fresh_out_dir(&args.out, args.resume, args.force)?;
     prepare_out_dir(&args.out)?;
     let spec = RunSpec {
         method,
@@ -184,6 +204,7 @@ pub fn run(args: Args) -> CliResult {
         config,
         checkpoint_dir: Some(args.out.join("checkpoint")),
         resume: args.resume,
+        cancel: Some(interrupt_flag()),
     };
     let outcome = optimise(&model, &spec, model.name()).map_err(|e| match e {
         Error::Cancelled(m) => CliError {

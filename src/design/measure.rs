@@ -3,6 +3,7 @@
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::config::{EnvConfig, HeldOutConfig};
 use crate::model::VoxelModel;
@@ -222,9 +223,30 @@ pub fn measure_on_seeds(
     heights: &[f32],
     seeds: &[u64],
 ) -> Result<HeldOutMetrics> {
+    let never = AtomicBool::new(false);
+    measure_on_seeds_until(model, def, domain_height, heights, seeds, &never)
+}
+
+/// [`measure_on_seeds`] that stops with `Err(Cancelled)` once `cancel` is set (checked
+/// before each seed's evaluation).
+fn measure_on_seeds_until(
+    model: &VoxelModel,
+    def: &TunnelDef,
+    domain_height: f64,
+    heights: &[f32],
+    seeds: &[u64],
+    cancel: &AtomicBool,
+) -> Result<HeldOutMetrics> {
     let per_seed = seeds
         .par_iter()
-        .map(|&seed| Probe::new(model, def, domain_height)?.measure(heights, seed))
+        .map(|&seed| {
+            if cancel.load(Ordering::SeqCst) {
+                return Err(crate::Error::Cancelled(
+                    "held-out re-measurement interrupted".to_string(),
+                ));
+            }
+            Probe::new(model, def, domain_height)?.measure(heights, seed)
+        })
         .collect::<Result<Vec<_>>>()?;
     Ok(HeldOutMetrics::from_samples(per_seed))
 }
@@ -239,13 +261,34 @@ pub fn compare_heldout(
     config: &HeldOutConfig,
     optimised_heights: &[f32],
 ) -> Result<Comparison> {
+    let never = AtomicBool::new(false);
+    compare_heldout_until(model, def, domain_height, config, optimised_heights, &never)
+}
+
+/// [`compare_heldout`] that stops with `Err(Cancelled)` once `cancel` is set.
+pub fn compare_heldout_until(
+    model: &VoxelModel,
+    def: &TunnelDef,
+    domain_height: f64,
+    config: &HeldOutConfig,
+    optimised_heights: &[f32],
+    cancel: &AtomicBool,
+) -> Result<Comparison> {
     let def = TunnelDef {
         bursts: config.bursts,
         ..def.clone()
     };
     let seeds: Vec<u64> = (0..config.seeds as u64).map(heldout_seed).collect();
-    let original = measure_on_seeds(model, &def, domain_height, model.heights(), &seeds)?;
-    let optimised = measure_on_seeds(model, &def, domain_height, optimised_heights, &seeds)?;
+    let original =
+        measure_on_seeds_until(model, &def, domain_height, model.heights(), &seeds, cancel)?;
+    let optimised = measure_on_seeds_until(
+        model,
+        &def,
+        domain_height,
+        optimised_heights,
+        &seeds,
+        cancel,
+    )?;
     let paired: Vec<Improvement> = original
         .per_seed
         .iter()

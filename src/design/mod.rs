@@ -10,6 +10,7 @@ mod config;
 mod env;
 mod figures;
 mod grid;
+pub mod manifest;
 mod measure;
 mod objective;
 mod ppo;

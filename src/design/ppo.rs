@@ -1,14 +1,14 @@
 //! PPO on the design environment: trainer presets, parallel environments, curves from finished
 //! episodes, best-design tracking and exact checkpoint resume.
 
-use std::path::PathBuf;
+use std::path::Path;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use super::env::{BestDesign, DesignEnv};
+use super::manifest;
 use super::objective::Ratios;
-use super::report::write_atomic;
 use super::run::{finish, Method, Progress, RunOutcome, RunSpec, CHECKPOINT_PERIOD};
 use super::search::CurvePoint;
 use crate::model::VoxelModel;
@@ -106,8 +106,9 @@ pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<Tra
     }
 }
 
-const TRAINER_CHECKPOINT: &str = "trainer.ckpt";
-const PPO_STATE: &str = "ppo.json";
+/// Roles of the checkpoint's parts (see [`super::manifest`]).
+const TRAINER_PART: &str = "trainer";
+const STATE_PART: &str = "ppo";
 
 /// What the PPO driver keeps next to the trainer checkpoint.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -118,23 +119,64 @@ struct PpoState {
     curve: Vec<CurvePoint>,
     best: Option<BestDesign>,
     evaluations_before: u64,
+    /// Environment steps of the trainer this state belongs to (checked on resume).
+    #[serde(default)]
+    env_steps: u64,
 }
 
-fn checkpoint_paths(spec: &RunSpec) -> Option<(PathBuf, PathBuf)> {
-    spec.checkpoint_dir
-        .as_ref()
-        .map(|d| (d.join(TRAINER_CHECKPOINT), d.join(PPO_STATE)))
-}
-
+/// Writes the trainer checkpoint and the driver state as one unit (a manifest renamed into
+/// place last).
 fn save(spec: &RunSpec, trainer: &Trainer<DesignEnv>, state: &PpoState) -> Result<()> {
-    if let Some((ckpt, json)) = checkpoint_paths(spec) {
-        let dir = ckpt.parent().expect("checkpoint has a folder");
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        trainer.save_checkpoint(&ckpt)?;
-        let text = serde_json::to_string(state).map_err(|e| Error::invalid(e.to_string()))?;
-        write_atomic(&json, text.as_bytes())?;
+    if let Some(dir) = &spec.checkpoint_dir {
+        let state = PpoState {
+            env_steps: trainer.env_steps(),
+            ..state.clone()
+        };
+        let text = serde_json::to_string(&state).map_err(|e| Error::invalid(e.to_string()))?;
+        let ckpt = trainer.checkpoint_bytes()?;
+        manifest::save(
+            dir,
+            trainer.updates(),
+            &[
+                (TRAINER_PART, "ckpt", &ckpt),
+                (STATE_PART, "json", text.as_bytes()),
+            ],
+        )?;
     }
     Ok(())
+}
+
+/// Restores `trainer` and returns the driver state from the checkpoint in `dir`.
+fn load(dir: &Path, trainer: &mut Trainer<DesignEnv>, spec: &RunSpec) -> Result<PpoState> {
+    let loaded = manifest::load(dir)?;
+    let (json, text) = loaded.part(dir, STATE_PART)?;
+    let saved: PpoState =
+        serde_json::from_slice(text).map_err(|e| Error::format(json, e.to_string()))?;
+    if saved.steps != spec.steps || saved.seed != spec.seed {
+        return Err(Error::invalid(format!(
+            "{}: checkpoint is of a run with {} steps and seed {}, not {} steps and seed {}",
+            json.display(),
+            saved.steps,
+            saved.seed,
+            spec.steps,
+            spec.seed
+        )));
+    }
+    let (ckpt, bytes) = loaded.part(dir, TRAINER_PART)?;
+    trainer.load_checkpoint_bytes(ckpt, bytes.clone())?;
+    if trainer.updates() != loaded.update || trainer.env_steps() != saved.env_steps {
+        return Err(Error::format(
+            ckpt,
+            format!(
+                "trainer at update {} ({} steps) but the manifest and driver state say update {} ({} steps)",
+                trainer.updates(),
+                trainer.env_steps(),
+                loaded.update,
+                saved.env_steps
+            ),
+        ));
+    }
+    Ok(saved)
 }
 
 fn evaluations(trainer: &Trainer<DesignEnv>) -> u64 {
@@ -217,25 +259,18 @@ pub fn run_ppo_design(
         curve: Vec::new(),
         best: None,
         evaluations_before: 0,
+        env_steps: 0,
     };
     if spec.resume {
-        let (ckpt, json) = checkpoint_paths(spec)
+        let dir = spec
+            .checkpoint_dir
+            .as_ref()
             .ok_or_else(|| Error::invalid("--resume needs a checkpoint folder"))?;
-        let text = std::fs::read_to_string(&json).map_err(|e| Error::io(&json, e))?;
-        let saved: PpoState =
-            serde_json::from_str(&text).map_err(|e| Error::format(&json, e.to_string()))?;
-        if saved.steps != spec.steps || saved.seed != spec.seed {
-            return Err(Error::invalid(format!(
-                "{}: checkpoint is of a run with {} steps and seed {}, not {} steps and seed {}",
-                json.display(),
-                saved.steps,
-                saved.seed,
-                spec.steps,
-                spec.seed
-            )));
-        }
-        trainer.load_checkpoint(&ckpt)?;
-        state = saved;
+        state = load(dir, &mut trainer, spec)?;
+    } else {
+        // The first checkpoint right after setup: a run killed before its first periodic
+        // checkpoint still resumes.
+        save(spec, &trainer, &state)?;
     }
     // Environments restored from a checkpoint count their evaluations afresh.
     let evaluations_at_start = evaluations(&trainer);

@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 use super::config::DesignConfig;
 use super::env::BestDesign;
 use super::figures::{plot_curves, Series};
-use super::measure::{compare_heldout, design_domain_height, heldout_seed, Comparison, Probe};
+use super::measure::{
+    compare_heldout_until, design_domain_height, heldout_seed, Comparison, Probe,
+};
 use super::report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
 use super::search::{cmaes_search, random_search, CurvePoint, SearchResult};
 use crate::model::VoxelModel;
@@ -76,6 +78,9 @@ pub struct RunSpec {
     pub checkpoint_dir: Option<PathBuf>,
     /// Continue from the checkpoint in `checkpoint_dir`.
     pub resume: bool,
+    /// Set (from any thread, e.g. a signal handler) to stop the run: training stops as when
+    /// the observer returns false, the held-out re-measurement with `Err(Cancelled)`.
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// Progress of a run, passed to the observer after each curve point.
@@ -251,12 +256,14 @@ pub(super) fn finish(
         seed: 0,
     });
     let domain = design_domain_height(model, &spec.config.env);
-    let comparison = compare_heldout(
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let comparison = compare_heldout_until(
         model,
         &spec.config.tunnel,
         domain,
         &spec.config.heldout,
         &best.heights,
+        spec.cancel.as_deref().unwrap_or(&never),
     )?;
     let mut probe = Probe::new(model, &spec.config.tunnel, domain)?;
     let (_, heatmap_before) = probe.measure_with_heatmap(model.heights(), heldout_seed(0))?;

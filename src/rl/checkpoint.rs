@@ -45,6 +45,11 @@ impl<E: Env> Trainer<E> {
     /// states, step counters and (when the environments support [`Env::save_state`]) their
     /// states. Written to a temporary file and renamed, so a crash never leaves half a file.
     pub fn save_checkpoint(&self, path: &Path) -> crate::Result<()> {
+        crate::safe_file::write(path, &self.checkpoint_bytes()?)
+    }
+
+    /// The checkpoint file [`Self::save_checkpoint`] writes, as bytes.
+    pub fn checkpoint_bytes(&self) -> crate::Result<Vec<u8>> {
         let mut w = TensorWriter::new();
         w.meta("format", CHECKPOINT_FORMAT);
         w.meta("format_version", CHECKPOINT_VERSION.to_string());
@@ -93,7 +98,7 @@ impl<E: Env> Trainer<E> {
                 w.bytes(format!("env.{k}.state"), &state);
             }
         }
-        w.write_atomic(path)
+        w.to_bytes()
     }
 
     /// Restore a checkpoint written by [`Trainer::save_checkpoint`] for the same kind and
@@ -102,7 +107,14 @@ impl<E: Env> Trainer<E> {
     /// it had not stopped); the others start fresh episodes. On error the trainer is
     /// unchanged, except when an environment rejects its saved state.
     pub fn load_checkpoint(&mut self, path: &Path) -> crate::Result<()> {
-        let r = TensorReader::open(path)?;
+        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+        self.load_checkpoint_bytes(path, bytes)
+    }
+
+    /// [`Self::load_checkpoint`] from the bytes of a checkpoint file read from `path` (named
+    /// in errors).
+    pub fn load_checkpoint_bytes(&mut self, path: &Path, bytes: Vec<u8>) -> crate::Result<()> {
+        let r = TensorReader::from_bytes(path, bytes)?;
         let fmt = |m: String| crate::Error::format(path, m);
         let format = r.meta("format")?;
         if format != CHECKPOINT_FORMAT {

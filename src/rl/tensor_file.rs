@@ -1,9 +1,38 @@
-//! Safetensors files of named f32/u8 tensors plus string metadata, written atomically.
+//! Safetensors files of named f32/u8 tensors plus string metadata, written atomically and
+//! carrying a CRC-32 of their content (metadata entry `checksum`), so a damaged file is a
+//! clear error rather than wrong weights.
 
 use std::collections::HashMap;
 use std::path::Path;
 
 use safetensors::tensor::{Dtype, Metadata, SafeTensors, TensorView};
+
+/// Metadata entry holding the content checksum (8 hex digits).
+const CHECKSUM_KEY: &str = "checksum";
+
+/// CRC-32 over the metadata (except the checksum itself) and every tensor's name, type,
+/// shape and bytes, in name order: everything the loaders read.
+fn content_checksum<'a>(
+    metadata: impl Iterator<Item = (&'a String, &'a String)>,
+    tensors: impl Iterator<Item = (&'a str, Dtype, &'a [usize], &'a [u8])>,
+) -> String {
+    let mut hasher = crc32fast::Hasher::new();
+    let mut meta: Vec<_> = metadata.filter(|(k, _)| *k != CHECKSUM_KEY).collect();
+    meta.sort();
+    for (k, v) in meta {
+        for part in [k.as_bytes(), b"\0", v.as_bytes(), b"\0"] {
+            hasher.update(part);
+        }
+    }
+    let mut tensors: Vec<_> = tensors.collect();
+    tensors.sort_by(|a, b| a.0.cmp(b.0));
+    for (name, dtype, shape, bytes) in tensors {
+        hasher.update(name.as_bytes());
+        hasher.update(format!("\0{dtype:?}{shape:?}\0").as_bytes());
+        hasher.update(bytes);
+    }
+    format!("{:08x}", hasher.finalize())
+}
 
 /// Collects tensors and metadata, then writes one safetensors file.
 #[derive(Default)]
@@ -36,8 +65,16 @@ impl TensorWriter {
         self.metadata.insert(key.to_string(), value.into());
     }
 
-    /// Serialise to bytes.
+    /// Serialise to bytes, with the content checksum added to the metadata.
     pub fn to_bytes(&self) -> crate::Result<Vec<u8>> {
+        let mut metadata = self.metadata.clone();
+        let checksum = content_checksum(
+            self.metadata.iter(),
+            self.tensors
+                .iter()
+                .map(|(n, d, s, b)| (n.as_str(), *d, s.as_slice(), b.as_slice())),
+        );
+        metadata.insert(CHECKSUM_KEY.to_string(), checksum);
         let views = self
             .tensors
             .iter()
@@ -46,7 +83,7 @@ impl TensorWriter {
             })
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| crate::Error::invalid(format!("tensor layout: {e}")))?;
-        safetensors::serialize(views, Some(self.metadata.clone()))
+        safetensors::serialize(views, Some(metadata))
             .map_err(|e| crate::Error::invalid(format!("safetensors serialisation: {e}")))
     }
 
@@ -77,14 +114,33 @@ impl TensorReader {
         Self::from_bytes(path, bytes)
     }
 
-    /// Validate `bytes` read from `path`.
+    /// Validate `bytes` read from `path`: the safetensors layout, and the content checksum
+    /// when the file has one (files written before checksums existed have none).
     pub fn from_bytes(path: &Path, bytes: Vec<u8>) -> crate::Result<Self> {
-        SafeTensors::deserialize(&bytes).map_err(|e| {
+        let parsed = SafeTensors::deserialize(&bytes).map_err(|e| {
             crate::Error::format(path, format!("not a valid safetensors file: {e}"))
         })?;
         let (header_len, metadata) = SafeTensors::read_metadata(&bytes).map_err(|e| {
             crate::Error::format(path, format!("not a valid safetensors file: {e}"))
         })?;
+        let entries = metadata.metadata().clone().unwrap_or_default();
+        if let Some(stored) = entries.get(CHECKSUM_KEY) {
+            let tensors = parsed.tensors();
+            let actual = content_checksum(
+                entries.iter(),
+                tensors
+                    .iter()
+                    .map(|(n, v)| (n.as_str(), v.dtype(), v.shape(), v.data())),
+            );
+            if *stored != actual {
+                return Err(crate::Error::format(
+                    path,
+                    format!(
+                        "checksum mismatch (stored {stored}, content {actual}): the file is damaged"
+                    ),
+                ));
+            }
+        }
         Ok(TensorReader {
             path: path.to_path_buf(),
             bytes,
