@@ -12,6 +12,34 @@ thread_local! {
     /// Whether `LAST_ERROR` is current, i.e. the last status-returning call failed. A plain
     /// flag, so the success path costs one thread-local load and no allocation.
     static HAS_ERROR: Cell<bool> = const { Cell::new(false) };
+    /// Depth of exports running on this thread; a panic inside one is reported through
+    /// `aero_last_error`, so the panic hook stays quiet.
+    static IN_EXPORT: Cell<u32> = const { Cell::new(0) };
+}
+
+/// Installs (once) a panic hook that keeps panics caught at the boundary off the host's
+/// stderr: those inside an export on the calling thread and those on the library's worker
+/// threads (rayon hands them to the export's thread). Other panics reach the previous hook.
+fn install_quiet_panic_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let caught = IN_EXPORT.get() > 0 || rayon::current_thread_index().is_some();
+            if !caught {
+                previous(info);
+            }
+        }));
+    });
+}
+
+/// `catch_unwind` with the quiet hook and this thread marked as inside an export.
+fn catch<T>(body: impl FnOnce() -> T) -> std::thread::Result<T> {
+    install_quiet_panic_hook();
+    IN_EXPORT.set(IN_EXPORT.get() + 1);
+    let result = catch_unwind(AssertUnwindSafe(body));
+    IN_EXPORT.set(IN_EXPORT.get() - 1);
+    result
 }
 
 /// Runs the body of a status-returning export: clears this thread's last error, maps
@@ -19,7 +47,7 @@ thread_local! {
 /// turns a panic into `AERO_ERROR_PANIC`. `function` is the C name of the export.
 pub(crate) fn call(function: &str, body: impl FnOnce() -> Result<(), Failure>) -> AeroStatus {
     clear_last_error();
-    match catch_unwind(AssertUnwindSafe(body)) {
+    match catch(body) {
         Ok(Ok(())) => AERO_OK,
         Ok(Err(failure)) => {
             set_last_error(function, &failure.message);
@@ -36,7 +64,7 @@ pub(crate) fn call(function: &str, body: impl FnOnce() -> Result<(), Failure>) -
 /// defaults, `*_free`, version queries): a panic yields `fallback` and leaves its message in
 /// `aero_last_error()`; otherwise the last error is not touched.
 pub(crate) fn call_value<T>(fallback: T, body: impl FnOnce() -> T) -> T {
-    catch_unwind(AssertUnwindSafe(body)).unwrap_or_else(|payload| {
+    catch(body).unwrap_or_else(|payload| {
         set_last_error("aero", &panic_message(payload.as_ref()));
         fallback
     })
@@ -113,6 +141,31 @@ mod tests {
         let value = call_value(5u32, || panic!("static text"));
         assert_eq!(value, 5);
         assert!(last_error().contains("static text"));
+    }
+
+    #[test]
+    fn caught_panics_stay_off_stderr_and_others_do_not() {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static REPORTED: AtomicU32 = AtomicU32::new(0);
+        // Stands for the default hook (which prints to stderr).
+        std::panic::set_hook(Box::new(|_| {
+            REPORTED.fetch_add(1, Ordering::SeqCst);
+        }));
+        assert_eq!(call("aero_test", || panic!("inside")), AERO_ERROR_PANIC);
+        let from_worker = call("aero_test", || {
+            rayon::scope(|s| s.spawn(|_| panic!("on a worker thread")));
+            Ok(())
+        });
+        assert_eq!(from_worker, AERO_ERROR_PANIC);
+        assert!(
+            last_error().contains("on a worker thread"),
+            "{}",
+            last_error()
+        );
+        assert_eq!(REPORTED.load(Ordering::SeqCst), 0);
+        let outside = std::panic::catch_unwind(|| panic!("outside"));
+        assert!(outside.is_err());
+        assert_eq!(REPORTED.load(Ordering::SeqCst), 1);
     }
 
     #[test]
