@@ -12,10 +12,11 @@ Measures, in one run:
    even/odd kernels; the pattern aero uses). A step is sync + kernel (+ swap).
 2. aero: `cargo bench --bench lattice -- --noplot`, only if `benches/lattice.rs` exists; the
    criterion `thrpt` point estimate (Melem/s) of each bench id is taken as aero's MLUPs.
-3. The copy bandwidth measured with numpy (a 512 MB float32 array copied into another, bytes read
+3. The copy bandwidth measured with numpy (a 512 MiB float32 array copied into another, bytes read
    + written per second, median of several runs; once with one thread and once split over
    `--threads` threads) and the D3Q19 FP32 roofline = bandwidth / 152 B per cell update
-   (19 populations read and written, 4 B each). Each MLUPs figure is given as a fraction of it.
+   (19 populations read and written, 4 B each). Each MLUPs figure is given as a fraction of it
+   (a D3Q27 bench row of aero against its own roofline, bandwidth / 216 B).
 
 lbmpy and pystencils are installed with pip into a venv (default `.venv-lbmpy` at the repo root),
 created on the first run and reused afterwards; the script then re-runs itself inside it.
@@ -75,7 +76,7 @@ def parse_args(argv):
     p.add_argument("--patterns", default="pull,aa",
                    help="lbmpy streaming patterns to time, comma separated: pull, aa (default pull,aa)")
     p.add_argument("--omega", type=float, default=1.8, help="SRT relaxation rate (default 1.8)")
-    p.add_argument("--copy-mb", type=int, default=None, help="copy-bandwidth array size in MB (default 512; 128 quick)")
+    p.add_argument("--copy-mb", type=int, default=None, help="copy-bandwidth array size in MiB (default 512; 128 quick)")
     p.add_argument("--copy-runs", type=int, default=None, help="copy-bandwidth runs, median reported (default 7; 3 quick)")
     p.add_argument("--aero", choices=["auto", "on", "off"], default="auto",
                    help="auto: run the aero bench if benches/lattice.rs exists, except with --quick; "
@@ -170,8 +171,7 @@ def copy_bandwidth(mb, runs, threads):
                           range(threads)))
         many = timed(split)
     ok = bool(dst[0] == 1.0 and dst[-1] == 1.0)
-    del src, dst
-    return one, many, ok
+    return one, many, ok  # the arrays are freed on return
 
 
 def omp_max_threads():
@@ -242,8 +242,6 @@ def lbmpy_run(args, pattern):
 
     for _ in range(args.warmup):
         step()
-    if inplace and args.steps % 2:
-        log("aa: odd --steps; each repeat still alternates even/odd kernels correctly")
 
     times = []
     for _ in range(args.repeats):
@@ -277,8 +275,7 @@ def lbmpy_run(args, pattern):
         "omp_threads": omp_max_threads(),
         "compressible": method.conserved_quantity_computation.compressible,
     }
-    del arr, dh, kernels
-    return res
+    return res  # the fields are freed on return, before aero's bench runs
 
 
 BENCH_ID_SKIP = ("Benchmarking ", "Found ", "Gnuplot", "WARNING", "Warning", "Running ", "Compiling ",
@@ -383,6 +380,20 @@ def stencil_of(bench_id):
     return "D3Q19", BYTES_PER_CELL
 
 
+def last_level_cache():
+    """Size of the highest-level cache that sysfs reports for cpu0, as text (e.g. '32768K')."""
+    best = (0, None)
+    for d in Path("/sys/devices/system/cpu/cpu0/cache").glob("index*"):
+        try:
+            level = int((d / "level").read_text())
+            size = (d / "size").read_text().strip()
+        except (OSError, ValueError):
+            continue
+        if level > best[0]:
+            best = (level, f"L{level} {size}")
+    return best[1] or "unknown"
+
+
 def cpu_model():
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -403,7 +414,7 @@ def inner_main(args):
     grid = f"{nx} x {ny} x {nz}"
     cells = nx * ny * nz
 
-    log(f"copy bandwidth: {args.copy_mb} MB float32, {args.copy_runs} runs, 1 and {args.threads} threads")
+    log(f"copy bandwidth: {args.copy_mb} MiB float32, {args.copy_runs} runs, 1 and {args.threads} threads")
     bw1, bwn, copy_ok = copy_bandwidth(args.copy_mb, args.copy_runs, args.threads)
     bw = bwn
     roof = bw / BYTES_PER_CELL / 1e6
@@ -436,6 +447,8 @@ def inner_main(args):
                 notes.append(f"lbmpy {pattern}: mass not conserved (drift {r['mass_drift']:.1e}); "
                              "the periodic exchange may be wrong, treat its MLUPs with care")
 
+    import gc
+    gc.collect()  # give lbmpy's fields back before aero's bench allocates its own
     aero_results, aero_extra, aero_note = aero_run(args)
     aero_grid = bench_box() or "see benches/lattice.rs"
     aero_copy = []
@@ -459,7 +472,7 @@ def inner_main(args):
     print()
     print("| engine | kernel | grid | threads | MLUPs (median) | fraction of roofline |")
     print("|---|---|---|---|---|---|")
-    print(f"| numpy copy | {args.copy_mb} MB float32, {args.threads} threads: {bwn / 1e9:.2f} GB/s "
+    print(f"| numpy copy | {args.copy_mb} MiB float32, {args.threads} threads: {bwn / 1e9:.2f} GB/s "
           f"(1 thread: {bw1 / 1e9:.2f} GB/s) | — | {args.threads} | **roofline {roof:.1f}** "
           f"(= {bw / 1e9:.2f} GB/s / 152 B) | 1.00 |")
     for engine, kernel, g, th, mlups, note, bpc in rows:
@@ -477,21 +490,31 @@ def inner_main(args):
           f"at end {load1[0]:.2f}; niceness {os.nice(0)}; {os.cpu_count()} logical CPUs: {cpu_model()}")
     print(f"- lbmpy {lbmpy.__version__}, pystencils {pystencils.__version__}, numpy {np.__version__}, "
           f"Python {platform.python_version()}, {gxx[0] if gxx else 'g++ ?'}")
-    print(f"- lbmpy: {cells} cells ({grid}), {args.warmup} warm-up steps, then {args.repeats} x "
-          f"{args.steps} timed steps, median; a step = LBMPeriodicityHandling ghost-layer copy + "
-          f"generated kernel (+ field swap for pull); relaxation rate {args.omega}, "
-          f"layout fzyx (SoA), OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
+    if not args.skip_lbmpy:
+        print(f"- lbmpy: {cells} cells ({grid}), {args.warmup} warm-up steps, then {args.repeats} x "
+              f"{args.steps} timed steps, median; a step = LBMPeriodicityHandling ghost-layer copy + "
+              f"generated kernel (+ field swap for pull); relaxation rate {args.omega}, "
+              f"layout fzyx (SoA), OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
     for r in lb_results:
         print(f"  - {r['pattern']}: {r['step_ms']:.2f} ms/step, of which periodic sync {r['sync_ms']:.2f} ms "
               f"({100 * r['sync_ms'] / r['step_ms']:.0f} %, single-threaded numpy); runs "
               f"{', '.join(f'{x:.1f}' for x in r['mlups_runs'])} MLUPs; code generation + compile "
-              f"{r['build_s']:.1f} s; OpenMP max threads {r['omp_threads']}; "
+              f"(or pystencils' cache) {r['build_s']:.1f} s; OpenMP max threads {r['omp_threads']}; "
               f"compressible={r['compressible']}; field finite after run: {r['finite']}; "
               f"mass drift {r['mass_drift']:.1e} (relative to sum |f - w|)")
     if aero_results:
         print(f"- aero: `cargo bench --bench lattice -- --noplot{(' ' + args.bench_args) if args.bench_args else ''}` "
               f"with RAYON_NUM_THREADS={args.threads}; MLUPs = criterion thrpt point estimate in Melem/s "
               f"(the middle of its three numbers); grid read from benches/lattice.rs")
+        try:
+            head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                                  text=True).stdout.strip()
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
+                                   capture_output=True, text=True).stdout.strip()
+            print(f"  - aero source: commit {head or '?'}"
+                  + (" plus uncommitted changes in the work tree" if dirty else ", clean work tree"))
+        except OSError:
+            pass
         for r in aero_copy:
             print(f"  - {r['id']}: {r['value'] / 1e9:.2f} GB/s (Rust, criterion thrpt point estimate, "
                   f"as the bench counts bytes; numpy's figure above is the roofline basis)")
@@ -502,6 +525,15 @@ def inner_main(args):
           + ("" if copy_ok else " (copy check FAILED)")
           + "; a two-field pull kernel without streaming stores also pays write-allocate reads of the "
             "destination, so its real traffic is up to 228 B per cell")
+    field_mb = (nx + 2) * (ny + 2) * (nz + 2) * 19 * 4 / 1e6
+    if args.skip_lbmpy:
+        field_mb = float("inf")
+    else:
+        print(f"- lbmpy working set: {field_mb:.0f} MB per PDF field (ghost layers included; pull holds two, "
+              f"aa one); last-level cache reported by sysfs: {last_level_cache()}")
+    if field_mb < 64:
+        print("- the lbmpy fields are small enough to sit in cache, so their MLUPs can exceed the memory "
+              "roofline; use the default grid for figures to compare with it")
     for n in notes:
         print(f"- {n}")
 

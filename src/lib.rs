@@ -15,9 +15,11 @@ pub mod design;
 pub mod error;
 pub mod ffi;
 pub mod flow;
+pub mod memory;
 pub mod model;
 pub mod onnx;
 pub mod rl;
+pub mod safe_file;
 pub mod tunnel;
 
 pub use error::{Error, Result};

@@ -43,6 +43,10 @@ impl CarArgs {
     /// [`Self::load`] with `default_nx` columns when --nx is not given.
     pub fn load_with_default_nx(&self, default_nx: usize) -> Result<VoxelModel, CliError> {
         let nx = self.nx.unwrap_or(default_nx);
+        if let Some(v) = self.voxel_size {
+            crate::model::check_voxel_size(v)
+                .map_err(|e| CliError::usage(format!("--voxel-size: {e}")))?;
+        }
         for (flag, value) in [
             ("--voxel-size", self.voxel_size),
             ("--height-scale", self.height_scale),

@@ -10,6 +10,7 @@ mod config;
 mod env;
 mod figures;
 mod grid;
+pub mod manifest;
 mod measure;
 mod objective;
 mod ppo;
@@ -20,7 +21,9 @@ mod search;
 mod snapshot;
 mod transfer;
 
-pub use config::{default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig};
+pub use config::{
+    default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig, MAX_HELDOUT_SEEDS,
+};
 pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
 pub use figures::{font_available, plot_curves, Series};
 pub use grid::ControlGrid;

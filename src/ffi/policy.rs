@@ -320,6 +320,14 @@ impl AeroPolicy {
             #[cfg(feature = "onnxruntime")]
             PolicyKind::Onnx { policy, .. } => policy.act(observations, &mut self.actions)?,
         }
+        // A model with NaN weights (a damaged or hostile file) must not hand NaN to the host.
+        if let Some(k) = self.actions.iter().position(|a| !a.is_finite()) {
+            return Err(crate::Error::Numerical(format!(
+                "the policy produced action value {k} = {}; its weights are not finite",
+                self.actions[k]
+            ))
+            .into());
+        }
         Ok(&self.actions)
     }
 
@@ -349,9 +357,7 @@ impl AeroPolicy {
         match &self.kind {
             PolicyKind::Native(native) => crate::onnx::write_policy_onnx(&native.policy, path),
             #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { model, .. } => {
-                std::fs::write(path, model).map_err(|e| crate::Error::io(path, e))
-            }
+            PolicyKind::Onnx { model, .. } => crate::safe_file::write(path, model),
         }
     }
 }
@@ -472,8 +478,10 @@ pub extern "C" fn aero_policy_sizes(
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
 ///         not a multiple, action_len too long, NaN or infinite observation, native
 ///         recurrent policy),
-///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
-///         failure nothing is written and memory is unchanged. Not thread-safe per policy.
+///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL` (an
+///         action came out NaN or infinite, e.g. a model with NaN weights); on failure
+///         nothing is written (a recurrent ONNX policy's memory has then advanced). Not
+///         thread-safe per policy.
 ///
 /// # Safety
 /// `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to
