@@ -363,10 +363,11 @@ typedef struct AeroMetrics {
      */
     uint64_t lattice_steps;
     /**
-     * The lattice drag settled before lattice_max_steps; always true for the particle
-     * solvers.
+     * 1 if the lattice drag settled before lattice_max_steps, else 0; always 1 for the
+     * particle solvers. (A 64-bit integer rather than a bool, so the struct has no padding
+     * bytes and hosts may compare metrics bytewise.)
      */
-    bool converged;
+    uint64_t converged;
 } AeroMetrics;
 
 /**

@@ -75,7 +75,11 @@ def parse_args(argv):
     p.add_argument("--warmup", type=int, default=None, help="untimed warm-up steps (default 10; 4 quick)")
     p.add_argument("--patterns", default="pull,aa",
                    help="lbmpy streaming patterns to time, comma separated: pull, aa (default pull,aa)")
-    p.add_argument("--omega", type=float, default=1.8, help="SRT relaxation rate (default 1.8)")
+    p.add_argument("--methods", default="srt",
+                   help="lbmpy collision operators, comma separated: srt (lbmpy's default incompressible SRT), "
+                        "trt-smagorinsky (compressible TRT, magic 3/16, Smagorinsky C = 0.16, as aero's tunnel "
+                        "runs it) (default srt)")
+    p.add_argument("--omega", type=float, default=1.8, help="(shear) relaxation rate (default 1.8)")
     p.add_argument("--copy-mb", type=int, default=None, help="copy-bandwidth array size in MiB (default 512; 128 quick)")
     p.add_argument("--copy-runs", type=int, default=None, help="copy-bandwidth runs, median reported (default 7; 3 quick)")
     p.add_argument("--aero", choices=["auto", "on", "off"], default="auto",
@@ -102,6 +106,10 @@ def parse_args(argv):
     for s in a.patterns:
         if s not in ("pull", "aa"):
             p.error(f"unknown pattern {s!r} (pull or aa)")
+    a.methods = [s.strip() for s in a.methods.split(",") if s.strip()]
+    for s in a.methods:
+        if s not in ("srt", "trt-smagorinsky"):
+            p.error(f"unknown method {s!r} (srt or trt-smagorinsky)")
     if a.threads < 1:
         p.error("--threads must be at least 1")
     return a
@@ -182,12 +190,13 @@ def omp_max_threads():
         return None
 
 
-def lbmpy_run(args, pattern):
-    """Build and time lbmpy's D3Q19 SRT kernel with the given streaming pattern."""
+def lbmpy_run(args, pattern, method_name="srt"):
+    """Build and time lbmpy's D3Q19 kernel (SRT by default) with the given streaming pattern."""
     import numpy as np
     import pystencils as ps
-    from lbmpy import (LBMConfig, LBMOptimisation, LBStencil, Method, Stencil, create_lb_function,
-                       pdf_initialization_assignments)
+    import sympy as sp
+    from lbmpy import (LBMConfig, LBMOptimisation, LBStencil, Method, Stencil, SubgridScaleModel,
+                       create_lb_function, pdf_initialization_assignments, relaxation_rate_from_magic_number)
     from lbmpy.advanced_streaming import LBMPeriodicityHandling
     from lbmpy.advanced_streaming.utility import Timestep, get_timesteps, is_inplace
 
@@ -204,11 +213,20 @@ def lbmpy_run(args, pattern):
     config = ps.CreateKernelConfig(target=ps.Target.CPU, default_dtype="float32")
     config.cpu.openmp.enable = True
 
+    if method_name == "srt":
+        method_kw = dict(method=Method.SRT, relaxation_rate=args.omega)
+        kernel_params = {}
+    else:  # lbmpy's Smagorinsky model needs the shear rate as a symbol, passed at run time
+        omega = sp.Symbol("omega")
+        method_kw = dict(method=Method.TRT, compressible=True,
+                         relaxation_rates=[omega, relaxation_rate_from_magic_number(omega, sp.Rational(3, 16))],
+                         subgrid_scale_model=(SubgridScaleModel.SMAGORINSKY, 0.16))
+        kernel_params = {"omega": args.omega}
+
     t0 = time.perf_counter()
     kernels = []
     for ts in get_timesteps(pattern):  # (BOTH,) for pull, (EVEN, ODD) for aa
-        lbm_config = LBMConfig(stencil=stencil, method=Method.SRT, relaxation_rate=args.omega,
-                               streaming_pattern=pattern, timestep=ts)
+        lbm_config = LBMConfig(stencil=stencil, streaming_pattern=pattern, timestep=ts, **method_kw)
         lbm_opt = LBMOptimisation(symbolic_field=src, symbolic_temporary_field=dst)
         kernels.append(create_lb_function(lbm_config=lbm_config, lbm_optimisation=lbm_opt, config=config))
     method = kernels[0].method
@@ -235,9 +253,9 @@ def lbmpy_run(args, pattern):
         sync(state["ts"])
         if inplace:
             state["ts"] = state["ts"].next()
-            dh.run_kernel(kernels[state["ts"].idx])
+            dh.run_kernel(kernels[state["ts"].idx], **kernel_params)
         else:
-            dh.run_kernel(kernels[0])
+            dh.run_kernel(kernels[0], **kernel_params)
             dh.swap("src", "dst")
 
     for _ in range(args.warmup):
@@ -265,6 +283,7 @@ def lbmpy_run(args, pattern):
     mass_drift = abs(float(arr.astype(np.float64).sum()) - mass0) / scale
     res = {
         "pattern": pattern,
+        "method": method_name,
         "mlups": cells * args.steps / med / 1e6,
         "mlups_runs": [cells * args.steps / x / 1e6 for x in times],
         "step_ms": med / args.steps * 1e3,
@@ -381,17 +400,19 @@ def stencil_of(bench_id):
 
 
 def last_level_cache():
-    """Size of the highest-level cache that sysfs reports for cpu0, as text (e.g. '32768K')."""
-    best = (0, None)
+    """(label, bytes) of the highest-level cache that sysfs reports for cpu0, e.g. ('L3 32768K', 33554432)."""
+    best = (0, None, None)
     for d in Path("/sys/devices/system/cpu/cpu0/cache").glob("index*"):
         try:
             level = int((d / "level").read_text())
             size = (d / "size").read_text().strip()
         except (OSError, ValueError):
             continue
+        m = re.fullmatch(r"(\d+)([KMG]?)", size)
+        nbytes = int(m.group(1)) * {"": 1, "K": 2 ** 10, "M": 2 ** 20, "G": 2 ** 30}[m.group(2)] if m else None
         if level > best[0]:
-            best = (level, f"L{level} {size}")
-    return best[1] or "unknown"
+            best = (level, f"L{level} {size}", nbytes)
+    return best[1] or "unknown", best[2]
 
 
 def cpu_model():
@@ -425,27 +446,30 @@ def inner_main(args):
     notes = []
     lb_results = []
     if not args.skip_lbmpy:
-        for pattern in args.patterns:
-            log(f"lbmpy {pattern}: building and timing on {grid} with {args.threads} threads")
-            try:
-                r = lbmpy_run(args, pattern)
-            except Exception as e:  # report, never invent a number
-                import traceback
-                traceback.print_exc()
-                rows.append(("lbmpy", f"D3Q19 SRT FP32, {pattern}", grid, args.threads, None,
-                             f"failed: {type(e).__name__}: {e}", BYTES_PER_CELL))
-                continue
-            lb_results.append(r)
-            kernel = ("D3Q19 SRT FP32, pull (two fields)" if pattern == "pull"
-                      else "D3Q19 SRT FP32, aa (in place)")
-            rows.append(("lbmpy", kernel, grid, args.threads, r["mlups"], None, BYTES_PER_CELL))
-            log(f"lbmpy {pattern}: {r['mlups']:.1f} MLUPs (runs {', '.join(f'{x:.1f}' for x in r['mlups_runs'])}), "
-                f"build {r['build_s']:.1f} s, finite={r['finite']}")
-            if not r["finite"]:
-                notes.append(f"lbmpy {pattern}: the field held non-finite values after the run")
-            if not r["mass_drift"] < 2e-5:
-                notes.append(f"lbmpy {pattern}: mass not conserved (drift {r['mass_drift']:.1e}); "
-                             "the periodic exchange may be wrong, treat its MLUPs with care")
+        for method_name in args.methods:
+            mlabel = "SRT" if method_name == "srt" else "TRT + Smagorinsky (compressible)"
+            for pattern in args.patterns:
+                kernel = (f"D3Q19 {mlabel} FP32, " +
+                          ("pull (two fields)" if pattern == "pull" else "aa (in place)"))
+                log(f"lbmpy {method_name} {pattern}: building and timing on {grid} with {args.threads} threads")
+                try:
+                    r = lbmpy_run(args, pattern, method_name)
+                except Exception as e:  # report, never invent a number
+                    import traceback
+                    traceback.print_exc()
+                    rows.append(("lbmpy", kernel, grid, args.threads, None,
+                                 f"failed: {type(e).__name__}: {e}", BYTES_PER_CELL))
+                    continue
+                lb_results.append(r)
+                rows.append(("lbmpy", kernel, grid, args.threads, r["mlups"], None, BYTES_PER_CELL))
+                log(f"lbmpy {method_name} {pattern}: {r['mlups']:.1f} MLUPs "
+                    f"(runs {', '.join(f'{x:.1f}' for x in r['mlups_runs'])}), "
+                    f"build {r['build_s']:.1f} s, finite={r['finite']}")
+                if not r["finite"]:
+                    notes.append(f"lbmpy {method_name} {pattern}: the field held non-finite values after the run")
+                if not r["mass_drift"] < 2e-5:
+                    notes.append(f"lbmpy {method_name} {pattern}: mass not conserved (drift {r['mass_drift']:.1e}); "
+                                 "the periodic exchange may be wrong, treat its MLUPs with care")
 
     import gc
     gc.collect()  # give lbmpy's fields back before aero's bench allocates its own
@@ -493,10 +517,10 @@ def inner_main(args):
     if not args.skip_lbmpy:
         print(f"- lbmpy: {cells} cells ({grid}), {args.warmup} warm-up steps, then {args.repeats} x "
               f"{args.steps} timed steps, median; a step = LBMPeriodicityHandling ghost-layer copy + "
-              f"generated kernel (+ field swap for pull); relaxation rate {args.omega}, "
+              f"generated kernel (+ field swap for pull); (shear) relaxation rate {args.omega}, "
               f"layout fzyx (SoA), OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
     for r in lb_results:
-        print(f"  - {r['pattern']}: {r['step_ms']:.2f} ms/step, of which periodic sync {r['sync_ms']:.2f} ms "
+        print(f"  - {r['method']} {r['pattern']}: {r['step_ms']:.2f} ms/step, of which periodic sync {r['sync_ms']:.2f} ms "
               f"({100 * r['sync_ms'] / r['step_ms']:.0f} %, single-threaded numpy); runs "
               f"{', '.join(f'{x:.1f}' for x in r['mlups_runs'])} MLUPs; code generation + compile "
               f"(or pystencils' cache) {r['build_s']:.1f} s; OpenMP max threads {r['omp_threads']}; "
@@ -526,14 +550,32 @@ def inner_main(args):
           + "; a two-field pull kernel without streaming stores also pays write-allocate reads of the "
             "destination, so its real traffic is up to 228 B per cell")
     field_mb = (nx + 2) * (ny + 2) * (nz + 2) * 19 * 4 / 1e6
-    if args.skip_lbmpy:
-        field_mb = float("inf")
-    else:
+    llc_label, llc_bytes = last_level_cache()
+    if not args.skip_lbmpy:
         print(f"- lbmpy working set: {field_mb:.0f} MB per PDF field (ghost layers included; pull holds two, "
-              f"aa one); last-level cache reported by sysfs: {last_level_cache()}")
-    if field_mb < 64:
-        print("- the lbmpy fields are small enough to sit in cache, so their MLUPs can exceed the memory "
-              "roofline; use the default grid for figures to compare with it")
+              f"aa one); last-level cache reported by sysfs: {llc_label}")
+        small = [pat for pat in args.patterns
+                 if (field_mb * 1e6 * (2 if pat == "pull" else 1)) < (llc_bytes or 64e6)]
+        if small:
+            copy_fits = 2 * args.copy_mb * 2 ** 20 < (llc_bytes or 64e6)
+            print(f"- CAUTION: the lbmpy field(s) of {', '.join(small)} fit in the {llc_label} cache this machine "
+                  f"reports, so those MLUPs may exceed the memory roofline "
+                  + (f"(the numpy copy's {2 * args.copy_mb} MiB fit in it too, so the roofline above is not a "
+                     f"memory figure either; use --copy-mb 512 or more)" if copy_fits else
+                     f"(the numpy copy's {2 * args.copy_mb} MiB do not fit in it)")
+                  + "; a grid whose fields exceed the cache (e.g. --grid 512x256x128) gives a memory-bound figure")
+        if llc_bytes and aero_extra:
+            for ln in aero_extra:
+                m = re.match(r"(\S+): ([0-9.]+) bytes per cell", ln)
+                box = bench_box()
+                if m and box:
+                    bcells = 1
+                    for v in box.split(" x "):
+                        bcells *= int(v)
+                    held = float(m.group(2)) * bcells
+                    if held < llc_bytes:
+                        print(f"- CAUTION: aero's {m.group(1)} holds {held / 1e6:.0f} MB, less than the {llc_label} "
+                              f"cache, so its box is not larger than the caches on this machine")
     for n in notes:
         print(f"- {n}")
 

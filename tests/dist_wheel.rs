@@ -124,7 +124,7 @@ fn wheel_installs_into_a_fresh_venv_and_runs_without_environment() {
     let gym = checked(bare(&venv_python).args([
         "-c",
         "import gymnasium, aero.gym\n\
-         env = gymnasium.make('aero/Design-v0', nx=16, time_horizon=2, tunnel=dict(particles=1000, threads=1))\n\
+         env = gymnasium.make('aero/Design-v0', nx=32, time_horizon=2, tunnel=dict(particles=1000, threads=1))\n\
          obs, info = env.reset(seed=1)\n\
          obs, reward, terminated, truncated, info = env.step(env.action_space.sample())\n\
          print(sorted(k for k in ('drag_force', 'kinetic_energy', 'collision_count', 'original') if k in info))\n\

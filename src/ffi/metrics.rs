@@ -46,9 +46,15 @@ pub struct AeroMetrics {
     pub reynolds_number: f64,
     /// Lattice time steps of the evaluation; 0 for the particle solvers.
     pub lattice_steps: u64,
-    /// The lattice drag settled before lattice_max_steps; always true for the particle
-    /// solvers.
-    pub converged: bool,
+    /// 1 if the lattice drag settled before lattice_max_steps, else 0; always 1 for the
+    /// particle solvers. (A 64-bit integer rather than a bool, so the struct has no padding
+    /// bytes and hosts may compare metrics bytewise.)
+    #[serde(serialize_with = "as_bool")]
+    pub converged: u64,
+}
+
+fn as_bool<S: serde::Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_bool(*v != 0)
 }
 
 impl From<&Metrics> for AeroMetrics {
@@ -72,7 +78,7 @@ impl From<&Metrics> for AeroMetrics {
             simulated_time: m.simulated_time,
             reynolds_number: m.reynolds_number,
             lattice_steps: m.lattice_steps,
-            converged: m.converged,
+            converged: u64::from(m.converged),
         }
     }
 }

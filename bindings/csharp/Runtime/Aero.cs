@@ -165,8 +165,8 @@ namespace Aero
         public double simulated_time;
         public double reynolds_number;
         public ulong lattice_steps;
-        [MarshalAs(UnmanagedType.U1)]
-        public bool converged;
+        /// <summary>1 if the lattice drag settled, else 0 (always 1 for the particle solvers).</summary>
+        public ulong converged;
     }
 
     /// <summary>

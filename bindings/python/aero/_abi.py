@@ -108,7 +108,7 @@ class AeroMetrics(ctypes.Structure):
         ("simulated_time", ctypes.c_double),
         ("reynolds_number", ctypes.c_double),
         ("lattice_steps", ctypes.c_uint64),
-        ("converged", ctypes.c_bool),
+        ("converged", ctypes.c_uint64),
     ]
 
 

@@ -77,12 +77,14 @@ class Policy(Handle):
         _lib.call("aero_policy_act", self, fptr(o), o.size, fptr(action), action.size)
         return action
 
-    def initial_memory(self, batch=None) -> np.ndarray:
+    def initial_memory(self, batch: int | None = None) -> npt.NDArray[np.float32]:
         """Zero memory, the start of an episode: `(memory_size,)` or `(batch, memory_size)`."""
         shape = (self.memory_size,) if batch is None else (batch, self.memory_size)
         return np.zeros(shape, dtype=np.float32)
 
-    def act_recurrent(self, obs, memory):
+    def act_recurrent(
+        self, obs: npt.ArrayLike, memory: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """Deterministic action of a recurrent policy with the agent's memory: one observation
         `(observation_size,)` and memory `(memory_size,)`, or a batch `(batch, ·)` of both
         (one row per agent). Returns `(action, new_memory)`; `memory` is not modified.
@@ -90,6 +92,7 @@ class Policy(Handle):
         self.ptr  # noqa: B018
         o = as_float32(obs, "obs")
         m = as_float32(memory, "memory")
+        shape: tuple[int, ...]
         if o.ndim == 1 and m.ndim == 1:
             o = as_float32(o, "obs", (self.observation_size,))
             m = as_float32(m, "memory", (self.memory_size,))

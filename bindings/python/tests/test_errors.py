@@ -13,7 +13,7 @@ from conftest import SMALL, car_heights, requires
 
 def test_every_status_has_an_exception_and_a_name():
     codes = [v for k, v in vars(_abi).items() if k.startswith("AERO_ERROR_")]
-    assert sorted(codes) == list(range(1, 11))
+    assert sorted(codes) == list(range(1, 13))
     for code in codes:
         exc = errors.for_status(code, "detail")
         assert isinstance(exc, aero.AeroError) and exc.status == code
