@@ -1,5 +1,5 @@
 //! Lattice-Boltzmann throughput (BENCHMARKS.md): cell updates per second of one time step on
-//! a periodic box of 256 x 128 x 128 cells (4.2 M cells, far larger than the caches), D3Q19
+//! a periodic box of 256 x 128 x 128 cells (4.2 M cells, 341 MB of D3Q19 populations), D3Q19
 //! and D3Q27, TRT with the Smagorinsky model as the tunnel runs it, and the machine's copy
 //! bandwidth, which bounds any streaming kernel: a D3Q19 FP32 update moves 152 bytes.
 //! `scripts/lbm_speed.py` runs lbmpy's D3Q19 kernel on the same box beside it.

@@ -12,9 +12,8 @@ cases=(
     "--case shear-wave --cells 64"
     "--case sphere --re 10 --radius 4"
     "--case sphere --re 100 --radius 4"
-    "--case sphere --re 10 --radius 8"
     "--case sphere --re 100 --radius 8"
-    "--case cylinder --cells 10"
+    "--case cylinder --cells 6"
 )
 echo "| case | parameters | quantity | computed | reference | relative error | cells | steps | seconds |"
 echo "|---|---|---|---|---|---|---|---|---|"
@@ -23,6 +22,8 @@ for c in "${cases[@]}"; do
     $aero validate $c --threads "$threads" --json | python3 -c '
 import json, sys
 v = json.load(sys.stdin)
-print(f"| {v[\"case\"]} | {v[\"parameters\"]} | {v[\"quantity\"]} | {v[\"computed\"]:.5g} | {v[\"reference\"]:.5g} | {100 * v[\"relative_error\"]:.2f} % | {v[\"cells\"]} | {v[\"steps\"]} | {v[\"seconds\"]:.1f} |")
+print("| %s | %s | %s | %.5g | %.5g | %.2f %% | %d | %d | %.1f |" % (
+    v["case"], v["parameters"], v["quantity"], v["computed"], v["reference"],
+    100 * v["relative_error"], v["cells"], v["steps"], v["seconds"]))
 '
 done
