@@ -1,4 +1,4 @@
-//! `Metrics`: what one wind-tunnel evaluation measures (DESIGN.md §5).
+//! `Metrics`: what one wind-tunnel evaluation measures.
 
 use serde::{Deserialize, Serialize};
 

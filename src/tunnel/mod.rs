@@ -1,9 +1,12 @@
-//! The particle wind tunnel (DESIGN.md §5).
+//! The wind tunnel: the particle solvers (free and collisional) and the lattice-Boltzmann
+//! solver behind one front.
 //!
 //! A [`Tunnel`] owns the per-simulation state for one car: its own copy of the column heights
 //! (so a design loop can edit them), the last [`Metrics`], the collision heat map and, for
-//! frame-by-frame hosts, the live particles of the stepped simulation. One tunnel is used by
-//! one thread at a time; the [`VoxelModel`] it was built from may be shared by many.
+//! frame-by-frame hosts, the live particles of the stepped simulation; with the lattice
+//! solver, the lattice itself, kept between runs so a design edit starts from the last flow.
+//! One tunnel is used by one thread at a time; the [`VoxelModel`] it was built from may be
+//! shared by many.
 
 mod body;
 mod collide;
@@ -536,7 +539,7 @@ impl Tunnel {
         }
     }
 
-    /// Metrics from per-burst sums (DESIGN.md §5).
+    /// Metrics from per-burst sums: forces as momentum per burst time, energies per burst.
     fn assemble(&self, bursts: &[Tally], simulated_time: f64) -> Metrics {
         let s = &self.scene;
         let m = s.particle_mass;
