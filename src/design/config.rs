@@ -8,7 +8,7 @@ use super::objective::Objective;
 use crate::tunnel::TunnelDef;
 use crate::{Error, Result};
 
-/// How the design environment edits a car (DESIGN.md §6). Heights are in voxels.
+/// How the design environment edits a car. Heights are in voxels.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EnvConfig {

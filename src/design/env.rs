@@ -1,4 +1,4 @@
-//! `DesignEnv`: the wind-tunnel design environment PPO trains on (DESIGN.md §6).
+//! `DesignEnv`: the wind-tunnel design environment PPO trains on.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! Design optimisation (DESIGN.md §6): the design environment, objectives, held-out
+//! Design optimisation: the design environment, objectives, held-out
 //! re-measurement and the optimisation drivers (PPO, CMA-ES, random search).
 //!
 //! A design is a set of control-cell offsets (voxels) over the car's editable footprint. Every

@@ -1,4 +1,4 @@
-//! Objectives: the weights of the design potential `Φ` (DESIGN.md §6).
+//! Objectives: the weights of the design potential `Φ`.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! `AeroEnv`: the design environment (DESIGN.md §6) from C, for hosts that run their own
+//! `AeroEnv`: the design environment from C, for hosts that run their own
 //! agent: reset, step with control-grid actions, read the heights.
 
 use crate::design::{DesignConfig, DesignEnv, EnvConfig, Objective};

@@ -1,4 +1,4 @@
-//! The stable C ABI (`include/aero.h`, DESIGN.md §9). Every `extern "C"` function of the
+//! The stable C ABI (`include/aero.h`). Every `extern "C"` function of the
 //! library lives under this module and nowhere else.
 //!
 //! Conventions, shared by every export:

@@ -1,5 +1,4 @@
-//! Policy → ONNX `ModelProto` with the Unity ML-Agents model interface, version 3
-//! (DESIGN.md §8).
+//! Policy → ONNX `ModelProto` with the Unity ML-Agents model interface, version 3.
 //!
 //! Graph (opset 9, like ML-Agents' own exports):
 //! `obs_0 → Sub(mean) → Div(std) → Clip(±5) → [Gemm → act]* → Gemm = head`, then

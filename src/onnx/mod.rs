@@ -1,5 +1,5 @@
 //! ONNX: export policies with the Unity ML-Agents model interface (version 3) and run ONNX
-//! policies through ONNX Runtime (DESIGN.md §8).
+//! policies through ONNX Runtime.
 //!
 //! * [`export`] writes a `ModelProto` (messages in [`proto`], built with a small graph
 //!   builder) from a [`crate::rl::Policy`] — no Python, no protoc.

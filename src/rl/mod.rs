@@ -1,4 +1,4 @@
-//! Reinforcement learning: MLPs, Adam, PPO, reference environments (DESIGN.md §7).
+//! Reinforcement learning: MLPs, Adam, PPO, reference environments.
 //!
 //! [`Trainer`] runs PPO over parallel copies of an [`Env`] and yields a [`Policy`] (normaliser +
 //! actor) that saves to safetensors. [`CartPole`] and [`Pendulum`] are ports of gymnasium's

@@ -170,7 +170,7 @@ namespace Aero
     }
 
     /// <summary>
-    /// AeroEnvDef: the design environment (DESIGN.md section 6). Start from
+    /// AeroEnvDef: the design environment. Start from
     /// <see cref="EnvDef.Default"/>. Objective weights: ke+df+vcc = 1, 1, 1; ke = 1, 0, 0.
     /// </summary>
     [StructLayout(LayoutKind.Sequential)]
