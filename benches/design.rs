@@ -48,6 +48,8 @@ fn ppo_update(c: &mut Criterion) {
         checkpoint_dir: None,
         resume: false,
         cancel: None,
+        evaluations: None,
+        lattice_check: false,
     };
     let mut trainer = design_trainer(&model, &spec, &config.ppo).expect("trainer");
     let mut group = c.benchmark_group("design_ppo");

@@ -69,10 +69,14 @@ fn train_writes_every_output_and_json() {
         "original",
         "optimised",
         "improvement_pct",
+        "improvement_pct_lattice",
+        "selection",
     ] {
         assert!(report.get(key).is_some(), "report lacks {key}");
     }
     assert_eq!(report["car"], "f1");
+    assert_eq!(report["solver"], "free");
+    assert!(report["lattice_check"]["optimised"]["lattice_steps"].as_u64() > Some(0));
     assert_eq!(report["method"], "random");
     assert_eq!(report["objective"], "ke+df+vcc");
     for key in [

@@ -27,6 +27,8 @@ fn spec(dir: &std::path::Path, resume: bool) -> RunSpec {
         checkpoint_dir: Some(dir.to_path_buf()),
         resume,
         cancel: None,
+        evaluations: None,
+        lattice_check: false,
     }
 }
 
@@ -132,6 +134,8 @@ fn tuned_ppo_learns_to_improve_the_design() {
         checkpoint_dir: None,
         resume: false,
         cancel: None,
+        evaluations: None,
+        lattice_check: false,
     };
     let mut trainer = aero::design::design_trainer(&model, &spec, &config.ppo).unwrap();
     let before = deterministic_improvement(&model, &config, &trainer.policy());

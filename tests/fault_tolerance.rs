@@ -39,8 +39,19 @@ fn config(dir: &Path) -> PathBuf {
 
 fn train_args<'a>(config: &'a str, out: &'a str) -> Vec<&'a str> {
     vec![
-        "train", "--car", "f1", "--nx", "24", "--steps", "1536", "--config", config, "--out", out,
+        "train",
+        "--car",
+        "f1",
+        "--nx",
+        "24",
+        "--steps",
+        "1536",
+        "--config",
+        config,
+        "--out",
+        out,
         "--json",
+        "--no-lattice-check",
     ]
 }
 
@@ -224,6 +235,8 @@ fn flipped_bytes_in_policy_and_checkpoint_files_are_errors() {
             checkpoint_dir: None,
             resume: false,
             cancel: None,
+            evaluations: None,
+            lattice_check: false,
         };
         let mut trainer = aero::design::design_trainer(&model, &spec, &spec.config.ppo).unwrap();
         trainer

@@ -40,6 +40,18 @@ pub struct Args {
     /// Print a JSON summary (all reports) on standard output.
     #[arg(long)]
     pub json: bool,
+    /// `lattice`: instead of the paper's matrix, cross-check the tunnels: designs optimised in
+    /// the particle tunnel, in the lattice tunnel and by the multi-fidelity method, each
+    /// measured in both (`cross_table.md`). Default: the paper's matrix (particles).
+    #[arg(long, value_parser = super::tunnel_args::parse_solver)]
+    pub solver: Option<crate::tunnel::Solver>,
+    /// With --solver lattice: tunnel evaluations of each lattice run (default 30 quick, 300).
+    #[arg(long)]
+    pub evaluations: Option<u64>,
+    /// Skip re-measuring each particle design in the lattice tunnel (the tables' lattice
+    /// column).
+    #[arg(long)]
+    pub no_lattice_check: bool,
 }
 
 /// One row of the paper's tables.
@@ -107,18 +119,32 @@ fn write_table(out: &Path, name: &str, title: &str, rows: &[Row]) -> crate::Resu
             ),
         }
     };
+    // The lattice cross-check of each design, when it was run.
+    let lattice = |r: &Report| -> f64 {
+        r.improvement_pct_lattice.map_or(f64::NAN, |i| match name {
+            "drag" => i.drag_force,
+            "ke" => i.kinetic_energy,
+            _ => i.collision_count,
+        })
+    };
     let mut md = format!(
-        "## {title}\n\n| car | objective | method | original | optimised | improvement % | ΔH_s % |\n|---|---|---|---|---|---|---|\n"
+        "## {title}\n\n| car | objective | method | original | optimised | improvement % | ΔH_s % | lattice % |\n|---|---|---|---|---|---|---|---|\n"
     );
     let mut csv = String::from(
-        "car,objective,method,original,original_stderr,optimised,optimised_stderr,improvement_pct,improvement_stderr_pct,heightmap_sum_pct\n",
+        "car,objective,method,original,original_stderr,optimised,optimised_stderr,improvement_pct,improvement_stderr_pct,heightmap_sum_pct,lattice_pct\n",
     );
     for row in rows {
         let (o, ose, d, dse, p, pse) = get(&row.report);
         let hs = row.report.improvement_pct.heightmap_sum;
+        let lat = lattice(&row.report);
+        let lat_md = if lat.is_finite() {
+            format!("{lat:+.2}")
+        } else {
+            "–".to_string()
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {:+.2} ± {:.2} | {:+.2} |",
+            "| {} | {} | {} | {} | {} | {:+.2} ± {:.2} | {:+.2} | {lat_md} |",
             row.car,
             row.objective,
             row.method,
@@ -130,7 +156,7 @@ fn write_table(out: &Path, name: &str, title: &str, rows: &[Row]) -> crate::Resu
         );
         let _ = writeln!(
             csv,
-            "{},{},{},{o},{ose},{d},{dse},{p},{pse},{hs}",
+            "{},{},{},{o},{ose},{d},{dse},{p},{pse},{hs},{lat}",
             row.car, row.objective, row.method
         );
     }
@@ -139,6 +165,7 @@ fn write_table(out: &Path, name: &str, title: &str, rows: &[Row]) -> crate::Resu
     Ok(md)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_one(
     model: &VoxelModel,
     config: &DesignConfig,
@@ -147,6 +174,7 @@ fn run_one(
     steps: u64,
     seed: u64,
     out: &Path,
+    lattice_check: bool,
 ) -> crate::Result<design::RunOutcome> {
     let mut config = config.clone();
     config.objective = Objective::preset(objective)?;
@@ -159,6 +187,8 @@ fn run_one(
         checkpoint_dir: Some(dir.join("checkpoint")),
         resume: false,
         cancel: Some(super::train::interrupt_flag()),
+        evaluations: None,
+        lattice_check,
     };
     let label = format!("{} {} {}", model.name(), objective, method.name());
     let outcome = optimise(model, &spec, &label)?;
@@ -205,6 +235,16 @@ fn transfer_report(
 
 /// Entry point of `aero reproduce`.
 pub fn run(args: Args) -> CliResult {
+    match args.solver {
+        Some(crate::tunnel::Solver::Lattice) => return super::crosscheck::run(&args),
+        Some(other) => {
+            return Err(CliError::usage(format!(
+                "--solver {}: the paper's matrix runs in the particle tunnel of --config;                  --solver takes only lattice (the cross-check)",
+                other.name()
+            )))
+        }
+        None => {}
+    }
     let base = match &args.config {
         Some(path) => DesignConfig::load(path)?,
         None => DesignConfig::default(),
@@ -241,6 +281,7 @@ pub fn run(args: Args) -> CliResult {
                 steps,
                 args.seed,
                 &args.out,
+                !args.no_lattice_check,
             )
             .map_err(cancelled)?;
             if objective == full {
@@ -257,8 +298,17 @@ pub fn run(args: Args) -> CliResult {
             });
         }
         for method in [Method::Cmaes, Method::Random] {
-            let outcome = run_one(&model, &config, full, method, steps, args.seed, &args.out)
-                .map_err(cancelled)?;
+            let outcome = run_one(
+                &model,
+                &config,
+                full,
+                method,
+                steps,
+                args.seed,
+                &args.out,
+                !args.no_lattice_check,
+            )
+            .map_err(cancelled)?;
             curves.push((method.name(), outcome.curve.clone()));
             rows.push(Row {
                 car: car.to_string(),
@@ -295,7 +345,8 @@ pub fn run(args: Args) -> CliResult {
         "# aero reproduce{}\n\nCars {}, {} columns along each; PPO {} environment steps per run \
          (CMA-ES and random search: the same number of tunnel evaluations); seed {}; every \
          number re-measured on {} held-out seeds (± one standard error). `ppo-transfer` is the \
-         F1 ke+df+vcc policy applied to the other cars without retraining.\n\n",
+         F1 ke+df+vcc policy applied to the other cars without retraining. The lattice column \
+         is the same design's change in the lattice tunnel (training grid, from rest).\n\n",
         if args.quick { " --quick" } else { "" },
         PRESETS.join(", "),
         nx,

@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::{print_json, CliError, CliResult};
 use crate::design::{self, DesignConfig, Method, Objective, Progress, RunOutcome, RunSpec};
 use crate::model::VoxelModel;
+use crate::tunnel::Solver;
 use crate::Error;
 
 /// Default environment steps of `aero train` (PPO; the baselines get the same tunnel budget).
@@ -27,9 +28,9 @@ pub struct Args {
     /// OBJ/STL mesh of the car, voxelised on load.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
-    /// Columns along a built-in car.
-    #[arg(long, default_value_t = 64)]
-    pub nx: usize,
+    /// Columns along a built-in car (default 64; 32 with the lattice tunnel).
+    #[arg(long)]
+    pub nx: Option<usize>,
     /// Column width of a height map or mesh, m (0 = from the file / automatic).
     #[arg(long, default_value_t = 0.0)]
     pub voxel_size: f32,
@@ -37,14 +38,29 @@ pub struct Args {
     #[arg(long)]
     pub objective: Option<String>,
     /// PPO environment steps (the baselines get the same number of tunnel evaluations).
-    #[arg(long, default_value_t = DEFAULT_STEPS)]
-    pub steps: u64,
+    /// Default 131072 for the particle tunnels.
+    #[arg(long)]
+    pub steps: Option<u64>,
     /// Seed of the run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Optimiser: ppo, cmaes or random.
+    /// Optimiser: ppo, cmaes, random or multifidelity (CMA-ES in the particle tunnel, the best
+    /// candidates re-ranked and refined in the lattice tunnel).
     #[arg(long, default_value = "ppo")]
     pub method: String,
+    /// Tunnel that scores designs: free or collisional (particles, the paper's model) or
+    /// lattice (lattice Boltzmann: sees the nose, the tail and the wake). Default: the config
+    /// file's, else free. Without --config, lattice also brings the lattice design defaults
+    /// (8 x 4 control grid, edits of ±2 voxels, 32 columns, 300 evaluations).
+    #[arg(long, value_parser = super::tunnel_args::parse_solver)]
+    pub solver: Option<Solver>,
+    /// Tunnel evaluations of the run (PPO: its steps plus one original per episode).
+    /// Default: from --steps for the particle tunnels, 300 for the lattice.
+    #[arg(long, conflicts_with = "steps")]
+    pub evaluations: Option<u64>,
+    /// Particle runs: skip re-measuring the original and the best design in the lattice tunnel.
+    #[arg(long)]
+    pub no_lattice_check: bool,
     /// TOML configuration (tables env, objective, tunnel, heldout, ppo).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -65,15 +81,15 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Loads the car named by the arguments, with the mask applied.
-pub fn load_car(args: &Args) -> Result<VoxelModel, CliError> {
+/// Loads the car named by the arguments (built-in cars at `nx` columns), with the mask applied.
+pub fn load_car(args: &Args, nx: usize) -> Result<VoxelModel, CliError> {
     // 0 means "from the file"; anything else (NaN included) must be a physical size.
     if args.voxel_size != 0.0 {
         crate::model::check_voxel_size(args.voxel_size)
             .map_err(|e| CliError::usage(format!("--voxel-size: {e}")))?;
     }
     let model = match (&args.car, &args.heightmap, &args.mesh) {
-        (Some(name), None, None) => VoxelModel::preset(name, args.nx)?,
+        (Some(name), None, None) => VoxelModel::preset(name, nx)?,
         (None, Some(path), None) => {
             let size = (args.voxel_size > 0.0).then_some(args.voxel_size);
             crate::model::heightmap::load_png(path, size, None)?
@@ -94,15 +110,21 @@ pub fn load_car(args: &Args) -> Result<VoxelModel, CliError> {
     }
 }
 
-/// The design configuration from `--config` and `--objective`.
+/// The design configuration from `--config`, `--objective` and `--solver` (the lattice design
+/// defaults when the solver is the lattice and there is no config file).
 pub fn load_config(
     config: Option<&Path>,
     objective: Option<&str>,
+    solver: Option<Solver>,
 ) -> Result<DesignConfig, CliError> {
-    let mut c = match config {
-        Some(path) => DesignConfig::load(path)?,
-        None => DesignConfig::default(),
+    let mut c = match (config, solver) {
+        (Some(path), _) => DesignConfig::load(path)?,
+        (None, Some(Solver::Lattice)) => design::lattice_design_config(),
+        (None, _) => DesignConfig::default(),
     };
+    if let Some(solver) = solver {
+        c.tunnel.solver = solver;
+    }
     if let Some(name) = objective {
         c.objective = Objective::preset(name)?;
     }
@@ -116,6 +138,7 @@ pub fn check_fresh_out_dir(dir: &Path, resume: bool, force: bool) -> Result<(), 
     let checkpoint = dir.join("checkpoint");
     let holds_run = crate::design::manifest::exists(&checkpoint)
         || checkpoint.join("search.json").exists()
+        || checkpoint.join("particle").join("search.json").exists()
         || dir.join("report.json").exists();
     if holds_run && !resume && !force {
         return Err(CliError::usage(format!(
@@ -170,18 +193,21 @@ pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> crate::Resul
     let mut observer = |p: &Progress| {
         bar.set_length(p.total);
         bar.set_position(p.done);
+        let best_drag = p.best.map_or(f64::NAN, |b| b.drag);
         bar.set_message(format!(
-            "drag {:.3} KE {:.3} VCC {:.3} best {:+.4}",
+            "drag {:.3} KE {:.3} VCC {:.3} | best Φ {:+.4} drag {:.3}",
             p.point.ratios.drag,
             p.point.ratios.kinetic_energy,
             p.point.ratios.collision_count,
-            p.point.best_improvement
+            p.point.best_improvement,
+            best_drag
         ));
         !stop.load(Ordering::SeqCst)
     };
     let outcome = match spec.method {
         Method::Ppo => design::run_ppo_design(model, spec, &mut observer),
         Method::Cmaes | Method::Random => design::run_baseline_design(model, spec, &mut observer),
+        Method::MultiFidelity => design::run_multifidelity_design(model, spec, &mut observer),
     };
     bar.finish_and_clear();
     outcome
@@ -190,21 +216,52 @@ pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> crate::Resul
 /// Entry point of `aero train`.
 pub fn run(args: Args) -> CliResult {
     let method = Method::from_name(&args.method)?;
-    let config = load_config(args.config.as_deref(), args.objective.as_deref())?;
-    let model = load_car(&args)?;
-    if args.steps == 0 {
-        return Err(CliError::usage("--steps must be at least 1"));
+    let config = load_config(
+        args.config.as_deref(),
+        args.objective.as_deref(),
+        args.solver,
+    )?;
+    let lattice = config.tunnel.solver == Solver::Lattice;
+    let nx = args.nx.unwrap_or(if lattice {
+        design::LATTICE_DESIGN_NX
+    } else {
+        64
+    });
+    let model = load_car(&args, nx)?;
+    let horizon = config.env.time_horizon as u64;
+    let (steps, evaluations) = match (args.steps, args.evaluations) {
+        (Some(0), _) => return Err(CliError::usage("--steps must be at least 1")),
+        (_, Some(n)) if n < 2 => {
+            return Err(CliError::usage(
+                "--evaluations must be at least 2 (the original and one design)",
+            ))
+        }
+        (Some(steps), _) => (steps, None),
+        (None, Some(n)) => (n * horizon / (horizon + 1), Some(n)),
+        (None, None) if lattice => {
+            let n = design::LATTICE_DESIGN_EVALUATIONS;
+            (n * horizon / (horizon + 1), Some(n))
+        }
+        (None, None) => (DEFAULT_STEPS, None),
+    };
+    if steps == 0 {
+        return Err(CliError::usage(format!(
+            "--evaluations {} leaves no PPO step with episodes of {horizon} steps",
+            evaluations.unwrap_or(0)
+        )));
     }
     check_fresh_out_dir(&args.out, args.resume, args.force)?;
     prepare_out_dir(&args.out)?;
     let spec = RunSpec {
         method,
-        steps: args.steps,
+        steps,
         seed: args.seed,
         config,
         checkpoint_dir: Some(args.out.join("checkpoint")),
         resume: args.resume,
         cancel: Some(interrupt_flag()),
+        evaluations,
+        lattice_check: !args.no_lattice_check,
     };
     let outcome = optimise(&model, &spec, model.name()).map_err(|e| match e {
         Error::Cancelled(m) => CliError {

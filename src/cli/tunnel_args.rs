@@ -78,15 +78,9 @@ fn parse_surface(text: &str) -> Result<Surface, String> {
     }
 }
 
-fn parse_solver(text: &str) -> Result<Solver, String> {
-    match text {
-        "free" => Ok(Solver::Free),
-        "collisional" => Ok(Solver::Collisional),
-        "lattice" => Ok(Solver::Lattice),
-        _ => Err(format!(
-            "'{text}' is not a solver; use free, collisional or lattice"
-        )),
-    }
+/// Parses `--solver` for clap.
+pub(crate) fn parse_solver(text: &str) -> Result<Solver, String> {
+    Solver::from_name(text).map_err(|e| e.to_string())
 }
 
 fn parse_velocities(text: &str) -> Result<Velocities, String> {

@@ -83,6 +83,41 @@ pub fn default_training_tunnel() -> TunnelDef {
     }
 }
 
+/// Columns along a built-in car that lattice design runs default to: each evaluation then
+/// takes seconds, and the finer-grid check (1.5×) stays within a minute.
+pub const LATTICE_DESIGN_NX: usize = 32;
+
+/// Tunnel evaluations a lattice design run defaults to (`aero train --solver lattice`).
+pub const LATTICE_DESIGN_EVALUATIONS: u64 = 300;
+
+/// The design defaults for the lattice tunnel, where an evaluation costs seconds rather than
+/// milliseconds: an 8 × 4 control grid (32 dimensions, which CMA-ES can search in a few
+/// hundred evaluations), edits of up to 2 voxels either way, 16-step PPO episodes and
+/// the `lattice` PPO preset (small buffer, so that a few hundred evaluations still make
+/// several updates), 4 environments.
+pub fn lattice_design_config() -> DesignConfig {
+    DesignConfig {
+        env: EnvConfig {
+            grid_x: 8,
+            grid_y: 4,
+            max_cut: 2.0,
+            max_add: 2.0,
+            time_horizon: 16,
+            ..EnvConfig::default()
+        },
+        tunnel: TunnelDef {
+            solver: crate::tunnel::Solver::Lattice,
+            ..TunnelDef::default()
+        },
+        ppo: super::ppo::PpoSettings {
+            preset: "lattice".to_string(),
+            envs: 4,
+            trainer: None,
+        },
+        ..DesignConfig::default()
+    }
+}
+
 /// Most held-out seeds (`[heldout] seeds`): 1024.
 pub const MAX_HELDOUT_SEEDS: usize = 1024;
 
@@ -119,6 +154,10 @@ pub struct DesignConfig {
     pub heldout: HeldOutConfig,
     /// PPO trainer settings (ignored by the baselines).
     pub ppo: super::ppo::PpoSettings,
+    /// How the reported best design is chosen among the best candidates.
+    pub selection: SelectionConfig,
+    /// The lattice stage of the `multifidelity` method.
+    pub multifidelity: MultiFidelityConfig,
 }
 
 impl Default for DesignConfig {
@@ -129,6 +168,55 @@ impl Default for DesignConfig {
             tunnel: default_training_tunnel(),
             heldout: HeldOutConfig::default(),
             ppo: super::ppo::PpoSettings::default(),
+            selection: SelectionConfig::default(),
+            multifidelity: MultiFidelityConfig::default(),
+        }
+    }
+}
+
+/// Most candidates `[selection] candidates` may name.
+pub const MAX_CANDIDATES: usize = 64;
+
+/// How a run picks the design it reports. One training measurement flatters whichever
+/// design was luckiest under its seed (the winner's curse), so the best `candidates`
+/// distinct designs are measured again on `seeds` common selection seeds (never training
+/// or held-out seeds) and the best mean wins. The lattice is deterministic: there the
+/// candidates are ranked as measured. `multifidelity` ranks its candidates in the lattice.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SelectionConfig {
+    /// Distinct best designs re-measured (1 = the best training measurement wins). Default 8.
+    pub candidates: usize,
+    /// Common seeds each candidate (and the original) is re-measured on. Default 4.
+    pub seeds: usize,
+}
+
+impl Default for SelectionConfig {
+    fn default() -> Self {
+        SelectionConfig {
+            candidates: 8,
+            seeds: 4,
+        }
+    }
+}
+
+/// The lattice stage of the `multifidelity` method: after the particle search, its best
+/// `selection.candidates` designs are measured in the lattice tunnel, and a short CMA-ES in
+/// the lattice refines the winner.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MultiFidelityConfig {
+    /// Lattice evaluations of the refining CMA-ES (0: no refinement). Default 60.
+    pub refine_evaluations: u64,
+    /// Its initial step size in the unit box of control offsets. Default 0.1.
+    pub refine_sigma: f64,
+}
+
+impl Default for MultiFidelityConfig {
+    fn default() -> Self {
+        MultiFidelityConfig {
+            refine_evaluations: 60,
+            refine_sigma: 0.1,
         }
     }
 }
@@ -151,6 +239,29 @@ impl DesignConfig {
                 crate::tunnel::MAX_BURSTS,
                 self.heldout.bursts
             )));
+        }
+        if !(1..=MAX_CANDIDATES).contains(&self.selection.candidates) {
+            return Err(Error::invalid(format!(
+                "selection.candidates must be within 1..={MAX_CANDIDATES}, got {}",
+                self.selection.candidates
+            )));
+        }
+        if !(1..=MAX_HELDOUT_SEEDS).contains(&self.selection.seeds) {
+            return Err(Error::invalid(format!(
+                "selection.seeds must be within 1..={MAX_HELDOUT_SEEDS}, got {}",
+                self.selection.seeds
+            )));
+        }
+        let sigma = self.multifidelity.refine_sigma;
+        if !(sigma.is_finite() && sigma > 0.0 && sigma <= 1.0) {
+            return Err(Error::invalid(format!(
+                "multifidelity.refine_sigma must be within (0, 1], got {sigma}"
+            )));
+        }
+        if self.multifidelity.refine_evaluations == 1 {
+            return Err(Error::invalid(
+                "multifidelity.refine_evaluations must be 0 (no refinement) or at least 2",
+            ));
         }
         self.ppo.validate()
     }

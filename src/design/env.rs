@@ -80,6 +80,30 @@ pub struct DesignEnv {
 }
 
 impl DesignEnv {
+    /// Another environment like this one (same car, settings and lattice reference run),
+    /// fresh, with its own tunnel.
+    pub fn sharing(&self, seed_salt: u64) -> DesignEnv {
+        DesignEnv {
+            offsets: vec![0.0; self.grid.cells()],
+            heights: self.probe.model().heights().to_vec(),
+            config: self.config.clone(),
+            objective: self.objective,
+            grid: self.grid.clone(),
+            probe: self.probe.share(),
+            seed_salt,
+            episode_seed: 0,
+            original: Metrics::default(),
+            original_seed: None,
+            metrics: Metrics::default(),
+            ratios: Ratios::ONE,
+            potential: 0.0,
+            elapsed: 0,
+            started: false,
+            best: None,
+            completed: Vec::new(),
+        }
+    }
+
     /// An environment for `model` with the env, objective and tunnel of `config`.
     /// `seed_salt` separates the tunnel seeds of different runs.
     pub fn new(model: &VoxelModel, config: &DesignConfig, seed_salt: u64) -> Result<DesignEnv> {
@@ -310,11 +334,14 @@ impl Env for DesignEnv {
         );
         self.metrics = self.probe.measure(&self.heights, self.episode_seed)?;
         self.ratios = Ratios::of(&self.metrics, &self.original);
-        let potential = self.objective.potential(&self.ratios);
+        let model = self.probe.model();
+        let potential = self
+            .objective
+            .design_potential(&self.ratios, &self.heights, model);
         let reward = potential - self.potential;
         self.potential = potential;
         self.elapsed += 1;
-        let improvement = self.objective.improvement(&self.ratios);
+        let improvement = potential - self.objective.potential(&Ratios::ONE);
         if !improvement.is_finite() {
             return Err(Error::Numerical(format!(
                 "design objective is {improvement} (metrics {:?})",

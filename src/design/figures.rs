@@ -10,6 +10,7 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 
 use super::search::CurvePoint;
+use crate::model::VoxelModel;
 use crate::{Error, Result};
 
 const FONT_CANDIDATES: [&str; 4] = [
@@ -151,6 +152,105 @@ pub fn plot_curves(path: &Path, title: &str, series: &[Series]) -> Result<()> {
                 .draw()
                 .map_err(|e| plot_error(path, e))?;
         }
+    }
+    root.present().map_err(|e| plot_error(path, e))?;
+    Ok(())
+}
+
+/// Side view of a design against the original: for each position along the car, the tallest
+/// column across it (the silhouette, filled grey for the original, outlined in colour for
+/// the design) and the centre row (dashed), heights in m. Written as a PNG to `path`.
+pub fn plot_side_view(path: &Path, title: &str, model: &VoxelModel, heights: &[f32]) -> Result<()> {
+    let (nx, ny, dx) = (model.nx(), model.ny(), model.voxel_size() as f64);
+    let silhouette = |h: &[f32]| -> Vec<f64> {
+        (0..nx)
+            .map(|i| (0..ny).map(|j| h[j * nx + i]).fold(0.0f32, f32::max) as f64)
+            .collect()
+    };
+    let centre = |h: &[f32]| -> Vec<f64> { (0..nx).map(|i| h[(ny / 2) * nx + i] as f64).collect() };
+    // Steps, as the voxel columns are: each column a flat top from x_i to x_i + dx.
+    let steps = |v: &[f64]| -> Vec<(f64, f64)> {
+        let mut p = vec![(0.0, 0.0)];
+        for (i, &h) in v.iter().enumerate() {
+            p.push((i as f64 * dx, h));
+            p.push(((i + 1) as f64 * dx, h));
+        }
+        p.push((nx as f64 * dx, 0.0));
+        p
+    };
+    let (orig, design) = (silhouette(model.heights()), silhouette(heights));
+    let top = orig
+        .iter()
+        .chain(&design)
+        .fold(0.0f64, |a, &b| a.max(b))
+        .max(dx)
+        * 1.15;
+    let length = nx as f64 * dx;
+    let text = font_available();
+    let aspect = (top / length).clamp(0.2, 1.0);
+    let root = BitMapBackend::new(path, (1000, (1000.0 * aspect) as u32 + 120)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+    let root = if text {
+        root.titled(title, ("sans-serif", 20))
+            .map_err(|e| plot_error(path, e))?
+    } else {
+        root
+    };
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(12);
+    if text {
+        builder.x_label_area_size(32).y_label_area_size(50);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(0.0..length, 0.0..top)
+        .map_err(|e| plot_error(path, e))?;
+    let mut mesh = chart.configure_mesh();
+    if text {
+        mesh.x_desc("along the car (m)").y_desc("height (m)");
+    } else {
+        mesh.x_labels(0).y_labels(0);
+    }
+    mesh.draw().map_err(|e| plot_error(path, e))?;
+    let grey = RGBColor(170, 170, 170);
+    let colour = PALETTE[0];
+    let area = chart
+        .draw_series(std::iter::once(Polygon::new(
+            steps(&orig),
+            grey.mix(0.6).filled(),
+        )))
+        .map_err(|e| plot_error(path, e))?;
+    if text {
+        area.label("original (silhouette)")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], grey.filled()));
+    }
+    let outline = chart
+        .draw_series(LineSeries::new(steps(&design), colour.stroke_width(3)))
+        .map_err(|e| plot_error(path, e))?;
+    if text {
+        outline
+            .label("optimised (silhouette)")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(3)));
+    }
+    let dashed = chart
+        .draw_series(DashedLineSeries::new(
+            steps(&centre(heights)),
+            6,
+            4,
+            PALETTE[1].stroke_width(2),
+        ))
+        .map_err(|e| plot_error(path, e))?;
+    if text {
+        dashed
+            .label("optimised (centre row)")
+            .legend(move |(x, y)| {
+                PathElement::new([(x, y), (x + 18, y)], PALETTE[1].stroke_width(2))
+            });
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK.mix(0.3))
+            .draw()
+            .map_err(|e| plot_error(path, e))?;
     }
     root.present().map_err(|e| plot_error(path, e))?;
     Ok(())

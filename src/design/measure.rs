@@ -4,10 +4,11 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 use super::config::{EnvConfig, HeldOutConfig};
 use crate::model::VoxelModel;
-use crate::tunnel::{Metrics, Tunnel, TunnelDef};
+use crate::tunnel::{FlowState, Metrics, Solver, Tunnel, TunnelDef};
 use crate::Result;
 
 const HELDOUT_BIT: u64 = 1 << 63;
@@ -41,13 +42,28 @@ pub fn design_domain_height(model: &VoxelModel, env: &EnvConfig) -> f64 {
     (tallest + env.max_add * model.voxel_size()) as f64
 }
 
+/// The original design's cold-start lattice run: its metrics and converged flow, which every
+/// lattice evaluation of the run starts from.
+struct LatticeReference {
+    heights: Vec<f32>,
+    metrics: Metrics,
+    state: FlowState,
+}
+
 /// Evaluates designs of one car, reusing its tunnel while the seed stays the same.
+///
+/// With the lattice solver the seed plays no part (the solver is deterministic). The original
+/// is run once from rest, and every other design starts warm from the original's converged
+/// flow, whichever design the probe ran before, so a design's metrics depend on the design
+/// alone, not on the order or the thread it was evaluated in. Probes made by [`Self::share`]
+/// share that reference run.
 pub struct Probe {
     model: VoxelModel,
     def: TunnelDef,
     domain_height: f64,
     tunnel: Option<Tunnel>,
     evaluations: u64,
+    reference: Arc<Mutex<Option<Arc<LatticeReference>>>>,
 }
 
 impl Probe {
@@ -61,7 +77,21 @@ impl Probe {
             domain_height,
             tunnel: None,
             evaluations: 0,
+            reference: Arc::default(),
         })
+    }
+
+    /// Another probe of the same car and settings with its own tunnel, sharing this probe's
+    /// lattice reference run (made once, by whichever probe needs it first).
+    pub fn share(&self) -> Probe {
+        Probe {
+            model: self.model.clone(),
+            def: self.def.clone(),
+            domain_height: self.domain_height,
+            tunnel: None,
+            evaluations: 0,
+            reference: self.reference.clone(),
+        }
     }
 
     /// The car.
@@ -76,6 +106,9 @@ impl Probe {
 
     /// Metrics of the design with column heights `heights` (m, `[ny][nx]`) under tunnel `seed`.
     pub fn measure(&mut self, heights: &[f32], seed: u64) -> Result<Metrics> {
+        if self.def.solver == Solver::Lattice {
+            return self.measure_lattice(heights);
+        }
         let reuse = matches!(&self.tunnel, Some(t) if t.def().seed == seed);
         if !reuse {
             let def = TunnelDef {
@@ -95,12 +128,60 @@ impl Probe {
         Ok(metrics)
     }
 
-    /// Like [`Self::measure`], and also returns the collision heat map (`[ny][nx]`).
+    /// The shared reference run, made now if no probe has made it yet.
+    fn lattice_reference(&mut self) -> Result<Arc<LatticeReference>> {
+        let mut slot = self.reference.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(r) = &*slot {
+            return Ok(r.clone());
+        }
+        let mut tunnel = Tunnel::with_domain_height(&self.model, &self.def, self.domain_height)?;
+        let metrics = *tunnel.run()?;
+        self.evaluations += 1;
+        let reference = Arc::new(LatticeReference {
+            heights: self.model.heights().to_vec(),
+            metrics,
+            state: tunnel.flow_state().expect("the lattice has run"),
+        });
+        *slot = Some(reference.clone());
+        Ok(reference)
+    }
+
+    fn measure_lattice(&mut self, heights: &[f32]) -> Result<Metrics> {
+        let reference = self.lattice_reference()?;
+        if heights == reference.heights.as_slice() {
+            return Ok(reference.metrics);
+        }
+        if self.tunnel.is_none() {
+            self.tunnel = Some(Tunnel::with_domain_height(
+                &self.model,
+                &self.def,
+                self.domain_height,
+            )?);
+        }
+        let tunnel = self.tunnel.as_mut().expect("tunnel just built");
+        tunnel.set_heights(heights)?;
+        tunnel.set_flow_state(&reference.state)?;
+        let metrics = *tunnel.run()?;
+        self.evaluations += 1;
+        Ok(metrics)
+    }
+
+    /// Like [`Self::measure`], and also returns the collision heat map (`[ny][nx]`; the
+    /// surface pressure coefficient for the lattice).
     pub fn measure_with_heatmap(
         &mut self,
         heights: &[f32],
         seed: u64,
     ) -> Result<(Metrics, Vec<f32>)> {
+        if self.def.solver == Solver::Lattice {
+            // A cold run of its own, so that the map is of this design whatever ran before.
+            let mut tunnel =
+                Tunnel::with_domain_height(&self.model, &self.def, self.domain_height)?;
+            tunnel.set_heights(heights)?;
+            let metrics = *tunnel.run()?;
+            self.evaluations += 1;
+            return Ok((metrics, tunnel.heatmap().to_vec()));
+        }
         let metrics = self.measure(heights, seed)?;
         let heatmap = self.tunnel.as_ref().expect("measured").heatmap().to_vec();
         Ok((metrics, heatmap))
@@ -131,6 +212,40 @@ pub struct Comparison {
     pub improvement_pct: Improvement,
     /// Standard error of the per-seed (paired) percentage changes.
     pub improvement_stderr_pct: Improvement,
+}
+
+impl Comparison {
+    /// A comparison of one measurement each (a deterministic solver): no seeds, the standard
+    /// errors of the drag from each run's batch means, NaN for the other metrics.
+    pub fn single(original: Metrics, optimised: Metrics) -> Comparison {
+        let summary = |m: Metrics| {
+            let mut stderr = fieldwise(&[m], |_| f64::NAN);
+            stderr.drag_force = m.drag_force_stderr;
+            HeldOutMetrics {
+                mean: m,
+                stderr,
+                per_seed: vec![m],
+            }
+        };
+        let (o, d) = (original.drag_force, optimised.drag_force);
+        let relative = |se: f64, v: f64| if v != 0.0 { se / v } else { f64::NAN };
+        let drag_se = 100.0
+            * (d / o)
+            * relative(optimised.drag_force_stderr, d)
+                .hypot(relative(original.drag_force_stderr, o));
+        Comparison {
+            seeds: Vec::new(),
+            improvement_pct: improvement(&optimised, &original),
+            improvement_stderr_pct: Improvement {
+                drag_force: drag_se.abs(),
+                kinetic_energy: f64::NAN,
+                collision_count: f64::NAN,
+                heightmap_sum: f64::NAN,
+            },
+            original: summary(original),
+            optimised: summary(optimised),
+        }
+    }
 }
 
 /// Percentage changes of the four reported metrics.

@@ -10,27 +10,37 @@ mod config;
 mod env;
 mod figures;
 mod grid;
+mod lattice_check;
 pub mod manifest;
 mod measure;
+mod multifidelity;
 mod objective;
 mod ppo;
 mod report;
 mod rng;
 mod run;
 mod search;
+mod select;
 mod snapshot;
 mod transfer;
 
 pub use config::{
-    default_training_tunnel, DesignConfig, EnvConfig, HeldOutConfig, MAX_HELDOUT_SEEDS,
+    default_training_tunnel, lattice_design_config, DesignConfig, EnvConfig, HeldOutConfig,
+    MultiFidelityConfig, SelectionConfig, LATTICE_DESIGN_EVALUATIONS, LATTICE_DESIGN_NX,
+    MAX_CANDIDATES, MAX_HELDOUT_SEEDS,
 };
 pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
 pub use figures::{font_available, plot_curves, Series};
 pub use grid::ControlGrid;
+pub use lattice_check::{
+    check_in_lattice, compare_finer_grid, compare_lattice, lattice_def, measure_cold, GridCheck,
+    FINER_GRID,
+};
 pub use measure::{
     compare_heldout, design_domain_height, heldout_seed, measure_on_seeds, mix64, training_seed,
     Comparison, HeldOutMetrics, Improvement, Probe,
 };
+pub use multifidelity::run_multifidelity_design;
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
 pub use ppo::{design_trainer, run_ppo_design, trainer_preset, PpoSettings, PPO_PRESETS};
 pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
@@ -40,7 +50,8 @@ pub use run::{
     write_report_files, Method, Progress, RunOutcome, RunSpec, METHODS,
 };
 pub use search::{
-    cmaes_search, offsets_from_unit, random_search, CurvePoint, SearchResult, CMAES_SIGMA,
-    RANDOM_BATCH,
+    cmaes_search, cmaes_search_from, keep_top, offsets_from_unit, random_search, CurvePoint,
+    SearchResult, CMAES_SIGMA, CMAES_STALL, RANDOM_BATCH, TOP_KEPT,
 };
+pub use select::{select, Selection};
 pub use transfer::apply_policy;

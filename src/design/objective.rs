@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::VoxelModel;
 use crate::tunnel::Metrics;
 use crate::{Error, Result};
 
@@ -50,7 +51,8 @@ fn ratio(value: f64, reference: f64) -> f64 {
 }
 
 /// Weights of the potential
-/// `Φ = w_ke·KE/KE₀ − w_df·F/F₀ − w_vcc·C/C₀ − w_h·|H_s/H_s₀ − 1|`.
+/// `Φ = w_ke·KE/KE₀ − w_df·F/F₀ − w_vcc·C/C₀ − w_h·|H_s/H_s₀ − 1| − w_tv·TV/TV₀`,
+/// where `TV` is the total variation of the heights ([`total_variation`]).
 /// All weights are dimensionless and must be finite and ≥ 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -64,6 +66,31 @@ pub struct Objective {
     /// Weight of the height-sum penalty `|H_s/H_s₀ − 1|` that keeps the design close to the
     /// original's volume.
     pub w_h: f64,
+    /// Weight of the smoothness penalty `TV/TV₀`: trades a little drag for a cleaner
+    /// surface. Default 0 (off).
+    #[serde(default)]
+    pub w_tv: f64,
+}
+
+/// Total variation of a height map (`[ny][nx]`, m) in voxels: the sum of the height steps
+/// `|h_a − h_b| / dx` between neighbouring columns along and across the car, the floor
+/// around the footprint included (so the silhouette counts too).
+pub fn total_variation(heights: &[f32], nx: usize, voxel_size: f32) -> f64 {
+    let ny = heights.len() / nx.max(1);
+    let at = |i: isize, j: isize| -> f64 {
+        if i < 0 || j < 0 || i as usize >= nx || j as usize >= ny {
+            0.0
+        } else {
+            (heights[j as usize * nx + i as usize] / voxel_size) as f64
+        }
+    };
+    let mut tv = 0.0;
+    for j in 0..=ny as isize {
+        for i in 0..=nx as isize {
+            tv += (at(i, j) - at(i - 1, j)).abs() + (at(i, j) - at(i, j - 1)).abs();
+        }
+    }
+    tv
 }
 
 /// Names of the objective presets, the paper's three columns.
@@ -104,6 +131,7 @@ impl Objective {
             w_df,
             w_vcc,
             w_h: DEFAULT_HEIGHT_WEIGHT,
+            w_tv: 0.0,
         })
     }
 
@@ -114,6 +142,7 @@ impl Objective {
             ("w_df", self.w_df),
             ("w_vcc", self.w_vcc),
             ("w_h", self.w_h),
+            ("w_tv", self.w_tv),
         ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(Error::invalid(format!(
@@ -141,6 +170,28 @@ impl Objective {
     /// `Φ(r) − Φ₀`: the total improvement of a design over the original (0 for the original).
     pub fn improvement(&self, r: &Ratios) -> f64 {
         self.potential(r) - self.potential(&Ratios::ONE)
+    }
+
+    /// `Φ` of a design with heights `heights` (m) of `model`, the smoothness term included
+    /// (computed only when `w_tv > 0`).
+    pub fn design_potential(&self, r: &Ratios, heights: &[f32], model: &VoxelModel) -> f64 {
+        self.potential(r) - self.smoothness_penalty(heights, model)
+    }
+
+    /// `Φ − Φ₀` of a design with heights `heights` of `model` ([`Self::design_potential`]).
+    pub fn design_improvement(&self, r: &Ratios, heights: &[f32], model: &VoxelModel) -> f64 {
+        self.improvement(r) - self.smoothness_penalty(heights, model)
+    }
+
+    /// `w_tv·(TV/TV₀ − 1)`: 0 for the original and whenever `w_tv = 0`.
+    pub fn smoothness_penalty(&self, heights: &[f32], model: &VoxelModel) -> f64 {
+        if self.w_tv == 0.0 {
+            return 0.0;
+        }
+        let tv0 = total_variation(model.heights(), model.nx(), model.voxel_size());
+        let tv = total_variation(heights, model.nx(), model.voxel_size());
+        let ratio = if tv0 > 0.0 { tv / tv0 } else { 1.0 + tv };
+        self.w_tv * (ratio - 1.0)
     }
 
     /// A short name: the preset name when the weights match one, else `custom`.
@@ -186,6 +237,23 @@ mod tests {
     }
 
     #[test]
+    fn smoothness_penalises_rough_designs() {
+        let car = VoxelModel::from_heights(4, 1, 1.0, vec![1.0, 2.0, 2.0, 1.0]).unwrap();
+        // Steps 1,1,0,1,1 along; 1,2,2,1 on each side across.
+        assert_eq!(total_variation(car.heights(), 4, 1.0), 4.0 + 12.0);
+        let o = Objective {
+            w_tv: 0.5,
+            ..Objective::default()
+        };
+        assert_eq!(o.smoothness_penalty(car.heights(), &car), 0.0);
+        let rough = [1.0, 3.0, 1.0, 1.0];
+        assert!(o.smoothness_penalty(&rough, &car) > 0.0);
+        assert_eq!(Objective::default().smoothness_penalty(&rough, &car), 0.0);
+        let r = Ratios::ONE;
+        assert!(o.design_improvement(&r, &rough, &car) < 0.0);
+    }
+
+    #[test]
     fn validation() {
         let o = Objective {
             w_df: f64::NAN,
@@ -197,6 +265,7 @@ mod tests {
             w_df: 0.0,
             w_vcc: 0.0,
             w_h: 1.0,
+            w_tv: 0.0,
         };
         assert!(zero.validate().is_err());
     }

@@ -10,14 +10,14 @@ use super::env::{BestDesign, DesignEnv};
 use super::manifest;
 use super::objective::Ratios;
 use super::run::{finish, Method, Progress, RunOutcome, RunSpec, CHECKPOINT_PERIOD};
-use super::search::CurvePoint;
+use super::search::{keep_top, CurvePoint, TOP_KEPT};
 use crate::model::VoxelModel;
 use crate::rl::{Trainer, TrainerConfig};
 use crate::tunnel::Metrics;
 use crate::{Error, Result};
 
 /// Names accepted by [`trainer_preset`].
-pub const PPO_PRESETS: [&str; 2] = ["paper", "tuned"];
+pub const PPO_PRESETS: [&str; 3] = ["paper", "tuned", "lattice"];
 
 /// PPO settings of a design run (`[ppo]` in the TOML config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -75,13 +75,28 @@ impl PpoSettings {
 ///   batch 128, 8 epochs, lr 1e-3, constant ε = 0.5 (with 128 action dimensions the joint
 ///   probability ratio leaves ε = 0.2 on most samples and slows learning), beta 1e-3,
 ///   2 × 64 tanh units, initial log-std −0.5, rewards × 10, no memory.
+/// - `lattice`: `tuned` for budgets of a few hundred evaluations: buffers of about 64 steps
+///   (sized to divide the run), batches of half a buffer, so every ~64 evaluations make an
+///   update.
 pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<TrainerConfig> {
     let paper = TrainerConfig {
         time_horizon,
         max_steps: steps.max(1),
         ..TrainerConfig::preset("paper")?
     };
-    match name.trim().to_ascii_lowercase().as_str() {
+    let key = name.trim().to_ascii_lowercase();
+    if key == "lattice" {
+        // Buffers of about 64 steps that divide the run evenly, so that the last update does
+        // not overshoot the evaluation budget by most of a buffer.
+        let steps = steps.max(1) as usize;
+        let buffer = steps.div_ceil(steps.div_ceil(64));
+        return Ok(TrainerConfig {
+            batch_size: buffer.div_ceil(2),
+            buffer_size: buffer,
+            ..trainer_preset("tuned", steps as u64, time_horizon)?
+        });
+    }
+    match key.as_str() {
         "paper" => Ok(paper),
         "tuned" => Ok(TrainerConfig {
             batch_size: 128,
@@ -233,9 +248,13 @@ pub fn design_trainer(
     settings: &PpoSettings,
 ) -> Result<Trainer<DesignEnv>> {
     let trainer_config = settings.trainer_config(spec.steps, spec.config.env.time_horizon)?;
-    let envs = (0..settings.envs)
-        .map(|_| DesignEnv::new(model, &spec.config, spec.seed))
-        .collect::<Result<Vec<_>>>()?;
+    let first = DesignEnv::new(model, &spec.config, spec.seed)?;
+    // One lattice reference run serves every environment.
+    let mut envs = Vec::with_capacity(settings.envs);
+    for _ in 1..settings.envs {
+        envs.push(first.sharing(spec.seed));
+    }
+    envs.insert(0, first);
     Trainer::new(trainer_config, envs, spec.seed)
 }
 
@@ -289,6 +308,7 @@ pub fn run_ppo_design(
                 done: trainer.env_steps().min(spec.steps),
                 total: spec.steps,
                 point,
+                best: state.best.as_ref().map(|b| b.ratios),
             });
         }
         let evaluations_now =
@@ -315,10 +335,20 @@ pub fn run_ppo_design(
     state.evaluations_before = total_evaluations;
     save(spec, &trainer, &state)?;
     let policy = trainer.policy();
+    // Every environment's best is a candidate (distinct, best first).
+    let mut candidates = Vec::new();
+    for b in trainer
+        .envs()
+        .iter()
+        .filter_map(|e| e.best())
+        .chain(&state.best)
+    {
+        keep_top(&mut candidates, b, TOP_KEPT);
+    }
     let mut outcome = finish(
         model,
         spec,
-        state.best,
+        &candidates,
         state.curve,
         trainer.env_steps(),
         total_evaluations,

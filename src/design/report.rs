@@ -5,9 +5,11 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::lattice_check::GridCheck;
 use super::measure::{Comparison, Improvement};
 use super::objective::Objective;
 use super::search::CurvePoint;
+use super::select::Selection;
 use crate::tunnel::Metrics;
 use crate::Result;
 
@@ -50,6 +52,28 @@ pub struct Report {
     pub best_training_improvement: f64,
     /// `Φ − Φ₀` of the best design from the held-out means.
     pub heldout_improvement: f64,
+    /// Tunnel solver the run optimised in: `free`, `collisional` or `lattice`. For the
+    /// lattice the metrics above are runs from rest on the training grid (one each: the
+    /// solver is deterministic, so there are no held-out seeds).
+    #[serde(default)]
+    pub solver: String,
+    /// Lattice runs: the original and the optimised design re-measured on a grid 1.5 times
+    /// finer. An improvement that vanishes there is an artefact of the training grid.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub finer_grid: Option<GridCheck>,
+    /// `finer_grid.improvement_pct`, at the top level beside `improvement_pct`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improvement_pct_finer_grid: Option<Improvement>,
+    /// Particle runs: the original and the optimised design re-measured in the lattice tunnel
+    /// (training grid, from rest); absent when the check was turned off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lattice_check: Option<GridCheck>,
+    /// `lattice_check.improvement_pct`, at the top level beside `improvement_pct`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub improvement_pct_lattice: Option<Improvement>,
+    /// How the reported design was chosen among the run's best candidates.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<Selection>,
 }
 
 impl Report {
@@ -88,7 +112,33 @@ impl Report {
             heldout_seeds: comparison.seeds.len(),
             best_training_improvement,
             heldout_improvement: objective.improvement(&ratios),
+            solver: String::new(),
+            finer_grid: None,
+            improvement_pct_finer_grid: None,
+            lattice_check: None,
+            improvement_pct_lattice: None,
+            selection: None,
         }
+    }
+
+    /// Records the finer-grid re-measurement of a lattice run.
+    pub fn set_finer_grid(&mut self, check: GridCheck) {
+        self.improvement_pct_finer_grid = Some(check.improvement_pct);
+        self.finer_grid = Some(check);
+    }
+
+    /// Records the lattice cross-check of a particle run.
+    pub fn set_lattice_check(&mut self, check: GridCheck) {
+        self.improvement_pct_lattice = Some(check.improvement_pct);
+        self.lattice_check = Some(check);
+    }
+
+    /// Whether the drag reduction found on the training grid holds on the finer grid: `None`
+    /// without a finer-grid check or without a reduction to test.
+    pub fn holds_on_finer_grid(&self) -> Option<bool> {
+        let fine = self.improvement_pct_finer_grid?;
+        let train = self.improvement_pct.drag_force;
+        (train < 0.0).then_some(fine.drag_force < 0.5 * train)
     }
 
     /// The report as pretty JSON.
@@ -117,11 +167,19 @@ impl Report {
                 " (stopped early)"
             }
         );
-        let _ = writeln!(
-            s,
-            "Measured on {} held-out seeds never used while optimising; ± is one standard error.\n",
-            self.heldout_seeds
-        );
+        if self.solver == "lattice" {
+            let _ = writeln!(
+                s,
+                "Measured in the lattice tunnel on the training grid, each design run from rest; \
+                 ± is one standard error of the drag's batch means.\n"
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "Measured on {} held-out seeds never used while optimising; ± is one standard error.\n",
+                self.heldout_seeds
+            );
+        }
         let _ = writeln!(s, "| metric | original | optimised | change % |");
         let _ = writeln!(s, "|---|---|---|---|");
         let rows: [(&str, f64, f64, f64, f64, f64, f64); 4] = [
@@ -176,6 +234,40 @@ impl Report {
             "\nObjective Φ − Φ₀: {:+.4} on the training seed, {:+.4} on the held-out means.",
             self.best_training_improvement, self.heldout_improvement
         );
+        for (title, check) in [
+            ("On a grid 1.5 times finer", &self.finer_grid),
+            ("Cross-check in the lattice tunnel", &self.lattice_check),
+        ] {
+            if let Some(c) = check {
+                let _ =
+                    writeln!(
+                    s,
+                    "\n{title} ({} x {} columns, from rest): drag {} → {} N ({}), kinetic energy \
+                     {:+.2} %, collision count {:+.2} %, H_s {:+.2} %.",
+                    c.nx,
+                    c.ny,
+                    sig(c.original.drag_force),
+                    sig(c.optimised.drag_force),
+                    pm_pct(c.improvement_pct.drag_force, c.improvement_stderr_pct.drag_force),
+                    c.improvement_pct.kinetic_energy,
+                    c.improvement_pct.collision_count,
+                    c.improvement_pct.heightmap_sum
+                );
+            }
+        }
+        match self.holds_on_finer_grid() {
+            Some(true) => {
+                let _ = writeln!(s, "The drag reduction holds on the finer grid.");
+            }
+            Some(false) => {
+                let _ = writeln!(
+                    s,
+                    "The drag reduction does not hold on the finer grid (less than half of it \
+                     remains): it is largely an artefact of the training grid."
+                );
+            }
+            None => {}
+        }
         s
     }
 }

@@ -9,12 +9,15 @@ use serde::{Deserialize, Serialize};
 use super::config::DesignConfig;
 use super::env::BestDesign;
 use super::figures::{plot_curves, Series};
+use super::lattice_check::{check_in_lattice, compare_finer_grid, compare_lattice};
 use super::measure::{
     compare_heldout_until, design_domain_height, heldout_seed, Comparison, Probe,
 };
 use super::report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
-use super::search::{cmaes_search, random_search, CurvePoint, SearchResult};
+use super::search::{cmaes_search_from, random_search, CurvePoint, SearchResult, CMAES_SIGMA};
+use super::select::select;
 use crate::model::VoxelModel;
+use crate::tunnel::Solver;
 use crate::{Error, Result};
 
 /// Optimisation method.
@@ -27,10 +30,14 @@ pub enum Method {
     Cmaes,
     /// Uniform random search over the control-cell offsets.
     Random,
+    /// CMA-ES in the particle tunnel, its best candidates re-ranked in the lattice tunnel,
+    /// the winner refined there by a short CMA-ES ([`super::MultiFidelityConfig`]).
+    #[serde(rename = "multifidelity")]
+    MultiFidelity,
 }
 
 /// Names accepted by [`Method::from_name`].
-pub const METHODS: [&str; 3] = ["ppo", "cmaes", "random"];
+pub const METHODS: [&str; 4] = ["ppo", "cmaes", "random", "multifidelity"];
 
 impl Method {
     /// `ppo`, `cmaes` or `random`.
@@ -39,6 +46,7 @@ impl Method {
             "ppo" => Ok(Method::Ppo),
             "cmaes" | "cma-es" => Ok(Method::Cmaes),
             "random" => Ok(Method::Random),
+            "multifidelity" | "multi-fidelity" => Ok(Method::MultiFidelity),
             _ => Err(Error::invalid(format!(
                 "unknown method {name:?}; expected one of {}",
                 METHODS.join(", ")
@@ -52,6 +60,7 @@ impl Method {
             Method::Ppo => "ppo",
             Method::Cmaes => "cmaes",
             Method::Random => "random",
+            Method::MultiFidelity => "multifidelity",
         }
     }
 }
@@ -81,6 +90,36 @@ pub struct RunSpec {
     /// Set (from any thread, e.g. a signal handler) to stop the run: training stops as when
     /// the observer returns false, the held-out re-measurement with `Err(Cancelled)`.
     pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Tunnel evaluations of the baselines, when given; otherwise [`evaluation_budget`] of
+    /// `steps`.
+    pub evaluations: Option<u64>,
+    /// Particle runs: re-measure the original and the best design in the lattice tunnel too
+    /// (`Report::lattice_check`).
+    pub lattice_check: bool,
+}
+
+impl RunSpec {
+    /// A run of `method` for `steps` PPO steps (the baselines: the same evaluations) with
+    /// `seed` and `config`; no checkpoints, no lattice cross-check.
+    pub fn new(method: Method, steps: u64, seed: u64, config: DesignConfig) -> RunSpec {
+        RunSpec {
+            method,
+            steps,
+            seed,
+            config,
+            checkpoint_dir: None,
+            resume: false,
+            cancel: None,
+            evaluations: None,
+            lattice_check: false,
+        }
+    }
+
+    /// Tunnel evaluations the baselines may use.
+    pub fn budget(&self) -> u64 {
+        self.evaluations
+            .unwrap_or_else(|| evaluation_budget(self.steps, self.config.env.time_horizon))
+    }
 }
 
 /// Progress of a run, passed to the observer after each curve point.
@@ -92,6 +131,8 @@ pub struct Progress {
     pub total: u64,
     /// The newest curve point.
     pub point: CurvePoint,
+    /// Ratios to the original of the best design so far (training measurement).
+    pub best: Option<super::objective::Ratios>,
 }
 
 /// Everything a finished run produced.
@@ -118,6 +159,9 @@ struct BaselineCheckpoint {
     method: Method,
     steps: u64,
     seed: u64,
+    /// Tunnel evaluations of the run (0 in checkpoints that predate the field).
+    #[serde(default)]
+    budget: u64,
     seconds: f64,
     result: SearchResult,
 }
@@ -141,6 +185,7 @@ fn save_baseline(spec: &RunSpec, seconds: f64, result: &SearchResult) -> Result<
             method: spec.method,
             steps: spec.steps,
             seed: spec.seed,
+            budget: spec.budget(),
             seconds,
             result: result.clone(),
         };
@@ -159,16 +204,23 @@ fn load_baseline(spec: &RunSpec) -> Result<Option<(f64, SearchResult)>> {
     let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     let state: BaselineCheckpoint =
         serde_json::from_str(&text).map_err(|e| Error::format(&path, e.to_string()))?;
-    if state.method != spec.method || state.steps != spec.steps || state.seed != spec.seed {
+    let budget_differs = state.budget != 0 && state.budget != spec.budget();
+    if state.method != spec.method
+        || state.steps != spec.steps
+        || state.seed != spec.seed
+        || budget_differs
+    {
         return Err(Error::invalid(format!(
-            "{}: checkpoint is of a {} run with {} steps and seed {}, not of this {} run with {} \
-             steps and seed {}",
+            "{}: checkpoint is of a {} run with {} steps ({} evaluations) and seed {}, not of \
+             this {} run with {} steps ({} evaluations) and seed {}",
             path.display(),
             state.method.name(),
             state.steps,
+            state.budget,
             state.seed,
             spec.method.name(),
             spec.steps,
+            spec.budget(),
             spec.seed
         )));
     }
@@ -177,15 +229,19 @@ fn load_baseline(spec: &RunSpec) -> Result<Option<(f64, SearchResult)>> {
 
 /// Runs a baseline (CMA-ES or random search). A stop request from the observer saves a
 /// checkpoint and returns `Err(Cancelled)`.
-fn run_baseline(
+/// `fresh` is where a run that has no checkpoint starts (`None`: from the original), and
+/// `sigma` the CMA-ES step size.
+pub(super) fn run_baseline(
     model: &VoxelModel,
     spec: &RunSpec,
+    fresh: Option<SearchResult>,
+    sigma: f64,
     observer: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<(SearchResult, f64)> {
-    let budget = evaluation_budget(spec.steps, spec.config.env.time_horizon);
+    let budget = spec.budget();
     let (previous_seconds, start) = match load_baseline(spec)? {
         Some((s, r)) => (s, Some(r)),
-        None => (0.0, None),
+        None => (0.0, fresh),
     };
     let started = Instant::now();
     let mut last_save = Instant::now();
@@ -205,21 +261,22 @@ fn run_baseline(
             done: point.step,
             total: budget,
             point,
+            best: r.best.as_ref().map(|b| b.ratios),
         })
     };
-    let search = match spec.method {
-        Method::Cmaes => cmaes_search,
-        Method::Random => random_search,
-        Method::Ppo => return Err(Error::invalid("PPO is not a baseline method")),
+    let (config, seed) = (&spec.config, spec.seed);
+    let result = match spec.method {
+        Method::Cmaes => {
+            cmaes_search_from(model, config, budget, seed, start, sigma, &mut on_result)?
+        }
+        Method::Random => random_search(model, config, budget, seed, start, &mut on_result)?,
+        Method::Ppo | Method::MultiFidelity => {
+            return Err(Error::invalid(format!(
+                "{} is not a baseline method",
+                spec.method.name()
+            )))
+        }
     };
-    let result = search(
-        model,
-        &spec.config,
-        budget,
-        spec.seed,
-        start,
-        &mut on_result,
-    )?;
     if let Some(e) = save_error {
         return Err(e);
     }
@@ -240,7 +297,7 @@ fn run_baseline(
 pub(super) fn finish(
     model: &VoxelModel,
     spec: &RunSpec,
-    best: Option<BestDesign>,
+    candidates: &[BestDesign],
     curve: Vec<CurvePoint>,
     env_steps: u64,
     evaluations: u64,
@@ -248,7 +305,22 @@ pub(super) fn finish(
     completed: bool,
 ) -> Result<RunOutcome> {
     let started = Instant::now();
-    let best = best.unwrap_or_else(|| BestDesign {
+    // The original competes too: a run that found nothing better reports the original
+    // rather than the least bad of its designs.
+    let mut candidates = candidates.to_vec();
+    if let Some(first) = candidates.first() {
+        let original = BestDesign {
+            improvement: 0.0,
+            offsets: vec![0.0; first.offsets.len()],
+            heights: model.heights().to_vec(),
+            ratios: super::objective::Ratios::ONE,
+            seed: 0,
+        };
+        super::search::keep_top(&mut candidates, &original, super::search::TOP_KEPT);
+    }
+    let selected = select(model, &spec.config, spec.seed, &candidates)?;
+    let selection = selected.as_ref().map(|(_, s)| s.clone());
+    let best = selected.map(|(b, _)| b).unwrap_or_else(|| BestDesign {
         improvement: 0.0,
         offsets: Vec::new(),
         heights: model.heights().to_vec(),
@@ -257,19 +329,49 @@ pub(super) fn finish(
     });
     let domain = design_domain_height(model, &spec.config.env);
     let never = std::sync::atomic::AtomicBool::new(false);
-    let comparison = compare_heldout_until(
-        model,
-        &spec.config.tunnel,
-        domain,
-        &spec.config.heldout,
-        &best.heights,
-        spec.cancel.as_deref().unwrap_or(&never),
-    )?;
-    let mut probe = Probe::new(model, &spec.config.tunnel, domain)?;
-    let (_, heatmap_before) = probe.measure_with_heatmap(model.heights(), heldout_seed(0))?;
-    let (_, heatmap_after) = probe.measure_with_heatmap(&best.heights, heldout_seed(0))?;
+    let cancel = spec.cancel.as_deref().unwrap_or(&never);
+    let tunnel = &spec.config.tunnel;
+    let lattice = tunnel.solver == Solver::Lattice;
+    let (comparison, [heatmap_before, heatmap_after]) = if lattice {
+        compare_lattice(model, tunnel, domain, &best.heights, cancel)?
+    } else {
+        let comparison = compare_heldout_until(
+            model,
+            tunnel,
+            domain,
+            &spec.config.heldout,
+            &best.heights,
+            cancel,
+        )?;
+        let mut probe = Probe::new(model, tunnel, domain)?;
+        let (_, before) = probe.measure_with_heatmap(model.heights(), heldout_seed(0))?;
+        let (_, after) = probe.measure_with_heatmap(&best.heights, heldout_seed(0))?;
+        (comparison, [before, after])
+    };
+    let finer = if lattice {
+        Some(compare_finer_grid(
+            model,
+            tunnel,
+            domain,
+            &best.heights,
+            cancel,
+        )?)
+    } else {
+        None
+    };
+    let cross = if !lattice && spec.lattice_check {
+        Some(check_in_lattice(
+            model,
+            tunnel,
+            domain,
+            &best.heights,
+            cancel,
+        )?)
+    } else {
+        None
+    };
     let seconds = optimisation_seconds + started.elapsed().as_secs_f64();
-    let report = Report::new(
+    let mut report = Report::new(
         model.name(),
         &spec.config.objective,
         spec.method.name(),
@@ -281,6 +383,18 @@ pub(super) fn finish(
         best.improvement,
         &comparison,
     );
+    report.solver = tunnel.solver.name().to_string();
+    report.heldout_improvement -= spec
+        .config
+        .objective
+        .smoothness_penalty(&best.heights, model);
+    if let Some(check) = finer {
+        report.set_finer_grid(check);
+    }
+    if let Some(check) = cross {
+        report.set_lattice_check(check);
+    }
+    report.selection = selection;
     Ok(RunOutcome {
         report,
         curve,
@@ -300,17 +414,27 @@ pub fn run_baseline_design(
     observer: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<RunOutcome> {
     spec.config.validate()?;
-    let (result, seconds) = run_baseline(model, spec, observer)?;
+    let (result, seconds) = run_baseline(model, spec, None, CMAES_SIGMA, observer)?;
     finish(
         model,
         spec,
-        result.best,
+        &candidates_of(&result),
         result.curve,
         result.evaluations,
         result.evaluations,
         seconds,
         result.completed,
     )
+}
+
+/// A search's candidates for [`select`], best first (its best alone for results saved before
+/// the top designs were kept).
+pub(super) fn candidates_of(result: &SearchResult) -> Vec<BestDesign> {
+    if result.top.is_empty() {
+        result.best.iter().cloned().collect()
+    } else {
+        result.top.clone()
+    }
 }
 
 /// Writes `report.json`, `report.md`, `curves.csv` and `curves.png` of `outcome` to `dir`.
@@ -335,8 +459,8 @@ pub fn write_report_files(dir: &Path, outcome: &RunOutcome) -> Result<()> {
 }
 
 /// Writes the design files of `outcome` to `dir`: `best_heights.png` (16-bit height map),
-/// `best_model.obj`, `heatmap_before.png` / `heatmap_after.png` and `heights_before.png` /
-/// `heights_after.png`.
+/// `best_model.obj`, `heatmap_before.png` / `heatmap_after.png`, `heights_before.png` /
+/// `heights_after.png` and `side_view.png` (silhouettes of both).
 pub fn write_design_files(dir: &Path, model: &VoxelModel, outcome: &RunOutcome) -> Result<()> {
     use crate::model::{heightmap, image, obj};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -364,6 +488,12 @@ pub fn write_design_files(dir: &Path, model: &VoxelModel, outcome: &RunOutcome) 
     )?;
     image::save_heights_png(model, &dir.join("heights_before.png"))?;
     image::save_heights_png(&best, &dir.join("heights_after.png"))?;
+    super::figures::plot_side_view(
+        &dir.join("side_view.png"),
+        &format!("{}: side view, original and optimised", model.name()),
+        model,
+        &outcome.best.heights,
+    )?;
     Ok(())
 }
 

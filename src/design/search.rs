@@ -44,12 +44,46 @@ pub struct CurvePoint {
 pub struct SearchResult {
     /// The best design seen.
     pub best: Option<BestDesign>,
+    /// The best distinct designs seen, best first (at most [`TOP_KEPT`]), for re-ranking.
+    #[serde(default)]
+    pub top: Vec<BestDesign>,
     /// Learning curve.
     pub curve: Vec<CurvePoint>,
     /// Tunnel evaluations used (originals included).
     pub evaluations: u64,
     /// False when the progress callback stopped the run early.
     pub completed: bool,
+}
+
+/// Most designs a search keeps in [`SearchResult::top`].
+pub const TOP_KEPT: usize = 64;
+
+impl SearchResult {
+    /// Keeps `design` as the best and among the top designs when it earns it.
+    pub fn consider(&mut self, design: &BestDesign) {
+        BestDesign::keep_better(&mut self.best, design);
+        keep_top(&mut self.top, design, TOP_KEPT);
+    }
+}
+
+/// Inserts `design` into `top` (best first, distinct offsets, at most `limit`) when it is
+/// better than the last one kept or there is room; a design already kept keeps its
+/// better measurement.
+pub fn keep_top(top: &mut Vec<BestDesign>, design: &BestDesign, limit: usize) {
+    if let Some(k) = top.iter().position(|d| d.offsets == design.offsets) {
+        if top[k].improvement >= design.improvement {
+            return;
+        }
+        top.remove(k);
+    }
+    let at = top
+        .iter()
+        .position(|d| design.improvement > d.improvement)
+        .unwrap_or(top.len());
+    if at < limit {
+        top.insert(at, design.clone());
+        top.truncate(limit);
+    }
 }
 
 /// Cell offsets (voxels) of a candidate `x` (clamped into `[-1, 1]`).
@@ -71,8 +105,8 @@ struct Scorer {
     model: VoxelModel,
     config: DesignConfig,
     grid: ControlGrid,
-    /// Car height the tunnels are sized for, m ([`design_domain_height`]).
-    domain_height: f64,
+    /// Every probe is shared from this one (one lattice reference run per search).
+    template: Probe,
 }
 
 struct Scored {
@@ -83,16 +117,25 @@ struct Scored {
 impl Scorer {
     fn new(model: &VoxelModel, config: &DesignConfig) -> Result<Scorer> {
         config.validate()?;
+        let domain_height = design_domain_height(model, &config.env);
         Ok(Scorer {
             grid: ControlGrid::new(model, config.env.grid_x, config.env.grid_y)?,
-            domain_height: design_domain_height(model, &config.env),
+            template: Probe::new(model, &config.tunnel, domain_height)?,
             model: model.clone(),
             config: config.clone(),
         })
     }
 
     fn probe(&self) -> Result<Probe> {
-        Probe::new(&self.model, &self.config.tunnel, self.domain_height)
+        Ok(self.template.share())
+    }
+
+    /// Evaluations the original costs in a batch of a run that has used `used` so far: one
+    /// per batch in the particle tunnels (a new seed each), only the first in the lattice
+    /// (deterministic, run once).
+    fn original_cost(&self, used: u64) -> u64 {
+        let lattice = self.config.tunnel.solver == crate::tunnel::Solver::Lattice;
+        u64::from(!(lattice && used > 0))
     }
 
     fn original(&self, seed: u64) -> Result<Metrics> {
@@ -110,7 +153,10 @@ impl Scorer {
         );
         let metrics = probe.measure(&heights, seed)?;
         let ratios = Ratios::of(&metrics, original);
-        let improvement = self.config.objective.improvement(&ratios);
+        let improvement = self
+            .config
+            .objective
+            .design_improvement(&ratios, &heights, &self.model);
         if !improvement.is_finite() {
             return Err(Error::Numerical(format!(
                 "design objective is {improvement} (metrics {metrics:?})"
@@ -191,9 +237,10 @@ pub fn random_search(
     let cells = scorer.grid.cells();
     let mut result = resume_from(start);
     let mut batch_index = result.curve.len() as u64;
-    while result.evaluations + 2 <= budget {
+    while result.evaluations + scorer.original_cost(result.evaluations) < budget {
         let mut rng = SplitMix::new(mix64(seed ^ 0x5241_4E44_4F4D) ^ mix64(batch_index));
-        let size = (RANDOM_BATCH as u64).min(budget - result.evaluations - 1) as usize;
+        let original_cost = scorer.original_cost(result.evaluations);
+        let size = (RANDOM_BATCH as u64).min(budget - result.evaluations - original_cost) as usize;
         let candidates: Vec<Vec<f64>> = (0..size)
             .map(|_| (0..cells).map(|_| rng.uniform(-1.0, 1.0)).collect())
             .collect();
@@ -201,9 +248,9 @@ pub fn random_search(
         batch_index += 1;
         let original = scorer.original(tunnel_seed)?;
         let scored = scorer.score_batch(&candidates, tunnel_seed, &original)?;
-        result.evaluations += 1 + size as u64;
+        result.evaluations += original_cost + size as u64;
         for s in &scored {
-            BestDesign::keep_better(&mut result.best, &s.design);
+            result.consider(&s.design);
         }
         let refs: Vec<&Scored> = scored.iter().collect();
         let point = curve_point(result.evaluations, &refs, &result.best);
@@ -218,6 +265,9 @@ pub fn random_search(
 
 /// Initial CMA-ES step size in the unit box.
 pub const CMAES_SIGMA: f64 = 0.3;
+
+/// Generations without a better design after which CMA-ES restarts (IPOP).
+pub const CMAES_STALL: u64 = 25;
 
 struct CmaObjective<'a> {
     scorer: &'a Scorer,
@@ -253,9 +303,11 @@ impl CmaObjective<'_> {
     }
 }
 
-/// CMA-ES (the `cmaes` crate, default population `4 + ⌊3 ln K⌋`, step size [`CMAES_SIGMA`],
-/// restarted from the best design with half the step size if it stops early) until `budget`
-/// tunnel evaluations are used. Each generation shares one tunnel seed; `progress` is called
+/// CMA-ES (the `cmaes` crate, default population `4 + ⌊3 ln K⌋`, step size [`CMAES_SIGMA`])
+/// with IPOP restarts until `budget` tunnel evaluations are used: when a run stalls (the
+/// crate's stopping tests, or no better design for [`CMAES_STALL`] generations) the search
+/// restarts from the best design with the initial step size and twice the population, which
+/// trades speed for a more global search (Auger & Hansen 2005). Each generation shares one tunnel seed; `progress` is called
 /// after each generation as in [`random_search`].
 ///
 /// `start` continues an interrupted run: its best design, curve and evaluation count are kept
@@ -267,6 +319,20 @@ pub fn cmaes_search(
     budget: u64,
     seed: u64,
     start: Option<SearchResult>,
+    progress: &mut dyn FnMut(&SearchResult) -> bool,
+) -> Result<SearchResult> {
+    cmaes_search_from(model, config, budget, seed, start, CMAES_SIGMA, progress)
+}
+
+/// [`cmaes_search`] with the initial step size `sigma` (unit box). A `start` with a best
+/// design and no curve begins a fresh search around that design (a refinement).
+pub fn cmaes_search_from(
+    model: &VoxelModel,
+    config: &DesignConfig,
+    budget: u64,
+    seed: u64,
+    start: Option<SearchResult>,
+    sigma: f64,
     progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
     let scorer = Scorer::new(model, config)?;
@@ -282,7 +348,7 @@ pub fn cmaes_search(
     let resumed = start.is_some();
     let mut result = resume_from(start);
     let mut mean = vec![0.0; cells];
-    let mut sigma = CMAES_SIGMA;
+    let mut population = 0usize;
     let mut generation = result.curve.len() as u64;
     let mut restart = 0u64;
     if resumed {
@@ -292,16 +358,21 @@ pub fn cmaes_search(
         }
     }
     'restarts: loop {
-        let mut state = CMAESOptions::new(mean.clone(), sigma)
-            .mode(Mode::Maximize)
+        let mut options = CMAESOptions::new(mean.clone(), sigma).mode(Mode::Maximize);
+        if population > 0 {
+            options = options.population_size(population);
+        }
+        let mut state = options
             .seed(mix_restart(seed, restart))
             .tol_stagnation(1_000_000)
             .tol_fun_hist(0.0)
             .build(&evaluate)
             .map_err(|e| Error::invalid(format!("CMA-ES options: {e:?}")))?;
         let lambda = state.parameters().lambda() as u64;
+        let (mut best_then, mut stalled) = (best_value(&result), 0u64);
         loop {
-            if result.evaluations + lambda + 1 > budget {
+            let original_cost = scorer.original_cost(result.evaluations);
+            if result.evaluations + lambda + original_cost > budget {
                 break 'restarts;
             }
             let tunnel_seed = training_seed(seed ^ 0x000C_3AE5, generation);
@@ -322,9 +393,9 @@ pub fn cmaes_search(
                 std::mem::take(&mut *objective.scored.lock().unwrap_or_else(|p| p.into_inner()));
             // Evaluation order across threads is not fixed; sort so that the result is.
             scored.sort_by(|a, b| a.design.offsets.partial_cmp(&b.design.offsets).unwrap());
-            result.evaluations += 1 + scored.len() as u64;
+            result.evaluations += original_cost + scored.len() as u64;
             for s in &scored {
-                BestDesign::keep_better(&mut result.best, &s.design);
+                result.consider(&s.design);
             }
             let refs: Vec<&Scored> = scored.iter().collect();
             let point = curve_point(result.evaluations, &refs, &result.best);
@@ -333,17 +404,27 @@ pub fn cmaes_search(
                 result.completed = false;
                 break 'restarts;
             }
-            if stop.is_some() {
+            let best_now = best_value(&result);
+            stalled = if best_now > best_then { 0 } else { stalled + 1 };
+            best_then = best_then.max(best_now);
+            if stop.is_some() || stalled >= CMAES_STALL {
                 break;
             }
         }
         restart += 1;
-        sigma *= 0.5;
+        population = 2 * lambda as usize;
         if let Some(best) = &result.best {
             mean = unit_from_offsets(&best.offsets, &config.env);
         }
     }
     Ok(result)
+}
+
+fn best_value(result: &SearchResult) -> f64 {
+    result
+        .best
+        .as_ref()
+        .map_or(f64::NEG_INFINITY, |b| b.improvement)
 }
 
 /// Inverse of [`offsets_from_unit`].
@@ -364,6 +445,7 @@ fn unit_from_offsets(offsets: &[f32], env: &EnvConfig) -> Vec<f64> {
 fn resume_from(start: Option<SearchResult>) -> SearchResult {
     let mut result = start.unwrap_or(SearchResult {
         best: None,
+        top: Vec::new(),
         curve: Vec::new(),
         evaluations: 0,
         completed: true,

@@ -68,6 +68,7 @@ impl AeroEnvDef {
                 w_df: self.w_df,
                 w_vcc: self.w_vcc,
                 w_h: self.w_h,
+                w_tv: 0.0,
             },
             tunnel: self.tunnel.to_tunnel_def()?,
             ..DesignConfig::default()

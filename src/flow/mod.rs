@@ -38,6 +38,7 @@ pub enum Velocities {
 }
 
 /// A lattice of either velocity set, with one interface.
+#[derive(Clone)]
 pub enum Lattice {
     /// D3Q19 populations.
     Q19(Box<Core<19, SetQ19>>),
@@ -66,6 +67,13 @@ impl Lattice {
             Velocities::D3Q19 => Lattice::Q19(Box::new(Core::new(domain, relax, u0)?)),
             Velocities::D3Q27 => Lattice::Q27(Box::new(Core::new(domain, relax, u0)?)),
         })
+    }
+    /// The velocity set.
+    pub fn velocities(&self) -> Velocities {
+        match self {
+            Lattice::Q19(_) => Velocities::D3Q19,
+            Lattice::Q27(_) => Velocities::D3Q27,
+        }
     }
     /// One time step; what the solid cells received during it.
     pub fn step(&mut self) -> StepTally {

@@ -30,6 +30,7 @@ pub mod image;
 pub mod mesh;
 pub mod obj;
 mod preset;
+mod resample;
 
 pub use preset::{NX_RANGE, PRESETS};
 

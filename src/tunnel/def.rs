@@ -54,6 +54,29 @@ pub enum Solver {
     Lattice,
 }
 
+impl Solver {
+    /// `free`, `collisional` or `lattice`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Free => "free",
+            Solver::Collisional => "collisional",
+            Solver::Lattice => "lattice",
+        }
+    }
+
+    /// The solver named `free`, `collisional` or `lattice`.
+    pub fn from_name(name: &str) -> crate::Result<Solver> {
+        [Solver::Free, Solver::Collisional, Solver::Lattice]
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| {
+                crate::Error::invalid(format!(
+                    "'{name}' is not a solver; use free, collisional or lattice"
+                ))
+            })
+    }
+}
+
 /// Accepted lattice speeds, cells/step (Mach 0.02–0.35).
 pub const LATTICE_SPEED_RANGE: (f32, f32) = (0.01, 0.2);
 /// Most lattice cells per voxel edge.

@@ -205,6 +205,7 @@ struct Window {
 }
 
 /// The lattice of one car, kept between runs so a changed design starts from the last flow.
+#[derive(Clone)]
 pub(crate) struct LatticeTunnel {
     pub geometry: Geometry,
     lattice: Lattice,
@@ -274,6 +275,11 @@ impl LatticeTunnel {
             self.probes = self.find_probes(&solid);
         }
         Ok(changed)
+    }
+
+    /// The velocity set of the lattice.
+    pub fn velocities(&self) -> flow::Velocities {
+        self.lattice.velocities()
     }
 
     /// Lattice cells.

@@ -72,6 +72,26 @@ pub struct Tunnel {
     last_cell_updates: u64,
 }
 
+/// A snapshot of a lattice tunnel's flow ([`Tunnel::flow_state`]); cheap to clone (shared).
+#[derive(Clone)]
+pub struct FlowState {
+    lattice: Arc<lattice::LatticeTunnel>,
+}
+
+impl FlowState {
+    fn velocities(&self) -> crate::flow::Velocities {
+        self.lattice.velocities()
+    }
+}
+
+impl std::fmt::Debug for FlowState {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FlowState")
+            .field("cells", &self.lattice.geometry.n)
+            .finish()
+    }
+}
+
 /// The time-averaged flow on the tunnel's centre plane (y = half width), side view.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlowPlane {
@@ -481,6 +501,42 @@ impl Tunnel {
             lattice_steps: r.steps,
             converged: r.converged,
         }
+    }
+
+    /// The lattice flow as it stands (after a lattice run), to start later evaluations from
+    /// with [`Self::set_flow_state`]; `None` before the first lattice run.
+    pub fn flow_state(&self) -> Option<FlowState> {
+        self.lattice.as_ref().map(|lt| FlowState {
+            lattice: Arc::new(lt.clone()),
+        })
+    }
+
+    /// Replaces the lattice flow by `state` (taken from a tunnel of the same car size, domain
+    /// and lattice settings), re-flagging the cells where the current heights differ from the
+    /// design `state` was taken with. The next run starts warm from it, so the result depends
+    /// on `state` and the heights only, not on what this tunnel ran before.
+    pub fn set_flow_state(&mut self, state: &FlowState) -> Result<()> {
+        if self.def.solver != Solver::Lattice {
+            return Err(Error::invalid(
+                "set_flow_state needs a tunnel with the lattice solver",
+            ));
+        }
+        let g = lattice::Geometry::new(
+            &self.def,
+            self.nx,
+            self.ny,
+            self.voxel_size,
+            self.scene.domain_height,
+        )?;
+        if g != state.lattice.geometry || self.def.lattice_velocity_set != state.velocities() {
+            return Err(Error::invalid(
+                "the flow state is of another lattice (car size, domain, lattice settings or velocity set differ)",
+            ));
+        }
+        let mut lt = (*state.lattice).clone();
+        lt.set_heights(&self.heights, self.voxel_size)?;
+        self.lattice = Some(lt);
+        Ok(())
     }
 
     /// The time-averaged centre-plane flow of the last lattice run (side view), if any.
