@@ -159,15 +159,18 @@ pub fn plot_curves(path: &Path, title: &str, series: &[Series]) -> Result<()> {
 
 /// Side view of a design against the original: for each position along the car, the tallest
 /// column across it (the silhouette, filled grey for the original, outlined in colour for
-/// the design) and the centre row (dashed), heights in m. Written as a PNG to `path`.
+/// the design) and the design's centre row (dashed), heights in m rounded to whole voxels.
+/// Written as a PNG to `path`.
 pub fn plot_side_view(path: &Path, title: &str, model: &VoxelModel, heights: &[f32]) -> Result<()> {
     let (nx, ny, dx) = (model.nx(), model.ny(), model.voxel_size() as f64);
+    // Whole voxels, as the tunnels see the columns.
+    let whole = |h: f32| crate::model::round_to_voxels(h, model.voxel_size()) as f64;
     let silhouette = |h: &[f32]| -> Vec<f64> {
         (0..nx)
-            .map(|i| (0..ny).map(|j| h[j * nx + i]).fold(0.0f32, f32::max) as f64)
+            .map(|i| (0..ny).map(|j| whole(h[j * nx + i])).fold(0.0, f64::max))
             .collect()
     };
-    let centre = |h: &[f32]| -> Vec<f64> { (0..nx).map(|i| h[(ny / 2) * nx + i] as f64).collect() };
+    let centre = |h: &[f32]| -> Vec<f64> { (0..nx).map(|i| whole(h[(ny / 2) * nx + i])).collect() };
     // Steps, as the voxel columns are: each column a flat top from x_i to x_i + dx.
     let steps = |v: &[f64]| -> Vec<(f64, f64)> {
         let mut p = vec![(0.0, 0.0)];
@@ -247,6 +250,7 @@ pub fn plot_side_view(path: &Path, title: &str, model: &VoxelModel, heights: &[f
             });
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK.mix(0.3))
             .draw()

@@ -334,9 +334,10 @@ pub extern "C" fn aero_trainer_new(
         let out = required(out, "out")?;
         let design: DesignConfig = env_def.to_design_config()?;
         let (config, n) = def.to_config()?;
-        let envs = (0..n)
-            .map(|_| DesignEnv::new(model, &design, env_def.seed_salt))
-            .collect::<crate::Result<Vec<_>>>()?;
+        // One lattice reference run serves every environment (see `DesignEnv::sharing`).
+        let first = DesignEnv::new(model, &design, env_def.seed_salt)?;
+        let mut envs: Vec<DesignEnv> = (1..n).map(|_| first.sharing(env_def.seed_salt)).collect();
+        envs.insert(0, first);
         let trainer = Trainer::new(config, envs, def.seed)?;
         into_handle(
             out,

@@ -26,6 +26,7 @@ class AERO_PT_panel(bpy.types.Panel):
             layout.label(text=f"{s.source_object}: {s.model_nx} × {s.model_ny}, {s.voxel_size:.3g} m")
 
         box = layout.box()
+        box.prop(s, "solver")
         box.prop(s, "air_speed_mph")
         box.prop(s, "particles")
         box.prop(s, "bursts")

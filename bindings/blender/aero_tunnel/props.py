@@ -19,6 +19,11 @@ OBJECTIVES = [
 
 METRIC_NAMES = ("drag_force", "kinetic_energy", "collision_count", "heightmap_sum")
 
+SOLVERS = [
+    ("free", "Particles", "The paper's particle tunnel: milliseconds per evaluation; sees frontal area"),
+    ("lattice", "Lattice Boltzmann", "Continuum air with its wake: seconds per evaluation; sees nose and tail"),
+]
+
 
 class AeroSettings(bpy.types.PropertyGroup):
     nx: IntProperty(name="Resolution", description="Voxel columns along the car", default=32, min=8, max=1024)
@@ -29,6 +34,7 @@ class AeroSettings(bpy.types.PropertyGroup):
         default="NEG_Y",
     )
     air_speed_mph: FloatProperty(name="Air speed (mph)", default=60.0, min=10.0, max=120.0)
+    solver: EnumProperty(name="Tunnel", description="Which wind tunnel scores designs", items=SOLVERS, default="free")
     particles: IntProperty(name="Particles", description="Particles per burst", default=4096, min=1)
     bursts: IntProperty(name="Bursts", default=2, min=1)
     seed: IntProperty(name="Seed", default=1, min=0)
@@ -58,6 +64,7 @@ for _phase in ("current", "before", "after"):
 def tunnel_fields(settings) -> dict:
     """The tunnel definition fields chosen in the panel."""
     return {
+        "solver": settings.solver,
         "air_speed_mph": settings.air_speed_mph,
         "particles": settings.particles,
         "bursts": settings.bursts,

@@ -268,6 +268,21 @@ def optimise_and_export(bpy, np, ops, settings, args):
     native = policy.act(obs[0])
     check(np.allclose(actions[0], native, atol=1e-4), "ONNX Runtime and the library agree on the action")
 
+    # ---- optimise again, scored by the lattice tunnel ----
+    settings.solver = "lattice"
+    settings.train_steps = 8
+    settings.buffer_size = 8
+    settings.batch_size = 4
+    check(bpy.ops.aero.optimise() == {"FINISHED"}, "lattice optimise starts")
+    deadline = time.monotonic() + args.timeout
+    while time.monotonic() < deadline and ops._poll_training() is not None:
+        time.sleep(0.05)
+    if bpy.app.timers.is_registered(ops._poll_training):
+        bpy.app.timers.unregister(ops._poll_training)
+    check(not settings.training and settings.has_optimised, "lattice training finished: " + settings.status)
+    check(settings.before_drag_force > 0 and "drag" in settings.status, "lattice before/after drag measured")
+    settings.solver = "free"
+
 
 def main():
     parser = argparse.ArgumentParser()

@@ -19,7 +19,7 @@ from .model import Model
 def tunnel_def(**fields: Any) -> "_abi.AeroTunnelDef":
     """`aero_tunnel_def_default()` with `fields` set (names of `AeroTunnelDef`).
 
-    `surface` takes "voxel"/"smooth", `solver` "free"/"collisional" (or the integer codes).
+    `surface` takes "voxel"/"smooth", `solver` "free"/"collisional"/"lattice" (or the integer codes).
     """
     d: _abi.AeroTunnelDef = _lib.raw("aero_tunnel_def_default")()
     _defs.apply(d, fields, _abi)

@@ -149,3 +149,21 @@ def test_train_with_python_progress_callback(f1, scratch):
 
         with pytest.raises(RuntimeError, match="stop here"):
             trainer.train(10_000, progress=boom)
+
+
+@requires(*TRAINER_FUNCTIONS)
+def test_train_in_the_lattice_tunnel(f1):
+    """PPO scored by the lattice tunnel: the environments share one reference run of the
+    original and start every evaluation warm from its flow."""
+    lattice = dict(solver="lattice", lattice_tolerance=0.02)
+    small_ppo = dict(buffer_size=8, batch_size=4, num_epoch=1, hidden_units=8,
+                     time_horizon=4, envs=2, seed=2)
+    seen = []
+    with aero.Trainer(f1, objective="ke+df+vcc", tunnel=lattice,
+                      env=dict(time_horizon=4, grid_x=4, grid_y=2), **small_ppo) as trainer:
+        trainer.train(8, progress=seen.append)
+        best = trainer.best_heights()
+    assert seen and seen[-1].step >= 8
+    m = seen[-1].metrics
+    assert m.lattice_steps > 0 and m.reynolds_number > 0 and m.drag_force > 0
+    assert best.shape == f1.shape and np.all(np.isfinite(best))
