@@ -15,6 +15,11 @@
 //! others take a straight path with fixed offsets.
 //!
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
+//!
+//! **Kernels.** The step is compiled twice: for baseline x86-64 (SSE2) and with AVX2 and FMA,
+//! and the lattice picks one when it is built ([`Kernel`]). Both give the same result for
+//! any number of threads; they differ from each other in the last bits, because a fused
+//! multiply-add rounds once where the baseline rounds twice.
 
 // Kernels index several per-direction arrays with one direction index.
 #![allow(clippy::needless_range_loop)]
@@ -23,6 +28,7 @@ use rayon::prelude::*;
 
 use super::collide::{collide, collide_lanes, equilibrium, Relaxation, LANES};
 use super::domain::{Domain, Face};
+pub use super::kernel::Kernel;
 use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
@@ -57,6 +63,7 @@ unsafe impl<T> Sync for Shared<T> {}
 
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
 /// the compiler sees the directions and weights as constants and folds them into the kernel.
+#[derive(Clone)]
 pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     set: std::marker::PhantomData<V>,
     n: [usize; 3],
@@ -73,6 +80,7 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     offset: [isize; Q],
     /// Mirror direction per (out-of-box axes mask, direction).
     mirror: [[usize; Q]; 8],
+    kernel: Kernel,
     steps: u64,
 }
 
@@ -134,6 +142,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             force: None,
             offset,
             mirror,
+            kernel: Kernel::detect(),
             steps: 0,
         };
         core.set_flags(&domain.solid);
@@ -153,6 +162,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// The relaxation in use.
     pub fn relaxation(&self) -> Relaxation {
         self.relax
+    }
+
+    /// The compiled step this lattice runs (chosen for the CPU when it was built).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     /// Sets a uniform body force per unit volume (lattice units), e.g. to drive a channel.
@@ -337,7 +351,13 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             .with_min_len(8)
             .map(|r| {
                 let (y, z) = (r % ny + 1, r / ny + 1);
-                this.row(fp, up, y, z, odd)
+                match this.kernel {
+                    Kernel::Baseline => this.row::<false>(fp, up, y, z, odd),
+                    // SAFETY: `Kernel::detect` chose this kernel only where the CPU has
+                    // AVX2 and FMA.
+                    #[cfg(target_arch = "x86_64")]
+                    Kernel::Avx2Fma => unsafe { this.row_avx2(fp, up, y, z, odd) },
+                }
             })
             .collect();
         self.steps += 1;
@@ -346,7 +366,23 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         total
     }
 
-    fn row(
+    /// [`Self::row`] compiled with AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn row_avx2(
+        &self,
+        fp: Shared<f32>,
+        up: Shared<[f32; 3]>,
+        y: usize,
+        z: usize,
+        odd: bool,
+    ) -> StepTally {
+        self.row::<true>(fp, up, y, z, odd)
+    }
+
+    /// One row of cells along x: bulk runs and boundary cells.
+    #[inline(always)]
+    fn row<const FMA: bool>(
         &self,
         fp: Shared<f32>,
         up: Shared<[f32; 3]>,
@@ -365,7 +401,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 continue;
             }
             if self.near[n] {
-                self.general_cell(fp, up, [x, y, z], odd, &mut tally);
+                self.general_cell::<FMA>(fp, up, [x, y, z], odd, &mut tally);
                 x += 1;
                 continue;
             }
@@ -373,20 +409,20 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
                 x += 1;
             }
-            self.bulk_run(fp, base + start, base + x, odd);
+            self.bulk_run::<FMA>(fp, base + start, base + x, odd);
         }
         tally
     }
 
     /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules;
     /// `LANES` cells at a time, the rest one by one.
-    #[inline(never)]
-    fn bulk_run(&self, fp: Shared<f32>, from: usize, to: usize, odd: bool) {
+    #[inline(always)]
+    fn bulk_run<const FMA: bool>(&self, fp: Shared<f32>, from: usize, to: usize, odd: bool) {
         let s = V::stencil();
         let f = fp.0;
         let cells = self.cells;
         let mut n = from;
-        if self.force.is_none() {
+        {
             while n + LANES <= to {
                 let mut fc = [[0.0f32; LANES]; Q];
                 // Each direction reads and writes LANES consecutive slots.
@@ -400,7 +436,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                         fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
                     }
                 }
-                collide_lanes(s, &mut fc, &self.relax);
+                collide_lanes::<Q, LANES, FMA>(s, &mut fc, &self.relax, self.force);
                 unsafe {
                     for i in 0..Q {
                         let dst = if odd {
@@ -427,7 +463,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     }
                 }
             }
-            collide(s, &mut fc, &self.relax, self.force);
+            collide::<Q, FMA>(s, &mut fc, &self.relax, self.force);
             unsafe {
                 if odd {
                     for i in 0..Q {
@@ -442,7 +478,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         }
     }
 
-    fn general_cell(
+    #[inline(always)]
+    fn general_cell<const FMA: bool>(
         &self,
         fp: Shared<f32>,
         up: Shared<[f32; 3]>,
@@ -454,7 +491,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let f = fp.0;
         let n = self.pidx(p);
         let mut fc = self.gather(f, p, odd, tally);
-        let (_, u) = collide(s, &mut fc, &self.relax, self.force);
+        let (_, u) = collide::<Q, FMA>(s, &mut fc, &self.relax, self.force);
         if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
             // Only this cell reads or writes its outlet entry.
             unsafe { *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = u };
@@ -689,4 +726,88 @@ fn check_relaxation(r: &Relaxation) -> Result<()> {
         return Err(Error::invalid("TRT magic parameter must be positive"));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::stencil::SetQ19;
+    use super::*;
+
+    /// A small tunnel: inlet, outlet, slip sides, a solid block in the stream.
+    fn tunnel(kernel: Kernel) -> Core<19, SetQ19> {
+        let n = [24, 12, 12];
+        let mut d = Domain::periodic(n);
+        d.faces = [
+            Face::Inlet,
+            Face::Outlet,
+            Face::Slip,
+            Face::Slip,
+            Face::Wall([0.0; 3]),
+            Face::Slip,
+        ];
+        d.set_uniform_inflow([0.05, 0.0, 0.0]);
+        for z in 0..5 {
+            for y in 4..8 {
+                for x in 8..12 {
+                    d.solid[x + n[0] * (y + n[1] * z)] = true;
+                }
+            }
+        }
+        let mut c = Core::new(&d, Relaxation::for_viscosity(2e-3, 0.16), [0.05, 0.0, 0.0]).unwrap();
+        c.kernel = kernel;
+        c
+    }
+
+    fn run(kernel: Kernel, threads: usize) -> (Vec<u32>, Vec<u64>) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut c = tunnel(kernel);
+        let mut force = Vec::new();
+        pool.install(|| {
+            for _ in 0..60 {
+                force.push(c.step().force[0].to_bits());
+            }
+        });
+        (c.f.iter().map(|v| v.to_bits()).collect(), force)
+    }
+
+    fn kernels() -> Vec<Kernel> {
+        let mut k = vec![Kernel::Baseline];
+        if Kernel::fastest() != Kernel::Baseline {
+            k.push(Kernel::fastest());
+        }
+        k
+    }
+
+    #[test]
+    fn every_kernel_gives_the_same_bits_for_any_thread_count() {
+        for k in kernels() {
+            assert_eq!(run(k, 1), run(k, 2), "{k}");
+        }
+    }
+
+    /// The AVX2 + FMA kernel rounds differently, no more: after 60 steps of a flow around a
+    /// block every population agrees with the baseline kernel's to float precision.
+    #[test]
+    fn kernels_agree_to_rounding() {
+        let ks = kernels();
+        if ks.len() < 2 {
+            eprintln!("only the baseline kernel runs on this CPU");
+            return;
+        }
+        let (a, _) = run(ks[0], 2);
+        let (b, _) = run(ks[1], 2);
+        let mut worst = 0.0f32;
+        let mut differ = 0;
+        for (x, y) in a.iter().zip(&b) {
+            let (x, y) = (f32::from_bits(*x), f32::from_bits(*y));
+            worst = worst.max((x - y).abs());
+            differ += usize::from(x != y);
+        }
+        assert!(worst < 1e-6, "largest difference {worst}");
+        // FMA is really in use: some bits differ.
+        assert!(differ > 0, "the two kernels gave identical bits");
+    }
 }

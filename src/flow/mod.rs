@@ -13,13 +13,14 @@ pub mod cases;
 mod collide;
 mod converge;
 mod domain;
+mod kernel;
 mod lattice;
 mod stencil;
 
 pub use collide::Relaxation;
 pub use converge::Monitor;
 pub use domain::{Domain, Face, MAX_CELLS};
-pub use lattice::{Core, StepTally};
+pub use lattice::{Core, Kernel, StepTally};
 pub use stencil::{SetQ19, SetQ27, Stencil, VelocitySet, CS2, D3Q19, D3Q27};
 
 use serde::{Deserialize, Serialize};
@@ -38,6 +39,7 @@ pub enum Velocities {
 }
 
 /// A lattice of either velocity set, with one interface.
+#[derive(Clone)]
 pub enum Lattice {
     /// D3Q19 populations.
     Q19(Box<Core<19, SetQ19>>),
@@ -82,6 +84,10 @@ impl Lattice {
     /// The relaxation in use.
     pub fn relaxation(&self) -> Relaxation {
         each!(self, c => c.relaxation())
+    }
+    /// The compiled step in use (see [`Kernel`]).
+    pub fn kernel(&self) -> Kernel {
+        each!(self, c => c.kernel())
     }
     /// Uniform body force per unit volume, lattice units.
     pub fn set_body_force(&mut self, g: [f32; 3]) {

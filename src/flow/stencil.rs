@@ -24,6 +24,7 @@ pub trait VelocitySet<const Q: usize>: Send + Sync + 'static {
 }
 
 /// The D3Q19 set as a type.
+#[derive(Debug, Clone, Copy)]
 pub struct SetQ19;
 impl VelocitySet<19> for SetQ19 {
     #[inline(always)]
@@ -33,6 +34,7 @@ impl VelocitySet<19> for SetQ19 {
 }
 
 /// The D3Q27 set as a type.
+#[derive(Debug, Clone, Copy)]
 pub struct SetQ27;
 impl VelocitySet<27> for SetQ27 {
     #[inline(always)]
