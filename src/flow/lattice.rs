@@ -267,6 +267,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     fn gather(&self, f: *const f32, p: [usize; 3], odd: bool, tally: &mut StepTally) -> [f32; Q] {
         let s = V::stencil();
         let n = self.pidx(p);
+        if self.inner(p) {
+            return self.gather_inner(f, n, odd, tally);
+        }
         let mut fin = [0.0f32; Q];
         fin[0] = unsafe { *f.add(n) };
         for i in 1..Q {
@@ -335,6 +338,43 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             } else {
                 self.sent(f, p, n, self.mirror[slip][i], odd)
             };
+        }
+        fin
+    }
+
+    /// Whether every neighbour of `p` (padded coordinates) lies inside the box, so that the
+    /// fixed offsets reach it without wrapping or a face rule.
+    #[inline(always)]
+    fn inner(&self, p: [usize; 3]) -> bool {
+        (0..3).all(|a| p[a] > 1 && p[a] < self.n[a])
+    }
+
+    /// [`Self::gather`] for a cell whose neighbours are all inside the box: fluid or solid
+    /// cells only, reached by the fixed offsets.
+    #[inline(always)]
+    fn gather_inner(&self, f: *const f32, n: usize, odd: bool, tally: &mut StepTally) -> [f32; Q] {
+        let s = V::stencil();
+        let cells = self.cells;
+        let mut fin = [0.0f32; Q];
+        fin[0] = unsafe { *f.add(n) };
+        for i in 1..Q {
+            let si = (n as isize - self.offset[i]) as usize;
+            // What arrives along i from a fluid neighbour, and (bounce-back) what this cell
+            // sent towards a solid one along opp(i) last step, are the same two slots with
+            // the roles of the parities swapped.
+            let (own, from_src) = (i * cells + n, s.opp[i] * cells + si);
+            if self.flag[si] == FLUID {
+                fin[i] = unsafe { *f.add(if odd { from_src } else { own }) };
+            } else {
+                let v = unsafe { *f.add(if odd { own } else { from_src }) };
+                fin[i] = v;
+                let k = s.opp[i];
+                let m = 2.0 * (v as f64 - s.w[k] as f64);
+                for a in 0..3 {
+                    tally.force[a] += m * s.c[k][a] as f64;
+                }
+                tally.bounced += v as f64;
+            }
         }
         fin
     }
@@ -497,7 +537,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             unsafe { *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = u };
         }
         unsafe {
-            if odd {
+            if odd && self.inner(p) {
+                for i in 0..Q {
+                    *f.add(i * self.cells + (n as isize + self.offset[i]) as usize) = fc[i];
+                }
+            } else if odd {
                 for i in 0..Q {
                     let (t, _) = self.neighbour(p, s.c[i], 1);
                     *f.add(i * self.cells + self.pidx(t)) = fc[i];
