@@ -137,9 +137,10 @@ fn c_dot(c: [i32; 3], u: [f32; 3]) -> f32 {
 
 /// Collides one cell's populations in place under body force `force` (per unit volume,
 /// lattice units; `None` for none). Returns the density and the velocity
-/// `u = (Σ f c + F/2) / ρ` of the cell before collision. The arithmetic is that of
-/// [`collide_lanes`] with one lane, so a cell gives the same bits on either path.
-#[inline(always)]
+/// `u = (Σ f c + F/2) / ρ` of the cell before collision. [`collide_lanes`] with one lane;
+/// the lattice always collides full batches, the tests check that a lane does not depend on
+/// its neighbours.
+#[cfg(test)]
 pub fn collide<const Q: usize, const FMA: bool>(
     s: &Stencil<Q>,
     f: &mut [f32; Q],

@@ -26,7 +26,7 @@
 
 use rayon::prelude::*;
 
-use super::collide::{collide, collide_lanes, equilibrium, Relaxation, LANES};
+use super::collide::{collide_lanes, equilibrium, Relaxation, LANES};
 use super::domain::{Domain, Face};
 pub use super::kernel::Kernel;
 use super::stencil::{Stencil, VelocitySet};
@@ -60,6 +60,24 @@ impl StepTally {
 struct Shared<T>(*mut T);
 unsafe impl<T> Send for Shared<T> {}
 unsafe impl<T> Sync for Shared<T> {}
+
+/// Up to `LANES` cells gathered one by one to collide together: populations `f[i][lane]`
+/// and each lane's padded coordinates.
+struct Batch<const Q: usize> {
+    f: [[f32; LANES]; Q],
+    cell: [[usize; 3]; LANES],
+    len: usize,
+}
+
+impl<const Q: usize> Batch<Q> {
+    fn new() -> Self {
+        Batch {
+            f: [[0.0; LANES]; Q],
+            cell: [[0; 3]; LANES],
+            len: 0,
+        }
+    }
+}
 
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
 /// the compiler sees the directions and weights as constants and folds them into the kernel.
@@ -420,7 +438,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         self.row::<true>(fp, up, y, z, odd)
     }
 
-    /// One row of cells along x: bulk runs and boundary cells.
+    /// One row of cells along x: bulk runs `LANES` cells at a time through fixed offsets;
+    /// boundary cells and the ends of bulk runs shorter than `LANES` are gathered one by
+    /// one into a batch that collides `LANES` at a time too.
     #[inline(always)]
     fn row<const FMA: bool>(
         &self,
@@ -431,6 +451,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         odd: bool,
     ) -> StepTally {
         let mut tally = StepTally::default();
+        let mut batch = Batch::<Q>::new();
         let nx = self.n[0];
         let base = self.pidx([0, y, z]);
         let mut x = 1;
@@ -441,7 +462,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 continue;
             }
             if self.near[n] {
-                self.general_cell::<FMA>(fp, up, [x, y, z], odd, &mut tally);
+                self.push::<FMA>(&mut batch, fp, up, [x, y, z], odd, &mut tally);
                 x += 1;
                 continue;
             }
@@ -449,93 +470,129 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
                 x += 1;
             }
-            self.bulk_run::<FMA>(fp, base + start, base + x, odd);
+            let done = self.bulk_run::<FMA>(fp, base + start, base + x, odd);
+            for m in done - base..x {
+                self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally);
+            }
         }
+        self.flush::<FMA>(&mut batch, fp, up, odd);
         tally
     }
 
-    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules;
-    /// `LANES` cells at a time, the rest one by one.
+    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules,
+    /// `LANES` cells at a time. Returns where it stopped (fewer than `LANES` cells before
+    /// `to`).
     #[inline(always)]
-    fn bulk_run<const FMA: bool>(&self, fp: Shared<f32>, from: usize, to: usize, odd: bool) {
+    fn bulk_run<const FMA: bool>(
+        &self,
+        fp: Shared<f32>,
+        from: usize,
+        to: usize,
+        odd: bool,
+    ) -> usize {
         let s = V::stencil();
         let f = fp.0;
         let cells = self.cells;
         let mut n = from;
-        {
-            while n + LANES <= to {
-                let mut fc = [[0.0f32; LANES]; Q];
-                // Each direction reads and writes LANES consecutive slots.
-                unsafe {
-                    for i in 0..Q {
-                        let src = if odd {
-                            f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
-                        } else {
-                            f.add(i * cells + n)
-                        };
-                        fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
-                    }
-                }
-                collide_lanes::<Q, LANES, FMA>(s, &mut fc, &self.relax, self.force);
-                unsafe {
-                    for i in 0..Q {
-                        let dst = if odd {
-                            f.add(i * cells + (n as isize + self.offset[i]) as usize)
-                        } else {
-                            f.add(s.opp[i] * cells + n)
-                        };
-                        std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
-                    }
-                }
-                n += LANES;
-            }
-        }
-        for n in n..to {
-            let mut fc = [0.0f32; Q];
+        while n + LANES <= to {
+            let mut fc = [[0.0f32; LANES]; Q];
+            // Each direction reads and writes LANES consecutive slots.
             unsafe {
-                if odd {
-                    for i in 0..Q {
-                        fc[i] = *f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize);
-                    }
-                } else {
-                    for i in 0..Q {
-                        fc[i] = *f.add(i * cells + n);
-                    }
+                for i in 0..Q {
+                    let src = if odd {
+                        f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
+                    } else {
+                        f.add(i * cells + n)
+                    };
+                    fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
                 }
             }
-            collide::<Q, FMA>(s, &mut fc, &self.relax, self.force);
+            collide_lanes::<Q, LANES, FMA>(s, &mut fc, &self.relax, self.force);
             unsafe {
-                if odd {
-                    for i in 0..Q {
-                        *f.add(i * cells + (n as isize + self.offset[i]) as usize) = fc[i];
-                    }
-                } else {
-                    for i in 0..Q {
-                        *f.add(s.opp[i] * cells + n) = fc[i];
-                    }
+                for i in 0..Q {
+                    let dst = if odd {
+                        f.add(i * cells + (n as isize + self.offset[i]) as usize)
+                    } else {
+                        f.add(s.opp[i] * cells + n)
+                    };
+                    std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
                 }
             }
+            n += LANES;
         }
+        n
     }
 
+    /// Gathers fluid cell `p` into `batch` (boundary rules applied), colliding the batch
+    /// when it is full.
     #[inline(always)]
-    fn general_cell<const FMA: bool>(
+    fn push<const FMA: bool>(
         &self,
+        batch: &mut Batch<Q>,
         fp: Shared<f32>,
         up: Shared<[f32; 3]>,
         p: [usize; 3],
         odd: bool,
         tally: &mut StepTally,
     ) {
-        let s = V::stencil();
-        let f = fp.0;
-        let n = self.pidx(p);
-        let mut fc = self.gather(f, p, odd, tally);
-        let (_, u) = collide::<Q, FMA>(s, &mut fc, &self.relax, self.force);
-        if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
-            // Only this cell reads or writes its outlet entry.
-            unsafe { *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = u };
+        let fin = self.gather(fp.0, p, odd, tally);
+        let l = batch.len;
+        for i in 0..Q {
+            batch.f[i][l] = fin[i];
         }
+        batch.cell[l] = p;
+        batch.len += 1;
+        if batch.len == LANES {
+            self.flush::<FMA>(batch, fp, up, odd);
+        }
+    }
+
+    /// Collides the cells in `batch` and sends their populations on; empties it. Each cell
+    /// reads and writes only its own slots, so a cell's gather and scatter may be apart.
+    #[inline(always)]
+    fn flush<const FMA: bool>(
+        &self,
+        batch: &mut Batch<Q>,
+        fp: Shared<f32>,
+        up: Shared<[f32; 3]>,
+        odd: bool,
+    ) {
+        let len = batch.len;
+        if len == 0 {
+            return;
+        }
+        // Unused lanes repeat the first cell, so they compute nothing out of range.
+        for i in 0..Q {
+            let v = batch.f[i][0];
+            for l in len..LANES {
+                batch.f[i][l] = v;
+            }
+        }
+        let (_, u) =
+            collide_lanes::<Q, LANES, FMA>(V::stencil(), &mut batch.f, &self.relax, self.force);
+        for l in 0..len {
+            let p = batch.cell[l];
+            if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
+                // Only this cell reads or writes its outlet entry.
+                unsafe {
+                    *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = [u[0][l], u[1][l], u[2][l]]
+                };
+            }
+            let mut fc = [0.0f32; Q];
+            for i in 0..Q {
+                fc[i] = batch.f[i][l];
+            }
+            self.scatter(fp.0, p, &fc, odd);
+        }
+        batch.len = 0;
+    }
+
+    /// Writes the post-collision populations `fc` of fluid cell `p` to the slots the next
+    /// step reads them from.
+    #[inline(always)]
+    fn scatter(&self, f: *mut f32, p: [usize; 3], fc: &[f32; Q], odd: bool) {
+        let s = V::stencil();
+        let n = self.pidx(p);
         unsafe {
             if odd && self.inner(p) {
                 for i in 0..Q {
