@@ -7,25 +7,46 @@
 
 use std::fmt;
 
+use crate::{Error, Result};
+
 /// A compiled variant of the lattice step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kernel {
     /// Baseline x86-64 (SSE2) or the target's default instruction set; separate multiply
-    /// and add.
+    /// and add (`AERO_LATTICE_KERNEL=baseline`).
     Baseline,
-    /// AVX2 with fused multiply-add: 8 cells per instruction, one rounding per multiply-add.
+    /// AVX2 with fused multiply-add: 8 cells per instruction, one rounding per multiply-add
+    /// (`AERO_LATTICE_KERNEL=avx2`).
     #[cfg(target_arch = "x86_64")]
     Avx2Fma,
 }
 
 impl Kernel {
-    /// The fastest kernel this CPU runs, unless `AERO_LATTICE_KERNEL=baseline` asks for the
-    /// baseline one.
-    pub fn detect() -> Kernel {
-        if std::env::var("AERO_LATTICE_KERNEL").is_ok_and(|v| v == "baseline") {
-            return Kernel::Baseline;
+    /// The kernel `AERO_LATTICE_KERNEL` asks for: unset, empty or `auto` for the fastest
+    /// this CPU runs, `baseline`, or `avx2` (an error where the CPU lacks AVX2 or FMA).
+    pub fn from_env() -> Result<Kernel> {
+        match std::env::var("AERO_LATTICE_KERNEL") {
+            Err(_) => Ok(Self::fastest()),
+            Ok(v) => Self::named(&v),
         }
-        Self::fastest()
+    }
+
+    /// The kernel called `name` (`auto`, `baseline`, `avx2`; empty means `auto`).
+    pub fn named(name: &str) -> Result<Kernel> {
+        match name.trim() {
+            "" | "auto" => Ok(Self::fastest()),
+            "baseline" => Ok(Kernel::Baseline),
+            "avx2" => match Self::fastest() {
+                Kernel::Baseline => Err(Error::Unsupported(
+                    "AERO_LATTICE_KERNEL=avx2: this CPU lacks AVX2 or FMA; use baseline or auto"
+                        .into(),
+                )),
+                k => Ok(k),
+            },
+            other => Err(Error::invalid(format!(
+                "AERO_LATTICE_KERNEL must be auto, baseline or avx2, got {other:?}"
+            ))),
+        }
     }
 
     /// The fastest kernel this CPU runs.
@@ -45,5 +66,23 @@ impl fmt::Display for Kernel {
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx2Fma => "avx2+fma",
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_names_are_checked() {
+        assert_eq!(Kernel::named("baseline").unwrap(), Kernel::Baseline);
+        assert_eq!(Kernel::named("").unwrap(), Kernel::fastest());
+        assert_eq!(Kernel::named("auto").unwrap(), Kernel::fastest());
+        let e = Kernel::named("avx512").unwrap_err().to_string();
+        assert!(e.contains("auto, baseline or avx2"), "{e}");
+        match Kernel::named("avx2") {
+            Ok(k) => assert_ne!(k, Kernel::Baseline),
+            Err(e) => assert!(e.to_string().contains("lacks AVX2")),
+        }
     }
 }

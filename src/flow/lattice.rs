@@ -160,7 +160,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             force: None,
             offset,
             mirror,
-            kernel: Kernel::detect(),
+            kernel: Kernel::from_env()?,
             steps: 0,
         };
         core.set_flags(&domain.solid);
