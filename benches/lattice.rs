@@ -2,7 +2,8 @@
 //! a periodic box of 256 x 128 x 128 cells (4.2 M cells, 341 MB of D3Q19 populations), D3Q19
 //! and D3Q27, TRT with the Smagorinsky model as the tunnel runs it, and the machine's copy
 //! bandwidth, which bounds any streaming kernel: a D3Q19 FP32 update moves 152 bytes.
-//! `scripts/lbm_speed.py` runs lbmpy's D3Q19 kernel on the same box beside it.
+//! `scripts/lbm_speed.py` runs lbmpy's D3Q19 kernel on the same box beside it. The step runs
+//! the kernel the CPU supports best; `AERO_LATTICE_KERNEL=baseline` measures the baseline one.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 
@@ -39,7 +40,11 @@ fn step(c: &mut Criterion) {
         let d = Domain::periodic(BOX);
         let relax = Relaxation::for_viscosity(1e-4, 0.16);
         let mut lattice = Lattice::new(velocities, &d, relax, [0.05, 0.01, 0.0]).unwrap();
-        eprintln!("{name}: {:.1} bytes per cell", lattice.bytes_per_cell());
+        eprintln!(
+            "{name}: {:.1} bytes per cell, {} kernel",
+            lattice.bytes_per_cell(),
+            lattice.kernel()
+        );
         group.bench_function(name, |b| b.iter(|| lattice.step().bounced));
     }
     group.finish();

@@ -98,6 +98,10 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     offset: [isize; Q],
     /// Mirror direction per (out-of-box axes mask, direction).
     mirror: [[usize; Q]; 8],
+    /// Per edge class ([`Self::edge_class`]) and direction `k`: the index offset from a cell
+    /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
+    /// and the mask of axes on which that neighbour lies in the ghost shell.
+    reach: Vec<[(isize, u8); Q]>,
     kernel: Kernel,
     steps: u64,
 }
@@ -160,9 +164,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             force: None,
             offset,
             mirror,
+            reach: Vec::new(),
             kernel: Kernel::from_env()?,
             steps: 0,
         };
+        core.reach = (0..64).map(|class| core.reach_of(class)).collect();
         core.set_flags(&domain.solid);
         Ok(core)
     }
@@ -267,15 +273,52 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         (q, out)
     }
 
-    /// What cell `p` (padded index `n`) sent along `k` in the previous step.
+    /// Where padded coordinate `p` lies along each axis, two bits per axis: bit 0 on the
+    /// first layer, bit 1 on the last. All cells of one class reach their neighbours by the
+    /// same offsets.
+    #[inline(always)]
+    fn edge_class(&self, p: [usize; 3]) -> usize {
+        let mut class = 0;
+        for a in 0..3 {
+            let bits = usize::from(p[a] == 1) | usize::from(p[a] == self.n[a]) << 1;
+            class |= bits << (2 * a);
+        }
+        class
+    }
+
+    /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
+    /// box has).
+    fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
+        let mut p = [0usize; 3];
+        for a in 0..3 {
+            let n = self.n[a];
+            p[a] = match (class >> (2 * a)) & 3 {
+                0 if n >= 3 => 2,
+                1 if n >= 2 => 1,
+                2 if n >= 2 => n,
+                3 if n == 1 => 1,
+                _ => return [(0, 0); Q],
+            };
+        }
+        debug_assert_eq!(self.edge_class(p), class);
+        let from = self.pidx(p) as isize;
+        let mut r = [(0, 0); Q];
+        for k in 0..Q {
+            let (t, out) = self.neighbour(p, V::stencil().c[k], 1);
+            r[k] = (self.pidx(t) as isize - from, out);
+        }
+        r
+    }
+
+    /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
+    /// previous step.
     #[inline]
-    fn sent(&self, f: *const f32, p: [usize; 3], n: usize, k: usize, odd: bool) -> f32 {
+    fn sent(&self, f: *const f32, n: usize, reach: &[(isize, u8); Q], k: usize, odd: bool) -> f32 {
         unsafe {
             if odd {
                 *f.add(V::stencil().opp[k] * self.cells + n)
             } else {
-                let (t, _) = self.neighbour(p, V::stencil().c[k], 1);
-                *f.add(k * self.cells + self.pidx(t))
+                *f.add(k * self.cells + (n as isize + reach[k].0) as usize)
             }
         }
     }
@@ -288,12 +331,14 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         if self.inner(p) {
             return self.gather_inner(f, n, odd, tally);
         }
+        let reach = &self.reach[self.edge_class(p)];
         let mut fin = [0.0f32; Q];
         fin[0] = unsafe { *f.add(n) };
         for i in 1..Q {
-            let (src, out) = self.neighbour(p, s.c[i], -1);
+            // The source p − c_i is the neighbour along opp(i).
+            let (delta, out) = reach[s.opp[i]];
             if out == 0 {
-                let si = self.pidx(src);
+                let si = (n as isize + delta) as usize;
                 if self.flag[si] == FLUID {
                     fin[i] = unsafe {
                         if odd {
@@ -308,7 +353,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     // closed body but not over one standing on the floor, where it would
                     // add the reference pressure times the top area to the lift.
                     let k = s.opp[i];
-                    let v = self.sent(f, p, n, k, odd);
+                    let v = self.sent(f, n, reach, k, odd);
                     fin[i] = v;
                     let m = 2.0 * (v as f64 - s.w[k] as f64);
                     for a in 0..3 {
@@ -324,7 +369,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 if out & (1 << a) == 0 {
                     continue;
                 }
-                match self.faces[2 * a + usize::from(src[a] != 0)] {
+                // Out below the first layer when c_i points up, above the last otherwise.
+                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
                     Face::Wall(u) => wall = Some(u),
                     Face::Inlet => inlet = true,
                     Face::Outlet => outlet = true,
@@ -336,14 +382,14 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             fin[i] = if let Some(u) = wall {
                 let cu =
                     s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, p, n, s.opp[i], odd) + 6.0 * s.w[i] * cu
+                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
             } else if inlet {
                 // Velocity bounce-back: a wall moving at the inflow velocity, which pushes
                 // the inflow's mass and momentum in.
                 let u = self.inflow[face_cell];
                 let cu =
                     s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, p, n, s.opp[i], odd) + 6.0 * s.w[i] * cu
+                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
             } else if outlet {
                 // Equilibrium at density 1 with the cell's own last velocity (zero-gradient
                 // velocity, fixed pressure). Anti-bounce-back was tried and is unstable at
@@ -354,7 +400,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 u[0] = u[0].max(0.0);
                 equilibrium_one(s, i, u)
             } else {
-                self.sent(f, p, n, self.mirror[slip][i], odd)
+                self.sent(f, n, reach, self.mirror[slip][i], odd)
             };
         }
         fin
@@ -599,9 +645,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     *f.add(i * self.cells + (n as isize + self.offset[i]) as usize) = fc[i];
                 }
             } else if odd {
+                let reach = &self.reach[self.edge_class(p)];
                 for i in 0..Q {
-                    let (t, _) = self.neighbour(p, s.c[i], 1);
-                    *f.add(i * self.cells + self.pidx(t)) = fc[i];
+                    *f.add(i * self.cells + (n as isize + reach[i].0) as usize) = fc[i];
                 }
             } else {
                 for i in 0..Q {
