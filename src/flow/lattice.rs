@@ -15,14 +15,20 @@
 //! others take a straight path with fixed offsets.
 //!
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
+//!
+//! **Kernels.** The step is compiled twice: for baseline x86-64 (SSE2) and with AVX2 and FMA,
+//! and the lattice picks one when it is built ([`Kernel`]). Both give the same result for
+//! any number of threads; they differ from each other in the last bits, because a fused
+//! multiply-add rounds once where the baseline rounds twice.
 
 // Kernels index several per-direction arrays with one direction index.
 #![allow(clippy::needless_range_loop)]
 
 use rayon::prelude::*;
 
-use super::collide::{collide, collide_lanes, equilibrium, Relaxation, LANES};
+use super::collide::{collide_lanes, equilibrium, Relaxation, LANES};
 use super::domain::{Domain, Face};
+pub use super::kernel::Kernel;
 use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
@@ -55,8 +61,27 @@ struct Shared<T>(*mut T);
 unsafe impl<T> Send for Shared<T> {}
 unsafe impl<T> Sync for Shared<T> {}
 
+/// Up to `LANES` cells gathered one by one to collide together: populations `f[i][lane]`
+/// and each lane's padded coordinates.
+struct Batch<const Q: usize> {
+    f: [[f32; LANES]; Q],
+    cell: [[usize; 3]; LANES],
+    len: usize,
+}
+
+impl<const Q: usize> Batch<Q> {
+    fn new() -> Self {
+        Batch {
+            f: [[0.0; LANES]; Q],
+            cell: [[0; 3]; LANES],
+            len: 0,
+        }
+    }
+}
+
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
 /// the compiler sees the directions and weights as constants and folds them into the kernel.
+#[derive(Clone)]
 pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     set: std::marker::PhantomData<V>,
     n: [usize; 3],
@@ -73,6 +98,11 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     offset: [isize; Q],
     /// Mirror direction per (out-of-box axes mask, direction).
     mirror: [[usize; Q]; 8],
+    /// Per edge class ([`Self::edge_class`]) and direction `k`: the index offset from a cell
+    /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
+    /// and the mask of axes on which that neighbour lies in the ghost shell.
+    reach: Vec<[(isize, u8); Q]>,
+    kernel: Kernel,
     steps: u64,
 }
 
@@ -157,8 +187,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             force: None,
             offset,
             mirror,
+            reach: Vec::new(),
+            kernel: Kernel::from_env()?,
             steps: 0,
         };
+        core.reach = (0..64).map(|class| core.reach_of(class)).collect();
         core.set_flags(&domain.solid);
         Ok(core)
     }
@@ -176,6 +209,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// The relaxation in use.
     pub fn relaxation(&self) -> Relaxation {
         self.relax
+    }
+
+    /// The compiled step this lattice runs (chosen for the CPU when it was built).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
     }
 
     /// Sets a uniform body force per unit volume (lattice units), e.g. to drive a channel.
@@ -258,15 +296,52 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         (q, out)
     }
 
-    /// What cell `p` (padded index `n`) sent along `k` in the previous step.
+    /// Where padded coordinate `p` lies along each axis, two bits per axis: bit 0 on the
+    /// first layer, bit 1 on the last. All cells of one class reach their neighbours by the
+    /// same offsets.
+    #[inline(always)]
+    fn edge_class(&self, p: [usize; 3]) -> usize {
+        let mut class = 0;
+        for a in 0..3 {
+            let bits = usize::from(p[a] == 1) | usize::from(p[a] == self.n[a]) << 1;
+            class |= bits << (2 * a);
+        }
+        class
+    }
+
+    /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
+    /// box has).
+    fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
+        let mut p = [0usize; 3];
+        for a in 0..3 {
+            let n = self.n[a];
+            p[a] = match (class >> (2 * a)) & 3 {
+                0 if n >= 3 => 2,
+                1 if n >= 2 => 1,
+                2 if n >= 2 => n,
+                3 if n == 1 => 1,
+                _ => return [(0, 0); Q],
+            };
+        }
+        debug_assert_eq!(self.edge_class(p), class);
+        let from = self.pidx(p) as isize;
+        let mut r = [(0, 0); Q];
+        for k in 0..Q {
+            let (t, out) = self.neighbour(p, V::stencil().c[k], 1);
+            r[k] = (self.pidx(t) as isize - from, out);
+        }
+        r
+    }
+
+    /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
+    /// previous step.
     #[inline]
-    fn sent(&self, f: *const f32, p: [usize; 3], n: usize, k: usize, odd: bool) -> f32 {
+    fn sent(&self, f: *const f32, n: usize, reach: &[(isize, u8); Q], k: usize, odd: bool) -> f32 {
         unsafe {
             if odd {
                 *f.add(V::stencil().opp[k] * self.cells + n)
             } else {
-                let (t, _) = self.neighbour(p, V::stencil().c[k], 1);
-                *f.add(k * self.cells + self.pidx(t))
+                *f.add(k * self.cells + (n as isize + reach[k].0) as usize)
             }
         }
     }
@@ -276,12 +351,17 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     fn gather(&self, f: *const f32, p: [usize; 3], odd: bool, tally: &mut StepTally) -> [f32; Q] {
         let s = V::stencil();
         let n = self.pidx(p);
+        if self.inner(p) {
+            return self.gather_inner(f, n, odd, tally);
+        }
+        let reach = &self.reach[self.edge_class(p)];
         let mut fin = [0.0f32; Q];
         fin[0] = unsafe { *f.add(n) };
         for i in 1..Q {
-            let (src, out) = self.neighbour(p, s.c[i], -1);
+            // The source p − c_i is the neighbour along opp(i).
+            let (delta, out) = reach[s.opp[i]];
             if out == 0 {
-                let si = self.pidx(src);
+                let si = (n as isize + delta) as usize;
                 if self.flag[si] == FLUID {
                     fin[i] = unsafe {
                         if odd {
@@ -296,7 +376,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     // closed body but not over one standing on the floor, where it would
                     // add the reference pressure times the top area to the lift.
                     let k = s.opp[i];
-                    let v = self.sent(f, p, n, k, odd);
+                    let v = self.sent(f, n, reach, k, odd);
                     fin[i] = v;
                     let m = 2.0 * (v as f64 - s.w[k] as f64);
                     for a in 0..3 {
@@ -312,7 +392,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 if out & (1 << a) == 0 {
                     continue;
                 }
-                match self.faces[2 * a + usize::from(src[a] != 0)] {
+                // Out below the first layer when c_i points up, above the last otherwise.
+                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
                     Face::Wall(u) => wall = Some(u),
                     Face::Inlet => inlet = true,
                     Face::Outlet => outlet = true,
@@ -324,14 +405,14 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             fin[i] = if let Some(u) = wall {
                 let cu =
                     s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, p, n, s.opp[i], odd) + 6.0 * s.w[i] * cu
+                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
             } else if inlet {
                 // Velocity bounce-back: a wall moving at the inflow velocity, which pushes
                 // the inflow's mass and momentum in.
                 let u = self.inflow[face_cell];
                 let cu =
                     s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, p, n, s.opp[i], odd) + 6.0 * s.w[i] * cu
+                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
             } else if outlet {
                 // Equilibrium at density 1 with the cell's own last velocity (zero-gradient
                 // velocity, fixed pressure). Anti-bounce-back was tried and is unstable at
@@ -342,8 +423,45 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 u[0] = u[0].max(0.0);
                 equilibrium_one(s, i, u)
             } else {
-                self.sent(f, p, n, self.mirror[slip][i], odd)
+                self.sent(f, n, reach, self.mirror[slip][i], odd)
             };
+        }
+        fin
+    }
+
+    /// Whether every neighbour of `p` (padded coordinates) lies inside the box, so that the
+    /// fixed offsets reach it without wrapping or a face rule.
+    #[inline(always)]
+    fn inner(&self, p: [usize; 3]) -> bool {
+        (0..3).all(|a| p[a] > 1 && p[a] < self.n[a])
+    }
+
+    /// [`Self::gather`] for a cell whose neighbours are all inside the box: fluid or solid
+    /// cells only, reached by the fixed offsets.
+    #[inline(always)]
+    fn gather_inner(&self, f: *const f32, n: usize, odd: bool, tally: &mut StepTally) -> [f32; Q] {
+        let s = V::stencil();
+        let cells = self.cells;
+        let mut fin = [0.0f32; Q];
+        fin[0] = unsafe { *f.add(n) };
+        for i in 1..Q {
+            let si = (n as isize - self.offset[i]) as usize;
+            // What arrives along i from a fluid neighbour, and (bounce-back) what this cell
+            // sent towards a solid one along opp(i) last step, are the same two slots with
+            // the roles of the parities swapped.
+            let (own, from_src) = (i * cells + n, s.opp[i] * cells + si);
+            if self.flag[si] == FLUID {
+                fin[i] = unsafe { *f.add(if odd { from_src } else { own }) };
+            } else {
+                let v = unsafe { *f.add(if odd { own } else { from_src }) };
+                fin[i] = v;
+                let k = s.opp[i];
+                let m = 2.0 * (v as f64 - s.w[k] as f64);
+                for a in 0..3 {
+                    tally.force[a] += m * s.c[k][a] as f64;
+                }
+                tally.bounced += v as f64;
+            }
         }
         fin
     }
@@ -360,7 +478,13 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             .with_min_len(8)
             .map(|r| {
                 let (y, z) = (r % ny + 1, r / ny + 1);
-                this.row(fp, up, y, z, odd)
+                match this.kernel {
+                    Kernel::Baseline => this.row::<false>(fp, up, y, z, odd),
+                    // SAFETY: `Kernel::detect` chose this kernel only where the CPU has
+                    // AVX2 and FMA.
+                    #[cfg(target_arch = "x86_64")]
+                    Kernel::Avx2Fma => unsafe { this.row_avx2(fp, up, y, z, odd) },
+                }
             })
             .collect();
         self.steps += 1;
@@ -369,7 +493,25 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         total
     }
 
-    fn row(
+    /// [`Self::row`] compiled with AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn row_avx2(
+        &self,
+        fp: Shared<f32>,
+        up: Shared<[f32; 3]>,
+        y: usize,
+        z: usize,
+        odd: bool,
+    ) -> StepTally {
+        self.row::<true>(fp, up, y, z, odd)
+    }
+
+    /// One row of cells along x: bulk runs `LANES` cells at a time through fixed offsets;
+    /// boundary cells and the ends of bulk runs shorter than `LANES` are gathered one by
+    /// one into a batch that collides `LANES` at a time too.
+    #[inline(always)]
+    fn row<const FMA: bool>(
         &self,
         fp: Shared<f32>,
         up: Shared<[f32; 3]>,
@@ -378,6 +520,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         odd: bool,
     ) -> StepTally {
         let mut tally = StepTally::default();
+        let mut batch = Batch::<Q>::new();
         let nx = self.n[0];
         let base = self.pidx([0, y, z]);
         let mut x = 1;
@@ -388,7 +531,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 continue;
             }
             if self.near[n] {
-                self.general_cell(fp, up, [x, y, z], odd, &mut tally);
+                self.push::<FMA>(&mut batch, fp, up, [x, y, z], odd, &mut tally);
                 x += 1;
                 continue;
             }
@@ -396,97 +539,138 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
                 x += 1;
             }
-            self.bulk_run(fp, base + start, base + x, odd);
+            let done = self.bulk_run::<FMA>(fp, base + start, base + x, odd);
+            for m in done - base..x {
+                self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally);
+            }
         }
+        self.flush::<FMA>(&mut batch, fp, up, odd);
         tally
     }
 
-    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules;
-    /// `LANES` cells at a time, the rest one by one.
-    #[inline(never)]
-    fn bulk_run(&self, fp: Shared<f32>, from: usize, to: usize, odd: bool) {
+    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules,
+    /// `LANES` cells at a time. Returns where it stopped (fewer than `LANES` cells before
+    /// `to`).
+    #[inline(always)]
+    fn bulk_run<const FMA: bool>(
+        &self,
+        fp: Shared<f32>,
+        from: usize,
+        to: usize,
+        odd: bool,
+    ) -> usize {
         let s = V::stencil();
         let f = fp.0;
         let cells = self.cells;
         let mut n = from;
-        if self.force.is_none() {
-            while n + LANES <= to {
-                let mut fc = [[0.0f32; LANES]; Q];
-                // Each direction reads and writes LANES consecutive slots.
-                unsafe {
-                    for i in 0..Q {
-                        let src = if odd {
-                            f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
-                        } else {
-                            f.add(i * cells + n)
-                        };
-                        fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
-                    }
-                }
-                collide_lanes(s, &mut fc, &self.relax);
-                unsafe {
-                    for i in 0..Q {
-                        let dst = if odd {
-                            f.add(i * cells + (n as isize + self.offset[i]) as usize)
-                        } else {
-                            f.add(s.opp[i] * cells + n)
-                        };
-                        std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
-                    }
-                }
-                n += LANES;
-            }
-        }
-        for n in n..to {
-            let mut fc = [0.0f32; Q];
+        while n + LANES <= to {
+            let mut fc = [[0.0f32; LANES]; Q];
+            // Each direction reads and writes LANES consecutive slots.
             unsafe {
-                if odd {
-                    for i in 0..Q {
-                        fc[i] = *f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize);
-                    }
-                } else {
-                    for i in 0..Q {
-                        fc[i] = *f.add(i * cells + n);
-                    }
+                for i in 0..Q {
+                    let src = if odd {
+                        f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
+                    } else {
+                        f.add(i * cells + n)
+                    };
+                    fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
                 }
             }
-            collide(s, &mut fc, &self.relax, self.force);
+            collide_lanes::<Q, LANES, FMA>(s, &mut fc, &self.relax, self.force);
             unsafe {
-                if odd {
-                    for i in 0..Q {
-                        *f.add(i * cells + (n as isize + self.offset[i]) as usize) = fc[i];
-                    }
-                } else {
-                    for i in 0..Q {
-                        *f.add(s.opp[i] * cells + n) = fc[i];
-                    }
+                for i in 0..Q {
+                    let dst = if odd {
+                        f.add(i * cells + (n as isize + self.offset[i]) as usize)
+                    } else {
+                        f.add(s.opp[i] * cells + n)
+                    };
+                    std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
                 }
             }
+            n += LANES;
         }
+        n
     }
 
-    fn general_cell(
+    /// Gathers fluid cell `p` into `batch` (boundary rules applied), colliding the batch
+    /// when it is full.
+    #[inline(always)]
+    fn push<const FMA: bool>(
         &self,
+        batch: &mut Batch<Q>,
         fp: Shared<f32>,
         up: Shared<[f32; 3]>,
         p: [usize; 3],
         odd: bool,
         tally: &mut StepTally,
     ) {
-        let s = V::stencil();
-        let f = fp.0;
-        let n = self.pidx(p);
-        let mut fc = self.gather(f, p, odd, tally);
-        let (_, u) = collide(s, &mut fc, &self.relax, self.force);
-        if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
-            // Only this cell reads or writes its outlet entry.
-            unsafe { *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = u };
+        let fin = self.gather(fp.0, p, odd, tally);
+        let l = batch.len;
+        for i in 0..Q {
+            batch.f[i][l] = fin[i];
         }
+        batch.cell[l] = p;
+        batch.len += 1;
+        if batch.len == LANES {
+            self.flush::<FMA>(batch, fp, up, odd);
+        }
+    }
+
+    /// Collides the cells in `batch` and sends their populations on; empties it. Each cell
+    /// reads and writes only its own slots, so a cell's gather and scatter may be apart.
+    #[inline(always)]
+    fn flush<const FMA: bool>(
+        &self,
+        batch: &mut Batch<Q>,
+        fp: Shared<f32>,
+        up: Shared<[f32; 3]>,
+        odd: bool,
+    ) {
+        let len = batch.len;
+        if len == 0 {
+            return;
+        }
+        // Unused lanes repeat the first cell, so they compute nothing out of range.
+        for i in 0..Q {
+            let v = batch.f[i][0];
+            for l in len..LANES {
+                batch.f[i][l] = v;
+            }
+        }
+        let (_, u) =
+            collide_lanes::<Q, LANES, FMA>(V::stencil(), &mut batch.f, &self.relax, self.force);
+        for l in 0..len {
+            let p = batch.cell[l];
+            if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
+                // Only this cell reads or writes its outlet entry.
+                unsafe {
+                    *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = [u[0][l], u[1][l], u[2][l]]
+                };
+            }
+            let mut fc = [0.0f32; Q];
+            for i in 0..Q {
+                fc[i] = batch.f[i][l];
+            }
+            self.scatter(fp.0, p, &fc, odd);
+        }
+        batch.len = 0;
+    }
+
+    /// Writes the post-collision populations `fc` of fluid cell `p` to the slots the next
+    /// step reads them from.
+    #[inline(always)]
+    fn scatter(&self, f: *mut f32, p: [usize; 3], fc: &[f32; Q], odd: bool) {
+        let s = V::stencil();
+        let n = self.pidx(p);
         unsafe {
-            if odd {
+            if odd && self.inner(p) {
                 for i in 0..Q {
-                    let (t, _) = self.neighbour(p, s.c[i], 1);
-                    *f.add(i * self.cells + self.pidx(t)) = fc[i];
+                    *f.add(i * self.cells + (n as isize + self.offset[i]) as usize) = fc[i];
+                }
+            } else if odd {
+                let reach = &self.reach[self.edge_class(p)];
+                for i in 0..Q {
+                    *f.add(i * self.cells + (n as isize + reach[i].0) as usize) = fc[i];
                 }
             } else {
                 for i in 0..Q {
@@ -712,4 +896,88 @@ fn check_relaxation(r: &Relaxation) -> Result<()> {
         return Err(Error::invalid("TRT magic parameter must be positive"));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::stencil::SetQ19;
+    use super::*;
+
+    /// A small tunnel: inlet, outlet, slip sides, a solid block in the stream.
+    fn tunnel(kernel: Kernel) -> Core<19, SetQ19> {
+        let n = [24, 12, 12];
+        let mut d = Domain::periodic(n);
+        d.faces = [
+            Face::Inlet,
+            Face::Outlet,
+            Face::Slip,
+            Face::Slip,
+            Face::Wall([0.0; 3]),
+            Face::Slip,
+        ];
+        d.set_uniform_inflow([0.05, 0.0, 0.0]);
+        for z in 0..5 {
+            for y in 4..8 {
+                for x in 8..12 {
+                    d.solid[x + n[0] * (y + n[1] * z)] = true;
+                }
+            }
+        }
+        let mut c = Core::new(&d, Relaxation::for_viscosity(2e-3, 0.16), [0.05, 0.0, 0.0]).unwrap();
+        c.kernel = kernel;
+        c
+    }
+
+    fn run(kernel: Kernel, threads: usize) -> (Vec<u32>, Vec<u64>) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut c = tunnel(kernel);
+        let mut force = Vec::new();
+        pool.install(|| {
+            for _ in 0..60 {
+                force.push(c.step().force[0].to_bits());
+            }
+        });
+        (c.f.iter().map(|v| v.to_bits()).collect(), force)
+    }
+
+    fn kernels() -> Vec<Kernel> {
+        let mut k = vec![Kernel::Baseline];
+        if Kernel::fastest() != Kernel::Baseline {
+            k.push(Kernel::fastest());
+        }
+        k
+    }
+
+    #[test]
+    fn every_kernel_gives_the_same_bits_for_any_thread_count() {
+        for k in kernels() {
+            assert_eq!(run(k, 1), run(k, 2), "{k}");
+        }
+    }
+
+    /// The AVX2 + FMA kernel rounds differently, no more: after 60 steps of a flow around a
+    /// block every population agrees with the baseline kernel's to float precision.
+    #[test]
+    fn kernels_agree_to_rounding() {
+        let ks = kernels();
+        if ks.len() < 2 {
+            eprintln!("only the baseline kernel runs on this CPU");
+            return;
+        }
+        let (a, _) = run(ks[0], 2);
+        let (b, _) = run(ks[1], 2);
+        let mut worst = 0.0f32;
+        let mut differ = 0;
+        for (x, y) in a.iter().zip(&b) {
+            let (x, y) = (f32::from_bits(*x), f32::from_bits(*y));
+            worst = worst.max((x - y).abs());
+            differ += usize::from(x != y);
+        }
+        assert!(worst < 1e-6, "largest difference {worst}");
+        // FMA is really in use: some bits differ.
+        assert!(differ > 0, "the two kernels gave identical bits");
+    }
 }
