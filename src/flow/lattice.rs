@@ -106,29 +106,6 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     steps: u64,
 }
 
-// By hand: a derive would ask the marker type `V` to be `Clone` too.
-impl<const Q: usize, V: VelocitySet<Q>> Clone for Core<Q, V> {
-    fn clone(&self) -> Self {
-        Core {
-            set: std::marker::PhantomData,
-            n: self.n,
-            stride: self.stride,
-            cells: self.cells,
-            f: self.f.clone(),
-            flag: self.flag.clone(),
-            near: self.near.clone(),
-            faces: self.faces,
-            inflow: self.inflow.clone(),
-            outlet_u: self.outlet_u.clone(),
-            relax: self.relax,
-            force: self.force,
-            offset: self.offset,
-            mirror: self.mirror,
-            steps: self.steps,
-        }
-    }
-}
-
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
     pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
