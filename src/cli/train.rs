@@ -45,9 +45,10 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Optimiser: ppo, cmaes, random or multifidelity (CMA-ES in the particle tunnel, the best
-    /// candidates re-ranked and refined in the lattice tunnel).
-    #[arg(long, default_value = "ppo")]
-    pub method: String,
+    /// candidates re-ranked and refined in the lattice tunnel). Default: ppo in the particle
+    /// tunnels, cmaes in the lattice (it does more with a few hundred evaluations).
+    #[arg(long)]
+    pub method: Option<String>,
     /// Tunnel that scores designs: free or collisional (particles, the paper's model) or
     /// lattice (lattice Boltzmann: sees the nose, the tail and the wake). Default: the config
     /// file's, else free. Without --config, lattice also brings the lattice design defaults
@@ -215,13 +216,17 @@ pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> crate::Resul
 
 /// Entry point of `aero train`.
 pub fn run(args: Args) -> CliResult {
-    let method = Method::from_name(&args.method)?;
     let config = load_config(
         args.config.as_deref(),
         args.objective.as_deref(),
         args.solver,
     )?;
     let lattice = config.tunnel.solver == Solver::Lattice;
+    let method = match &args.method {
+        Some(name) => Method::from_name(name)?,
+        None if lattice => Method::Cmaes,
+        None => Method::Ppo,
+    };
     let nx = args.nx.unwrap_or(if lattice {
         design::LATTICE_DESIGN_NX
     } else {
