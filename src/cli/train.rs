@@ -51,8 +51,9 @@ pub struct Args {
     pub method: Option<String>,
     /// Tunnel that scores designs: free or collisional (particles, the paper's model) or
     /// lattice (lattice Boltzmann: sees the nose, the tail and the wake). Default: the config
-    /// file's, else free. Without --config, lattice also brings the lattice design defaults
-    /// (8 x 4 control grid, edits of ±2 voxels, 32 columns, 300 evaluations).
+    /// file's, else free. The lattice also brings the lattice design defaults for what the
+    /// config does not set (8 x 4 control grid, edits of ±2 voxels, 32 columns, 300
+    /// evaluations, CMA-ES).
     #[arg(long, value_parser = super::tunnel_args::parse_solver)]
     pub solver: Option<Solver>,
     /// Tunnel evaluations of the run (PPO: its steps plus one original per episode).
@@ -119,7 +120,7 @@ pub fn load_config(
     solver: Option<Solver>,
 ) -> Result<DesignConfig, CliError> {
     let mut c = match (config, solver) {
-        (Some(path), _) => DesignConfig::load(path)?,
+        (Some(path), _) => DesignConfig::load_for(path, solver)?,
         (None, Some(Solver::Lattice)) => design::lattice_design_config(),
         (None, _) => DesignConfig::default(),
     };

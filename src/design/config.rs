@@ -174,6 +174,18 @@ impl Default for DesignConfig {
     }
 }
 
+/// `over` laid over `base`, table by table (a value in `over` replaces the one in `base`).
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(key, v);
+            }
+        }
+    }
+}
+
 /// Most candidates `[selection] candidates` may name.
 pub const MAX_CANDIDATES: usize = 64;
 
@@ -276,10 +288,39 @@ impl DesignConfig {
 
     /// Reads and validates a TOML file.
     pub fn load(path: &Path) -> Result<DesignConfig> {
+        DesignConfig::load_for(path, None)
+    }
+
+    /// [`Self::load`] whose unset fields take the lattice design defaults
+    /// ([`lattice_design_config`]) when the file's `[tunnel] solver` or `solver` (a command
+    /// line's choice, which then also overrides the file's) is the lattice, and the usual
+    /// defaults otherwise.
+    pub fn load_for(path: &Path, solver: Option<crate::tunnel::Solver>) -> Result<DesignConfig> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         // A bad key or value is the user's input, like a bad flag (exit code 2 in the CLI).
-        let config: DesignConfig = toml::from_str(&text)
-            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        let bad = |e: &dyn std::fmt::Display| Error::invalid(format!("{}: {e}", path.display()));
+        let mut file: toml::Table = toml::from_str(&text).map_err(|e| bad(&e))?;
+        if let Some(s) = solver {
+            let tunnel = file
+                .entry("tunnel")
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(t) = tunnel {
+                t.insert("solver".into(), toml::Value::String(s.name().into()));
+            }
+        }
+        let lattice = file
+            .get("tunnel")
+            .and_then(|t| t.get("solver"))
+            .and_then(|s| s.as_str())
+            == Some("lattice");
+        let config: DesignConfig = if lattice {
+            let mut base = toml::Table::try_from(lattice_design_config())
+                .map_err(|e| Error::invalid(format!("lattice defaults: {e}")))?;
+            merge(&mut base, file);
+            base.try_into().map_err(|e| bad(&e))?
+        } else {
+            file.try_into().map_err(|e| bad(&e))?
+        };
         config.validate()?;
         Ok(config)
     }
@@ -299,6 +340,32 @@ mod tests {
         assert_eq!(c.env.grid_y, 8);
         assert_eq!(c.objective.w_df, 0.5);
         assert_eq!(c.tunnel.particles, default_training_tunnel().particles);
+    }
+
+    #[test]
+    fn a_lattice_config_file_starts_from_the_lattice_defaults() {
+        let dir = std::env::temp_dir().join(format!("aero-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("lattice.toml");
+        std::fs::write(&path, "[tunnel]\nsolver = \"lattice\"\n[env]\ngrid_x = 4\n").unwrap();
+        let c = DesignConfig::load_for(&path, None).unwrap();
+        let defaults = lattice_design_config();
+        assert_eq!(c.env.grid_x, 4);
+        assert_eq!(c.env.grid_y, defaults.env.grid_y);
+        assert_eq!(c.env.max_add, defaults.env.max_add);
+        assert_eq!(c.ppo, defaults.ppo);
+        // A command line's --solver lattice does the same for a particle file.
+        std::fs::write(&path, "[env]\ngrid_x = 4\n").unwrap();
+        assert_eq!(DesignConfig::load(&path).unwrap().env.grid_y, 8);
+        let c = DesignConfig::load_for(&path, Some(crate::tunnel::Solver::Lattice)).unwrap();
+        assert_eq!(
+            (c.tunnel.solver, c.env.grid_y),
+            (crate::tunnel::Solver::Lattice, 4)
+        );
+        std::fs::write(&path, "[tunnel]\nsolver = \"lattice\"\nbogus = 1\n").unwrap();
+        let e = DesignConfig::load_for(&path, None).unwrap_err().to_string();
+        assert!(e.contains("bogus"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
