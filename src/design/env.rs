@@ -83,25 +83,13 @@ impl DesignEnv {
     /// Another environment like this one (same car, settings and lattice reference run),
     /// fresh, with its own tunnel.
     pub fn sharing(&self, seed_salt: u64) -> DesignEnv {
-        DesignEnv {
-            offsets: vec![0.0; self.grid.cells()],
-            heights: self.probe.model().heights().to_vec(),
-            config: self.config.clone(),
-            objective: self.objective,
-            grid: self.grid.clone(),
-            probe: self.probe.share(),
+        DesignEnv::fresh(
+            self.config.clone(),
+            self.objective,
+            self.grid.clone(),
+            self.probe.share(),
             seed_salt,
-            episode_seed: 0,
-            original: Metrics::default(),
-            original_seed: None,
-            metrics: Metrics::default(),
-            ratios: Ratios::ONE,
-            potential: 0.0,
-            elapsed: 0,
-            started: false,
-            best: None,
-            completed: Vec::new(),
-        }
+        )
     }
 
     /// An environment for `model` with the env, objective and tunnel of `config`.
@@ -112,11 +100,28 @@ impl DesignEnv {
         let grid = ControlGrid::new(model, config.env.grid_x, config.env.grid_y)?;
         let domain = design_domain_height(model, &config.env);
         let probe = Probe::new(model, &config.tunnel, domain)?;
-        Ok(DesignEnv {
+        Ok(DesignEnv::fresh(
+            config.env.clone(),
+            config.objective,
+            grid,
+            probe,
+            seed_salt,
+        ))
+    }
+
+    /// An environment before its first reset.
+    fn fresh(
+        config: EnvConfig,
+        objective: Objective,
+        grid: ControlGrid,
+        probe: Probe,
+        seed_salt: u64,
+    ) -> DesignEnv {
+        DesignEnv {
             offsets: vec![0.0; grid.cells()],
-            heights: model.heights().to_vec(),
-            config: config.env.clone(),
-            objective: config.objective,
+            heights: probe.model().heights().to_vec(),
+            config,
+            objective,
             grid,
             probe,
             seed_salt,
@@ -130,7 +135,7 @@ impl DesignEnv {
             started: false,
             best: None,
             completed: Vec::new(),
-        })
+        }
     }
 
     /// The original car.

@@ -348,28 +348,17 @@ pub(super) fn finish(
         let (_, after) = probe.measure_with_heatmap(&best.heights, heldout_seed(0))?;
         (comparison, [before, after])
     };
-    let finer = if lattice {
-        Some(compare_finer_grid(
-            model,
-            tunnel,
-            domain,
-            &best.heights,
-            cancel,
-        )?)
+    // Lattice runs are checked on a finer grid, particle runs in the lattice.
+    let check: Option<LatticeCheck> = if lattice {
+        Some(compare_finer_grid)
+    } else if spec.lattice_check {
+        Some(check_in_lattice)
     } else {
         None
     };
-    let cross = if !lattice && spec.lattice_check {
-        Some(check_in_lattice(
-            model,
-            tunnel,
-            domain,
-            &best.heights,
-            cancel,
-        )?)
-    } else {
-        None
-    };
+    let check = check
+        .map(|f| f(model, tunnel, domain, &best.heights, cancel))
+        .transpose()?;
     let seconds = optimisation_seconds + started.elapsed().as_secs_f64();
     let mut report = Report::new(
         model.name(),
@@ -388,11 +377,10 @@ pub(super) fn finish(
         .config
         .objective
         .smoothness_penalty(&best.heights, model);
-    if let Some(check) = finer {
-        report.set_finer_grid(check);
-    }
-    if let Some(check) = cross {
-        report.set_lattice_check(check);
+    match check {
+        Some(c) if lattice => report.set_finer_grid(c),
+        Some(c) => report.set_lattice_check(c),
+        None => {}
     }
     report.selection = selection;
     Ok(RunOutcome {
@@ -426,6 +414,15 @@ pub fn run_baseline_design(
         result.completed,
     )
 }
+
+/// [`compare_finer_grid`] or [`check_in_lattice`].
+type LatticeCheck = fn(
+    &VoxelModel,
+    &crate::tunnel::TunnelDef,
+    f64,
+    &[f32],
+    &std::sync::atomic::AtomicBool,
+) -> Result<super::lattice_check::GridCheck>;
 
 /// A search's candidates for [`select`], best first (its best alone for results saved before
 /// the top designs were kept).

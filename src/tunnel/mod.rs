@@ -406,6 +406,17 @@ impl Tunnel {
         }
     }
 
+    /// Where the car sits in a lattice for the current settings and domain.
+    fn lattice_geometry(&self) -> Result<lattice::Geometry> {
+        lattice::Geometry::new(
+            &self.def,
+            self.nx,
+            self.ny,
+            self.voxel_size,
+            self.scene.domain_height,
+        )
+    }
+
     /// Runs the lattice for at most `max_steps` from its current flow (built cold if there is
     /// none; `cold_settle` then lets the starting impulse pass before averaging).
     fn run_lattice(
@@ -415,13 +426,7 @@ impl Tunnel {
         progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
     ) -> Result<&Metrics> {
         if self.lattice.is_none() {
-            let g = lattice::Geometry::new(
-                &self.def,
-                self.nx,
-                self.ny,
-                self.voxel_size,
-                self.scene.domain_height,
-            )?;
+            let g = self.lattice_geometry()?;
             self.lattice = Some(lattice::LatticeTunnel::new(
                 &self.def,
                 g,
@@ -521,13 +526,7 @@ impl Tunnel {
                 "set_flow_state needs a tunnel with the lattice solver",
             ));
         }
-        let g = lattice::Geometry::new(
-            &self.def,
-            self.nx,
-            self.ny,
-            self.voxel_size,
-            self.scene.domain_height,
-        )?;
+        let g = self.lattice_geometry()?;
         if g != state.lattice.geometry || self.def.lattice_velocity_set != state.velocities() {
             return Err(Error::invalid(
                 "the flow state is of another lattice (car size, domain, lattice settings or velocity set differ)",
