@@ -18,15 +18,8 @@ fuzz_target!(|data: &[u8]| {
     let mut slot = TRAINER.lock().unwrap_or_else(|p| p.into_inner());
     let trainer = slot.get_or_insert_with(|| {
         let model = aero::model::VoxelModel::preset("f1", 24).unwrap();
-        let spec = RunSpec {
-            method: Method::Ppo,
-            steps: 1536,
-            seed: 1,
-            config: DesignConfig::from_toml_str(CONFIG).unwrap(),
-            checkpoint_dir: None,
-            resume: false,
-            cancel: None,
-        };
+        let config = DesignConfig::from_toml_str(CONFIG).unwrap();
+        let spec = RunSpec::new(Method::Ppo, 1536, 1, config);
         design_trainer(&model, &spec, &spec.config.ppo).unwrap()
     });
     let _ = trainer.load_checkpoint_bytes(std::path::Path::new("fuzz.ckpt"), data.to_vec());
