@@ -57,8 +57,8 @@ pub fn run(args: Args) -> CliResult {
             "--flow-png: the flow picture needs --solver lattice",
         ));
     }
-    // A lattice of a 256-column car has tens of millions of cells; the design loop's 64 columns
-    // evaluate in seconds.
+    // A lattice of a 256-column car has tens of millions of cells; 64 columns evaluate in
+    // seconds (the lattice design loop uses 32).
     let model = args
         .car
         .load_with_default_nx(if def.solver == Solver::Lattice {
