@@ -10,7 +10,6 @@
 //! Units are SI throughout: metres, seconds, kilograms, newtons. x is the flow direction
 //! (car length), y the width, z up.
 
-pub mod cli;
 pub mod design;
 pub mod error;
 pub mod ffi;

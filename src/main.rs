@@ -1,3 +1,8 @@
+//! The `aero` command line. It is its own crate on top of libaero, so the library that hosts
+//! load carries none of its dependencies (clap, indicatif, ctrlc).
+
+mod cli;
+
 fn main() -> std::process::ExitCode {
-    aero::cli::main()
+    cli::main()
 }

@@ -80,6 +80,24 @@ fn needed(file: &Path) -> Vec<String> {
         .collect()
 }
 
+/// True when `haystack` holds `needle` anywhere.
+fn holds(haystack: &[u8], needle: &str) -> bool {
+    haystack.windows(needle.len()).any(|w| w == needle.as_bytes())
+}
+
+/// The command line's crates (argument parsing, progress bars, signal handling) are linked into
+/// the `aero` binary only, never into the library that hosts load. Each crate leaves its name in
+/// the code that uses it (symbols and panic locations), which the binary shows as the control.
+#[test]
+fn the_library_links_no_command_line_crate() {
+    let library = std::fs::read(lib_dir().join("libaero.so")).unwrap();
+    let cli = std::fs::read(env!("CARGO_BIN_EXE_aero")).unwrap();
+    for name in ["clap_builder", "indicatif", "ctrlc"] {
+        assert!(holds(&cli, name), "control: the aero binary should use {name}");
+        assert!(!holds(&library, name), "libaero.so links {name}");
+    }
+}
+
 #[test]
 fn install_lays_out_the_prefix_with_a_soname() {
     if !have_tools(

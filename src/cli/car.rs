@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use super::CliError;
-use crate::model::{heightmap, VoxelModel, PRESETS};
+use aero::model::{heightmap, VoxelModel, PRESETS};
 
 /// The car of a command: exactly one of `--car`, `--heightmap`, `--mesh`.
 #[derive(clap::Args, Debug, Clone)]
@@ -35,16 +35,12 @@ pub struct CarArgs {
 pub const DEFAULT_NX: usize = 256;
 
 impl CarArgs {
-    /// Builds or loads the model, naming the flag of any bad value.
-    pub fn load(&self) -> Result<VoxelModel, CliError> {
-        self.load_with_default_nx(DEFAULT_NX)
-    }
-
-    /// [`Self::load`] with `default_nx` columns when --nx is not given.
+    /// Builds or loads the model with `default_nx` columns when --nx is not given, naming the
+    /// flag of any bad value.
     pub fn load_with_default_nx(&self, default_nx: usize) -> Result<VoxelModel, CliError> {
         let nx = self.nx.unwrap_or(default_nx);
         if let Some(v) = self.voxel_size {
-            crate::model::check_voxel_size(v)
+            aero::model::check_voxel_size(v)
                 .map_err(|e| CliError::usage(format!("--voxel-size: {e}")))?;
         }
         for (flag, value) in [
@@ -76,14 +72,14 @@ impl CarArgs {
             )?);
         }
         if let Some(path) = &self.mesh {
-            let mesh = crate::model::mesh::load_mesh(path)?;
-            let options = crate::model::mesh::MeshOptions {
+            let mesh = aero::model::mesh::load_mesh(path)?;
+            let options = aero::model::mesh::MeshOptions {
                 nx,
                 voxel_size: self.voxel_size,
                 orientation: mesh.orientation.unwrap_or_default(),
-                ..crate::model::mesh::MeshOptions::default()
+                ..aero::model::mesh::MeshOptions::default()
             };
-            let (model, _) = crate::model::mesh::voxelize(&mesh, &options)?;
+            let (model, _) = aero::model::mesh::voxelize(&mesh, &options)?;
             let name = path.file_stem().map(|s| s.to_string_lossy().into_owned());
             return Ok(model.with_name(name.unwrap_or_else(|| "mesh".into())));
         }
@@ -104,9 +100,9 @@ impl CarArgs {
 }
 
 /// An invalid-argument error re-worded to name `flag`; other errors pass through.
-pub fn flag_error(flag: &str, err: crate::Error) -> CliError {
+pub fn flag_error(flag: &str, err: aero::Error) -> CliError {
     match err {
-        crate::Error::InvalidArgument(m) => CliError::usage(format!("{flag}: {m}")),
+        aero::Error::InvalidArgument(m) => CliError::usage(format!("{flag}: {m}")),
         other => other.into(),
     }
 }

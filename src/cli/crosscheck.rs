@@ -12,13 +12,13 @@ use serde::Serialize;
 use super::reproduce::Args;
 use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
 use super::{print_json, CliError, CliResult};
-use crate::design::{
+use aero::design::{
     self, compare_finer_grid, compare_heldout, design_domain_height, lattice_design_config,
     write_atomic, DesignConfig, Improvement, Method, Objective, RunSpec, LATTICE_DESIGN_NX,
 };
-use crate::model::{VoxelModel, PRESETS};
-use crate::tunnel::Solver;
-use crate::Error;
+use aero::model::{VoxelModel, PRESETS};
+use aero::tunnel::Solver;
+use aero::Error;
 
 /// One design of the cross-table, measured in both tunnels.
 #[derive(Debug, Clone, Serialize)]
@@ -71,7 +71,7 @@ fn budgets(args: &Args) -> Budgets {
 
 /// The particle and the lattice configurations: one design space (the lattice design
 /// defaults' control grid and edit range) so that every design can be measured anywhere.
-fn configs(args: &Args) -> crate::Result<(DesignConfig, DesignConfig)> {
+fn configs(args: &Args) -> aero::Result<(DesignConfig, DesignConfig)> {
     let lattice = match &args.config {
         Some(path) => {
             let mut c = DesignConfig::load(path)?;
@@ -97,9 +97,9 @@ fn configs(args: &Args) -> crate::Result<(DesignConfig, DesignConfig)> {
 
 /// The particle tunnel of the design loop with the lattice settings of `lattice` kept (the
 /// multi-fidelity stage and the cross-measurements use them).
-fn particle_tunnel(lattice: &DesignConfig, quick: bool) -> crate::tunnel::TunnelDef {
+fn particle_tunnel(lattice: &DesignConfig, quick: bool) -> aero::tunnel::TunnelDef {
     let base = design::default_training_tunnel();
-    crate::tunnel::TunnelDef {
+    aero::tunnel::TunnelDef {
         solver: Solver::Free,
         particles: if quick { 8192 } else { base.particles },
         bursts: if quick { 1 } else { base.bursts },

@@ -9,7 +9,7 @@ use std::sync::atomic::Ordering;
 
 use super::train::{interrupt_flag, progress_bar};
 use super::{print_json, CliError, CliResult};
-use crate::tunnel::{LatticeProgress, Metrics, Solver, Tunnel};
+use aero::tunnel::{LatticeProgress, Metrics, Solver, Tunnel};
 
 /// Arguments of `aero evaluate`.
 #[derive(clap::Args, Debug)]
@@ -50,7 +50,7 @@ pub fn run(args: Args) -> CliResult {
             .flatten()
             .collect();
         let inputs: Vec<&std::path::Path> = inputs.iter().map(|p| p.as_path()).collect();
-        crate::safe_file::check_distinct(path, &inputs)?;
+        aero::safe_file::check_distinct(path, &inputs)?;
     }
     if args.flow_png.is_some() && def.solver != Solver::Lattice {
         return Err(CliError::usage(
@@ -83,10 +83,10 @@ pub fn run(args: Args) -> CliResult {
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     if let Some(path) = &args.heatmap {
-        crate::model::image::save_heatmap_png(path, model.nx(), model.ny(), tunnel.heatmap())?;
+        aero::model::image::save_heatmap_png(path, model.nx(), model.ny(), tunnel.heatmap())?;
     }
     if let (Some(path), Some(plane)) = (&args.flow_png, tunnel.flow_plane()) {
-        crate::model::image::save_side_view_png(
+        aero::model::image::save_side_view_png(
             path,
             plane.nx,
             plane.nz,

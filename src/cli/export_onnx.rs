@@ -18,16 +18,16 @@ pub struct Args {
 struct Summary<'a> {
     output: &'a std::path::Path,
     observation_size: usize,
-    action_space: &'a crate::rl::ActionSpace,
+    action_space: &'a aero::rl::ActionSpace,
     bytes: u64,
 }
 
 pub fn run(args: Args) -> CliResult {
-    crate::safe_file::check_distinct(&args.output, &[&args.policy])?;
-    let policy = crate::rl::Policy::load(&args.policy)?;
-    crate::onnx::write_policy_onnx(&policy, &args.output)?;
+    aero::safe_file::check_distinct(&args.output, &[&args.policy])?;
+    let policy = aero::rl::Policy::load(&args.policy)?;
+    aero::onnx::write_policy_onnx(&policy, &args.output)?;
     let bytes = std::fs::metadata(&args.output)
-        .map_err(|e| crate::Error::io(&args.output, e))?
+        .map_err(|e| aero::Error::io(&args.output, e))?
         .len();
     print_json(&Summary {
         output: &args.output,

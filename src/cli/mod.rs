@@ -58,10 +58,10 @@ impl CliError {
     }
 }
 
-impl From<crate::Error> for CliError {
-    fn from(err: crate::Error) -> Self {
+impl From<aero::Error> for CliError {
+    fn from(err: aero::Error) -> Self {
         let code = match err {
-            crate::Error::InvalidArgument(_) => 2,
+            aero::Error::InvalidArgument(_) => 2,
             _ => 1,
         };
         CliError {
@@ -117,7 +117,7 @@ pub fn main() -> ExitCode {
 /// Print `value` as one line of JSON on standard output.
 pub fn print_json<T: serde::Serialize>(value: &T) -> CliResult {
     let text = serde_json::to_string(value)
-        .map_err(|e| CliError::from(crate::Error::invalid(e.to_string())))?;
+        .map_err(|e| CliError::from(aero::Error::invalid(e.to_string())))?;
     println!("{text}");
     Ok(())
 }

@@ -9,12 +9,12 @@ use serde::Serialize;
 
 use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
 use super::{print_json, CliError, CliResult};
-use crate::design::{
+use aero::design::{
     self, compare_heldout, plot_curves, write_atomic, Comparison, DesignConfig, Method, Objective,
     Report, RunSpec, Series, OBJECTIVE_PRESETS,
 };
-use crate::model::{VoxelModel, PRESETS};
-use crate::Error;
+use aero::model::{VoxelModel, PRESETS};
+use aero::Error;
 
 /// Arguments of `aero reproduce`.
 #[derive(clap::Args, Debug)]
@@ -44,7 +44,7 @@ pub struct Args {
     /// the particle tunnel, in the lattice tunnel and by the multi-fidelity method, each
     /// measured in both (`cross_table.md`). Default: the paper's matrix (particles).
     #[arg(long, value_parser = super::tunnel_args::parse_solver)]
-    pub solver: Option<crate::tunnel::Solver>,
+    pub solver: Option<aero::tunnel::Solver>,
     /// With --solver lattice: tunnel evaluations of each lattice run (default 30 quick, 300).
     #[arg(long)]
     pub evaluations: Option<u64>,
@@ -90,7 +90,7 @@ fn pm(v: f64, se: f64) -> String {
 }
 
 /// Writes one of the paper's tables (`name`: drag, ke or vcc) as Markdown and CSV.
-fn write_table(out: &Path, name: &str, title: &str, rows: &[Row]) -> crate::Result<String> {
+fn write_table(out: &Path, name: &str, title: &str, rows: &[Row]) -> aero::Result<String> {
     let get = |r: &Report| -> (f64, f64, f64, f64, f64, f64) {
         match name {
             "drag" => (
@@ -175,7 +175,7 @@ fn run_one(
     seed: u64,
     out: &Path,
     lattice_check: bool,
-) -> crate::Result<design::RunOutcome> {
+) -> aero::Result<design::RunOutcome> {
     let mut config = config.clone();
     config.objective = Objective::preset(objective)?;
     let dir = row_dir(out, model.name(), objective, method.name());
@@ -211,9 +211,9 @@ fn run_one(
 fn transfer_report(
     model: &VoxelModel,
     config: &DesignConfig,
-    policy: &crate::rl::Policy,
+    policy: &aero::rl::Policy,
     seed: u64,
-) -> crate::Result<Report> {
+) -> aero::Result<Report> {
     let started = std::time::Instant::now();
     let heights = design::apply_policy(model, config, policy)?;
     let domain = design::design_domain_height(model, &config.env);
@@ -236,7 +236,7 @@ fn transfer_report(
 /// Entry point of `aero reproduce`.
 pub fn run(args: Args) -> CliResult {
     match args.solver {
-        Some(crate::tunnel::Solver::Lattice) => return super::crosscheck::run(&args),
+        Some(aero::tunnel::Solver::Lattice) => return super::crosscheck::run(&args),
         Some(other) => {
             return Err(CliError::usage(format!(
                 "--solver {}: the paper's matrix runs in the particle tunnel of --config;                  --solver takes only lattice (the cross-check)",

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use super::{print_json, CliError, CliResult};
-use crate::rl::{CartPole, CartPoleNoVel, Env, Pendulum, Trainer, TrainerConfig, UpdateStats};
+use aero::rl::{CartPole, CartPoleNoVel, Env, Pendulum, Trainer, TrainerConfig, UpdateStats};
 
 /// Reference environments.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -124,9 +124,9 @@ pub fn run(args: Args) -> CliResult {
     let mut config = match &args.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
-                .map_err(|e| CliError::from(crate::Error::io(path, e)))?;
+                .map_err(|e| CliError::from(aero::Error::io(path, e)))?;
             toml::from_str::<TrainerConfig>(&text)
-                .map_err(|e| CliError::from(crate::Error::format(path, e.to_string())))?
+                .map_err(|e| CliError::from(aero::Error::format(path, e.to_string())))?
         }
         None => {
             let own = match args.env {

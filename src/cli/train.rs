@@ -8,10 +8,10 @@ use std::sync::Arc;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::{print_json, CliError, CliResult};
-use crate::design::{self, DesignConfig, Method, Objective, Progress, RunOutcome, RunSpec};
-use crate::model::VoxelModel;
-use crate::tunnel::Solver;
-use crate::Error;
+use aero::design::{self, DesignConfig, Method, Objective, Progress, RunOutcome, RunSpec};
+use aero::model::VoxelModel;
+use aero::tunnel::Solver;
+use aero::Error;
 
 /// Default environment steps of `aero train` (PPO; the baselines get the same tunnel budget).
 pub const DEFAULT_STEPS: u64 = 131_072;
@@ -87,14 +87,14 @@ pub struct Args {
 pub fn load_car(args: &Args, nx: usize) -> Result<VoxelModel, CliError> {
     // 0 means "from the file"; anything else (NaN included) must be a physical size.
     if args.voxel_size != 0.0 {
-        crate::model::check_voxel_size(args.voxel_size)
+        aero::model::check_voxel_size(args.voxel_size)
             .map_err(|e| CliError::usage(format!("--voxel-size: {e}")))?;
     }
     let model = match (&args.car, &args.heightmap, &args.mesh) {
         (Some(name), None, None) => VoxelModel::preset(name, nx)?,
         (None, Some(path), None) => {
             let size = (args.voxel_size > 0.0).then_some(args.voxel_size);
-            crate::model::heightmap::load_png(path, size, None)?
+            aero::model::heightmap::load_png(path, size, None)?
         }
         (None, None, Some(path)) => VoxelModel::load(path, args.voxel_size)?,
         _ => {
@@ -105,7 +105,7 @@ pub fn load_car(args: &Args, nx: usize) -> Result<VoxelModel, CliError> {
     };
     match &args.mask {
         Some(path) => {
-            let mask = crate::model::heightmap::load_mask_png(path, model.nx(), model.ny())?;
+            let mask = aero::model::heightmap::load_mask_png(path, model.nx(), model.ny())?;
             Ok(model.with_editable(mask)?)
         }
         None => Ok(model),
@@ -138,7 +138,7 @@ pub fn load_config(
 /// would silently replace it, unless `--resume` or `--force` says what to do.
 pub fn check_fresh_out_dir(dir: &Path, resume: bool, force: bool) -> Result<(), CliError> {
     let checkpoint = dir.join("checkpoint");
-    let holds_run = crate::design::manifest::exists(&checkpoint)
+    let holds_run = aero::design::manifest::exists(&checkpoint)
         || checkpoint.join("search.json").exists()
         || checkpoint.join("particle").join("search.json").exists()
         || dir.join("report.json").exists();
@@ -189,7 +189,7 @@ pub fn progress_bar(total: u64, label: &str) -> ProgressBar {
 }
 
 /// Runs one optimisation (any method) with a progress bar and Ctrl-C handling.
-pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> crate::Result<RunOutcome> {
+pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> aero::Result<RunOutcome> {
     let stop = interrupt_flag();
     let bar = progress_bar(0, label);
     let mut observer = |p: &Progress| {

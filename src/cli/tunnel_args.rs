@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use super::CliError;
-use crate::flow::Velocities;
-use crate::tunnel::{Solver, Surface, TunnelDef};
+use aero::flow::Velocities;
+use aero::tunnel::{Solver, Surface, TunnelDef};
 
 /// Tunnel settings; each flag overrides the same field of `--config`.
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -101,7 +101,7 @@ const DESIGN_TABLES: [&str; 4] = ["env", "objective", "heldout", "ppo"];
 /// (a top-level key that would be silently ignored) is an error.
 pub fn load_tunnel_config(path: &Path) -> Result<TunnelDef, CliError> {
     let text =
-        std::fs::read_to_string(path).map_err(|e| CliError::from(crate::Error::io(path, e)))?;
+        std::fs::read_to_string(path).map_err(|e| CliError::from(aero::Error::io(path, e)))?;
     let value: toml::Table = text
         .parse()
         .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;

@@ -1,8 +1,8 @@
 //! `aero validate`: run a canonical flow and compare the lattice solver with its reference.
 
-use crate::flow::cases::{self, CaseOptions, CASES};
-use crate::flow::Velocities;
-use crate::tunnel::MAX_THREADS;
+use aero::flow::cases::{self, CaseOptions, CASES};
+use aero::flow::Velocities;
+use aero::tunnel::MAX_THREADS;
 
 use super::{print_json, CliError, CliResult};
 
@@ -89,7 +89,7 @@ pub fn run(args: Args) -> CliResult {
     let v = pool
         .install(|| cases::run(&args.case, &options))
         .map_err(|e| match e {
-            crate::Error::InvalidArgument(m) => CliError::usage(m),
+            aero::Error::InvalidArgument(m) => CliError::usage(m),
             other => CliError::from(other),
         })?;
     if args.json {

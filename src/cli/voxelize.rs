@@ -4,8 +4,8 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use super::{print_json, CliError, CliResult};
-use crate::model::mesh::{self, Axis, MeshOptions, Orientation, Reduce, Unit};
-use crate::model::{heightmap, obj, MAX_GRID_SIDE};
+use aero::model::mesh::{self, Axis, MeshOptions, Orientation, Reduce, Unit};
+use aero::model::{heightmap, obj, MAX_GRID_SIDE};
 
 /// Arguments of `aero voxelize`.
 #[derive(clap::Args, Debug)]
@@ -62,9 +62,9 @@ pub struct Args {
 }
 
 /// A value parser for clap from a `FromStr` with the library's error (clap names the flag).
-fn parse<T: FromStr<Err = crate::Error>>(text: &str) -> Result<T, String> {
+fn parse<T: FromStr<Err = aero::Error>>(text: &str) -> Result<T, String> {
     text.parse::<T>().map_err(|e| match e {
-        crate::Error::InvalidArgument(m) => m,
+        aero::Error::InvalidArgument(m) => m,
         other => other.to_string(),
     })
 }
@@ -113,9 +113,9 @@ pub fn options(args: &Args) -> Result<MeshOptions, CliError> {
 /// Runs `aero voxelize`.
 pub fn run(args: Args) -> CliResult {
     let mut options = options(&args)?;
-    crate::safe_file::check_distinct(&args.out, &[&args.mesh])?;
+    aero::safe_file::check_distinct(&args.out, &[&args.mesh])?;
     if let Some(path) = &args.obj {
-        crate::safe_file::check_distinct(path, &[&args.mesh, &args.out])?;
+        aero::safe_file::check_distinct(path, &[&args.mesh, &args.out])?;
     }
     let loaded = mesh::load_mesh(&args.mesh)?;
     // Files that record their axes (aero's own OBJ export) need no orientation flags.
@@ -125,7 +125,7 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     let (model, report) = mesh::voxelize(&loaded, &options)?;
-    let model = model.with_name(crate::model::file_stem(&args.mesh));
+    let model = model.with_name(aero::model::file_stem(&args.mesh));
     heightmap::save_png(&model, &args.out)?;
     if let Some(path) = &args.obj {
         obj::save_obj(&model, path)?;

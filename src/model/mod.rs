@@ -300,8 +300,8 @@ impl VoxelModel {
     }
 }
 
-/// The file name without its extension, for model names.
-pub(crate) fn file_stem(path: &Path) -> String {
+/// The name a model loaded from `path` gets: the file name without its extension.
+pub fn file_stem(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "custom".to_string())
