@@ -55,7 +55,8 @@ fn ppo_update(c: &mut Criterion) {
     let mut group = c.benchmark_group("design_ppo");
     group.sample_size(10);
     group.bench_function("tuned_update_512_steps_f1_nx32_2k_particles", |b| {
-        b.iter(|| trainer.update_once().expect("update"))
+        // One step runs one whole update.
+        b.iter(|| trainer.train(1, &mut |_, _| true).expect("update"))
     });
     group.finish();
 }

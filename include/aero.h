@@ -467,9 +467,9 @@ typedef struct AeroTrainerDef {
      */
     double epsilon;
     /**
-     * GAE lambda. Default 0.95.
+     * λ of generalised advantage estimation. Default 0.95.
      */
-    double lambd;
+    double gae_lambda;
     /**
      * Discount. Default 0.99.
      */
@@ -518,6 +518,16 @@ typedef struct AeroTrainerDef {
      * Environment steps over which the linear schedules decay. Default 5000.
      */
     uint64_t max_steps;
+    /**
+     * Size of the LSTM memory `[h, c]` (an even number; hidden size is half of it), 0 = no
+     * memory. Default 0; the `paper` preset sets 256.
+     */
+    uint32_t memory_size;
+    /**
+     * Steps per training sequence of the recurrent policy (truncated backpropagation
+     * through time); used when `memory_size > 0`. Default 0; the `paper` preset sets 64.
+     */
+    uint32_t sequence_length;
     /**
      * Parallel design environments. Default 8.
      */

@@ -139,9 +139,7 @@ fn tuned_ppo_learns_to_improve_the_design() {
     };
     let mut trainer = aero::design::design_trainer(&model, &spec, &config.ppo).unwrap();
     let before = deterministic_improvement(&model, &config, &trainer.policy());
-    while trainer.env_steps() < steps {
-        trainer.update_once().unwrap();
-    }
+    assert!(trainer.train(steps, &mut |_, _| true).unwrap());
     let after = deterministic_improvement(&model, &config, &trainer.policy());
     // The untrained policy barely moves the design; the trained one must have learned edits
     // that pay under a seed it never trained on.

@@ -2,8 +2,7 @@
 #![no_main]
 use std::sync::Mutex;
 
-use aero::design::{design_trainer, DesignConfig, DesignEnv, Method, RunSpec};
-use aero::rl::Trainer;
+use aero::design::{design_trainer, DesignConfig, DesignTrainer, Method, RunSpec};
 use libfuzzer_sys::fuzz_target;
 
 /// The configuration of the seed corpus (`fuzz/corpus/checkpoint`).
@@ -12,7 +11,7 @@ const CONFIG: &str = "[env]\ngrid_x = 4\ngrid_y = 2\ntime_horizon = 8\n\
     [ppo.trainer]\nbatch_size = 32\nbuffer_size = 64\nhidden_units = 16\ntime_horizon = 8\n\
     max_steps = 1536\n";
 
-static TRAINER: Mutex<Option<Trainer<DesignEnv>>> = Mutex::new(None);
+static TRAINER: Mutex<Option<DesignTrainer>> = Mutex::new(None);
 
 fuzz_target!(|data: &[u8]| {
     let mut slot = TRAINER.lock().unwrap_or_else(|p| p.into_inner());

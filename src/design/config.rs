@@ -109,7 +109,7 @@ pub fn lattice_design_config() -> DesignConfig {
             solver: crate::tunnel::Solver::Lattice,
             ..TunnelDef::default()
         },
-        ppo: super::ppo::PpoSettings {
+        ppo: super::preset::PpoSettings {
             preset: "lattice".to_string(),
             envs: 4,
             trainer: None,
@@ -153,7 +153,7 @@ pub struct DesignConfig {
     /// Held-out re-measurement.
     pub heldout: HeldOutConfig,
     /// PPO trainer settings (ignored by the baselines).
-    pub ppo: super::ppo::PpoSettings,
+    pub ppo: super::preset::PpoSettings,
     /// How the reported best design is chosen among the best candidates.
     pub selection: SelectionConfig,
     /// The lattice stage of the `multifidelity` method.
@@ -167,7 +167,7 @@ impl Default for DesignConfig {
             objective: Objective::default(),
             tunnel: default_training_tunnel(),
             heldout: HeldOutConfig::default(),
-            ppo: super::ppo::PpoSettings::default(),
+            ppo: super::preset::PpoSettings::default(),
             selection: SelectionConfig::default(),
             multifidelity: MultiFidelityConfig::default(),
         }

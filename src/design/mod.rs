@@ -16,12 +16,14 @@ mod measure;
 mod multifidelity;
 mod objective;
 mod ppo;
+mod preset;
 mod report;
 mod rng;
 mod run;
 mod search;
 mod select;
 mod snapshot;
+mod training;
 mod transfer;
 
 pub use config::{
@@ -42,7 +44,8 @@ pub use measure::{
 };
 pub use multifidelity::run_multifidelity_design;
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
-pub use ppo::{design_trainer, run_ppo_design, trainer_preset, PpoSettings, PPO_PRESETS};
+pub use ppo::{design_trainer, run_ppo_design};
+pub use preset::{trainer_preset, PpoSettings, MAX_ENVS, PPO_PRESETS};
 pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
 pub use rng::SplitMix;
 pub use run::{
@@ -54,4 +57,5 @@ pub use search::{
     SearchResult, CMAES_SIGMA, CMAES_STALL, RANDOM_BATCH, TOP_KEPT,
 };
 pub use select::{select, Selection};
+pub use training::DesignTrainer;
 pub use transfer::apply_policy;

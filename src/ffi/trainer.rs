@@ -3,9 +3,11 @@
 
 use std::cell::UnsafeCell;
 use std::ffi::{c_char, c_void};
+use std::ptr;
+use std::sync::atomic::{AtomicPtr, Ordering};
 
-use crate::design::{trainer_preset, BestDesign, DesignConfig, DesignEnv};
-use crate::rl::{Activation, Schedule, Trainer, TrainerConfig};
+use crate::design::{trainer_preset, DesignConfig, DesignTrainer};
+use crate::rl::{Activation, Schedule, TrainerConfig};
 
 use super::in_use::InUse;
 use super::{
@@ -79,8 +81,8 @@ pub struct AeroTrainerDef {
     pub beta: f64,
     /// PPO clip range of the probability ratio and the value change. Default 0.2.
     pub epsilon: f64,
-    /// GAE lambda. Default 0.95.
-    pub lambd: f64,
+    /// λ of generalised advantage estimation. Default 0.95.
+    pub gae_lambda: f64,
     /// Discount. Default 0.99.
     pub gamma: f64,
     /// Passes over the buffer per update. Default 5.
@@ -105,6 +107,12 @@ pub struct AeroTrainerDef {
     pub time_horizon: u32,
     /// Environment steps over which the linear schedules decay. Default 5000.
     pub max_steps: u64,
+    /// Size of the LSTM memory `[h, c]` (an even number; hidden size is half of it), 0 = no
+    /// memory. Default 0; the `paper` preset sets 256.
+    pub memory_size: u32,
+    /// Steps per training sequence of the recurrent policy (truncated backpropagation
+    /// through time); used when `memory_size > 0`. Default 0; the `paper` preset sets 64.
+    pub sequence_length: u32,
     /// Parallel design environments. Default 8.
     pub envs: u32,
     /// Seed of the policy initialisation and the sampling. Default 1.
@@ -121,25 +129,21 @@ impl AeroTrainerDef {
                 "the AeroTrainerDef was not initialised by aero_trainer_def_default()",
             ));
         }
-        if self.envs == 0 || self.envs > 256 {
-            return Err(Failure::invalid(format!(
-                "envs must be within 1..256, got {}",
-                self.envs
-            )));
-        }
         let config = TrainerConfig {
             batch_size: self.batch_size as usize,
             buffer_size: self.buffer_size as usize,
             learning_rate: self.learning_rate,
             beta: self.beta,
             epsilon: self.epsilon,
-            lambd: self.lambd,
+            lambd: self.gae_lambda,
             gamma: self.gamma,
             num_epoch: self.num_epoch as usize,
             num_layers: self.num_layers as usize,
             hidden_units: self.hidden_units as usize,
             time_horizon: self.time_horizon as usize,
             max_steps: self.max_steps,
+            memory_size: self.memory_size as usize,
+            sequence_length: self.sequence_length as usize,
             activation: activation_from_c(self.activation)?,
             learning_rate_schedule: schedule_from_c(
                 self.learning_rate_schedule,
@@ -161,7 +165,7 @@ impl AeroTrainerDef {
         learning_rate: 0.0,
         beta: 0.0,
         epsilon: 0.0,
-        lambd: 0.0,
+        gae_lambda: 0.0,
         gamma: 0.0,
         num_epoch: 0,
         num_layers: 0,
@@ -174,6 +178,8 @@ impl AeroTrainerDef {
         reward_scale: 0.0,
         time_horizon: 0,
         max_steps: 0,
+        memory_size: 0,
+        sequence_length: 0,
         envs: 0,
         seed: 0,
         internal_cookie: 0,
@@ -187,7 +193,7 @@ impl AeroTrainerDef {
             learning_rate: c.learning_rate,
             beta: c.beta,
             epsilon: c.epsilon,
-            lambd: c.lambd,
+            gae_lambda: c.lambd,
             gamma: c.gamma,
             num_epoch: c.num_epoch as u32,
             num_layers: c.num_layers as u32,
@@ -200,6 +206,8 @@ impl AeroTrainerDef {
             reward_scale: c.reward_scale,
             time_horizon: c.time_horizon as u32,
             max_steps: c.max_steps,
+            memory_size: c.memory_size as u32,
+            sequence_length: c.sequence_length as u32,
             envs: 8,
             seed: 1,
             internal_cookie: TRAINER_DEF_COOKIE,
@@ -270,25 +278,30 @@ pub type AeroProgressFn = Option<
 pub struct AeroTrainer {
     in_use: InUse,
     /// Reached only through `in_use`: exclusively while changing, shared while reading.
-    state: UnsafeCell<TrainerState>,
-}
-
-struct TrainerState {
-    trainer: Trainer<DesignEnv>,
-    original: Vec<f32>,
-    best: Option<BestDesign>,
+    state: UnsafeCell<DesignTrainer>,
+    /// While `aero_trainer_train` runs the progress callback: the trainer as lent to it by
+    /// the training loop (a shared borrow), which reads go through; NULL otherwise.
+    lent: AtomicPtr<DesignTrainer>,
 }
 
 impl AeroTrainer {
-    /// Runs `body` with the state for reading (`AERO_ERROR_BUSY` while a change runs).
-    fn read<R>(&self, body: impl FnOnce(&TrainerState) -> R) -> Result<R, Failure> {
+    /// Runs `body` with the trainer for reading (`AERO_ERROR_BUSY` while a change runs).
+    fn read<R>(&self, body: impl FnOnce(&DesignTrainer) -> R) -> Result<R, Failure> {
         let _reading = self.in_use.read("trainer")?;
-        // SAFETY: the read hold excludes every changing access until it is dropped.
-        Ok(body(unsafe { &*self.state.get() }))
+        let lent = self.lent.load(Ordering::Acquire);
+        // SAFETY: the read hold excludes every changing access until it is dropped. Inside a
+        // progress callback the training loop holds the trainer, and `lent` is the shared
+        // borrow it passed to the callback, valid until the callback returns.
+        let trainer = if lent.is_null() {
+            unsafe { &*self.state.get() }
+        } else {
+            unsafe { &*lent }
+        };
+        Ok(body(trainer))
     }
 
-    /// Runs `body` with the state for changing (`AERO_ERROR_BUSY` while any call is inside).
-    fn change<R>(&self, body: impl FnOnce(&mut TrainerState) -> R) -> Result<R, Failure> {
+    /// Runs `body` with the trainer for changing (`AERO_ERROR_BUSY` while any call is inside).
+    fn change<R>(&self, body: impl FnOnce(&mut DesignTrainer) -> R) -> Result<R, Failure> {
         let changing = self.in_use.change("trainer")?;
         // SAFETY: the change hold excludes every other access until it is released.
         let result = body(unsafe { &mut *self.state.get() });
@@ -304,16 +317,6 @@ impl AeroTrainer {
 unsafe fn trainer_ref<'a>(t: *const AeroTrainer) -> Result<&'a AeroTrainer, Failure> {
     // SAFETY: forwarded contract.
     unsafe { t.as_ref() }.ok_or_else(|| Failure::null("t"))
-}
-
-impl TrainerState {
-    fn update_best(&mut self) {
-        for env in self.trainer.envs() {
-            if let Some(b) = env.best() {
-                BestDesign::keep_better(&mut self.best, b);
-            }
-        }
-    }
 }
 
 /// Creates a trainer: `def->envs` design environments of the car, a fresh policy.
@@ -333,21 +336,15 @@ pub extern "C" fn aero_trainer_new(
         let def = *required(def, "def")?;
         let out = required(out, "out")?;
         let design: DesignConfig = env_def.to_design_config()?;
-        let (config, n) = def.to_config()?;
-        // One lattice reference run serves every environment (see `DesignEnv::sharing`).
-        let first = DesignEnv::new(model, &design, env_def.seed_salt)?;
-        let mut envs: Vec<DesignEnv> = (1..n).map(|_| first.sharing(env_def.seed_salt)).collect();
-        envs.insert(0, first);
-        let trainer = Trainer::new(config, envs, def.seed)?;
+        let (config, envs) = def.to_config()?;
+        let trainer =
+            DesignTrainer::new(model, &design, config, envs, env_def.seed_salt, def.seed)?;
         into_handle(
             out,
             AeroTrainer {
                 in_use: InUse::default(),
-                state: UnsafeCell::new(TrainerState {
-                    trainer,
-                    original: model.heights().to_vec(),
-                    best: None,
-                }),
+                state: UnsafeCell::new(trainer),
+                lent: AtomicPtr::new(ptr::null_mut()),
             },
         );
         Ok(())
@@ -382,46 +379,41 @@ pub unsafe extern "C" fn aero_trainer_train(
         // SAFETY: NULL or live (header contract).
         let handle = unsafe { trainer_ref(t) }?;
         let mut changing = handle.in_use.change("trainer")?;
-        let result = (|| {
-            // SAFETY: the change hold excludes other access; the reference is dropped before
-            // the state is lent to the callback.
-            let target = unsafe { &*handle.state.get() }
-                .trainer
-                .env_steps()
-                .saturating_add(steps);
-            loop {
-                let (stats, metrics) = {
-                    // SAFETY: as above; this borrow ends before the callback runs.
-                    let state = unsafe { &mut *handle.state.get() };
-                    if state.trainer.env_steps() >= target {
-                        return Ok(());
-                    }
-                    let stats = state.trainer.update_once()?;
-                    state.update_best();
-                    (stats, AeroMetrics::from(state.trainer.envs()[0].metrics()))
-                };
-                let Some(callback) = progress else { continue };
-                // SAFETY: the caller vouches for the callback and its user pointer.
-                let stop = changing.during_callback(|| unsafe {
-                    callback(stats.env_steps, stats.mean_reward, &metrics, user)
-                });
-                if changing.free_requested() {
-                    return Err(Failure::new(
-                        AERO_ERROR_CANCELLED,
-                        "the trainer was freed by the progress callback; training stopped",
-                    ));
-                }
-                if stop != 0 {
-                    return Err(Failure::new(
-                        AERO_ERROR_CANCELLED,
-                        format!(
-                            "training stopped by the progress callback after {} steps",
-                            stats.env_steps
-                        ),
-                    ));
-                }
+        // SAFETY: the change hold excludes every other access; reads from the callback go
+        // through the shared borrow the loop lends it (`lent`), never through `state`.
+        let trainer = unsafe { &mut *handle.state.get() };
+        let mut stopped_at = None;
+        let result = trainer.train(steps, &mut |trainer, stats| {
+            let Some(callback) = progress else {
+                return true;
+            };
+            let metrics = AeroMetrics::from(trainer.metrics());
+            handle
+                .lent
+                .store(ptr::from_ref(trainer).cast_mut(), Ordering::Release);
+            // SAFETY: the caller vouches for the callback and its user pointer.
+            let stop = changing.during_callback(|| unsafe {
+                callback(stats.env_steps, stats.mean_reward, &metrics, user)
+            });
+            handle.lent.store(ptr::null_mut(), Ordering::Release);
+            let go_on = stop == 0 && !changing.free_requested();
+            if !go_on {
+                stopped_at = Some(stats.env_steps);
             }
-        })();
+            go_on
+        });
+        let result = match (result, stopped_at) {
+            (Err(e), _) => Err(Failure::from(e)),
+            (Ok(_), None) => Ok(()),
+            (Ok(_), Some(_)) if changing.free_requested() => Err(Failure::new(
+                AERO_ERROR_CANCELLED,
+                "the trainer was freed by the progress callback; training stopped",
+            )),
+            (Ok(_), Some(step)) => Err(Failure::new(
+                AERO_ERROR_CANCELLED,
+                format!("training stopped by the progress callback after {step} steps"),
+            )),
+        };
         if changing.finish() {
             // SAFETY: a free was requested while this call held the trainer; nothing refers
             // to it any more, and `t` came from Box::into_raw in aero_trainer_new.
@@ -443,7 +435,7 @@ pub extern "C" fn aero_trainer_policy(
     call("aero_trainer_policy", || {
         let handle = required(t, "t")?;
         let out = required(out, "out")?;
-        let policy = handle.read(|s| AeroPolicy::from_policy(s.trainer.policy()))??;
+        let policy = handle.read(|s| AeroPolicy::from_policy(s.policy()))??;
         into_handle(out, policy);
         Ok(())
     })
@@ -466,12 +458,8 @@ pub unsafe extern "C" fn aero_trainer_best_heights(
     call("aero_trainer_best_heights", || {
         let handle = required(t, "t")?;
         handle.read(|s| {
-            let heights = s
-                .best
-                .as_ref()
-                .map_or(s.original.as_slice(), |b| b.heights.as_slice());
             // SAFETY: `out` is valid for `len` floats (header contract).
-            unsafe { write_buffer(out, len, "out", heights) }
+            unsafe { write_buffer(out, len, "out", s.best_heights()) }
         })?
     })
 }
@@ -492,7 +480,7 @@ pub unsafe extern "C" fn aero_trainer_save_checkpoint(
         let handle = required(t, "t")?;
         // SAFETY: NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        Ok(handle.read(|s| s.trainer.save_checkpoint(&path))??)
+        Ok(handle.read(|s| s.save_checkpoint(&path))??)
     })
 }
 
@@ -514,13 +502,7 @@ pub unsafe extern "C" fn aero_trainer_load_checkpoint(
         let handle = required(t, "t")?;
         // SAFETY: NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        handle.change(|s| {
-            s.trainer.load_checkpoint(&path)?;
-            s.best = None;
-            s.update_best();
-            Ok::<(), crate::Error>(())
-        })??;
-        Ok(())
+        Ok(handle.change(|s| s.load_checkpoint(&path))??)
     })
 }
 

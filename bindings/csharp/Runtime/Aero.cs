@@ -209,7 +209,7 @@ namespace Aero
         public double learning_rate;
         public double beta;
         public double epsilon;
-        public double lambd;
+        public double gae_lambda;
         public double gamma;
         public uint num_epoch;
         public uint num_layers;
@@ -222,6 +222,8 @@ namespace Aero
         public double reward_scale;
         public uint time_horizon;
         public ulong max_steps;
+        public uint memory_size;
+        public uint sequence_length;
         public uint envs;
         public ulong seed;
         public uint internal_cookie;
