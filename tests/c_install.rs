@@ -82,7 +82,9 @@ fn needed(file: &Path) -> Vec<String> {
 
 /// True when `haystack` holds `needle` anywhere.
 fn holds(haystack: &[u8], needle: &str) -> bool {
-    haystack.windows(needle.len()).any(|w| w == needle.as_bytes())
+    haystack
+        .windows(needle.len())
+        .any(|w| w == needle.as_bytes())
 }
 
 /// The command line's crates (argument parsing, progress bars, signal handling) are linked into
@@ -93,7 +95,10 @@ fn the_library_links_no_command_line_crate() {
     let library = std::fs::read(lib_dir().join("libaero.so")).unwrap();
     let cli = std::fs::read(env!("CARGO_BIN_EXE_aero")).unwrap();
     for name in ["clap_builder", "indicatif", "ctrlc"] {
-        assert!(holds(&cli, name), "control: the aero binary should use {name}");
+        assert!(
+            holds(&cli, name),
+            "control: the aero binary should use {name}"
+        );
         assert!(!holds(&library, name), "libaero.so links {name}");
     }
 }
