@@ -279,3 +279,80 @@ fn trainer_presets_and_enum_fields_are_checked() {
         aero_model_free(Box::from_raw(m).into());
     }
 }
+
+/// The C trainer runs the library's design trainer: with the same settings and seeds it ends
+/// with the same policy and best design as `DesignTrainer` in Rust, memory included (the
+/// `paper` preset's LSTM, shrunk here).
+#[test]
+fn c_trainer_with_memory_trains_like_the_design_trainer() {
+    let m = model();
+    let env_def = small_env_def();
+    let paper = CString::new("paper").unwrap();
+    // SAFETY: valid strings, handles, buffers and out pointers.
+    unsafe {
+        let mut def = aero_trainer_def_default();
+        assert_eq!(
+            aero_trainer_def_preset(paper.as_ptr(), 4096, Some(&mut def)),
+            AERO_OK
+        );
+        assert_eq!((def.memory_size, def.sequence_length), (256, 64));
+        assert_eq!(def.gae_lambda, 0.95);
+        (def.memory_size, def.sequence_length) = (16, 4);
+        (def.hidden_units, def.buffer_size, def.batch_size) = (8, 16, 8);
+        (def.time_horizon, def.envs, def.seed) = (4, 2, 3);
+        let mut t = ptr::null_mut();
+        assert_eq!(
+            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
+            AERO_OK
+        );
+        assert_eq!(aero_trainer_train(t, 48, None, ptr::null_mut()), AERO_OK);
+        let mut best = vec![0.0f32; 32 * 16];
+        let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
+        aero_model_dims(m.as_ref(), Some(&mut nx), Some(&mut ny), Some(&mut dx));
+        best.resize((nx * ny) as usize, 0.0);
+        assert_eq!(
+            aero_trainer_best_heights(t.as_ref(), best.as_mut_ptr(), best.len()),
+            AERO_OK
+        );
+        let mut policy = ptr::null_mut();
+        assert_eq!(aero_trainer_policy(t.as_ref(), Some(&mut policy)), AERO_OK);
+        let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("design_ffi_memory");
+        std::fs::create_dir_all(&dir).unwrap();
+        let c_policy = dir.join("c.safetensors");
+        let path = CString::new(c_policy.to_str().unwrap()).unwrap();
+        assert_eq!(aero_policy_save(policy.as_ref(), path.as_ptr()), AERO_OK);
+
+        let rust_model = aero::model::VoxelModel::preset("f1", 32).unwrap();
+        let mut config = aero::design::DesignConfig::default();
+        (
+            config.env.grid_x,
+            config.env.grid_y,
+            config.env.time_horizon,
+        ) = (4, 2, 4);
+        (config.tunnel.particles, config.tunnel.bursts) = (800, 1);
+        let trainer_config = aero::rl::TrainerConfig {
+            memory_size: 16,
+            sequence_length: 4,
+            hidden_units: 8,
+            buffer_size: 16,
+            batch_size: 8,
+            time_horizon: 4,
+            ..aero::design::trainer_preset("paper", 4096, 64).unwrap()
+        };
+        let mut trainer = aero::design::DesignTrainer::new(
+            &rust_model,
+            &config,
+            trainer_config,
+            2,
+            env_def.seed_salt,
+            3,
+        )
+        .unwrap();
+        assert!(trainer.train(48, &mut |_, _| true).unwrap());
+        assert_eq!(trainer.best_heights(), best.as_slice());
+        assert!(aero::rl::Policy::load(&c_policy).unwrap() == trainer.policy());
+        aero_policy_free(Box::from_raw(policy).into());
+        aero_trainer_free(t);
+        aero_model_free(Box::from_raw(m).into());
+    }
+}
