@@ -12,7 +12,8 @@
 //! solid cell or a ghost is computed from what the cell itself sent out one step before
 //! (half-way bounce-back, moving-wall bounce-back, specular reflection) or from an equilibrium
 //! (inlet, outlet). Cells that touch anything but bulk fluid take that general path; all
-//! others take a straight path with fixed offsets.
+//! others take a straight path with fixed offsets. Both paths live in `links.rs`; the row
+//! kernel that drives them, `LANES` cells at a time, in `bulk.rs`.
 //!
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
 //!
@@ -26,14 +27,14 @@
 
 use rayon::prelude::*;
 
-use super::collide::{collide_lanes, equilibrium, Relaxation, LANES};
+use super::collide::{equilibrium, Relaxation};
 use super::domain::{Domain, Face};
 pub use super::kernel::Kernel;
-use super::stencil::{Stencil, VelocitySet};
+use super::stencil::VelocitySet;
 use crate::{Error, Result};
 
-const FLUID: u8 = 0;
-const SOLID: u8 = 1;
+pub(super) const FLUID: u8 = 0;
+pub(super) const SOLID: u8 = 1;
 const GHOST: u8 = 2;
 
 /// What the solid cells received during one step, lattice units.
@@ -57,53 +58,35 @@ impl StepTally {
 /// A raw pointer that worker threads share; the AA pattern guarantees that no two cells of
 /// one step touch the same slot.
 #[derive(Clone, Copy)]
-struct Shared<T>(*mut T);
+pub(super) struct Shared<T>(pub(super) *mut T);
 unsafe impl<T> Send for Shared<T> {}
 unsafe impl<T> Sync for Shared<T> {}
-
-/// Up to `LANES` cells gathered one by one to collide together: populations `f[i][lane]`
-/// and each lane's padded coordinates.
-struct Batch<const Q: usize> {
-    f: [[f32; LANES]; Q],
-    cell: [[usize; 3]; LANES],
-    len: usize,
-}
-
-impl<const Q: usize> Batch<Q> {
-    fn new() -> Self {
-        Batch {
-            f: [[0.0; LANES]; Q],
-            cell: [[0; 3]; LANES],
-            len: 0,
-        }
-    }
-}
 
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
 /// the compiler sees the directions and weights as constants and folds them into the kernel.
 #[derive(Clone)]
 pub struct Core<const Q: usize, V: VelocitySet<Q>> {
-    set: std::marker::PhantomData<V>,
-    n: [usize; 3],
-    stride: [usize; 3],
-    cells: usize,
-    f: Vec<f32>,
-    flag: Vec<u8>,
-    near: Vec<bool>,
-    faces: [Face; 6],
-    inflow: Vec<[f32; 3]>,
-    outlet_u: Vec<[f32; 3]>,
-    relax: Relaxation,
-    force: Option<[f32; 3]>,
-    offset: [isize; Q],
+    pub(super) set: std::marker::PhantomData<V>,
+    pub(super) n: [usize; 3],
+    pub(super) stride: [usize; 3],
+    pub(super) cells: usize,
+    pub(super) f: Vec<f32>,
+    pub(super) flag: Vec<u8>,
+    pub(super) near: Vec<bool>,
+    pub(super) faces: [Face; 6],
+    pub(super) inflow: Vec<[f32; 3]>,
+    pub(super) outlet_u: Vec<[f32; 3]>,
+    pub(super) relax: Relaxation,
+    pub(super) force: Option<[f32; 3]>,
+    pub(super) offset: [isize; Q],
     /// Mirror direction per (out-of-box axes mask, direction).
-    mirror: [[usize; Q]; 8],
+    pub(super) mirror: [[usize; Q]; 8],
     /// Per edge class ([`Self::edge_class`]) and direction `k`: the index offset from a cell
     /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
     /// and the mask of axes on which that neighbour lies in the ghost shell.
-    reach: Vec<[(isize, u8); Q]>,
-    kernel: Kernel,
-    steps: u64,
+    pub(super) reach: Vec<[(isize, u8); Q]>,
+    pub(super) kernel: Kernel,
+    pub(super) steps: u64,
 }
 
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
@@ -199,248 +182,12 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// Padded index of interior cell `(x, y, z)` (0-based).
-    fn idx(&self, x: usize, y: usize, z: usize) -> usize {
+    pub(super) fn idx(&self, x: usize, y: usize, z: usize) -> usize {
         (x + 1) + self.stride[1] * (y + 1) + self.stride[2] * (z + 1)
     }
 
-    fn pidx(&self, p: [usize; 3]) -> usize {
+    pub(super) fn pidx(&self, p: [usize; 3]) -> usize {
         p[0] + self.stride[1] * p[1] + self.stride[2] * p[2]
-    }
-
-    fn set_flags(&mut self, solid: &[bool]) {
-        let [nx, ny, nz] = self.n;
-        for z in 0..nz {
-            for y in 0..ny {
-                for x in 0..nx {
-                    let i = self.idx(x, y, z);
-                    self.flag[i] = if solid[x + nx * (y + ny * z)] {
-                        SOLID
-                    } else {
-                        FLUID
-                    };
-                }
-            }
-        }
-        self.update_near();
-    }
-
-    /// A fluid cell is "near" when any neighbour is not bulk fluid inside the box.
-    fn update_near(&mut self) {
-        let [nx, ny, nz] = self.n;
-        for z in 1..=nz {
-            for y in 1..=ny {
-                for x in 1..=nx {
-                    let i = self.pidx([x, y, z]);
-                    let mut near = false;
-                    if self.flag[i] == FLUID {
-                        for k in 1..Q {
-                            let c = V::stencil().c[k];
-                            let q = [
-                                (x as i64 + c[0] as i64) as usize,
-                                (y as i64 + c[1] as i64) as usize,
-                                (z as i64 + c[2] as i64) as usize,
-                            ];
-                            if self.flag[self.pidx(q)] != FLUID {
-                                near = true;
-                                break;
-                            }
-                        }
-                    }
-                    self.near[i] = near;
-                }
-            }
-        }
-    }
-
-    /// `p + sign·c` in padded coordinates, wrapped on periodic axes, and the mask of axes
-    /// on which it lies in the ghost shell.
-    #[inline]
-    fn neighbour(&self, p: [usize; 3], c: [i32; 3], sign: i32) -> ([usize; 3], u8) {
-        let mut q = [0usize; 3];
-        let mut out = 0u8;
-        for a in 0..3 {
-            let mut v = p[a] as i64 + (sign * c[a]) as i64;
-            let n = self.n[a] as i64;
-            if v < 1 || v > n {
-                if self.faces[2 * a] == Face::Periodic {
-                    v = if v < 1 { v + n } else { v - n };
-                } else {
-                    out |= 1 << a;
-                }
-            }
-            q[a] = v as usize;
-        }
-        (q, out)
-    }
-
-    /// Where padded coordinate `p` lies along each axis, two bits per axis: bit 0 on the
-    /// first layer, bit 1 on the last. All cells of one class reach their neighbours by the
-    /// same offsets.
-    #[inline(always)]
-    fn edge_class(&self, p: [usize; 3]) -> usize {
-        let mut class = 0;
-        for a in 0..3 {
-            let bits = usize::from(p[a] == 1) | usize::from(p[a] == self.n[a]) << 1;
-            class |= bits << (2 * a);
-        }
-        class
-    }
-
-    /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
-    /// box has).
-    fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
-        let mut p = [0usize; 3];
-        for a in 0..3 {
-            let n = self.n[a];
-            p[a] = match (class >> (2 * a)) & 3 {
-                0 if n >= 3 => 2,
-                1 if n >= 2 => 1,
-                2 if n >= 2 => n,
-                3 if n == 1 => 1,
-                _ => return [(0, 0); Q],
-            };
-        }
-        debug_assert_eq!(self.edge_class(p), class);
-        let from = self.pidx(p) as isize;
-        let mut r = [(0, 0); Q];
-        for k in 0..Q {
-            let (t, out) = self.neighbour(p, V::stencil().c[k], 1);
-            r[k] = (self.pidx(t) as isize - from, out);
-        }
-        r
-    }
-
-    /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
-    /// previous step.
-    #[inline]
-    fn sent(&self, f: *const f32, n: usize, reach: &[(isize, u8); Q], k: usize, odd: bool) -> f32 {
-        unsafe {
-            if odd {
-                *f.add(V::stencil().opp[k] * self.cells + n)
-            } else {
-                *f.add(k * self.cells + (n as isize + reach[k].0) as usize)
-            }
-        }
-    }
-
-    /// The populations entering fluid cell `p` at this step, boundary rules applied; adds
-    /// what solid cells took to `tally`.
-    fn gather(&self, f: *const f32, p: [usize; 3], odd: bool, tally: &mut StepTally) -> [f32; Q] {
-        let s = V::stencil();
-        let n = self.pidx(p);
-        if self.inner(p) {
-            return self.gather_inner(f, n, odd, tally);
-        }
-        let reach = &self.reach[self.edge_class(p)];
-        let mut fin = [0.0f32; Q];
-        fin[0] = unsafe { *f.add(n) };
-        for i in 1..Q {
-            // The source p − c_i is the neighbour along opp(i).
-            let (delta, out) = reach[s.opp[i]];
-            if out == 0 {
-                let si = (n as isize + delta) as usize;
-                if self.flag[si] == FLUID {
-                    fin[i] = unsafe {
-                        if odd {
-                            *f.add(s.opp[i] * self.cells + si)
-                        } else {
-                            *f.add(i * self.cells + n)
-                        }
-                    };
-                } else {
-                    // Half-way bounce-back on a solid cell; momentum 2 f c_k goes to it.
-                    // The rest state's share 2 w_k c_k is left out: it sums to zero over a
-                    // closed body but not over one standing on the floor, where it would
-                    // add the reference pressure times the top area to the lift.
-                    let k = s.opp[i];
-                    let v = self.sent(f, n, reach, k, odd);
-                    fin[i] = v;
-                    let m = 2.0 * (v as f64 - s.w[k] as f64);
-                    for a in 0..3 {
-                        tally.force[a] += m * s.c[k][a] as f64;
-                    }
-                    tally.bounced += v as f64;
-                }
-                continue;
-            }
-            let mut wall = None;
-            let (mut inlet, mut outlet, mut slip) = (false, false, 0usize);
-            for a in 0..3 {
-                if out & (1 << a) == 0 {
-                    continue;
-                }
-                // Out below the first layer when c_i points up, above the last otherwise.
-                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
-                    Face::Wall(u) => wall = Some(u),
-                    Face::Inlet => inlet = true,
-                    Face::Outlet => outlet = true,
-                    Face::Slip => slip |= 1 << a,
-                    Face::Periodic => unreachable!("periodic axes wrap"),
-                }
-            }
-            let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
-            fin[i] = if let Some(u) = wall {
-                let cu =
-                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
-            } else if inlet {
-                // Velocity bounce-back: a wall moving at the inflow velocity, which pushes
-                // the inflow's mass and momentum in.
-                let u = self.inflow[face_cell];
-                let cu =
-                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
-            } else if outlet {
-                // Equilibrium at density 1 with the cell's own last velocity (zero-gradient
-                // velocity, fixed pressure). Anti-bounce-back was tried and is unstable at
-                // the low viscosities of the tunnel.
-                // No backflow: a wake vortex that reaches the outlet would otherwise pull
-                // air in through it and the run diverges.
-                let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
-                u[0] = u[0].max(0.0);
-                equilibrium_one(s, i, u)
-            } else {
-                self.sent(f, n, reach, self.mirror[slip][i], odd)
-            };
-        }
-        fin
-    }
-
-    /// Whether every neighbour of `p` (padded coordinates) lies inside the box, so that the
-    /// fixed offsets reach it without wrapping or a face rule.
-    #[inline(always)]
-    fn inner(&self, p: [usize; 3]) -> bool {
-        (0..3).all(|a| p[a] > 1 && p[a] < self.n[a])
-    }
-
-    /// [`Self::gather`] for a cell whose neighbours are all inside the box: fluid or solid
-    /// cells only, reached by the fixed offsets.
-    #[inline(always)]
-    fn gather_inner(&self, f: *const f32, n: usize, odd: bool, tally: &mut StepTally) -> [f32; Q] {
-        let s = V::stencil();
-        let cells = self.cells;
-        let mut fin = [0.0f32; Q];
-        fin[0] = unsafe { *f.add(n) };
-        for i in 1..Q {
-            let si = (n as isize - self.offset[i]) as usize;
-            // What arrives along i from a fluid neighbour, and (bounce-back) what this cell
-            // sent towards a solid one along opp(i) last step, are the same two slots with
-            // the roles of the parities swapped.
-            let (own, from_src) = (i * cells + n, s.opp[i] * cells + si);
-            if self.flag[si] == FLUID {
-                fin[i] = unsafe { *f.add(if odd { from_src } else { own }) };
-            } else {
-                let v = unsafe { *f.add(if odd { own } else { from_src }) };
-                fin[i] = v;
-                let k = s.opp[i];
-                let m = 2.0 * (v as f64 - s.w[k] as f64);
-                for a in 0..3 {
-                    tally.force[a] += m * s.c[k][a] as f64;
-                }
-                tally.bounced += v as f64;
-            }
-        }
-        fin
     }
 
     /// Advances the lattice by one time step; returns what the solid cells received.
@@ -468,193 +215,6 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let mut total = StepTally::default();
         tallies.iter().for_each(|t| total.add(t));
         total
-    }
-
-    /// [`Self::row`] compiled with AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn row_avx2(
-        &self,
-        fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
-        y: usize,
-        z: usize,
-        odd: bool,
-    ) -> StepTally {
-        self.row::<true>(fp, up, y, z, odd)
-    }
-
-    /// One row of cells along x: bulk runs `LANES` cells at a time through fixed offsets;
-    /// boundary cells and the ends of bulk runs shorter than `LANES` are gathered one by
-    /// one into a batch that collides `LANES` at a time too.
-    #[inline(always)]
-    fn row<const FMA: bool>(
-        &self,
-        fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
-        y: usize,
-        z: usize,
-        odd: bool,
-    ) -> StepTally {
-        let mut tally = StepTally::default();
-        let mut batch = Batch::<Q>::new();
-        let nx = self.n[0];
-        let base = self.pidx([0, y, z]);
-        let mut x = 1;
-        while x <= nx {
-            let n = base + x;
-            if self.flag[n] != FLUID {
-                x += 1;
-                continue;
-            }
-            if self.near[n] {
-                self.push::<FMA>(&mut batch, fp, up, [x, y, z], odd, &mut tally);
-                x += 1;
-                continue;
-            }
-            let start = x;
-            while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
-                x += 1;
-            }
-            let done = self.bulk_run::<FMA>(fp, base + start, base + x, odd);
-            for m in done - base..x {
-                self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally);
-            }
-        }
-        self.flush::<FMA>(&mut batch, fp, up, odd);
-        tally
-    }
-
-    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules,
-    /// `LANES` cells at a time. Returns where it stopped (fewer than `LANES` cells before
-    /// `to`).
-    #[inline(always)]
-    fn bulk_run<const FMA: bool>(
-        &self,
-        fp: Shared<f32>,
-        from: usize,
-        to: usize,
-        odd: bool,
-    ) -> usize {
-        let s = V::stencil();
-        let f = fp.0;
-        let cells = self.cells;
-        let mut n = from;
-        while n + LANES <= to {
-            let mut fc = [[0.0f32; LANES]; Q];
-            // Each direction reads and writes LANES consecutive slots.
-            unsafe {
-                for i in 0..Q {
-                    let src = if odd {
-                        f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
-                    } else {
-                        f.add(i * cells + n)
-                    };
-                    fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
-                }
-            }
-            collide_lanes::<Q, LANES, FMA>(s, &mut fc, &self.relax, self.force);
-            unsafe {
-                for i in 0..Q {
-                    let dst = if odd {
-                        f.add(i * cells + (n as isize + self.offset[i]) as usize)
-                    } else {
-                        f.add(s.opp[i] * cells + n)
-                    };
-                    std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
-                }
-            }
-            n += LANES;
-        }
-        n
-    }
-
-    /// Gathers fluid cell `p` into `batch` (boundary rules applied), colliding the batch
-    /// when it is full.
-    #[inline(always)]
-    fn push<const FMA: bool>(
-        &self,
-        batch: &mut Batch<Q>,
-        fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
-        p: [usize; 3],
-        odd: bool,
-        tally: &mut StepTally,
-    ) {
-        let fin = self.gather(fp.0, p, odd, tally);
-        let l = batch.len;
-        for i in 0..Q {
-            batch.f[i][l] = fin[i];
-        }
-        batch.cell[l] = p;
-        batch.len += 1;
-        if batch.len == LANES {
-            self.flush::<FMA>(batch, fp, up, odd);
-        }
-    }
-
-    /// Collides the cells in `batch` and sends their populations on; empties it. Each cell
-    /// reads and writes only its own slots, so a cell's gather and scatter may be apart.
-    #[inline(always)]
-    fn flush<const FMA: bool>(
-        &self,
-        batch: &mut Batch<Q>,
-        fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
-        odd: bool,
-    ) {
-        let len = batch.len;
-        if len == 0 {
-            return;
-        }
-        // Unused lanes repeat the first cell, so they compute nothing out of range.
-        for i in 0..Q {
-            let v = batch.f[i][0];
-            for l in len..LANES {
-                batch.f[i][l] = v;
-            }
-        }
-        let (_, u) =
-            collide_lanes::<Q, LANES, FMA>(V::stencil(), &mut batch.f, &self.relax, self.force);
-        for l in 0..len {
-            let p = batch.cell[l];
-            if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
-                // Only this cell reads or writes its outlet entry.
-                unsafe {
-                    *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = [u[0][l], u[1][l], u[2][l]]
-                };
-            }
-            let mut fc = [0.0f32; Q];
-            for i in 0..Q {
-                fc[i] = batch.f[i][l];
-            }
-            self.scatter(fp.0, p, &fc, odd);
-        }
-        batch.len = 0;
-    }
-
-    /// Writes the post-collision populations `fc` of fluid cell `p` to the slots the next
-    /// step reads them from.
-    #[inline(always)]
-    fn scatter(&self, f: *mut f32, p: [usize; 3], fc: &[f32; Q], odd: bool) {
-        let s = V::stencil();
-        let n = self.pidx(p);
-        unsafe {
-            if odd && self.inner(p) {
-                for i in 0..Q {
-                    *f.add(i * self.cells + (n as isize + self.offset[i]) as usize) = fc[i];
-                }
-            } else if odd {
-                let reach = &self.reach[self.edge_class(p)];
-                for i in 0..Q {
-                    *f.add(i * self.cells + (n as isize + reach[i].0) as usize) = fc[i];
-                }
-            } else {
-                for i in 0..Q {
-                    *f.add(s.opp[i] * self.cells + n) = fc[i];
-                }
-            }
-        }
     }
 
     /// Density and velocity of interior cell `(x, y, z)` after the last step, or `None` for a
@@ -850,13 +410,6 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let interior = (self.n[0] * self.n[1] * self.n[2]) as f64;
         bytes as f64 / interior
     }
-}
-
-#[inline(always)]
-fn equilibrium_one<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
-    let cu = 3.0 * (s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2]);
-    let usq = 1.5 * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-    s.w[i] * (1.0 + cu + 0.5 * cu * cu - usq)
 }
 
 fn check_relaxation(r: &Relaxation) -> Result<()> {

@@ -9,12 +9,14 @@
 //! Everything here is in lattice units: one cell is 1 long, one step lasts 1, the rest
 //! density is 1 and the speed of sound is `1/√3`.
 
+mod bulk;
 pub mod cases;
 mod collide;
 mod converge;
 mod domain;
 mod kernel;
 mod lattice;
+mod links;
 mod stencil;
 
 pub use collide::Relaxation;

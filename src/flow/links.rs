@@ -1,0 +1,299 @@
+//! Streaming through a cell's links: the flags and edge classes of the box, which neighbour
+//! each population comes from, and the two gathers. Cells next to a solid, a ghost or a face
+//! take the general path (half-way and moving-wall bounce-back, specular reflection, inlet and
+//! outlet equilibria); bulk cells take the straight path with fixed offsets.
+
+// Kernels index several per-direction arrays with one direction index.
+#![allow(clippy::needless_range_loop)]
+
+use super::domain::Face;
+use super::lattice::{Core, StepTally, FLUID, SOLID};
+use super::stencil::{Stencil, VelocitySet};
+
+impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+    pub(super) fn set_flags(&mut self, solid: &[bool]) {
+        let [nx, ny, nz] = self.n;
+        for z in 0..nz {
+            for y in 0..ny {
+                for x in 0..nx {
+                    let i = self.idx(x, y, z);
+                    self.flag[i] = if solid[x + nx * (y + ny * z)] {
+                        SOLID
+                    } else {
+                        FLUID
+                    };
+                }
+            }
+        }
+        self.update_near();
+    }
+
+    /// A fluid cell is "near" when any neighbour is not bulk fluid inside the box.
+    pub(super) fn update_near(&mut self) {
+        let [nx, ny, nz] = self.n;
+        for z in 1..=nz {
+            for y in 1..=ny {
+                for x in 1..=nx {
+                    let i = self.pidx([x, y, z]);
+                    let mut near = false;
+                    if self.flag[i] == FLUID {
+                        for k in 1..Q {
+                            let c = V::stencil().c[k];
+                            let q = [
+                                (x as i64 + c[0] as i64) as usize,
+                                (y as i64 + c[1] as i64) as usize,
+                                (z as i64 + c[2] as i64) as usize,
+                            ];
+                            if self.flag[self.pidx(q)] != FLUID {
+                                near = true;
+                                break;
+                            }
+                        }
+                    }
+                    self.near[i] = near;
+                }
+            }
+        }
+    }
+
+    /// `p + sign·c` in padded coordinates, wrapped on periodic axes, and the mask of axes
+    /// on which it lies in the ghost shell.
+    #[inline]
+    pub(super) fn neighbour(&self, p: [usize; 3], c: [i32; 3], sign: i32) -> ([usize; 3], u8) {
+        let mut q = [0usize; 3];
+        let mut out = 0u8;
+        for a in 0..3 {
+            let mut v = p[a] as i64 + (sign * c[a]) as i64;
+            let n = self.n[a] as i64;
+            if v < 1 || v > n {
+                if self.faces[2 * a] == Face::Periodic {
+                    v = if v < 1 { v + n } else { v - n };
+                } else {
+                    out |= 1 << a;
+                }
+            }
+            q[a] = v as usize;
+        }
+        (q, out)
+    }
+
+    /// Where padded coordinate `p` lies along each axis, two bits per axis: bit 0 on the
+    /// first layer, bit 1 on the last. All cells of one class reach their neighbours by the
+    /// same offsets.
+    #[inline(always)]
+    pub(super) fn edge_class(&self, p: [usize; 3]) -> usize {
+        let mut class = 0;
+        for a in 0..3 {
+            let bits = usize::from(p[a] == 1) | usize::from(p[a] == self.n[a]) << 1;
+            class |= bits << (2 * a);
+        }
+        class
+    }
+
+    /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
+    /// box has).
+    pub(super) fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
+        let mut p = [0usize; 3];
+        for a in 0..3 {
+            let n = self.n[a];
+            p[a] = match (class >> (2 * a)) & 3 {
+                0 if n >= 3 => 2,
+                1 if n >= 2 => 1,
+                2 if n >= 2 => n,
+                3 if n == 1 => 1,
+                _ => return [(0, 0); Q],
+            };
+        }
+        debug_assert_eq!(self.edge_class(p), class);
+        let from = self.pidx(p) as isize;
+        let mut r = [(0, 0); Q];
+        for k in 0..Q {
+            let (t, out) = self.neighbour(p, V::stencil().c[k], 1);
+            r[k] = (self.pidx(t) as isize - from, out);
+        }
+        r
+    }
+
+    /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
+    /// previous step.
+    #[inline]
+    pub(super) fn sent(
+        &self,
+        f: *const f32,
+        n: usize,
+        reach: &[(isize, u8); Q],
+        k: usize,
+        odd: bool,
+    ) -> f32 {
+        unsafe {
+            if odd {
+                *f.add(V::stencil().opp[k] * self.cells + n)
+            } else {
+                *f.add(k * self.cells + (n as isize + reach[k].0) as usize)
+            }
+        }
+    }
+
+    /// The populations entering fluid cell `p` at this step, boundary rules applied; adds
+    /// what solid cells took to `tally`.
+    pub(super) fn gather(
+        &self,
+        f: *const f32,
+        p: [usize; 3],
+        odd: bool,
+        tally: &mut StepTally,
+    ) -> [f32; Q] {
+        let s = V::stencil();
+        let n = self.pidx(p);
+        if self.inner(p) {
+            return self.gather_inner(f, n, odd, tally);
+        }
+        let reach = &self.reach[self.edge_class(p)];
+        let mut fin = [0.0f32; Q];
+        fin[0] = unsafe { *f.add(n) };
+        for i in 1..Q {
+            // The source p − c_i is the neighbour along opp(i).
+            let (delta, out) = reach[s.opp[i]];
+            if out == 0 {
+                let si = (n as isize + delta) as usize;
+                if self.flag[si] == FLUID {
+                    fin[i] = unsafe {
+                        if odd {
+                            *f.add(s.opp[i] * self.cells + si)
+                        } else {
+                            *f.add(i * self.cells + n)
+                        }
+                    };
+                } else {
+                    // Half-way bounce-back on a solid cell; momentum 2 f c_k goes to it.
+                    // The rest state's share 2 w_k c_k is left out: it sums to zero over a
+                    // closed body but not over one standing on the floor, where it would
+                    // add the reference pressure times the top area to the lift.
+                    let k = s.opp[i];
+                    let v = self.sent(f, n, reach, k, odd);
+                    fin[i] = v;
+                    let m = 2.0 * (v as f64 - s.w[k] as f64);
+                    for a in 0..3 {
+                        tally.force[a] += m * s.c[k][a] as f64;
+                    }
+                    tally.bounced += v as f64;
+                }
+                continue;
+            }
+            let mut wall = None;
+            let (mut inlet, mut outlet, mut slip) = (false, false, 0usize);
+            for a in 0..3 {
+                if out & (1 << a) == 0 {
+                    continue;
+                }
+                // Out below the first layer when c_i points up, above the last otherwise.
+                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
+                    Face::Wall(u) => wall = Some(u),
+                    Face::Inlet => inlet = true,
+                    Face::Outlet => outlet = true,
+                    Face::Slip => slip |= 1 << a,
+                    Face::Periodic => unreachable!("periodic axes wrap"),
+                }
+            }
+            let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
+            fin[i] = if let Some(u) = wall {
+                let cu =
+                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
+                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
+            } else if inlet {
+                // Velocity bounce-back: a wall moving at the inflow velocity, which pushes
+                // the inflow's mass and momentum in.
+                let u = self.inflow[face_cell];
+                let cu =
+                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
+                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
+            } else if outlet {
+                // Equilibrium at density 1 with the cell's own last velocity (zero-gradient
+                // velocity, fixed pressure). Anti-bounce-back was tried and is unstable at
+                // the low viscosities of the tunnel.
+                // No backflow: a wake vortex that reaches the outlet would otherwise pull
+                // air in through it and the run diverges.
+                let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
+                u[0] = u[0].max(0.0);
+                equilibrium_one(s, i, u)
+            } else {
+                self.sent(f, n, reach, self.mirror[slip][i], odd)
+            };
+        }
+        fin
+    }
+
+    /// Whether every neighbour of `p` (padded coordinates) lies inside the box, so that the
+    /// fixed offsets reach it without wrapping or a face rule.
+    #[inline(always)]
+    pub(super) fn inner(&self, p: [usize; 3]) -> bool {
+        (0..3).all(|a| p[a] > 1 && p[a] < self.n[a])
+    }
+
+    /// [`Self::gather`] for a cell whose neighbours are all inside the box: fluid or solid
+    /// cells only, reached by the fixed offsets.
+    #[inline(always)]
+    pub(super) fn gather_inner(
+        &self,
+        f: *const f32,
+        n: usize,
+        odd: bool,
+        tally: &mut StepTally,
+    ) -> [f32; Q] {
+        let s = V::stencil();
+        let cells = self.cells;
+        let mut fin = [0.0f32; Q];
+        fin[0] = unsafe { *f.add(n) };
+        for i in 1..Q {
+            let si = (n as isize - self.offset[i]) as usize;
+            // What arrives along i from a fluid neighbour, and (bounce-back) what this cell
+            // sent towards a solid one along opp(i) last step, are the same two slots with
+            // the roles of the parities swapped.
+            let (own, from_src) = (i * cells + n, s.opp[i] * cells + si);
+            if self.flag[si] == FLUID {
+                fin[i] = unsafe { *f.add(if odd { from_src } else { own }) };
+            } else {
+                let v = unsafe { *f.add(if odd { own } else { from_src }) };
+                fin[i] = v;
+                let k = s.opp[i];
+                let m = 2.0 * (v as f64 - s.w[k] as f64);
+                for a in 0..3 {
+                    tally.force[a] += m * s.c[k][a] as f64;
+                }
+                tally.bounced += v as f64;
+            }
+        }
+        fin
+    }
+
+    /// Writes the post-collision populations `fc` of fluid cell `p` to the slots the next
+    /// step reads them from.
+    #[inline(always)]
+    pub(super) fn scatter(&self, f: *mut f32, p: [usize; 3], fc: &[f32; Q], odd: bool) {
+        let s = V::stencil();
+        let n = self.pidx(p);
+        unsafe {
+            if odd && self.inner(p) {
+                for i in 0..Q {
+                    *f.add(i * self.cells + (n as isize + self.offset[i]) as usize) = fc[i];
+                }
+            } else if odd {
+                let reach = &self.reach[self.edge_class(p)];
+                for i in 0..Q {
+                    *f.add(i * self.cells + (n as isize + reach[i].0) as usize) = fc[i];
+                }
+            } else {
+                for i in 0..Q {
+                    *f.add(s.opp[i] * self.cells + n) = fc[i];
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn equilibrium_one<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
+    let cu = 3.0 * (s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2]);
+    let usq = 1.5 * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    s.w[i] * (1.0 + cu + 0.5 * cu * cu - usq)
+}
