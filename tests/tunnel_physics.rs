@@ -1,4 +1,4 @@
-//! The wind tunnel against closed forms (DESIGN.md §5): Newtonian drag of x-facing voxel faces,
+//! The wind tunnel against closed forms: Newtonian drag of x-facing voxel faces,
 //! Newton's sine-square law on smooth ramps, energy and mass conservation, N-independence.
 
 use aero::model::VoxelModel;
