@@ -14,7 +14,7 @@ use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
 use super::{print_json, CliError, CliResult};
 use aero::design::{
     self, compare_finer_grid, compare_heldout, design_domain_height, lattice_design_config,
-    write_atomic, DesignConfig, Improvement, Method, Objective, RunSpec, LATTICE_DESIGN_NX,
+    DesignConfig, Improvement, Method, Objective, RunSpec, LATTICE_DESIGN_NX,
 };
 use aero::model::{VoxelModel, PRESETS};
 use aero::tunnel::Solver;
@@ -213,13 +213,13 @@ pub fn run(args: &Args) -> CliResult {
         }
     }
     let md = cross_table(args, nx, &b, &rows, started.elapsed().as_secs_f64());
-    write_atomic(&args.out.join("cross_table.md"), md.as_bytes())?;
-    write_atomic(
+    aero::safe_file::write(&args.out.join("cross_table.md"), md.as_bytes())?;
+    aero::safe_file::write(
         &args.out.join("cross_table.csv"),
         cross_csv(&rows).as_bytes(),
     )?;
     let json = serde_json::to_string_pretty(&rows).map_err(|e| Error::invalid(e.to_string()))?;
-    write_atomic(&args.out.join("cross.json"), json.as_bytes())?;
+    aero::safe_file::write(&args.out.join("cross.json"), json.as_bytes())?;
     if args.json {
         print_json(&rows)?;
     } else {

@@ -10,8 +10,8 @@ use serde::Serialize;
 use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
 use super::{print_json, CliError, CliResult};
 use aero::design::{
-    self, compare_heldout, plot_curves, write_atomic, Comparison, DesignConfig, Method, Objective,
-    Report, RunSpec, Series, OBJECTIVE_PRESETS,
+    self, compare_heldout, plot_curves, Comparison, DesignConfig, Method, Objective, Report,
+    RunSpec, Series, OBJECTIVE_PRESETS,
 };
 use aero::model::{VoxelModel, PRESETS};
 use aero::Error;
@@ -160,8 +160,8 @@ fn write_table(out: &Path, name: &str, title: &str, rows: &[Row]) -> aero::Resul
             row.car, row.objective, row.method
         );
     }
-    write_atomic(&out.join(format!("table_{name}.md")), md.as_bytes())?;
-    write_atomic(&out.join(format!("table_{name}.csv")), csv.as_bytes())?;
+    aero::safe_file::write(&out.join(format!("table_{name}.md")), md.as_bytes())?;
+    aero::safe_file::write(&out.join(format!("table_{name}.csv")), csv.as_bytes())?;
     Ok(md)
 }
 
@@ -367,9 +367,9 @@ pub fn run(args: Args) -> CliResult {
         "Total wall time: {:.0} s.",
         started.elapsed().as_secs_f64()
     );
-    write_atomic(&args.out.join("summary.md"), summary.as_bytes())?;
+    aero::safe_file::write(&args.out.join("summary.md"), summary.as_bytes())?;
     let json = serde_json::to_string_pretty(&rows).map_err(|e| Error::invalid(e.to_string()))?;
-    write_atomic(&args.out.join("results.json"), json.as_bytes())?;
+    aero::safe_file::write(&args.out.join("results.json"), json.as_bytes())?;
     if args.json {
         print_json(&rows)?;
     } else {

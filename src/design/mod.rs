@@ -32,29 +32,27 @@ pub use config::{
     MAX_CANDIDATES, MAX_HELDOUT_SEEDS,
 };
 pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
-pub use figures::{font_available, plot_curves, Series};
+pub use figures::{plot_curves, Series};
 pub use grid::ControlGrid;
 pub use lattice_check::{
     check_in_lattice, compare_finer_grid, compare_lattice, lattice_def, measure_cold, GridCheck,
     FINER_GRID,
 };
 pub use measure::{
-    compare_heldout, design_domain_height, heldout_seed, measure_on_seeds, mix64, training_seed,
-    Comparison, HeldOutMetrics, Improvement, Probe,
+    compare_heldout, design_domain_height, measure_on_seeds, Comparison, HeldOutMetrics,
+    Improvement, Probe,
 };
 pub use multifidelity::run_multifidelity_design;
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
 pub use ppo::{design_trainer, run_ppo_design};
 pub use preset::{trainer_preset, PpoSettings, MAX_ENVS, PPO_PRESETS};
-pub use report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
-pub use rng::SplitMix;
+pub use report::Report;
 pub use run::{
-    evaluation_budget, run_baseline_design, write_design_files, write_policy_files,
-    write_report_files, Method, Progress, RunOutcome, RunSpec, METHODS,
+    run_baseline_design, write_design_files, write_policy_files, write_report_files, Method,
+    Progress, RunOutcome, RunSpec, METHODS,
 };
 pub use search::{
-    cmaes_search, cmaes_search_from, keep_top, offsets_from_unit, random_search, CurvePoint,
-    SearchResult, CMAES_SIGMA, CMAES_STALL, RANDOM_BATCH, TOP_KEPT,
+    cmaes_search, cmaes_search_from, random_search, CurvePoint, SearchResult, CMAES_SIGMA, TOP_KEPT,
 };
 pub use select::{select, Selection};
 pub use training::DesignTrainer;
