@@ -22,6 +22,72 @@
 #include <stdint.h>
 
 /**
+ * Success.
+ */
+#define AERO_OK 0
+
+/**
+ * A value is out of range, inconsistent, not finite, or not valid UTF-8.
+ */
+#define AERO_ERROR_INVALID_ARGUMENT 1
+
+/**
+ * A required pointer argument is NULL.
+ */
+#define AERO_ERROR_NULL_POINTER 2
+
+/**
+ * An output buffer is shorter than the data to be written.
+ */
+#define AERO_ERROR_BUFFER_TOO_SMALL 3
+
+/**
+ * A file could not be opened, read or written.
+ */
+#define AERO_ERROR_IO 4
+
+/**
+ * A file was read but its content is not what it must be.
+ */
+#define AERO_ERROR_FORMAT 5
+
+/**
+ * A feature that is compiled out, or an external runtime that is missing.
+ */
+#define AERO_ERROR_UNSUPPORTED 6
+
+/**
+ * A computation produced NaN or infinity.
+ */
+#define AERO_ERROR_NUMERICAL 7
+
+/**
+ * Work was stopped on request (for example by a progress callback).
+ */
+#define AERO_ERROR_CANCELLED 8
+
+/**
+ * A definition struct did not come from its `aero_*_def_default()` function.
+ */
+#define AERO_ERROR_UNINITIALIZED 9
+
+/**
+ * A bug inside the library was caught at the boundary; the handle involved should be freed.
+ */
+#define AERO_ERROR_PANIC 10
+
+/**
+ * A large allocation failed (the request was too big for this machine); nothing changed.
+ */
+#define AERO_ERROR_OUT_OF_MEMORY 11
+
+/**
+ * The handle is in use: a call that changes it was made from inside one of its own
+ * callbacks, or while another thread uses it. Nothing changed; retry once it is free.
+ */
+#define AERO_ERROR_BUSY 12
+
+/**
  * Major version of the library and header.
  */
 #define AERO_VERSION_MAJOR 0
@@ -552,72 +618,6 @@ typedef int32_t (*AeroProgressFn)(uint64_t step,
                                   void *user);
 
 /**
- * Success.
- */
-#define AERO_OK 0
-
-/**
- * A value is out of range, inconsistent, not finite, or not valid UTF-8.
- */
-#define AERO_ERROR_INVALID_ARGUMENT 1
-
-/**
- * A required pointer argument is NULL.
- */
-#define AERO_ERROR_NULL_POINTER 2
-
-/**
- * An output buffer is shorter than the data to be written.
- */
-#define AERO_ERROR_BUFFER_TOO_SMALL 3
-
-/**
- * A file could not be opened, read or written.
- */
-#define AERO_ERROR_IO 4
-
-/**
- * A file was read but its content is not what it must be.
- */
-#define AERO_ERROR_FORMAT 5
-
-/**
- * A feature that is compiled out, or an external runtime that is missing.
- */
-#define AERO_ERROR_UNSUPPORTED 6
-
-/**
- * A computation produced NaN or infinity.
- */
-#define AERO_ERROR_NUMERICAL 7
-
-/**
- * Work was stopped on request (for example by a progress callback).
- */
-#define AERO_ERROR_CANCELLED 8
-
-/**
- * A definition struct did not come from its `aero_*_def_default()` function.
- */
-#define AERO_ERROR_UNINITIALIZED 9
-
-/**
- * A bug inside the library was caught at the boundary; the handle involved should be freed.
- */
-#define AERO_ERROR_PANIC 10
-
-/**
- * A large allocation failed (the request was too big for this machine); nothing changed.
- */
-#define AERO_ERROR_OUT_OF_MEMORY 11
-
-/**
- * The handle is in use: a call that changes it was made from inside one of its own
- * callbacks, or while another thread uses it. Nothing changed; retry once it is free.
- */
-#define AERO_ERROR_BUSY 12
-
-/**
  * Union of axis-aligned voxel boxes, heights rounded to whole voxels (paper-faithful).
  */
 #define AERO_SURFACE_VOXEL 0
@@ -678,6 +678,13 @@ extern "C" {
 #endif // __cplusplus
 
 /**
+ * A short, static, NUL-terminated description of `status`, starting with its macro name
+ * (`"AERO_ERROR_NULL_POINTER: ..."`). Any value is accepted; unknown ones give
+ * `"unknown AeroStatus"`. Never NULL; do not free. Thread-safe.
+ */
+const char *aero_status_string(AeroStatus status);
+
+/**
  * The version the library was built as, `AERO_VERSION_NUMBER` of its header. A program
  * can check `aero_version() == AERO_VERSION_NUMBER` to detect a header/library mismatch.
  * Thread-safe.
@@ -701,13 +708,6 @@ const char *aero_version_string(void);
  * Thread-safe: each thread has its own message.
  */
 const char *aero_last_error(void);
-
-/**
- * A short, static, NUL-terminated description of `status`, starting with its macro name
- * (`"AERO_ERROR_NULL_POINTER: ..."`). Any value is accepted; unknown ones give
- * `"unknown AeroStatus"`. Never NULL; do not free. Thread-safe.
- */
-const char *aero_status_string(AeroStatus status);
 
 /**
  * Builds one of the built-in procedural cars: `"f1"`, `"duesen-bayern"` or `"corvette-c8"`.
@@ -1240,12 +1240,13 @@ struct AeroTrainerDef aero_trainer_def_default(void);
 
 /**
  * The design-task preset `name` for a run of `steps` environment steps (the linear schedules
- * end there), as `aero train` uses it: `"paper"` (Table I; without its LSTM memory, which
- * `AeroTrainerDef` cannot express yet, so training from C is feed-forward) or `"tuned"` (the default of
- * `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
- * 8 environments, seed 1.
+ * end there), as `aero train` uses it: `"paper"` (Table I, with its LSTM memory of 256 and
+ * sequences of 64 steps), `"tuned"` (the default of `aero train`: greedy credit, small
+ * buffers, wide clip range; see BENCHMARKS.md) or `"lattice"` (`tuned` with buffers sized for
+ * a few hundred lattice evaluations). Time horizon 64, 8 environments, seed 1.
  *
- * @param name NUL-terminated preset name.
+ * @param name  NUL-terminated preset name (borrowed for the call).
+ * @param steps environment steps of the planned run, >= 1.
  * @param out  receives the definition on success (untouched on failure).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
  *         `steps` 0).
@@ -1253,13 +1254,17 @@ struct AeroTrainerDef aero_trainer_def_default(void);
  * # Safety
  * `name` must be NULL or a NUL-terminated UTF-8 string.
  */
-AeroStatus aero_trainer_def_preset(const char *name,
-                                   uint64_t steps,
-                                   struct AeroTrainerDef *out);
+AeroStatus aero_trainer_def_preset(const char *name, uint64_t steps, struct AeroTrainerDef *out);
 
 /**
  * Creates a trainer: `def->envs` design environments of the car, a fresh policy.
  *
+ * @param m       the car (borrowed: the trainer copies what it needs; `m` may be freed after).
+ * @param env_def the design environment of every trainer environment, from
+ *                `aero_env_def_default()`; `env_def->seed_salt` salts their tunnel seeds.
+ * @param def     PPO settings from `aero_trainer_def_default()` or `aero_trainer_def_preset()`.
+ * @param out     receives the new trainer (owned by the caller: release it with
+ *                `aero_trainer_free`); untouched on failure.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
  *         `AERO_ERROR_INVALID_ARGUMENT`, `AERO_ERROR_NUMERICAL` (the first evaluation).
  */
@@ -1271,6 +1276,11 @@ AeroStatus aero_trainer_new(const struct AeroModel *m,
 /**
  * Trains for `steps` more environment steps (the last update may overshoot by less than one
  * buffer), calling `progress` (may be NULL) after every update.
+ *
+ * @param t        the trainer.
+ * @param steps    environment steps to add (all environments together).
+ * @param progress called on this thread after every update; non-zero stops training.
+ * @param user     passed to `progress` unchanged.
  *
  * Inside `progress` the trainer may be read (`aero_trainer_policy`,
  * `aero_trainer_best_heights`, `aero_trainer_save_checkpoint`); a call that would change it
@@ -1294,8 +1304,10 @@ AeroStatus aero_trainer_train(struct AeroTrainer *t,
 
 /**
  * A snapshot of the current policy as a new `AeroPolicy` (deterministic inference, save,
- * ONNX export); free it with `aero_policy_free`.
+ * ONNX export); free it with `aero_policy_free`. Allowed inside the progress callback.
  *
+ * @param t   the trainer.
+ * @param out receives the new policy (owned by the caller); untouched on failure.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
  */
 AeroStatus aero_trainer_policy(const struct AeroTrainer *t, struct AeroPolicy **out);
@@ -1304,7 +1316,11 @@ AeroStatus aero_trainer_policy(const struct AeroTrainer *t, struct AeroPolicy **
  * Copies the best design seen so far (by the objective, under common random numbers) as
  * column heights (m, `[ny][nx]`); the original heights before any step.
  *
+ * Allowed inside the progress callback.
+ *
+ * @param t   the trainer.
  * @param out `len` floats, at least `nx * ny`.
+ * @param len length of `out` in floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
  *
  * # Safety
@@ -1314,8 +1330,12 @@ AeroStatus aero_trainer_best_heights(const struct AeroTrainer *t, float *out, si
 
 /**
  * Writes a checkpoint (weights, optimiser, normaliser, random state, environments) to
- * `path` atomically; loading it continues training exactly.
+ * `path` atomically; loading it continues training exactly. Allowed inside the progress
+ * callback.
  *
+ * @param t    the trainer.
+ * @param path NUL-terminated UTF-8 file path (borrowed); an existing regular file is replaced,
+ *             anything else at the path is refused.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
  *
  * # Safety
@@ -1325,8 +1345,11 @@ AeroStatus aero_trainer_save_checkpoint(const struct AeroTrainer *t, const char 
 
 /**
  * Restores a checkpoint written by `aero_trainer_save_checkpoint` for the same car and
- * settings.
+ * settings: policy, optimiser, normaliser, random streams and every environment (its best
+ * design included), so training continues exactly as the saved trainer would have.
  *
+ * @param t    the trainer.
+ * @param path NUL-terminated UTF-8 file path (borrowed).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_FORMAT`,
  *         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes), `AERO_ERROR_BUSY`
  *         (called from the progress callback or while another thread uses the trainer).

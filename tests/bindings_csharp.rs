@@ -82,7 +82,8 @@ fn csharp_struct_layouts_match_the_c_compiler() {
         .lines()
         .filter(|line| {
             let ty = line.split(['.', ' ']).next().unwrap_or_default();
-            let present = header.contains(&format!("}} {ty};"));
+            let present =
+                header.contains(&format!("}} {ty};")) || header.contains(&format!("#define {ty} "));
             if !present {
                 println!("not in aero.h yet, layout not compared: {line}");
             }
@@ -90,7 +91,8 @@ fn csharp_struct_layouts_match_the_c_compiler() {
         })
         .map(|line| format!("{line}\n"))
         .collect();
-    // "AeroX sizeof N" / "AeroX.field offsetof N" → a C program printing the same lines.
+    // "AeroX sizeof N" / "AeroX.field offsetof N" / "AERO_X value N" → a C program printing the
+    // same lines.
     let mut expected = BTreeMap::new();
     let mut c = String::from(
         "#include <stddef.h>\n#include <stdio.h>\n#include \"aero.h\"\nint main(void) {\n",
@@ -111,6 +113,9 @@ fn csharp_struct_layouts_match_the_c_compiler() {
                     "  printf(\"{what} offsetof %zu\\n\", offsetof({ty}, {field}));\n"
                 ));
             }
+            "value" => c.push_str(&format!(
+                "  printf(\"{what} value %u\\n\", (unsigned){what});\n"
+            )),
             _ => panic!("bad layout line {line:?}"),
         }
     }

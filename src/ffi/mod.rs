@@ -41,7 +41,8 @@
 //! [`call_value`]. A `crate::Error` converts into a failure with `?`; [`Failure`] builds the
 //! C-only ones (NULL pointer, short buffer, uninitialised def).
 
-// Version queries.
+// Version queries, then the status codes every export returns (first in the header).
+mod status;
 mod version;
 
 // Conventions shared by every export: checked arguments, the panic boundary, statuses.
@@ -49,7 +50,6 @@ mod args;
 mod boundary;
 mod in_use;
 mod limits;
-mod status;
 
 // Voxel car models and the wind tunnel.
 mod model;

@@ -8,33 +8,36 @@ use crate::Error;
 /// integer, so any value coming back from C is well defined.
 pub type AeroStatus = u32;
 
+// The codes are the values of `AeroStatus`, declared as plain `u32` (the same type) so that
+// cbindgen lists them at the top of the header, before the structs.
+
 /// Success.
-pub const AERO_OK: AeroStatus = 0;
+pub const AERO_OK: u32 = 0;
 /// A value is out of range, inconsistent, not finite, or not valid UTF-8.
-pub const AERO_ERROR_INVALID_ARGUMENT: AeroStatus = 1;
+pub const AERO_ERROR_INVALID_ARGUMENT: u32 = 1;
 /// A required pointer argument is NULL.
-pub const AERO_ERROR_NULL_POINTER: AeroStatus = 2;
+pub const AERO_ERROR_NULL_POINTER: u32 = 2;
 /// An output buffer is shorter than the data to be written.
-pub const AERO_ERROR_BUFFER_TOO_SMALL: AeroStatus = 3;
+pub const AERO_ERROR_BUFFER_TOO_SMALL: u32 = 3;
 /// A file could not be opened, read or written.
-pub const AERO_ERROR_IO: AeroStatus = 4;
+pub const AERO_ERROR_IO: u32 = 4;
 /// A file was read but its content is not what it must be.
-pub const AERO_ERROR_FORMAT: AeroStatus = 5;
+pub const AERO_ERROR_FORMAT: u32 = 5;
 /// A feature that is compiled out, or an external runtime that is missing.
-pub const AERO_ERROR_UNSUPPORTED: AeroStatus = 6;
+pub const AERO_ERROR_UNSUPPORTED: u32 = 6;
 /// A computation produced NaN or infinity.
-pub const AERO_ERROR_NUMERICAL: AeroStatus = 7;
+pub const AERO_ERROR_NUMERICAL: u32 = 7;
 /// Work was stopped on request (for example by a progress callback).
-pub const AERO_ERROR_CANCELLED: AeroStatus = 8;
+pub const AERO_ERROR_CANCELLED: u32 = 8;
 /// A definition struct did not come from its `aero_*_def_default()` function.
-pub const AERO_ERROR_UNINITIALIZED: AeroStatus = 9;
+pub const AERO_ERROR_UNINITIALIZED: u32 = 9;
 /// A bug inside the library was caught at the boundary; the handle involved should be freed.
-pub const AERO_ERROR_PANIC: AeroStatus = 10;
+pub const AERO_ERROR_PANIC: u32 = 10;
 /// A large allocation failed (the request was too big for this machine); nothing changed.
-pub const AERO_ERROR_OUT_OF_MEMORY: AeroStatus = 11;
+pub const AERO_ERROR_OUT_OF_MEMORY: u32 = 11;
 /// The handle is in use: a call that changes it was made from inside one of its own
 /// callbacks, or while another thread uses it. Nothing changed; retry once it is free.
-pub const AERO_ERROR_BUSY: AeroStatus = 12;
+pub const AERO_ERROR_BUSY: u32 = 12;
 
 /// A failed call as the C API reports it: a status and the detail for `aero_last_error()`.
 #[derive(Debug, Clone, PartialEq)]

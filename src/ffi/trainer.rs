@@ -226,12 +226,13 @@ pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
 }
 
 /// The design-task preset `name` for a run of `steps` environment steps (the linear schedules
-/// end there), as `aero train` uses it: `"paper"` (Table I; without its LSTM memory, which
-/// `AeroTrainerDef` cannot express yet, so training from C is feed-forward) or `"tuned"` (the default of
-/// `aero train`: greedy credit, small buffers, wide clip range; see BENCHMARKS.md). Time horizon 64,
-/// 8 environments, seed 1.
+/// end there), as `aero train` uses it: `"paper"` (Table I, with its LSTM memory of 256 and
+/// sequences of 64 steps), `"tuned"` (the default of `aero train`: greedy credit, small
+/// buffers, wide clip range; see BENCHMARKS.md) or `"lattice"` (`tuned` with buffers sized for
+/// a few hundred lattice evaluations). Time horizon 64, 8 environments, seed 1.
 ///
-/// @param name NUL-terminated preset name.
+/// @param name  NUL-terminated preset name (borrowed for the call).
+/// @param steps environment steps of the planned run, >= 1.
 /// @param out  receives the definition on success (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
 ///         `steps` 0).
@@ -321,6 +322,12 @@ unsafe fn trainer_ref<'a>(t: *const AeroTrainer) -> Result<&'a AeroTrainer, Fail
 
 /// Creates a trainer: `def->envs` design environments of the car, a fresh policy.
 ///
+/// @param m       the car (borrowed: the trainer copies what it needs; `m` may be freed after).
+/// @param env_def the design environment of every trainer environment, from
+///                `aero_env_def_default()`; `env_def->seed_salt` salts their tunnel seeds.
+/// @param def     PPO settings from `aero_trainer_def_default()` or `aero_trainer_def_preset()`.
+/// @param out     receives the new trainer (owned by the caller: release it with
+///                `aero_trainer_free`); untouched on failure.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
 ///         `AERO_ERROR_INVALID_ARGUMENT`, `AERO_ERROR_NUMERICAL` (the first evaluation).
 #[no_mangle]
@@ -353,6 +360,11 @@ pub extern "C" fn aero_trainer_new(
 
 /// Trains for `steps` more environment steps (the last update may overshoot by less than one
 /// buffer), calling `progress` (may be NULL) after every update.
+///
+/// @param t        the trainer.
+/// @param steps    environment steps to add (all environments together).
+/// @param progress called on this thread after every update; non-zero stops training.
+/// @param user     passed to `progress` unchanged.
 ///
 /// Inside `progress` the trainer may be read (`aero_trainer_policy`,
 /// `aero_trainer_best_heights`, `aero_trainer_save_checkpoint`); a call that would change it
@@ -424,8 +436,10 @@ pub unsafe extern "C" fn aero_trainer_train(
 }
 
 /// A snapshot of the current policy as a new `AeroPolicy` (deterministic inference, save,
-/// ONNX export); free it with `aero_policy_free`.
+/// ONNX export); free it with `aero_policy_free`. Allowed inside the progress callback.
 ///
+/// @param t   the trainer.
+/// @param out receives the new policy (owned by the caller); untouched on failure.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
 #[no_mangle]
 pub extern "C" fn aero_trainer_policy(
@@ -444,7 +458,11 @@ pub extern "C" fn aero_trainer_policy(
 /// Copies the best design seen so far (by the objective, under common random numbers) as
 /// column heights (m, `[ny][nx]`); the original heights before any step.
 ///
+/// Allowed inside the progress callback.
+///
+/// @param t   the trainer.
 /// @param out `len` floats, at least `nx * ny`.
+/// @param len length of `out` in floats.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
 ///
 /// # Safety
@@ -465,8 +483,12 @@ pub unsafe extern "C" fn aero_trainer_best_heights(
 }
 
 /// Writes a checkpoint (weights, optimiser, normaliser, random state, environments) to
-/// `path` atomically; loading it continues training exactly.
+/// `path` atomically; loading it continues training exactly. Allowed inside the progress
+/// callback.
 ///
+/// @param t    the trainer.
+/// @param path NUL-terminated UTF-8 file path (borrowed); an existing regular file is replaced,
+///             anything else at the path is refused.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
 ///
 /// # Safety
@@ -485,8 +507,11 @@ pub unsafe extern "C" fn aero_trainer_save_checkpoint(
 }
 
 /// Restores a checkpoint written by `aero_trainer_save_checkpoint` for the same car and
-/// settings.
+/// settings: policy, optimiser, normaliser, random streams and every environment (its best
+/// design included), so training continues exactly as the saved trainer would have.
 ///
+/// @param t    the trainer.
+/// @param path NUL-terminated UTF-8 file path (borrowed).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_FORMAT`,
 ///         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes), `AERO_ERROR_BUSY`
 ///         (called from the progress callback or while another thread uses the trainer).

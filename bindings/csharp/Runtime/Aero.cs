@@ -136,6 +136,7 @@ namespace Aero
         /// <summary>The library's defaults (aero_tunnel_def_default()).</summary>
         public static TunnelDef Default()
         {
+            Native.RequireVersion();
             return Native.aero_tunnel_def_default();
         }
     }
@@ -193,6 +194,7 @@ namespace Aero
         /// <summary>The library's defaults (aero_env_def_default()).</summary>
         public static EnvDef Default()
         {
+            Native.RequireVersion();
             return Native.aero_env_def_default();
         }
     }
@@ -231,6 +233,7 @@ namespace Aero
         /// <summary>The library's defaults (aero_trainer_def_default()).</summary>
         public static TrainerDef Default()
         {
+            Native.RequireVersion();
             return Native.aero_trainer_def_default();
         }
 
@@ -485,6 +488,35 @@ namespace Aero
         public static string Version()
         {
             return FromUtf8(aero_version_string());
+        }
+
+        /// <summary>
+        /// AERO_VERSION_NUMBER of the aero.h these bindings mirror. The C ABI is exact-version:
+        /// structs may change between versions, so the loaded library must be this version.
+        /// </summary>
+        public const uint VersionNumber = 1000;
+
+        private static bool versionChecked;
+
+        /// <summary>
+        /// Throws (Unsupported) unless the loaded library is the version these bindings were
+        /// written for. Every handle-making call runs it first.
+        /// </summary>
+        public static void RequireVersion()
+        {
+            if (versionChecked)
+            {
+                return;
+            }
+            uint found = aero_version();
+            if (found != VersionNumber)
+            {
+                throw new AeroException(AeroStatus.Unsupported,
+                    "the loaded aero library is version " + Version() + " (" + found +
+                    ") but these bindings are for " + VersionNumber +
+                    "; install the library and bindings of one release");
+            }
+            versionChecked = true;
         }
     }
 
@@ -754,6 +786,7 @@ namespace Aero
         /// <summary>A built-in car: "f1", "duesen-bayern", "corvette-c8".</summary>
         public static Model Preset(string name, int nx)
         {
+            Native.RequireVersion();
             ModelHandle h;
             AeroException.Check(Native.aero_model_preset(Native.Utf8(name), checked((uint)nx), out h));
             return new Model(h);
@@ -771,6 +804,7 @@ namespace Aero
                 throw new AeroException(AeroStatus.InvalidArgument,
                     "heights has " + heights.Length + " values, expected nx*ny = " + ((long)nx * ny));
             }
+            Native.RequireVersion();
             ModelHandle h;
             AeroException.Check(Native.aero_model_from_heights(
                 heights, checked((uint)nx), checked((uint)ny), voxelSize, out h));
@@ -780,6 +814,7 @@ namespace Aero
         /// <summary>A model from a height-map PNG, OBJ or STL file (voxelSize 0 = from the file).</summary>
         public static Model Load(string path, float voxelSize)
         {
+            Native.RequireVersion();
             ModelHandle h;
             AeroException.Check(Native.aero_model_load(Native.Utf8(path), voxelSize, out h));
             return new Model(h);
@@ -801,6 +836,7 @@ namespace Aero
                 throw new AeroException(AeroStatus.InvalidArgument,
                     "vertices and indices must hold three values per vertex / triangle");
             }
+            Native.RequireVersion();
             ModelHandle h;
             AeroException.Check(Native.aero_model_from_mesh(
                 vertices, (UIntPtr)(vertices.Length / 3), indices, (UIntPtr)(indices.Length / 3),
@@ -970,6 +1006,7 @@ namespace Aero
         /// <summary>Loads a policy file.</summary>
         public static Policy Load(string path)
         {
+            Native.RequireVersion();
             PolicyHandle h;
             AeroException.Check(Native.aero_policy_load(Native.Utf8(path), out h));
             return new Policy(h);

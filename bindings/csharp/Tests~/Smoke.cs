@@ -52,6 +52,7 @@ public static class Smoke
 
     static void Layout()
     {
+        Console.WriteLine("AERO_VERSION_NUMBER value " + Native.VersionNumber);
         foreach (Type t in typeof(Model).Assembly.GetTypes())
         {
             if (!t.IsValueType || t.IsEnum || t.Namespace != "Aero")

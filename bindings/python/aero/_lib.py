@@ -55,6 +55,14 @@ class _Library:
                 continue
             fn.restype = restype
             fn.argtypes = argtypes
+        # The C ABI is exact-version: structs may change between versions, so these bindings
+        # (generated from one aero.h) must load the library of that same header.
+        found = int(self.dll.aero_version())
+        if found != _abi.AERO_VERSION_NUMBER:
+            raise UnsupportedError(
+                f"{path} is aero version number {found}, but these bindings are for "
+                f"{_abi.AERO_VERSION_NUMBER}; install the library and the bindings of one release"
+            )
 
     def fn(self, name: str) -> Any:
         if name not in _abi.FUNCTIONS:

@@ -53,6 +53,17 @@ def test_runtime_version_matches_the_header():
     assert re.fullmatch(r"\d+\.\d+\.\d+", aero.version())
 
 
+def test_a_library_of_another_version_is_refused(monkeypatch):
+    # The real library, loaded by bindings that claim another header version.
+    monkeypatch.setattr(_abi, "AERO_VERSION_NUMBER", _abi.AERO_VERSION_NUMBER + 1)
+    try:
+        _lib._Library(aero.library_path())
+    except aero.UnsupportedError as e:
+        assert "install the library and the bindings of one release" in str(e)
+    else:
+        raise AssertionError("a library of another version was accepted")
+
+
 def test_struct_sizes_are_plausible():
     # Field types come from the header; an 8-byte seed forces 8-byte alignment.
     assert ctypes.sizeof(_abi.AeroTunnelDef) % 8 == 0
