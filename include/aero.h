@@ -687,6 +687,8 @@ extern "C" {
  * A short, static, NUL-terminated description of `status`, starting with its macro name
  * (`"AERO_ERROR_NULL_POINTER: ..."`). Any value is accepted; unknown ones give
  * `"unknown AeroStatus"`. Never NULL; do not free. Thread-safe.
+ *
+ * @param status any value returned by an aero function.
  */
 const char *aero_status_string(AeroStatus status);
 
@@ -831,6 +833,8 @@ AeroStatus aero_model_heights(const struct AeroModel *m, float *out, size_t len)
 /**
  * Releases a model. NULL is a no-op. Tunnels made from it keep working (they copy what
  * they need). Must not race with other calls that use the same model.
+ *
+ * @param m the model (NULL or from an `aero_model_*` constructor); invalid afterwards.
  */
 void aero_model_free(struct AeroModel *m);
 
@@ -880,6 +884,8 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  * and collision count depend on the inlet size, so designs are comparable only when measured
  * with the same inlet.
  *
+ * @param t      the tunnel.
+ * @param height tallest car height the domain must hold, m, finite and >= 0.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
  *         finite or negative; the tunnel is unchanged).
  */
@@ -967,6 +973,8 @@ AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t le
 /**
  * Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
  * calls on the same tunnel.
+ *
+ * @param t the tunnel (NULL or from `aero_tunnel_new`); invalid afterwards.
  */
 void aero_tunnel_free(struct AeroTunnel *t);
 
@@ -1368,6 +1376,8 @@ AeroStatus aero_trainer_load_checkpoint(const struct AeroTrainer *t, const char 
 /**
  * Releases a trainer; NULL is a no-op. Called while a call on the trainer is running (from
  * its progress callback), the release happens when that call returns.
+ *
+ * @param t the trainer (NULL or from `aero_trainer_new`); invalid afterwards.
  *
  * # Safety
  * `t` must be NULL or a live trainer, not used again after this call.

@@ -222,6 +222,8 @@ pub unsafe extern "C" fn aero_model_heights(
 
 /// Releases a model. NULL is a no-op. Tunnels made from it keep working (they copy what
 /// they need). Must not race with other calls that use the same model.
+///
+/// @param m the model (NULL or from an `aero_model_*` constructor); invalid afterwards.
 #[no_mangle]
 pub extern "C" fn aero_model_free(m: Option<Box<AeroModel>>) {
     call_value((), || drop(m))

@@ -112,6 +112,8 @@ fn status_name(status: AeroStatus) -> &'static CStr {
 /// A short, static, NUL-terminated description of `status`, starting with its macro name
 /// (`"AERO_ERROR_NULL_POINTER: ..."`). Any value is accepted; unknown ones give
 /// `"unknown AeroStatus"`. Never NULL; do not free. Thread-safe.
+///
+/// @param status any value returned by an aero function.
 #[no_mangle]
 pub extern "C" fn aero_status_string(status: AeroStatus) -> *const c_char {
     super::call_value(c"unknown AeroStatus".as_ptr(), || {

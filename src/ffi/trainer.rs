@@ -534,6 +534,8 @@ pub unsafe extern "C" fn aero_trainer_load_checkpoint(
 /// Releases a trainer; NULL is a no-op. Called while a call on the trainer is running (from
 /// its progress callback), the release happens when that call returns.
 ///
+/// @param t the trainer (NULL or from `aero_trainer_new`); invalid afterwards.
+///
 /// # Safety
 /// `t` must be NULL or a live trainer, not used again after this call.
 #[no_mangle]

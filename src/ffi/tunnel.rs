@@ -82,6 +82,8 @@ pub unsafe extern "C" fn aero_tunnel_set_heights(
 /// and collision count depend on the inlet size, so designs are comparable only when measured
 /// with the same inlet.
 ///
+/// @param t      the tunnel.
+/// @param height tallest car height the domain must hold, m, finite and >= 0.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
 ///         finite or negative; the tunnel is unchanged).
 #[no_mangle]
@@ -217,6 +219,8 @@ pub unsafe extern "C" fn aero_tunnel_heatmap(
 
 /// Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
 /// calls on the same tunnel.
+///
+/// @param t the tunnel (NULL or from `aero_tunnel_new`); invalid afterwards.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_free(t: Option<Box<AeroTunnel>>) {
     call_value((), || {
