@@ -139,8 +139,7 @@ pub fn load_config(
 pub fn check_fresh_out_dir(dir: &Path, resume: bool, force: bool) -> Result<(), CliError> {
     let checkpoint = dir.join("checkpoint");
     let holds_run = aero::design::manifest::exists(&checkpoint)
-        || checkpoint.join("search.json").exists()
-        || checkpoint.join("particle").join("search.json").exists()
+        || aero::design::manifest::exists(&checkpoint.join("particle"))
         || dir.join("report.json").exists();
     if holds_run && !resume && !force {
         return Err(CliError::usage(format!(

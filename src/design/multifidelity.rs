@@ -64,7 +64,7 @@ pub fn run_multifidelity_design(
     if refine >= 2 && !ranked.is_empty() {
         let dir = stage("lattice");
         // A run stopped before the refinement's first checkpoint starts the refinement afresh.
-        let saved = dir.as_ref().is_some_and(|d| d.join("search.json").exists());
+        let saved = dir.as_ref().is_some_and(|d| super::manifest::exists(d));
         let refine_spec = RunSpec {
             method: Method::Cmaes,
             config: lattice_config.clone(),

@@ -1,7 +1,6 @@
 //! The report of a design run: `report.json`, `report.md` and `curves.csv`.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
@@ -11,7 +10,6 @@ use super::objective::Objective;
 use super::search::CurvePoint;
 use super::select::Selection;
 use crate::tunnel::Metrics;
-use crate::Result;
 
 /// Everything `aero train` reports (the keys of `report.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -327,11 +325,6 @@ pub fn curves_csv_rows(method: &str, curve: &[CurvePoint], out: &mut String) {
             p.metrics.heightmap_sum
         );
     }
-}
-
-/// Writes `bytes` to `path` atomically with [`crate::safe_file::write`].
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    crate::safe_file::write(path, bytes)
 }
 
 #[cfg(test)]

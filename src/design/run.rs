@@ -10,10 +10,11 @@ use super::config::DesignConfig;
 use super::env::BestDesign;
 use super::figures::{plot_curves, Series};
 use super::lattice_check::{check_in_lattice, compare_finer_grid, compare_lattice};
+use super::manifest;
 use super::measure::{
     compare_heldout_until, design_domain_height, heldout_seed, Comparison, Probe,
 };
-use super::report::{curves_csv_rows, write_atomic, Report, CURVES_HEADER};
+use super::report::{curves_csv_rows, Report, CURVES_HEADER};
 use super::search::{cmaes_search_from, random_search, CurvePoint, SearchResult, CMAES_SIGMA};
 use super::select::select;
 use crate::model::VoxelModel;
@@ -166,21 +167,16 @@ struct BaselineCheckpoint {
     result: SearchResult,
 }
 
-const BASELINE_CHECKPOINT: &str = "search.json";
+/// Role of the baseline's one checkpoint part (see [`super::manifest`]).
+const SEARCH_PART: &str = "search";
 
 /// How often a running optimisation writes its checkpoint.
 pub(super) const CHECKPOINT_PERIOD: Duration = Duration::from_secs(30);
 
-fn baseline_checkpoint_path(spec: &RunSpec) -> Option<PathBuf> {
-    spec.checkpoint_dir
-        .as_ref()
-        .map(|d| d.join(BASELINE_CHECKPOINT))
-}
-
+/// Writes the search state as a checkpoint unit (manifest with checksums, renamed last); its
+/// update counter is the evaluations used.
 fn save_baseline(spec: &RunSpec, seconds: f64, result: &SearchResult) -> Result<()> {
-    if let Some(path) = baseline_checkpoint_path(spec) {
-        let dir = path.parent().expect("checkpoint file has a folder");
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    if let Some(dir) = &spec.checkpoint_dir {
         let state = BaselineCheckpoint {
             method: spec.method,
             steps: spec.steps,
@@ -190,7 +186,11 @@ fn save_baseline(spec: &RunSpec, seconds: f64, result: &SearchResult) -> Result<
             result: result.clone(),
         };
         let text = serde_json::to_string(&state).map_err(|e| Error::invalid(e.to_string()))?;
-        write_atomic(&path, text.as_bytes())?;
+        manifest::save(
+            dir,
+            result.evaluations,
+            &[(SEARCH_PART, "json", text.as_bytes())],
+        )?;
     }
     Ok(())
 }
@@ -199,11 +199,23 @@ fn load_baseline(spec: &RunSpec) -> Result<Option<(f64, SearchResult)>> {
     if !spec.resume {
         return Ok(None);
     }
-    let path = baseline_checkpoint_path(spec)
+    let dir = spec
+        .checkpoint_dir
+        .as_ref()
         .ok_or_else(|| Error::invalid("--resume needs a checkpoint folder"))?;
-    let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    let loaded = manifest::load(dir)?;
+    let (path, text) = loaded.part(dir, SEARCH_PART)?;
     let state: BaselineCheckpoint =
-        serde_json::from_str(&text).map_err(|e| Error::format(&path, e.to_string()))?;
+        serde_json::from_slice(text).map_err(|e| Error::format(path, e.to_string()))?;
+    if state.result.evaluations != loaded.update {
+        return Err(Error::format(
+            path,
+            format!(
+                "search state at {} evaluations but the manifest says {}",
+                state.result.evaluations, loaded.update
+            ),
+        ));
+    }
     let budget_differs = state.budget != 0 && state.budget != spec.budget();
     if state.method != spec.method
         || state.steps != spec.steps
@@ -438,12 +450,12 @@ pub(super) fn candidates_of(result: &SearchResult) -> Vec<BestDesign> {
 pub fn write_report_files(dir: &Path, outcome: &RunOutcome) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let r = &outcome.report;
-    write_atomic(&dir.join("report.json"), r.to_json().as_bytes())?;
-    write_atomic(&dir.join("report.md"), r.to_markdown().as_bytes())?;
+    crate::safe_file::write(&dir.join("report.json"), r.to_json().as_bytes())?;
+    crate::safe_file::write(&dir.join("report.md"), r.to_markdown().as_bytes())?;
     let mut csv = String::from(CURVES_HEADER);
     csv.push('\n');
     curves_csv_rows(&r.method, &outcome.curve, &mut csv);
-    write_atomic(&dir.join("curves.csv"), csv.as_bytes())?;
+    crate::safe_file::write(&dir.join("curves.csv"), csv.as_bytes())?;
     plot_curves(
         &dir.join("curves.png"),
         &format!("{} / {} / {}", r.car, r.objective, r.method),
