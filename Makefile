@@ -61,10 +61,10 @@ clean:
 	$(CARGO) clean
 	rm -rf $(VENV)
 
-# Rewrite include/aero.h from src/ffi with the pinned cbindgen (tests/c_header.rs checks it).
+# Rewrite include/aero.h from src/ffi with the pinned cbindgen (tests/c_abi/header.rs checks it).
 .PHONY: header
 header:
-	AERO_UPDATE_HEADER=1 $(CARGO) test --release --test c_header committed_header_matches_the_sources
+	AERO_UPDATE_HEADER=1 $(CARGO) test --release --test c_abi header::committed_header_matches_the_sources
 
 # pkg-config file for linking from this build tree: target/release/aero.pc
 # (PKG_CONFIG_PATH=target/release pkg-config --cflags --libs aero). It sets an rpath to the
@@ -168,7 +168,7 @@ blender-extension: venv-blender
 
 # Windows, cross-built with mingw-w64 (rustup target add x86_64-pc-windows-gnu): aero.dll, its
 # import library libaero.dll.a, libaero.a and aero.exe in target/x86_64-pc-windows-gnu/release.
-# tests/windows_wine.rs runs the C examples built against it under Wine.
+# tests/c_abi/windows.rs runs the C examples built against it under Wine.
 WINDOWS_TARGET := x86_64-pc-windows-gnu
 WINDOWS_DIR    := target/$(WINDOWS_TARGET)/release
 .PHONY: windows

@@ -7,7 +7,10 @@
 
 #![allow(dead_code)] // each test binary uses the part of the harness it needs
 
+pub mod bindings;
+pub mod design;
 pub mod examples;
+pub mod onnx;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

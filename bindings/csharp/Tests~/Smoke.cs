@@ -1,4 +1,4 @@
-// Console smoke program for the C# bindings, run under Mono by tests/bindings_csharp.rs.
+// Console smoke program for the C# bindings, run under Mono by tests/bindings/csharp.rs.
 //
 //   mono Smoke.exe layout                 struct sizes and field offsets, one per line
 //   mono Smoke.exe run POLICY|- OUT_DIR   evaluate a preset, step the tunnel, act with a policy,

@@ -1,5 +1,5 @@
 // Stand-ins for the parts of UnityEngine the package's samples use, so that Mono's compiler
-// checks the samples (tests/bindings_csharp.rs). Only signatures matter, plus enough behaviour
+// checks the samples (tests/bindings/csharp.rs). Only signatures matter, plus enough behaviour
 // (components on a GameObject) for the sample check to drive a component outside Unity.
 using System;
 using System.Collections.Generic;

@@ -1,7 +1,6 @@
 //! `aero export-onnx POLICY.safetensors OUT.onnx`.
 
-#[path = "onnx/support.rs"]
-mod support;
+use crate::common::onnx as support;
 
 use std::process::Command;
 

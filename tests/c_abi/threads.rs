@@ -2,7 +2,7 @@
 //! (`tests/common/c/threads.c`): every thread's metrics equal the single-threaded reference
 //! of its seed, under ThreadSanitizer, AddressSanitizer+UBSan and valgrind.
 
-mod common;
+use crate::common;
 
 use common::{c_test_source, have_tools, run, scratch_dir, stdout, Build, Runner, Sanitizer};
 

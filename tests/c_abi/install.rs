@@ -3,7 +3,7 @@
 //! `pkg-config --cflags --libs` and `pkg-config --static` — and run. The C examples also
 //! build with `examples_c/CMakeLists.txt` against the prefix.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

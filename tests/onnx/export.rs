@@ -2,8 +2,7 @@
 //! interface, and ONNX Runtime (Python) computes the same deterministic actions as a plain
 //! forward pass; sampled actions follow the policy's distribution.
 
-#[path = "onnx/support.rs"]
-mod support;
+use crate::common::onnx as support;
 
 use aero::onnx::write_policy_onnx;
 use aero::rl::{ActionSpace, Activation, Policy};

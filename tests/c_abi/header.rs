@@ -2,7 +2,7 @@
 //! file; compiled as C99 and C++17 and included twice; the version macros agree with the
 //! library at run time.
 
-mod common;
+use crate::common;
 
 use common::{c_test_source, have_tools, run, scratch_dir, Build, Runner, Sanitizer};
 

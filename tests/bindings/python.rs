@@ -1,11 +1,9 @@
 //! Runs the Python bindings' pytest suite (`bindings/python/tests`) against the library built
 //! with these tests. Needs the test venv (`make venv`: numpy, pytest, onnxruntime, gymnasium).
 
-mod bindings_support;
-
 use std::process::Command;
 
-use bindings_support as support;
+use crate::common::bindings as support;
 
 #[test]
 fn python_bindings_pytest_suite() {

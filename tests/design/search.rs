@@ -1,7 +1,7 @@
 //! CMA-ES and random search on the real tunnel: budget, best-design tracking, determinism,
 //! held-out re-measurement.
 
-mod design_common;
+use crate::common::design as design_common;
 
 use aero::design::{
     cmaes_search, compare_heldout, design_domain_height, random_search, SearchResult,

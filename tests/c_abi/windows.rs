@@ -7,7 +7,7 @@
 //! differences training compounds to about 1e-7; they are compared to 1e-6. Also: the Unity
 //! package tarball, which carries the Windows plugin next to the Linux one.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

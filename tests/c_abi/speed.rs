@@ -4,11 +4,11 @@
 //! wall time), so it is ignored by default:
 //!
 //! ```text
-//! cargo test --release --test c_speed -- --ignored --nocapture
-//! AERO_SPEED_SCENE="f1 128 65536 4 9" cargo test --release --test c_speed -- --ignored --nocapture
+//! cargo test --release --test c_abi speed:: -- --ignored --nocapture
+//! AERO_SPEED_SCENE="f1 128 65536 4 9" cargo test --release --test c_abi speed:: -- --ignored --nocapture
 //! ```
 
-mod common;
+use crate::common;
 
 use std::hint::black_box;
 use std::time::Instant;

@@ -2,11 +2,9 @@
 //! Blender — `bpy` 4.5 from PyPI in its own venv (`make venv-blender`) — against the library
 //! built with these tests. The car mesh is a preset written as OBJ by the library itself.
 
-mod bindings_support;
-
 use std::process::Command;
 
-use bindings_support as support;
+use crate::common::bindings as support;
 
 #[test]
 fn blender_addon_operators_in_real_blender() {

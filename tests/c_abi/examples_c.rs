@@ -3,7 +3,7 @@
 //! Makefile (shared and static) and the build-tree pkg-config file build them too; the
 //! CMakeLists.txt builds them against an installed prefix in `tests/c_install.rs`.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

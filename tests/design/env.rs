@@ -1,7 +1,7 @@
 //! The design environment on the real tunnel: common random numbers, bounds, mask, episode
 //! length, potential-based rewards, determinism and bad input.
 
-mod design_common;
+use crate::common::design as design_common;
 
 use aero::design::{DesignEnv, OBSERVATION_EXTRAS};
 use aero::rl::{ActionSpace, Env};

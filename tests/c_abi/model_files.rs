@@ -2,7 +2,7 @@
 //! preset saved as PNG loads back identical, saved as OBJ it voxelises back to the same size
 //! and height, and an in-memory box voxelises to its height. Also under ASan+UBSan.
 
-mod common;
+use crate::common;
 
 use aero::model::{heightmap, obj, VoxelModel};
 use common::{c_test_source, have_tools, run, scratch_dir, stdout, Build, Runner, Sanitizer};

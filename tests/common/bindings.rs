@@ -6,15 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// Repository root.
-pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+pub use super::repo_root as repo;
 
-/// True when missing tools must fail the test instead of skipping it.
-pub fn require_all() -> bool {
-    std::env::var("AERO_TEST_ALL").is_ok_and(|v| v == "1")
-}
+pub use super::test_all as require_all;
 
 /// Reports a missing prerequisite: panics under `AERO_TEST_ALL=1`, else prints a skip line.
 /// Returns so the caller can `return` (skip).

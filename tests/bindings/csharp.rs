@@ -3,13 +3,11 @@
 //! the C compiler, every header function declared, and a real session (preset, run, step,
 //! particles, heights, policy, error paths).
 
-mod bindings_support;
-
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use bindings_support as support;
+use crate::common::bindings as support;
 
 fn csharp_dir() -> PathBuf {
     support::repo().join("bindings/csharp")

@@ -7,10 +7,7 @@ use std::process::Command;
 
 use aero::rl::{ActionSpace, Activation, Dense, Mlp, Normaliser, Policy};
 
-/// True when missing tools must fail the test instead of skipping it.
-pub fn test_all() -> bool {
-    std::env::var("AERO_TEST_ALL").is_ok_and(|v| v == "1")
-}
+pub use super::test_all;
 
 /// Report a missing prerequisite: panic under `AERO_TEST_ALL=1`, else print and return None.
 pub fn missing<T>(what: &str) -> Option<T> {
@@ -21,10 +18,7 @@ pub fn missing<T>(what: &str) -> Option<T> {
     None
 }
 
-/// The repository root.
-pub fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+pub use super::repo_root as repo;
 
 /// The Python interpreter with onnx, onnxruntime and numpy (`$AERO_PYTHON`, else the
 /// repository's `.venv`), or None (skip) when there is none.

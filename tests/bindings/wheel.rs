@@ -3,12 +3,10 @@
 //! with no environment variables: `aero.evaluate`, `python -m aero`, the `aero` script and
 //! `gymnasium.make("aero/Design-v0")`. Also: mypy --strict on the package.
 
-mod bindings_support;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use bindings_support as support;
+use crate::common::bindings as support;
 
 /// Runs `cmd`, panicking with its output unless it succeeds; returns stdout.
 fn checked(cmd: &mut Command) -> String {

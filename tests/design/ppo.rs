@@ -1,7 +1,7 @@
 //! PPO on the design environment: a short run, exact resume after an interruption, the
 //! transfer of a policy to another car, and that the tuned preset learns.
 
-mod design_common;
+use crate::common::design as design_common;
 
 use aero::design::{apply_policy, run_ppo_design, Method, RunSpec};
 use aero::Error;

@@ -2,10 +2,9 @@
 //! ONNX Runtime policies against ONNX Runtime in Python, the ML-Agents reference models, the
 //! safetensors → ONNX round trip, bad input; and the C example `act.c` on both paths.
 
-#[path = "onnx/support.rs"]
-mod support;
+use crate::common::onnx as support;
 
-mod common;
+use crate::common;
 
 use std::ffi::{CStr, CString};
 use std::path::Path;
@@ -442,7 +441,7 @@ fn act_fixture_is_current() {
         expected.save(&path).unwrap();
     }
     let loaded = Policy::load(&path)
-        .unwrap_or_else(|e| panic!("{e}; regenerate with AERO_UPDATE_FIXTURE=1 cargo test --release --test onnx_c_api act_fixture_is_current"));
+        .unwrap_or_else(|e| panic!("{e}; regenerate with AERO_UPDATE_FIXTURE=1 cargo test --release --test onnx c_api::act_fixture_is_current"));
     assert_eq!(loaded, expected, "regenerate with AERO_UPDATE_FIXTURE=1");
 }
 

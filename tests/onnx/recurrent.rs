@@ -4,8 +4,7 @@
 //! Runtime (Python) and through the C ABI (`aero_policy_act` on the ONNX model,
 //! `aero_policy_act_recurrent` on both); `aero_policy_act` on a native recurrent policy fails.
 
-#[path = "onnx/support.rs"]
-mod support;
+use crate::common::onnx as support;
 
 use std::ffi::{CStr, CString};
 use std::path::Path;
@@ -335,7 +334,7 @@ fn recurrent_fixture_is_current() {
         expected.save(&path).unwrap();
     }
     let loaded = Policy::load(&path).unwrap_or_else(|e| {
-        panic!("{e}; regenerate with AERO_UPDATE_FIXTURE=1 cargo test --release --test onnx_recurrent recurrent_fixture_is_current")
+        panic!("{e}; regenerate with AERO_UPDATE_FIXTURE=1 cargo test --release --test onnx recurrent::recurrent_fixture_is_current")
     });
     assert_eq!(loaded, expected, "regenerate with AERO_UPDATE_FIXTURE=1");
 }

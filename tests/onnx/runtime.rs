@@ -3,8 +3,7 @@
 //! observation inputs) and on aero's exports; bad models and bad input.
 #![cfg(feature = "onnxruntime")]
 
-#[path = "onnx/support.rs"]
-mod support;
+use crate::common::onnx as support;
 
 use aero::onnx::runtime::{init, OnnxPolicy};
 use aero::onnx::{policy_onnx_bytes, write_policy_onnx};

@@ -4,7 +4,7 @@
 //! a device node, each with its expected status, plain, under AddressSanitizer+UBSan and
 //! under valgrind. Nothing may reach the host's stderr.
 
-mod common;
+use crate::common;
 
 use common::{c_test_source, have_tools, run, scratch_dir, stdout, Build, Runner, Sanitizer};
 

@@ -2,7 +2,7 @@
 //! finer-grid re-measurement, the lattice cross-check of particle designs, multi-fidelity
 //! search, candidate re-ranking and the side-view figure, at sizes that run in seconds.
 
-mod design_common;
+use crate::common::design as design_common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -3,7 +3,7 @@
 //! non-UTF-8 strings. Each gives its status and a message, never a crash, and leaves
 //! out-parameters untouched. Also run under AddressSanitizer+UBSan and valgrind.
 
-mod common;
+use crate::common;
 
 use common::{c_test_source, have_tools, run, scratch_dir, stdout, Build, Runner, Sanitizer};
 

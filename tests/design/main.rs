@@ -1,0 +1,11 @@
+//! The design loop: environments, PPO, CMA-ES and random search, the lattice design loop and
+//! the C design API.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod env;
+mod ffi;
+mod lattice;
+mod ppo;
+mod search;

@@ -1,0 +1,12 @@
+//! Voxel cars: presets, height-map PNGs, OBJ export, colour pictures, mesh voxelisation and
+//! models in the tunnel.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod heightmap;
+mod image;
+mod in_tunnel;
+mod obj;
+mod presets;
+mod voxelize;
