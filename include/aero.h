@@ -729,8 +729,7 @@ const char *aero_last_error(void);
  *         listing the valid ones; non-UTF-8 name; nx out of range).
  *         Thread-safe.
  *
- * # Safety
- * `name` must be NULL or a NUL-terminated string.
+ * @pre `name` must be NULL or a NUL-terminated string.
  */
 AeroStatus aero_model_preset(const char *name, uint32_t nx, struct AeroModel **out);
 
@@ -747,8 +746,7 @@ AeroStatus aero_model_preset(const char *name, uint32_t nx, struct AeroModel **o
  *         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
  *         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
  *
- * # Safety
- * `path` must be NULL or a NUL-terminated string.
+ * @pre `path` must be NULL or a NUL-terminated string.
  */
 AeroStatus aero_model_load(const char *path, float voxel_size, struct AeroModel **out);
 
@@ -768,9 +766,8 @@ AeroStatus aero_model_load(const char *path, float voxel_size, struct AeroModel 
  *         an index out of range, non-finite coordinates, a mesh flat in plan view or in
  *         height, nx out of range). Thread-safe.
  *
- * # Safety
- * `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
- * to `3 * triangle_count` readable integers.
+ * @pre `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
+ *      to `3 * triangle_count` readable integers.
  */
 AeroStatus aero_model_from_mesh(const float *vertices,
                                 size_t vertex_count,
@@ -792,8 +789,7 @@ AeroStatus aero_model_from_mesh(const float *vertices,
  *         `AERO_ERROR_INVALID_ARGUMENT` (dimensions, voxel size, a negative or non-finite
  *         height). Thread-safe.
  *
- * # Safety
- * `heights` must be NULL or point to `nx * ny` readable floats.
+ * @pre `heights` must be NULL or point to `nx * ny` readable floats.
  */
 AeroStatus aero_model_from_heights(const float *heights,
                                    uint32_t nx,
@@ -825,8 +821,7 @@ AeroStatus aero_model_dims(const struct AeroModel *m,
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
  *         written). Thread-safe.
  *
- * # Safety
- * `out` must be NULL or point to `len` writable floats.
+ * @pre `out` must be NULL or point to `len` writable floats.
  */
 AeroStatus aero_model_heights(const struct AeroModel *m, float *out, size_t len);
 
@@ -873,8 +868,7 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
  *         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
  *
- * # Safety
- * `heights` must be NULL or point to `len` readable floats.
+ * @pre `heights` must be NULL or point to `len` readable floats.
  */
 AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, size_t len);
 
@@ -947,8 +941,7 @@ AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
  *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
  *         a call that changes the same tunnel.
  *
- * # Safety
- * `xyz` must be NULL or point to `capacity` writable floats.
+ * @pre `xyz` must be NULL or point to `capacity` writable floats.
  */
 AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
                                  float *xyz,
@@ -965,8 +958,7 @@ AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
  *         written). Not alongside a call that changes the same tunnel.
  *
- * # Safety
- * `out` must be NULL or point to `len` writable floats.
+ * @pre `out` must be NULL or point to `len` writable floats.
  */
 AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t len);
 
@@ -1265,8 +1257,7 @@ struct AeroTrainerDef aero_trainer_def_default(void);
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
  *         `steps` 0).
  *
- * # Safety
- * `name` must be NULL or a NUL-terminated UTF-8 string.
+ * @pre `name` must be NULL or a NUL-terminated UTF-8 string.
  */
 AeroStatus aero_trainer_def_preset(const char *name, uint64_t steps, struct AeroTrainerDef *out);
 
@@ -1307,9 +1298,8 @@ AeroStatus aero_trainer_new(const struct AeroModel *m,
  *         freed the trainer; `AERO_ERROR_BUSY` (the trainer is in use by another call);
  *         `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`.
  *
- * # Safety
- * `t` must be NULL or a live trainer; `progress`, when not NULL, must be safe to call with
- * `user` on this thread.
+ * @pre `t` must be NULL or a live trainer; `progress`, when not NULL, must be safe to call with
+ *      `user` on this thread.
  */
 AeroStatus aero_trainer_train(struct AeroTrainer *t,
                               uint64_t steps,
@@ -1337,8 +1327,7 @@ AeroStatus aero_trainer_policy(const struct AeroTrainer *t, struct AeroPolicy **
  * @param len length of `out` in floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
  *
- * # Safety
- * `out` must be NULL or valid for writing `len` floats.
+ * @pre `out` must be NULL or valid for writing `len` floats.
  */
 AeroStatus aero_trainer_best_heights(const struct AeroTrainer *t, float *out, size_t len);
 
@@ -1352,8 +1341,7 @@ AeroStatus aero_trainer_best_heights(const struct AeroTrainer *t, float *out, si
  *             anything else at the path is refused.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
  *
- * # Safety
- * `path` must be NULL or a NUL-terminated UTF-8 string.
+ * @pre `path` must be NULL or a NUL-terminated UTF-8 string.
  */
 AeroStatus aero_trainer_save_checkpoint(const struct AeroTrainer *t, const char *path);
 
@@ -1368,8 +1356,7 @@ AeroStatus aero_trainer_save_checkpoint(const struct AeroTrainer *t, const char 
  *         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes), `AERO_ERROR_BUSY`
  *         (called from the progress callback or while another thread uses the trainer).
  *
- * # Safety
- * `path` must be NULL or a NUL-terminated UTF-8 string.
+ * @pre `path` must be NULL or a NUL-terminated UTF-8 string.
  */
 AeroStatus aero_trainer_load_checkpoint(const struct AeroTrainer *t, const char *path);
 
@@ -1379,8 +1366,7 @@ AeroStatus aero_trainer_load_checkpoint(const struct AeroTrainer *t, const char 
  *
  * @param t the trainer (NULL or from `aero_trainer_new`); invalid afterwards.
  *
- * # Safety
- * `t` must be NULL or a live trainer, not used again after this call.
+ * @pre `t` must be NULL or a live trainer, not used again after this call.
  */
 void aero_trainer_free(struct AeroTrainer *t);
 

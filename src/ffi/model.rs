@@ -1,5 +1,10 @@
 //! `AeroModel`: a read-only voxel car shared by any number of tunnels and threads.
 
+// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
+// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
+// Markdown.
+#![allow(clippy::missing_safety_doc)]
+
 use std::ffi::c_char;
 
 use crate::model::mesh::{voxelize_triangles, MeshOptions};
@@ -45,8 +50,7 @@ pub(crate) fn grid_side(value: u32, name: &str) -> Result<usize, Failure> {
 ///         listing the valid ones; non-UTF-8 name; nx out of range).
 ///         Thread-safe.
 ///
-/// # Safety
-/// `name` must be NULL or a NUL-terminated string.
+/// @pre `name` must be NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_model_preset(
     name: *const c_char,
@@ -75,8 +79,7 @@ pub unsafe extern "C" fn aero_model_preset(
 ///         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
 ///         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
 ///
-/// # Safety
-/// `path` must be NULL or a NUL-terminated string.
+/// @pre `path` must be NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_model_load(
     path: *const c_char,
@@ -108,9 +111,8 @@ pub unsafe extern "C" fn aero_model_load(
 ///         an index out of range, non-finite coordinates, a mesh flat in plan view or in
 ///         height, nx out of range). Thread-safe.
 ///
-/// # Safety
-/// `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
-/// to `3 * triangle_count` readable integers.
+/// @pre `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
+///      to `3 * triangle_count` readable integers.
 #[no_mangle]
 pub unsafe extern "C" fn aero_model_from_mesh(
     vertices: *const f32,
@@ -151,8 +153,7 @@ pub unsafe extern "C" fn aero_model_from_mesh(
 ///         `AERO_ERROR_INVALID_ARGUMENT` (dimensions, voxel size, a negative or non-finite
 ///         height). Thread-safe.
 ///
-/// # Safety
-/// `heights` must be NULL or point to `nx * ny` readable floats.
+/// @pre `heights` must be NULL or point to `nx * ny` readable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_model_from_heights(
     heights: *const f32,
@@ -205,8 +206,7 @@ pub extern "C" fn aero_model_dims(
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
 ///         written). Thread-safe.
 ///
-/// # Safety
-/// `out` must be NULL or point to `len` writable floats.
+/// @pre `out` must be NULL or point to `len` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_model_heights(
     m: Option<&AeroModel>,

@@ -1,6 +1,11 @@
 //! `AeroTrainer`: PPO on design environments from C — train with a progress callback, take
 //! the policy and the best design, checkpoint and resume.
 
+// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
+// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
+// Markdown.
+#![allow(clippy::missing_safety_doc)]
+
 use std::cell::UnsafeCell;
 use std::ffi::{c_char, c_void};
 use std::ptr;
@@ -237,8 +242,7 @@ pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (unknown name,
 ///         `steps` 0).
 ///
-/// # Safety
-/// `name` must be NULL or a NUL-terminated UTF-8 string.
+/// @pre `name` must be NULL or a NUL-terminated UTF-8 string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_def_preset(
     name: *const c_char,
@@ -313,8 +317,7 @@ impl AeroTrainer {
 
 /// A trainer handle from C, or `AERO_ERROR_NULL_POINTER`.
 ///
-/// # Safety
-/// `t` must be NULL or a live handle from `aero_trainer_new`.
+/// @pre `t` must be NULL or a live handle from `aero_trainer_new`.
 unsafe fn trainer_ref<'a>(t: *const AeroTrainer) -> Result<&'a AeroTrainer, Failure> {
     // SAFETY: forwarded contract.
     unsafe { t.as_ref() }.ok_or_else(|| Failure::null("t"))
@@ -377,9 +380,8 @@ pub extern "C" fn aero_trainer_new(
 ///         freed the trainer; `AERO_ERROR_BUSY` (the trainer is in use by another call);
 ///         `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`.
 ///
-/// # Safety
-/// `t` must be NULL or a live trainer; `progress`, when not NULL, must be safe to call with
-/// `user` on this thread.
+/// @pre `t` must be NULL or a live trainer; `progress`, when not NULL, must be safe to call with
+///      `user` on this thread.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_train(
     t: *mut AeroTrainer,
@@ -465,8 +467,7 @@ pub extern "C" fn aero_trainer_policy(
 /// @param len length of `out` in floats.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
 ///
-/// # Safety
-/// `out` must be NULL or valid for writing `len` floats.
+/// @pre `out` must be NULL or valid for writing `len` floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_best_heights(
     t: Option<&AeroTrainer>,
@@ -491,8 +492,7 @@ pub unsafe extern "C" fn aero_trainer_best_heights(
 ///             anything else at the path is refused.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
 ///
-/// # Safety
-/// `path` must be NULL or a NUL-terminated UTF-8 string.
+/// @pre `path` must be NULL or a NUL-terminated UTF-8 string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_save_checkpoint(
     t: Option<&AeroTrainer>,
@@ -516,8 +516,7 @@ pub unsafe extern "C" fn aero_trainer_save_checkpoint(
 ///         `AERO_ERROR_INVALID_ARGUMENT` (a checkpoint of different sizes), `AERO_ERROR_BUSY`
 ///         (called from the progress callback or while another thread uses the trainer).
 ///
-/// # Safety
-/// `path` must be NULL or a NUL-terminated UTF-8 string.
+/// @pre `path` must be NULL or a NUL-terminated UTF-8 string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_load_checkpoint(
     t: Option<&AeroTrainer>,
@@ -536,8 +535,7 @@ pub unsafe extern "C" fn aero_trainer_load_checkpoint(
 ///
 /// @param t the trainer (NULL or from `aero_trainer_new`); invalid afterwards.
 ///
-/// # Safety
-/// `t` must be NULL or a live trainer, not used again after this call.
+/// @pre `t` must be NULL or a live trainer, not used again after this call.
 #[no_mangle]
 pub unsafe extern "C" fn aero_trainer_free(t: *mut AeroTrainer) {
     call_value((), || {

@@ -1,5 +1,10 @@
 //! `AeroTunnel`: the per-simulation state around one car.
 
+// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
+// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
+// Markdown.
+#![allow(clippy::missing_safety_doc)]
+
 use crate::tunnel::Tunnel;
 
 use super::{
@@ -61,8 +66,7 @@ pub extern "C" fn aero_tunnel_new(
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
 ///         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
 ///
-/// # Safety
-/// `heights` must be NULL or point to `len` readable floats.
+/// @pre `heights` must be NULL or point to `len` readable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_set_heights(
     t: Option<&mut AeroTunnel>,
@@ -171,8 +175,7 @@ pub extern "C" fn aero_metrics(
 ///         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
 ///         a call that changes the same tunnel.
 ///
-/// # Safety
-/// `xyz` must be NULL or point to `capacity` writable floats.
+/// @pre `xyz` must be NULL or point to `capacity` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_particles(
     t: Option<&AeroTunnel>,
@@ -202,8 +205,7 @@ pub unsafe extern "C" fn aero_tunnel_particles(
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
 ///         written). Not alongside a call that changes the same tunnel.
 ///
-/// # Safety
-/// `out` must be NULL or point to `len` writable floats.
+/// @pre `out` must be NULL or point to `len` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_heatmap(
     t: Option<&AeroTunnel>,
