@@ -19,6 +19,7 @@ pub mod memory;
 pub mod model;
 pub mod onnx;
 pub mod rl;
+pub mod rng;
 pub mod safe_file;
 pub mod tunnel;
 

@@ -8,18 +8,11 @@ use std::sync::{Arc, Mutex};
 
 use super::config::{EnvConfig, HeldOutConfig};
 use crate::model::VoxelModel;
+pub use crate::rng::mix64;
 use crate::tunnel::{FlowState, Metrics, Solver, Tunnel, TunnelDef};
 use crate::Result;
 
 const HELDOUT_BIT: u64 = 1 << 63;
-
-/// SplitMix64 finaliser: a well-mixed 64-bit value from any input.
-pub fn mix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
 
 /// Tunnel seed number `index` of an optimisation run seeded with `run_seed`. Training seeds have
 /// the top bit clear; held-out seeds ([`heldout_seed`]) have it set, so the two never meet.

@@ -17,12 +17,14 @@ mod multifidelity;
 mod objective;
 mod ppo;
 mod report;
-mod rng;
 mod run;
 mod search;
 mod select;
 mod snapshot;
 mod transfer;
+
+// The crate's generators, as `super::rng` for the modules above.
+use crate::rng;
 
 pub use config::{
     default_training_tunnel, lattice_design_config, DesignConfig, EnvConfig, HeldOutConfig,

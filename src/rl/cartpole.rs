@@ -1,7 +1,7 @@
 //! Port of gymnasium's CartPole-v1 (Euler integration, 500-step limit).
 
 use super::env::{ActionSpace, Env, Transition};
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// m/s².
 pub const GRAVITY: f64 = 9.8;

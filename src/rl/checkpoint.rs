@@ -7,10 +7,10 @@ use super::adam::Adam;
 use super::env::{ActionSpace, Env};
 use super::normaliser::Normaliser;
 use super::policy::{actor_outputs, read_mlp, read_recurrent, write_mlp, write_recurrent};
-use super::rng::Rng;
 use super::tensor_file::{TensorReader, TensorWriter};
 use super::trainer::{hidden_sizes, Networks, Trainer, Worker, RETURN_WINDOW};
 use super::TrainerConfig;
+use crate::rng::Rng;
 
 /// Value of the `format` metadata entry of a checkpoint file.
 pub const CHECKPOINT_FORMAT: &str = "aero.checkpoint";

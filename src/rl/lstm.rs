@@ -6,7 +6,7 @@
 
 use super::kernels::{linear_backward_input, linear_backward_params, linear_forward_t, transpose};
 use super::mlp::{fast_sigmoid, fast_tanh, Dense};
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// An LSTM layer: `z = W x + R h + b` split into gates `i, o, f, g`;
 /// `c' = σ(f)·c + σ(i)·tanh(g)`, `h' = σ(o)·tanh(c')`.

@@ -5,7 +5,7 @@ use super::kernels::{
     dispatch, linear_backward_input, linear_backward_params, linear_forward, linear_forward_t,
     transpose,
 };
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// Hidden-layer activation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -17,10 +17,10 @@ mod normaliser;
 pub mod pendulum;
 mod policy;
 mod recurrent;
-mod rng;
 mod tensor_file;
 mod trainer;
 
+pub use crate::rng::Rng;
 pub use adam::{clip_global_norm, global_norm, Adam, ADAM_EPSILON};
 pub use cartpole::{CartPole, CartPoleNoVel};
 pub use checkpoint::CHECKPOINT_FORMAT;
@@ -36,5 +36,4 @@ pub use normaliser::Normaliser;
 pub use pendulum::Pendulum;
 pub use policy::{actor_outputs, Policy, ACTION_CLIP, POLICY_FORMAT, POLICY_FORMAT_VERSION};
 pub use recurrent::Recurrent;
-pub use rng::Rng;
 pub use trainer::{Trainer, UpdateStats, RETURN_WINDOW};

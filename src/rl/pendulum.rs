@@ -1,7 +1,7 @@
 //! Port of gymnasium's Pendulum-v1 (semi-implicit Euler, 200-step limit).
 
 use super::env::{ActionSpace, Env, Transition};
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// rad/s.
 pub const MAX_SPEED: f64 = 8.0;

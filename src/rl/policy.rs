@@ -148,7 +148,7 @@ impl Policy {
         let mut sizes = vec![observation_size];
         sizes.extend_from_slice(hidden);
         sizes.push(actor_outputs(&action_space));
-        let mut rng = super::rng::Rng::new(seed);
+        let mut rng = crate::rng::Rng::new(seed);
         let actor = Mlp::orthogonal(&sizes, activation, std::f32::consts::SQRT_2, 0.01, &mut rng)?;
         let log_std = match action_space {
             ActionSpace::Continuous(n) => vec![0.0; n],

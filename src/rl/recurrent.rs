@@ -5,7 +5,7 @@
 use super::kernels::{linear_backward_input, linear_backward_params, linear_forward_t, transpose};
 use super::lstm::{Lstm, LstmCache, LstmWeightsT};
 use super::mlp::{Dense, Mlp, MlpCache, MlpGrad};
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// The part of a recurrent network after the encoder: LSTM, then a linear head.
 #[derive(Debug, Clone, PartialEq)]

@@ -14,7 +14,7 @@ use super::mlp::{Mlp, MlpCache, MlpGrad};
 use super::normaliser::Normaliser;
 use super::policy::{actor_outputs, Policy, ACTION_CLIP};
 use super::recurrent::{self, Recurrent, RecurrentCache, RecurrentWeightsT, StepScratch};
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// Completed episodes averaged in [`UpdateStats::mean_episode_return`].
 pub const RETURN_WINDOW: usize = 100;

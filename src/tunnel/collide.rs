@@ -218,10 +218,10 @@ mod tests {
 
     #[test]
     fn finds_pairs_across_columns_like_brute_force() {
-        let mut rng = crate::tunnel::rng::Stream::new(3, 0, 0);
+        let mut rng = crate::rng::SplitMix::keyed(3, 0, 0);
         let mut ps: Vec<Particle> = (0..3000)
             .map(|_| {
-                let mut p = particle(rng.uniform(), rng.uniform(), rng.uniform(), 0.0);
+                let mut p = particle(rng.next_f64(), rng.next_f64(), rng.next_f64(), 0.0);
                 p.vel = Vec3::new(rng.normal(), rng.normal(), rng.normal());
                 p
             })

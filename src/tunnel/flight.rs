@@ -3,9 +3,9 @@
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
-use super::rng::Stream;
 use super::scene::Scene;
 use super::vec3::Vec3;
+use crate::rng::SplitMix;
 
 /// A live particle.
 #[derive(Debug, Clone, Copy)]
@@ -70,10 +70,10 @@ pub(crate) fn emit(
     in_slab: bool,
     tally: &mut Tally,
 ) -> Particle {
-    let mut rng = Stream::new(seed, burst, index);
-    let y = scene.inlet_y.0 + rng.uniform() * (scene.inlet_y.1 - scene.inlet_y.0);
-    let z = scene.inlet_z.0 + rng.uniform() * (scene.inlet_z.1 - scene.inlet_z.0);
-    let depth = rng.uniform() * scene.slab_length;
+    let mut rng = SplitMix::keyed(seed, burst, index);
+    let y = scene.inlet_y.0 + rng.next_f64() * (scene.inlet_y.1 - scene.inlet_y.0);
+    let z = scene.inlet_z.0 + rng.next_f64() * (scene.inlet_z.1 - scene.inlet_z.0);
+    let depth = rng.next_f64() * scene.slab_length;
     let mut vel = scene.inflow;
     if scene.jitter > 0.0 {
         vel = vel + Vec3::new(rng.normal(), rng.normal(), rng.normal()) * scene.jitter;

@@ -14,7 +14,6 @@ mod def;
 mod flight;
 mod lattice;
 mod metrics;
-mod rng;
 mod scene;
 mod smooth;
 mod solve;

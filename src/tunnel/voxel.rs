@@ -252,31 +252,31 @@ fn nearest_face_normal(c: Vec3, lo: Vec3, hi: Vec3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tunnel::rng::Stream;
+    use crate::rng::SplitMix;
 
     /// A rough random car: the row shortcut must agree with the general walk.
     #[test]
     fn row_shortcut_agrees_with_the_grid_walk() {
         let (nx, ny, dx) = (40usize, 12usize, 0.1f64);
-        let mut rng = Stream::new(5, 0, 0);
+        let mut rng = SplitMix::keyed(5, 0, 0);
         let heights: Vec<f64> = (0..nx * ny)
             .map(|_| {
-                if rng.uniform() < 0.3 {
+                if rng.next_f64() < 0.3 {
                     0.0
                 } else {
-                    (rng.uniform() * 8.0).round() * dx
+                    (rng.next_f64() * 8.0).round() * dx
                 }
             })
             .collect();
         let body = VoxelBody::new(ColumnGrid::new(nx, ny, dx, heights), 0.0);
         let mut checked = 0;
         for k in 0..4000 {
-            let y = rng.uniform() * ny as f64 * dx;
-            let z = rng.uniform() * 0.9;
+            let y = rng.next_f64() * ny as f64 * dx;
+            let z = rng.next_f64() * 0.9;
             let (x, vx) = if k % 2 == 0 {
                 (-0.5, 3.0)
             } else {
-                (rng.uniform() * nx as f64 * dx, -3.0)
+                (rng.next_f64() * nx as f64 * dx, -3.0)
             };
             let p = Vec3::new(x, y, z);
             let exact = body.first_hit(p, Vec3::new(vx, 0.0, 0.0), 10.0);
