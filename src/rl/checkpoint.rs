@@ -5,10 +5,12 @@ use std::path::Path;
 
 use super::adam::Adam;
 use super::env::{ActionSpace, Env};
+use super::networks::Networks;
 use super::normaliser::Normaliser;
 use super::policy::{actor_outputs, read_mlp, read_recurrent, write_mlp, write_recurrent};
+use super::rollout::Worker;
 use super::tensor_file::{TensorReader, TensorWriter};
-use super::trainer::{hidden_sizes, Networks, Trainer, Worker, RETURN_WINDOW};
+use super::trainer::{hidden_sizes, Trainer, RETURN_WINDOW};
 use super::TrainerConfig;
 use crate::rng::Rng;
 

@@ -5,18 +5,23 @@
 //! CartPole-v1 and Pendulum-v1 used to check the trainer.
 
 mod adam;
+mod advantage;
 pub mod cartpole;
 mod checkpoint;
 mod config;
 mod distribution;
 mod env;
 mod kernels;
+mod loss;
 mod lstm;
+mod minibatch;
 mod mlp;
+mod networks;
 mod normaliser;
 pub mod pendulum;
 mod policy;
 mod recurrent;
+mod rollout;
 mod tensor_file;
 mod trainer;
 
