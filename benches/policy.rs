@@ -41,7 +41,7 @@ fn bench_act(c: &mut Criterion, name: &str, p: *mut AeroPolicy, rows: usize) {
             // SAFETY: live handle; buffers valid for their lengths.
             let status = unsafe {
                 aero_policy_act(
-                    Some(&mut *p),
+                    p,
                     black_box(obs.as_ptr()),
                     obs.len(),
                     action.as_mut_ptr(),
@@ -77,10 +77,10 @@ fn policy_act(c: &mut Criterion) {
         bench_act(c, "policy_act/onnxruntime/1", onnx, 1);
         bench_act(c, "policy_act/onnxruntime/64", onnx, BATCH);
         // SAFETY: handle from aero_policy_load, released once.
-        aero_policy_free(Some(unsafe { Box::from_raw(onnx) }));
+        unsafe { aero_policy_free(onnx) };
     }
     // SAFETY: as above.
-    aero_policy_free(Some(unsafe { Box::from_raw(native) }));
+    unsafe { aero_policy_free(native) };
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -103,8 +103,9 @@
 #define AERO_MAX_HEIGHT 1000.0
 
 /**
- * A design environment around one car. Use one env from one thread at a time. Release it
- * with `aero_env_free`.
+ * A design environment around one car. One call at a time per environment: a call made
+ * while another runs on the same environment (on another thread) returns `AERO_ERROR_BUSY`;
+ * different environments may be used on different threads. Release it with `aero_env_free`.
  */
 typedef struct AeroEnv AeroEnv;
 
@@ -115,9 +116,9 @@ typedef struct AeroEnv AeroEnv;
 typedef struct AeroModel AeroModel;
 
 /**
- * A policy for deterministic inference. One policy is used by one thread at a time (it
- * keeps scratch buffers and, for recurrent ONNX models, memory); different policies may be
- * used on different threads. Release it with `aero_policy_free`.
+ * A policy for deterministic inference. One call at a time per policy: a call made while
+ * another runs on the same policy (on another thread) returns `AERO_ERROR_BUSY`; different
+ * policies may be used on different threads. Release it with `aero_policy_free`.
  */
 typedef struct AeroPolicy AeroPolicy;
 
@@ -972,15 +973,14 @@ AeroStatus aero_tunnel_cancel(const struct AeroTunnel *t);
  * the library named by the environment variable `ORT_DYLIB_PATH`.
  *
  * @param library_path path of the ONNX Runtime shared library (`libonnxruntime.so.*`), or
- *                     NULL to use `ORT_DYLIB_PATH`.
+ *                     NULL to use `ORT_DYLIB_PATH`; borrowed for the call.
  * @return `AERO_OK` (also when the same library is already loaded),
  *         `AERO_ERROR_UNSUPPORTED` (no such file, not ONNX Runtime, too old, a different
  *         library already loaded, or a build without ONNX Runtime support; the message names
- *         the path tried), `AERO_ERROR_INVALID_ARGUMENT` (path not UTF-8). Thread-safe; one
- *         ONNX Runtime per process.
+ *         the path tried), `AERO_ERROR_INVALID_ARGUMENT` (path not UTF-8).
  *
- * # Safety
- * `library_path` must be NULL or a NUL-terminated string.
+ * Threads: safe from any thread; one ONNX Runtime per process.
+ * @pre `library_path` is NULL or a NUL-terminated string.
  */
 AeroStatus aero_ort_init(const char *library_path);
 
@@ -989,27 +989,29 @@ AeroStatus aero_ort_init(const char *library_path);
  * the Unity ML-Agents interface, e.g. exported by aero or by ML-Agents; runs in ONNX
  * Runtime, see `aero_ort_init`). Other extensions are recognised by content.
  *
- * @param path policy file (UTF-8).
- * @param out  receives the new policy on success (untouched on failure); free it with
- *             `aero_policy_free`.
+ * @param path policy file (UTF-8); borrowed for the call.
+ * @param out  receives the new policy on success (untouched on failure). The caller owns it
+ *             and releases it with `aero_policy_free`.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO` (cannot read),
  *         `AERO_ERROR_FORMAT` (corrupt or truncated file, not an ML-Agents policy),
  *         `AERO_ERROR_UNSUPPORTED` (ONNX Runtime missing, unsupported model features such
- *         as visual observations). Thread-safe.
+ *         as visual observations).
  *
- * # Safety
- * `path` must be NULL or a NUL-terminated string.
+ * Threads: safe from any thread.
+ * @pre `path` is NULL or a NUL-terminated string.
  */
 AeroStatus aero_policy_load(const char *path, struct AeroPolicy **out);
 
 /**
  * Observation and action lengths of a policy.
  *
- * @param p   the policy.
+ * @param p   the policy; borrowed, only read.
  * @param obs receives the floats in one observation.
  * @param act receives the floats in one action: continuous actions in [-1, 1], or one
  *            chosen index per discrete branch (as a float).
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+ *
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
  */
 AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t *act);
 
@@ -1021,22 +1023,23 @@ AeroStatus aero_policy_sizes(const struct AeroPolicy *p, uint32_t *obs, uint32_t
  * recurrent policy (trained with memory) is refused with `AERO_ERROR_INVALID_ARGUMENT`
  * rather than run without memory: act with `aero_policy_act_recurrent`.
  *
- * @param p          the policy.
- * @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
+ * @param p          the policy; borrowed (its scratch buffers and ONNX memory change).
+ * @param obs        `obs_len` floats: `batch` observations of the policy's observation size;
+ *                   borrowed for the call.
  * @param obs_len    a positive multiple of the observation size.
- * @param action     receives `batch` actions of the policy's action size.
+ * @param action     receives `batch` actions of the policy's action size; caller-owned.
  * @param action_len exactly `batch * act` floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
  *         not a multiple, action_len too long, NaN or infinite observation, native
- *         recurrent policy),
- *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL` (an
- *         action came out NaN or infinite, e.g. a model with NaN weights); on failure
- *         nothing is written (a recurrent ONNX policy's memory has then advanced). Not
- *         thread-safe per policy.
+ *         recurrent policy), `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short),
+ *         `AERO_ERROR_NUMERICAL` (an action came out NaN or infinite, e.g. a model with NaN
+ *         weights), `AERO_ERROR_BUSY`; on failure nothing is written (a recurrent ONNX
+ *         policy's memory has then advanced, except after `AERO_ERROR_BUSY`).
  *
- * # Safety
- * `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to
- * `action_len` writable floats.
+ * Threads: one call at a time per policy; a call on `p` while another runs on it returns
+ * `AERO_ERROR_BUSY` and changes nothing. Different policies run in parallel.
+ * @pre `obs` is NULL or points to `obs_len` readable floats; `action` is NULL or points to
+ *      `action_len` writable floats that do not overlap `obs`.
  */
 AeroStatus aero_policy_act(struct AeroPolicy *p,
                            const float *obs,
@@ -1048,9 +1051,11 @@ AeroStatus aero_policy_act(struct AeroPolicy *p,
  * Floats of memory each agent carries between steps: 0 for a memoryless policy, the LSTM
  * memory (`[h, c]`) for a recurrent one.
  *
- * @param p   the policy.
+ * @param p   the policy; borrowed, only read.
  * @param out receives the memory size.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+ *
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
  */
 AeroStatus aero_policy_memory_size(const struct AeroPolicy *p, uint32_t *out);
 
@@ -1060,26 +1065,27 @@ AeroStatus aero_policy_memory_size(const struct AeroPolicy *p, uint32_t *out);
  * Each row of `obs` acts with its row of `memory_in`; the memory after the step is written to
  * `memory_out`, which the caller passes back as `memory_in` next step. The handle keeps no
  * memory of these calls, so any number of agents, in any order or batch size, can share one
- * policy. `memory_out` may be the same buffer as `memory_in` (updated in place); it must not
- * overlap `obs` or `action`.
+ * policy.
  *
- * @param p          the policy (must have memory: `aero_policy_memory_size` > 0).
- * @param obs        `obs_len` floats: `batch` observations.
+ * @param p          the policy (must have memory: `aero_policy_memory_size` > 0); borrowed.
+ * @param obs        `obs_len` floats: `batch` observations; borrowed for the call.
  * @param obs_len    a positive multiple of the observation size.
- * @param memory_in  `memory_len` floats: `batch` rows of memory.
- * @param memory_out receives `memory_len` floats: the new memory rows.
+ * @param memory_in  `memory_len` floats: `batch` rows of memory; borrowed for the call.
+ * @param memory_out receives `memory_len` floats: the new memory rows; caller-owned. It may
+ *                   be the same buffer as `memory_in` (updated in place).
  * @param memory_len exactly `batch * memory_size`.
- * @param action     receives `batch` actions of the policy's action size.
+ * @param action     receives `batch` actions of the policy's action size; caller-owned.
  * @param action_len exactly `batch * act` floats.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (memoryless
  *         policy, lengths that do not match, NaN or infinite observation or memory),
- *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
- *         failure nothing is written. Not thread-safe per policy.
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`,
+ *         `AERO_ERROR_BUSY`; on failure nothing is written.
  *
- * # Safety
- * `obs` must be NULL or point to `obs_len` readable floats, `memory_in` NULL or to
- * `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
- * `action` NULL or to `action_len` writable floats.
+ * Threads: one call at a time per policy, as `aero_policy_act`.
+ * @pre `obs` is NULL or points to `obs_len` readable floats, `memory_in` NULL or to
+ *      `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
+ *      `action` NULL or to `action_len` writable floats; `memory_out` and `action` overlap
+ *      neither `obs` nor each other.
  */
 AeroStatus aero_policy_act_recurrent(struct AeroPolicy *p,
                                      const float *obs,
@@ -1094,21 +1100,24 @@ AeroStatus aero_policy_act_recurrent(struct AeroPolicy *p,
  * Clears a policy's recurrent memory (start of a new episode). No-op for policies without
  * memory.
  *
- * @param p the policy.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. Not thread-safe per policy.
+ * @param p the policy; borrowed.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing changed).
+ *
+ * Threads: one call at a time per policy, as `aero_policy_act`.
+ * @pre `p` is NULL or a live policy.
  */
 AeroStatus aero_policy_reset(struct AeroPolicy *p);
 
 /**
  * Saves a native policy as safetensors (the format training writes), atomically.
  *
- * @param p    the policy.
- * @param path file to write (UTF-8).
+ * @param p    the policy; borrowed, only read.
+ * @param path file to write (UTF-8); borrowed for the call.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`,
- *         `AERO_ERROR_UNSUPPORTED` (the policy was loaded from ONNX).
+ *         `AERO_ERROR_UNSUPPORTED` (the policy was loaded from ONNX), `AERO_ERROR_BUSY`.
  *
- * # Safety
- * `path` must be NULL or a NUL-terminated string.
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
+ * @pre `path` is NULL or a NUL-terminated string.
  */
 AeroStatus aero_policy_save(const struct AeroPolicy *p, const char *path);
 
@@ -1117,17 +1126,22 @@ AeroStatus aero_policy_save(const struct AeroPolicy *p, const char *path);
  * observation normaliser inside the graph). A policy loaded from ONNX writes its model file
  * back unchanged.
  *
- * @param p    the policy.
- * @param path file to write (UTF-8).
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
+ * @param p    the policy; borrowed, only read.
+ * @param path file to write (UTF-8); borrowed for the call.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_BUSY`.
  *
- * # Safety
- * `path` must be NULL or a NUL-terminated string.
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
+ * @pre `path` is NULL or a NUL-terminated string.
  */
 AeroStatus aero_policy_export_onnx(const struct AeroPolicy *p, const char *path);
 
 /**
- * Releases a policy. NULL is a no-op.
+ * Releases a policy. NULL is a no-op. A call running on the policy on another thread is
+ * waited for.
+ *
+ * @param p the policy from `aero_policy_load` or `aero_trainer_policy`, or NULL; ownership
+ *          returns to the library, and `p` must not be used afterwards.
+ * @pre `p` is NULL or a live policy, not freed before.
  */
 void aero_policy_free(struct AeroPolicy *p);
 
@@ -1135,17 +1149,26 @@ void aero_policy_free(struct AeroPolicy *p);
  * The default design environment: 16 x 8 control grid, steps of 1 voxel within -4..+4
  * voxels, 64 steps per episode, objective ke+df+vcc with height weight 2, and a tunnel of
  * 16384 particles x 2 bursts.
+ *
+ * @return the definition by value (the caller owns the copy); change fields, then pass it to
+ *         `aero_env_new` or `aero_trainer_new`.
+ *
+ * Threads: safe from any thread.
  */
 struct AeroEnvDef aero_env_def_default(void);
 
 /**
  * Creates a design environment.
  *
- * @param m   the car (its editable mask decides which columns may change); only read.
- * @param def from `aero_env_def_default()`; copied.
- * @param out receives the environment on success; free it with `aero_env_free`.
+ * @param m   the car (its editable mask decides which columns may change); borrowed for the
+ *            call and only read (the environment keeps its own copy).
+ * @param def from `aero_env_def_default()`; borrowed for the call and copied.
+ * @param out receives the environment on success (untouched on failure). The caller owns it
+ *            and releases it with `aero_env_free`.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
  *         `AERO_ERROR_INVALID_ARGUMENT` (a value out of range, no editable column).
+ *
+ * Threads: safe from any thread; one model may serve environments on several threads.
  */
 AeroStatus aero_env_new(const struct AeroModel *m,
                         const struct AeroEnvDef *def,
@@ -1155,7 +1178,12 @@ AeroStatus aero_env_new(const struct AeroModel *m,
  * Observation and action lengths: `obs = grid_x * grid_y + 5` (cell offsets, drag, KE,
  * VCC and H_s ratios, elapsed fraction), `act = grid_x * grid_y` (values in [-1, 1]).
  *
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+ * @param e   the environment; borrowed, only read.
+ * @param obs receives the observation length.
+ * @param act receives the action length.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+ *
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `e`.
  */
 AeroStatus aero_env_sizes(const struct AeroEnv *e, uint32_t *obs, uint32_t *act);
 
@@ -1163,13 +1191,17 @@ AeroStatus aero_env_sizes(const struct AeroEnv *e, uint32_t *obs, uint32_t *act)
  * Starts an episode from the original design; measures the original under the episode's
  * tunnel seed (derived from `seed`) and writes the first observation.
  *
- * @param obs     `obs_len` floats; receives the observation.
- * @param obs_len the observation length from `aero_env_sizes`.
+ * @param e       the environment; borrowed (its episode restarts).
+ * @param seed    episode seed; the same seed gives the same episode.
+ * @param obs     receives the observation; caller-owned.
+ * @param obs_len floats at `obs`, at least the observation length from `aero_env_sizes`.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
- *         `AERO_ERROR_NUMERICAL`.
+ *         `AERO_ERROR_NUMERICAL`, `AERO_ERROR_BUSY` (nothing changed or written).
  *
- * # Safety
- * `obs` must be NULL or valid for writing `obs_len` floats.
+ * Threads: one call at a time per environment; a call on `e` while another runs on it
+ * returns `AERO_ERROR_BUSY` and changes nothing. Different environments run in parallel.
+ * @pre `e` is NULL or a live environment; `obs` is NULL or points to `obs_len` writable
+ *      floats.
  */
 AeroStatus aero_env_reset(struct AeroEnv *e, uint64_t seed, float *obs, size_t obs_len);
 
@@ -1178,12 +1210,21 @@ AeroStatus aero_env_reset(struct AeroEnv *e, uint64_t seed, float *obs, size_t o
  * one tunnel evaluation and writes the next observation, the reward (change of the
  * objective's potential) and whether the episode ended (1 at the time horizon, else 0).
  *
+ * @param e          the environment; borrowed (its design changes).
+ * @param action     `action_len` floats; borrowed for the call.
+ * @param action_len exactly the action length from `aero_env_sizes`.
+ * @param obs        receives the next observation; caller-owned.
+ * @param obs_len    floats at `obs`, at least the observation length.
+ * @param reward     receives the reward.
+ * @param done       receives 1 when the episode ended, else 0.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (wrong
- *         length, NaN, step before reset), `AERO_ERROR_BUFFER_TOO_SMALL`.
+ *         length, NaN, step before reset), `AERO_ERROR_BUFFER_TOO_SMALL`, `AERO_ERROR_BUSY`;
+ *         on failure nothing is written.
  *
- * # Safety
- * `action` must be NULL or point to `action_len` floats; `obs` NULL or valid for writing
- * `obs_len` floats.
+ * Threads: one call at a time per environment, as `aero_env_reset`.
+ * @pre `e` is NULL or a live environment; `action` is NULL or points to `action_len`
+ *      readable floats; `obs` is NULL or points to `obs_len` writable floats, not
+ *      overlapping `action`.
  */
 AeroStatus aero_env_step(struct AeroEnv *e,
                          const float *action,
@@ -1196,11 +1237,14 @@ AeroStatus aero_env_step(struct AeroEnv *e,
 /**
  * Copies the current design's column heights (m, row-major `[ny][nx]`).
  *
- * @param out `len` floats, at least `nx * ny`.
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
+ * @param e   the environment; borrowed, only read.
+ * @param out receives the heights; caller-owned.
+ * @param len floats at `out`, at least `nx * ny`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
+ *         `AERO_ERROR_BUSY` (nothing written).
  *
- * # Safety
- * `out` must be NULL or valid for writing `len` floats.
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `e`.
+ * @pre `out` is NULL or points to `len` writable floats.
  */
 AeroStatus aero_env_heights(const struct AeroEnv *e, float *out, size_t len);
 
@@ -1208,16 +1252,24 @@ AeroStatus aero_env_heights(const struct AeroEnv *e, float *out, size_t len);
  * Metrics of the current design (measured by the last step; the original's after a reset)
  * and of the original design, both in the env's tunnel.
  *
+ * @param e        the environment; borrowed, only read.
  * @param current  receives the current design's metrics.
  * @param original receives the original design's metrics.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+ *
+ * Threads: `AERO_ERROR_BUSY` while another call runs on `e`.
  */
 AeroStatus aero_env_metrics(const struct AeroEnv *e,
                             struct AeroMetrics *current,
                             struct AeroMetrics *original);
 
 /**
- * Releases an environment; NULL is a no-op.
+ * Releases an environment. NULL is a no-op. A call running on the environment on another
+ * thread is waited for.
+ *
+ * @param e the environment from `aero_env_new`, or NULL; ownership returns to the library,
+ *          and `e` must not be used afterwards.
+ * @pre `e` is NULL or a live environment, not freed before.
  */
 void aero_env_free(struct AeroEnv *e);
 

@@ -68,7 +68,7 @@ fn env_resets_steps_and_checks_its_arguments() {
         // One step with an action of `len` values (8 is right).
         let step = |e: *mut AeroEnv, len: usize, reward: &mut f32, done: &mut u32| {
             aero_env_step(
-                e.as_mut(),
+                e,
                 action.as_ptr(),
                 len,
                 obs_ptr,
@@ -83,10 +83,10 @@ fn env_resets_steps_and_checks_its_arguments() {
             "step before reset"
         );
         assert_eq!(
-            aero_env_reset(e.as_mut(), 1, obs_ptr, 12),
+            aero_env_reset(e, 1, obs_ptr, 12),
             AERO_ERROR_BUFFER_TOO_SMALL
         );
-        assert_eq!(aero_env_reset(e.as_mut(), 1, obs_ptr, 13), AERO_OK);
+        assert_eq!(aero_env_reset(e, 1, obs_ptr, 13), AERO_OK);
         for k in 0..4 {
             assert_eq!(step(e, 8, &mut reward, &mut done), AERO_OK);
             assert_eq!(done, u32::from(k == 3));
@@ -122,8 +122,8 @@ fn env_resets_steps_and_checks_its_arguments() {
         );
         assert!(current.drag_force > 0.0 && before.drag_force > 0.0);
         assert_ne!(current.drag_force, before.drag_force, "the design changed");
-        aero_env_free(Box::from_raw(e).into());
-        aero_env_free(None);
+        aero_env_free(e);
+        aero_env_free(std::ptr::null_mut());
         aero_model_free(Box::from_raw(m).into());
     }
 }
@@ -202,7 +202,7 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
             AERO_OK
         );
         assert!(best.iter().all(|&h| h >= 0.0));
-        aero_policy_free(Box::from_raw(policy).into());
+        aero_policy_free(policy);
         aero_trainer_free(t);
         aero_model_free(Box::from_raw(m).into());
     }

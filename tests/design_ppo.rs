@@ -4,6 +4,7 @@
 mod design_common;
 
 use aero::design::{apply_policy, run_ppo_design, Method, RunSpec};
+use aero::onnx::InferencePolicy;
 use aero::Error;
 use design_common::{quick_config, small_car};
 
@@ -81,12 +82,12 @@ fn interrupted_ppo_resumes_exactly() {
 
     // The trained policy drives another car of the same control grid without retraining.
     let other = small_car(32);
-    let policy = full.policy.as_ref().unwrap();
-    let heights = apply_policy(&other, &spec(&dir, false).config, policy).unwrap();
+    let mut policy = InferencePolicy::native(full.policy.clone().unwrap()).unwrap();
+    let heights = apply_policy(&other, &spec(&dir, false).config, &mut policy).unwrap();
     assert_eq!(heights.len(), other.nx() * other.ny());
     let mut wrong = spec(&dir, false).config;
     wrong.env.grid_x = 3;
-    assert!(apply_policy(&other, &wrong, policy).is_err());
+    assert!(apply_policy(&other, &wrong, &mut policy).is_err());
 }
 
 #[test]

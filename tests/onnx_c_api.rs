@@ -55,10 +55,9 @@ impl Handle {
         }
     }
 
-    #[allow(clippy::mut_from_ref)] // a test handle, used by one thread, one call at a time
-    fn get(&self) -> &mut AeroPolicy {
+    fn get(&self) -> &AeroPolicy {
         // SAFETY: a live handle from aero_policy_load, used by this thread only.
-        unsafe { &mut *self.0 }
+        unsafe { &*self.0 }
     }
 
     fn sizes(&self) -> (usize, usize) {
@@ -74,7 +73,7 @@ impl Handle {
         // SAFETY: both buffers are valid for their lengths.
         unsafe {
             aero_policy_act(
-                Some(self.get()),
+                self.0,
                 obs.as_ptr(),
                 obs.len(),
                 action.as_mut_ptr(),
@@ -98,14 +97,15 @@ impl Handle {
     }
 
     fn reset(&self) {
-        assert_eq!(aero_policy_reset(Some(self.get())), AERO_OK);
+        // SAFETY: a live handle.
+        assert_eq!(unsafe { aero_policy_reset(self.0) }, AERO_OK);
     }
 }
 
 impl Drop for Handle {
     fn drop(&mut self) {
         // SAFETY: the handle came from aero_policy_load and is released once.
-        aero_policy_free(Some(unsafe { Box::from_raw(self.0) }));
+        unsafe { aero_policy_free(self.0) };
     }
 }
 
@@ -362,15 +362,15 @@ fn bad_input_gives_status_and_message() {
     assert_eq!(action, [7.0; 2], "nothing written on failure");
     // SAFETY: NULL pointers are checked.
     unsafe {
+        let status = aero_policy_act(handle.0, std::ptr::null(), 4, action.as_mut_ptr(), 2);
+        assert_eq!(status, AERO_ERROR_NULL_POINTER);
         let status = aero_policy_act(
-            Some(handle.get()),
-            std::ptr::null(),
+            std::ptr::null_mut(),
+            [0.0f32; 4].as_ptr(),
             4,
             action.as_mut_ptr(),
             2,
         );
-        assert_eq!(status, AERO_ERROR_NULL_POINTER);
-        let status = aero_policy_act(None, [0.0f32; 4].as_ptr(), 4, action.as_mut_ptr(), 2);
         assert_eq!(status, AERO_ERROR_NULL_POINTER);
         assert_eq!(
             aero_policy_load(std::ptr::null(), Some(&mut std::ptr::null_mut())),
@@ -378,7 +378,7 @@ fn bad_input_gives_status_and_message() {
         );
     }
     assert_eq!(handle.act_status(&[0.0; 4], &mut action), AERO_OK);
-    aero_policy_free(None);
+    unsafe { aero_policy_free(std::ptr::null_mut()) };
 
     assert_eq!(
         Handle::load(&dir.join("missing.onnx")).err().unwrap().0,

@@ -87,7 +87,7 @@ fn c_rollout_recurrent(
     a: usize,
 ) -> (Vec<f32>, Vec<f32>) {
     // SAFETY: a live handle used by this thread only.
-    let handle = unsafe { &mut *p };
+    let handle = unsafe { &*p };
     let mut m = 0u32;
     assert_eq!(aero_policy_memory_size(Some(handle), Some(&mut m)), AERO_OK);
     let m = m as usize;
@@ -100,7 +100,7 @@ fn c_rollout_recurrent(
         // the function allows.
         let status = unsafe {
             aero_policy_act_recurrent(
-                Some(&mut *handle),
+                p,
                 step.as_ptr(),
                 step.len(),
                 ptr,
@@ -135,15 +135,7 @@ fn check(name: &str, policy: &Policy) {
     let p = load(&native);
     let mut action = vec![0.0f32; a];
     // SAFETY: live handle, valid buffers.
-    let status = unsafe {
-        aero_policy_act(
-            Some(&mut *p),
-            obs.as_ptr(),
-            n,
-            action.as_mut_ptr(),
-            action.len(),
-        )
-    };
+    let status = unsafe { aero_policy_act(p, obs.as_ptr(), n, action.as_mut_ptr(), action.len()) };
     assert_eq!(status, AERO_ERROR_INVALID_ARGUMENT);
     assert!(
         last_error().contains("aero_policy_act_recurrent"),
@@ -159,7 +151,7 @@ fn check(name: &str, policy: &Policy) {
     // SAFETY: live handle, valid buffers.
     let status = unsafe {
         aero_policy_act_recurrent(
-            Some(&mut *p),
+            p,
             obs.as_ptr(),
             n,
             memory.as_ptr(),
@@ -176,7 +168,7 @@ fn check(name: &str, policy: &Policy) {
     // SAFETY: as above.
     let status = unsafe {
         aero_policy_act_recurrent(
-            Some(&mut *p),
+            p,
             obs.as_ptr(),
             n,
             memory.as_ptr(),
@@ -190,7 +182,7 @@ fn check(name: &str, policy: &Policy) {
     assert_eq!(action, before);
     assert!(memory[0].is_nan());
     // SAFETY: a live handle, released once.
-    aero_policy_free(Some(unsafe { Box::from_raw(p) }));
+    unsafe { aero_policy_free(p) };
 
     let Some(python) = python() else { return };
     let hallway = mlagents_model("Hallway.onnx");
@@ -234,7 +226,7 @@ fn check(name: &str, policy: &Policy) {
         // SAFETY: live handle, valid buffers.
         let status = unsafe {
             aero_policy_act(
-                Some(&mut *p),
+                p,
                 step.as_ptr(),
                 step.len(),
                 action.as_mut_ptr(),
@@ -257,7 +249,7 @@ fn check(name: &str, policy: &Policy) {
         &memories,
     );
     // SAFETY: a live handle, released once.
-    aero_policy_free(Some(unsafe { Box::from_raw(p) }));
+    unsafe { aero_policy_free(p) };
 }
 
 #[test]
@@ -301,7 +293,7 @@ fn memoryless_policies_refuse_recurrent_acting() {
     // SAFETY: live handle, valid buffers.
     let status = unsafe {
         aero_policy_act_recurrent(
-            Some(&mut *p),
+            p,
             obs.as_ptr(),
             2,
             memory.as_ptr(),
@@ -321,7 +313,7 @@ fn memoryless_policies_refuse_recurrent_acting() {
     );
     assert_eq!(m, 0);
     // SAFETY: a live handle, released once.
-    aero_policy_free(Some(unsafe { Box::from_raw(p) }));
+    unsafe { aero_policy_free(p) };
 }
 
 /// The recurrent policy fixture the Python and C# binding tests and `act_recurrent.c` use.

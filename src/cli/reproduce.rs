@@ -215,7 +215,8 @@ fn transfer_report(
     seed: u64,
 ) -> crate::Result<Report> {
     let started = std::time::Instant::now();
-    let heights = design::apply_policy(model, config, policy)?;
+    let mut policy = crate::onnx::InferencePolicy::native(policy.clone())?;
+    let heights = design::apply_policy(model, config, &mut policy)?;
     let domain = design::design_domain_height(model, &config.env);
     let cmp: Comparison =
         compare_heldout(model, &config.tunnel, domain, &config.heldout, &heights)?;

@@ -1,9 +1,15 @@
 //! `AeroEnv`: the design environment from C, for hosts that run their own
 //! agent: reset, step with control-grid actions, read the heights.
 
+// The C header is the contract of these functions: each states its pointer preconditions in
+// a C-style `@pre` paragraph (cbindgen copies it into aero.h) rather than under rustdoc's
+// `# Safety` heading, which would reach C readers as a stray Markdown heading.
+#![allow(clippy::missing_safety_doc)]
+
 use crate::design::{DesignConfig, DesignEnv, EnvConfig, Objective};
 use crate::rl::Env;
 
+use super::in_use::{handle_ref, Guarded};
 use super::{
     call, call_value, input_slice, into_handle, required, write_buffer, AeroMetrics, AeroModel,
     AeroStatus, AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
@@ -82,6 +88,11 @@ impl AeroEnvDef {
 /// The default design environment: 16 x 8 control grid, steps of 1 voxel within -4..+4
 /// voxels, 64 steps per episode, objective ke+df+vcc with height weight 2, and a tunnel of
 /// 16384 particles x 2 bursts.
+///
+/// @return the definition by value (the caller owns the copy); change fields, then pass it to
+///         `aero_env_new` or `aero_trainer_new`.
+///
+/// Threads: safe from any thread.
 #[no_mangle]
 pub extern "C" fn aero_env_def_default() -> AeroEnvDef {
     call_value(
@@ -124,19 +135,24 @@ pub extern "C" fn aero_env_def_default() -> AeroEnvDef {
     )
 }
 
-/// A design environment around one car. Use one env from one thread at a time. Release it
-/// with `aero_env_free`.
+/// A design environment around one car. One call at a time per environment: a call made
+/// while another runs on the same environment (on another thread) returns `AERO_ERROR_BUSY`;
+/// different environments may be used on different threads. Release it with `aero_env_free`.
 pub struct AeroEnv {
-    pub(crate) env: DesignEnv,
+    env: Guarded<DesignEnv>,
 }
 
 /// Creates a design environment.
 ///
-/// @param m   the car (its editable mask decides which columns may change); only read.
-/// @param def from `aero_env_def_default()`; copied.
-/// @param out receives the environment on success; free it with `aero_env_free`.
+/// @param m   the car (its editable mask decides which columns may change); borrowed for the
+///            call and only read (the environment keeps its own copy).
+/// @param def from `aero_env_def_default()`; borrowed for the call and copied.
+/// @param out receives the environment on success (untouched on failure). The caller owns it
+///            and releases it with `aero_env_free`.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
 ///         `AERO_ERROR_INVALID_ARGUMENT` (a value out of range, no editable column).
+///
+/// Threads: safe from any thread; one model may serve environments on several threads.
 #[no_mangle]
 pub extern "C" fn aero_env_new(
     m: Option<&AeroModel>,
@@ -149,7 +165,12 @@ pub extern "C" fn aero_env_new(
         let out = required(out, "out")?;
         let config = def.to_design_config()?;
         let env = DesignEnv::new(model, &config, def.seed_salt)?;
-        into_handle(out, AeroEnv { env });
+        into_handle(
+            out,
+            AeroEnv {
+                env: Guarded::new("env", env),
+            },
+        );
         Ok(())
     })
 }
@@ -157,7 +178,12 @@ pub extern "C" fn aero_env_new(
 /// Observation and action lengths: `obs = grid_x * grid_y + 5` (cell offsets, drag, KE,
 /// VCC and H_s ratios, elapsed fraction), `act = grid_x * grid_y` (values in [-1, 1]).
 ///
-/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+/// @param e   the environment; borrowed, only read.
+/// @param obs receives the observation length.
+/// @param act receives the action length.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+///
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `e`.
 #[no_mangle]
 pub extern "C" fn aero_env_sizes(
     e: Option<&AeroEnv>,
@@ -167,8 +193,12 @@ pub extern "C" fn aero_env_sizes(
     call("aero_env_sizes", || {
         let env = &required(e, "e")?.env;
         let (obs, act) = (required(obs, "obs")?, required(act, "act")?);
-        *obs = env.observation_size() as u32;
-        *act = env.action_space().len() as u32;
+        (*obs, *act) = env.read(|env| {
+            (
+                env.observation_size() as u32,
+                env.action_space().len() as u32,
+            )
+        })?;
         Ok(())
     })
 }
@@ -176,26 +206,33 @@ pub extern "C" fn aero_env_sizes(
 /// Starts an episode from the original design; measures the original under the episode's
 /// tunnel seed (derived from `seed`) and writes the first observation.
 ///
-/// @param obs     `obs_len` floats; receives the observation.
-/// @param obs_len the observation length from `aero_env_sizes`.
+/// @param e       the environment; borrowed (its episode restarts).
+/// @param seed    episode seed; the same seed gives the same episode.
+/// @param obs     receives the observation; caller-owned.
+/// @param obs_len floats at `obs`, at least the observation length from `aero_env_sizes`.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
-///         `AERO_ERROR_NUMERICAL`.
+///         `AERO_ERROR_NUMERICAL`, `AERO_ERROR_BUSY` (nothing changed or written).
 ///
-/// # Safety
-/// `obs` must be NULL or valid for writing `obs_len` floats.
+/// Threads: one call at a time per environment; a call on `e` while another runs on it
+/// returns `AERO_ERROR_BUSY` and changes nothing. Different environments run in parallel.
+/// @pre `e` is NULL or a live environment; `obs` is NULL or points to `obs_len` writable
+///      floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_env_reset(
-    e: Option<&mut AeroEnv>,
+    e: *mut AeroEnv,
     seed: u64,
     obs: *mut f32,
     obs_len: usize,
 ) -> AeroStatus {
     call("aero_env_reset", || {
-        let env = &mut required(e, "e")?.env;
-        let mut buffer = vec![0.0; env.observation_size()];
-        env.reset(seed, &mut buffer)?;
-        // SAFETY: `obs` is valid for `obs_len` floats (header contract).
-        unsafe { write_buffer(obs, obs_len, "obs", &buffer) }
+        // SAFETY: NULL or live (header contract).
+        let handle = unsafe { handle_ref(e, "e") }?;
+        handle.env.change(|env| {
+            let mut buffer = vec![0.0; env.observation_size()];
+            env.reset(seed, &mut buffer)?;
+            // SAFETY: `obs` is valid for `obs_len` floats (header contract).
+            unsafe { write_buffer(obs, obs_len, "obs", &buffer) }
+        })?
     })
 }
 
@@ -203,15 +240,24 @@ pub unsafe extern "C" fn aero_env_reset(
 /// one tunnel evaluation and writes the next observation, the reward (change of the
 /// objective's potential) and whether the episode ended (1 at the time horizon, else 0).
 ///
+/// @param e          the environment; borrowed (its design changes).
+/// @param action     `action_len` floats; borrowed for the call.
+/// @param action_len exactly the action length from `aero_env_sizes`.
+/// @param obs        receives the next observation; caller-owned.
+/// @param obs_len    floats at `obs`, at least the observation length.
+/// @param reward     receives the reward.
+/// @param done       receives 1 when the episode ended, else 0.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (wrong
-///         length, NaN, step before reset), `AERO_ERROR_BUFFER_TOO_SMALL`.
+///         length, NaN, step before reset), `AERO_ERROR_BUFFER_TOO_SMALL`, `AERO_ERROR_BUSY`;
+///         on failure nothing is written.
 ///
-/// # Safety
-/// `action` must be NULL or point to `action_len` floats; `obs` NULL or valid for writing
-/// `obs_len` floats.
+/// Threads: one call at a time per environment, as `aero_env_reset`.
+/// @pre `e` is NULL or a live environment; `action` is NULL or points to `action_len`
+///      readable floats; `obs` is NULL or points to `obs_len` writable floats, not
+///      overlapping `action`.
 #[no_mangle]
 pub unsafe extern "C" fn aero_env_step(
-    e: Option<&mut AeroEnv>,
+    e: *mut AeroEnv,
     action: *const f32,
     action_len: usize,
     obs: *mut f32,
@@ -220,37 +266,43 @@ pub unsafe extern "C" fn aero_env_step(
     done: Option<&mut u32>,
 ) -> AeroStatus {
     call("aero_env_step", || {
-        let env = &mut required(e, "e")?.env;
+        // SAFETY: NULL or live (header contract).
+        let env = &unsafe { handle_ref(e, "e") }?.env;
         // SAFETY: `action_len` readable floats (header contract).
         let action = unsafe { input_slice(action, action_len, "action") }?;
         let (reward, done) = (required(reward, "reward")?, required(done, "done")?);
         if obs.is_null() {
             return Err(Failure::null("obs"));
         }
-        if obs_len < env.observation_size() {
-            return Err(Failure::buffer_too_small(
-                "obs",
-                obs_len,
-                env.observation_size(),
-            ));
-        }
-        let mut buffer = vec![0.0; env.observation_size()];
-        let t = env.step(action, &mut buffer)?;
-        // SAFETY: `obs` is valid for `obs_len` floats (header contract).
-        unsafe { write_buffer(obs, obs_len, "obs", &buffer) }?;
-        *reward = t.reward;
-        *done = u32::from(t.terminated || t.truncated);
-        Ok(())
+        env.change(|env| {
+            if obs_len < env.observation_size() {
+                return Err(Failure::buffer_too_small(
+                    "obs",
+                    obs_len,
+                    env.observation_size(),
+                ));
+            }
+            let mut buffer = vec![0.0; env.observation_size()];
+            let t = env.step(action, &mut buffer)?;
+            // SAFETY: `obs` is valid for `obs_len` floats (header contract).
+            unsafe { write_buffer(obs, obs_len, "obs", &buffer) }?;
+            *reward = t.reward;
+            *done = u32::from(t.terminated || t.truncated);
+            Ok(())
+        })?
     })
 }
 
 /// Copies the current design's column heights (m, row-major `[ny][nx]`).
 ///
-/// @param out `len` floats, at least `nx * ny`.
-/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`.
+/// @param e   the environment; borrowed, only read.
+/// @param out receives the heights; caller-owned.
+/// @param len floats at `out`, at least `nx * ny`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
+///         `AERO_ERROR_BUSY` (nothing written).
 ///
-/// # Safety
-/// `out` must be NULL or valid for writing `len` floats.
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `e`.
+/// @pre `out` is NULL or points to `len` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_env_heights(
     e: Option<&AeroEnv>,
@@ -258,18 +310,22 @@ pub unsafe extern "C" fn aero_env_heights(
     len: usize,
 ) -> AeroStatus {
     call("aero_env_heights", || {
-        let env = &required(e, "e")?.env;
-        // SAFETY: `out` is valid for `len` floats (header contract).
-        unsafe { write_buffer(out, len, "out", env.heights()) }
+        required(e, "e")?.env.read(|env| {
+            // SAFETY: `out` is valid for `len` floats (header contract).
+            unsafe { write_buffer(out, len, "out", env.heights()) }
+        })?
     })
 }
 
 /// Metrics of the current design (measured by the last step; the original's after a reset)
 /// and of the original design, both in the env's tunnel.
 ///
+/// @param e        the environment; borrowed, only read.
 /// @param current  receives the current design's metrics.
 /// @param original receives the original design's metrics.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+///
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `e`.
 #[no_mangle]
 pub extern "C" fn aero_env_metrics(
     e: Option<&AeroEnv>,
@@ -282,14 +338,24 @@ pub extern "C" fn aero_env_metrics(
             required(current, "current")?,
             required(original, "original")?,
         );
-        *current = AeroMetrics::from(env.metrics());
-        *original = AeroMetrics::from(env.original_metrics());
+        (*current, *original) = env.read(|env| {
+            (
+                AeroMetrics::from(env.metrics()),
+                AeroMetrics::from(env.original_metrics()),
+            )
+        })?;
         Ok(())
     })
 }
 
-/// Releases an environment; NULL is a no-op.
+/// Releases an environment. NULL is a no-op. A call running on the environment on another
+/// thread is waited for.
+///
+/// @param e the environment from `aero_env_new`, or NULL; ownership returns to the library,
+///          and `e` must not be used afterwards.
+/// @pre `e` is NULL or a live environment, not freed before.
 #[no_mangle]
-pub extern "C" fn aero_env_free(e: Option<Box<AeroEnv>>) {
-    call_value((), || drop(e));
+pub unsafe extern "C" fn aero_env_free(e: *mut AeroEnv) {
+    // SAFETY: NULL or live, given up by the caller (header contract).
+    call_value((), || unsafe { Guarded::free(e, |h| &h.env) });
 }

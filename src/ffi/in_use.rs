@@ -2,8 +2,10 @@
 //! handle takes it exclusively, lends it out while the host's callback runs (so the callback
 //! may read it), and every call that finds it taken returns `AERO_ERROR_BUSY` instead of
 //! changing it underneath the running call. Freeing a handle in use is deferred until the
-//! running call returns.
+//! running call returns. [`Guarded`] puts a handle's state behind the guard for handles
+//! whose calls run no callbacks (environments, policies).
 
+use std::cell::UnsafeCell;
 use std::sync::{Condvar, Mutex, MutexGuard};
 
 use super::{Failure, AERO_ERROR_BUSY};
@@ -56,7 +58,7 @@ fn busy(what: &str) -> Failure {
     Failure::new(
         AERO_ERROR_BUSY,
         format!(
-            "the {what} is in use by another call (from its own progress callback, or on another thread); nothing was changed"
+            "the {what} is in use by another call (on another thread, or from a callback of that call); nothing was changed"
         ),
     )
 }
@@ -110,6 +112,18 @@ impl InUse {
         state.free_requested = true;
         false
     }
+
+    /// Waits until no call is inside (for handles whose calls always return without the
+    /// freeing thread's help: no callbacks), so the handle may then be freed.
+    fn wait_idle(&self) {
+        let mut state = self.lock();
+        while state.phase != Phase::Idle {
+            state = self
+                .read_done
+                .wait(state)
+                .unwrap_or_else(|p| p.into_inner());
+        }
+    }
 }
 
 /// A changing call's hold on the handle; released on drop (also when unwinding).
@@ -146,6 +160,7 @@ impl Changing<'_> {
         self.finished = true;
         let mut state = self.in_use.lock();
         state.phase = Phase::Idle;
+        self.in_use.read_done.notify_all();
         state.free_requested
     }
 }
@@ -157,6 +172,7 @@ impl Drop for Changing<'_> {
             let mut state = self.in_use.lock();
             state.phase = Phase::Idle;
             state.free_requested = false;
+            self.in_use.read_done.notify_all();
         }
     }
 }
@@ -176,6 +192,73 @@ impl Drop for Reading<'_> {
             };
         }
         self.in_use.read_done.notify_all();
+    }
+}
+
+/// The handle a changing call gets from C (declared `T *`, not `const`), or
+/// `AERO_ERROR_NULL_POINTER` naming it. It is reached shared: its guard serialises access.
+///
+/// # Safety
+/// `handle` must be NULL or a live handle from this library.
+pub(crate) unsafe fn handle_ref<'a, H>(handle: *mut H, name: &str) -> Result<&'a H, Failure> {
+    // SAFETY: forwarded contract.
+    unsafe { handle.as_ref() }.ok_or_else(|| Failure::null(name))
+}
+
+/// A handle's state behind its in-use guard, for handles whose calls run no host callbacks:
+/// one call at a time, and a call that finds another inside returns `AERO_ERROR_BUSY`
+/// naming the handle (the boundary prefixes the function's name).
+pub(crate) struct Guarded<T> {
+    what: &'static str,
+    in_use: InUse,
+    /// Reached only through `in_use`: exclusively while changing, shared while reading.
+    state: UnsafeCell<T>,
+}
+
+// SAFETY: every access to `state` holds `in_use`, which admits one call at a time, so the
+// state moves between threads but is never touched by two at once.
+unsafe impl<T: Send> Sync for Guarded<T> {}
+
+impl<T> Guarded<T> {
+    /// `state` guarded; `what` names the handle in busy messages ("policy").
+    pub fn new(what: &'static str, state: T) -> Self {
+        Guarded {
+            what,
+            in_use: InUse::default(),
+            state: UnsafeCell::new(state),
+        }
+    }
+
+    /// Runs `body` with the state for reading (`AERO_ERROR_BUSY` while another call runs).
+    pub fn read<R>(&self, body: impl FnOnce(&T) -> R) -> Result<R, Failure> {
+        let _reading = self.in_use.read(self.what)?;
+        // SAFETY: the read hold excludes every other access until it is dropped.
+        Ok(body(unsafe { &*self.state.get() }))
+    }
+
+    /// Runs `body` with the state for changing (`AERO_ERROR_BUSY` while another call runs).
+    pub fn change<R>(&self, body: impl FnOnce(&mut T) -> R) -> Result<R, Failure> {
+        let changing = self.in_use.change(self.what)?;
+        // SAFETY: the change hold excludes every other access until it is released.
+        let result = body(unsafe { &mut *self.state.get() });
+        // No callback runs inside, so no free can have been deferred to this call.
+        changing.finish();
+        Ok(result)
+    }
+
+    /// Frees the boxed handle `handle` (NULL: nothing) whose guarded state `guard` returns,
+    /// after waiting for a call running on another thread to return.
+    ///
+    /// # Safety
+    /// `handle` must be NULL or come from `Box::into_raw` and not be used after this call.
+    pub unsafe fn free<H>(handle: *mut H, guard: fn(&H) -> &Self) {
+        // SAFETY: NULL or live (caller).
+        let Some(live) = (unsafe { handle.as_ref() }) else {
+            return;
+        };
+        guard(live).in_use.wait_idle();
+        // SAFETY: no call is inside and the caller gives up the pointer.
+        drop(unsafe { Box::from_raw(handle) });
     }
 }
 
@@ -210,5 +293,22 @@ mod tests {
         let change = in_use.change("policy").unwrap();
         assert!(!change.finish());
         assert!(in_use.request_free());
+    }
+
+    #[test]
+    fn guarded_state_is_one_call_at_a_time() {
+        let guarded = Guarded::new("policy", 1);
+        let nested = guarded.change(|v| {
+            *v += 1;
+            guarded.read(|v| *v).unwrap_err().status
+        });
+        assert_eq!(nested.unwrap(), AERO_ERROR_BUSY);
+        let message = guarded
+            .change(|_| guarded.change(|_| ()).unwrap_err().message)
+            .unwrap();
+        assert!(message.contains("the policy is in use"), "{message}");
+        assert_eq!(guarded.read(|v| *v).unwrap(), 2);
+        // SAFETY: from Box::into_raw, not used afterwards.
+        unsafe { Guarded::free(Box::into_raw(Box::new(guarded)), |g| g) };
     }
 }

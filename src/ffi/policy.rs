@@ -1,20 +1,30 @@
-//! `AeroPolicy`: a trained policy for deterministic inference from C — either a native
-//! [`crate::rl::Policy`] (from `.safetensors`) or an ONNX model run by ONNX Runtime (from
-//! `.onnx`, with recurrent memory carried between calls).
+//! `AeroPolicy`: a trained policy for deterministic inference from C, over
+//! [`crate::onnx::InferencePolicy`] (native `.safetensors` or ONNX through ONNX Runtime).
+
+// The C header is the contract of these functions: each states its pointer preconditions in
+// a C-style `@pre` paragraph (cbindgen copies it into aero.h) rather than under rustdoc's
+// `# Safety` heading, which would reach C readers as a stray Markdown heading.
+#![allow(clippy::missing_safety_doc)]
 
 use std::ffi::c_char;
 use std::path::Path;
 
-use crate::rl::{MlpCache, Policy};
+use crate::onnx::InferencePolicy;
+use crate::rl::Policy;
 
+use super::in_use::{handle_ref, Guarded};
 use super::{c_path, call, call_value, input_slice, into_handle, required, write_buffer};
 use super::{AeroStatus, Failure};
 
-/// A policy for deterministic inference. One policy is used by one thread at a time (it
-/// keeps scratch buffers and, for recurrent ONNX models, memory); different policies may be
-/// used on different threads. Release it with `aero_policy_free`.
+/// A policy for deterministic inference. One call at a time per policy: a call made while
+/// another runs on the same policy (on another thread) returns `AERO_ERROR_BUSY`; different
+/// policies may be used on different threads. Release it with `aero_policy_free`.
 pub struct AeroPolicy {
-    kind: PolicyKind,
+    state: Guarded<PolicyState>,
+}
+
+struct PolicyState {
+    policy: InferencePolicy,
     /// Actions of the call in progress, copied out only on success.
     actions: Vec<f32>,
     /// Memory after the call in progress (`aero_policy_act_recurrent`), copied out only on
@@ -22,343 +32,74 @@ pub struct AeroPolicy {
     memory: Vec<f32>,
 }
 
-enum PolicyKind {
-    Native(Box<NativePolicy>),
-    #[cfg(feature = "onnxruntime")]
-    Onnx {
-        policy: Box<crate::onnx::runtime::OnnxPolicy>,
-        /// The model file as loaded, written back by `aero_policy_export_onnx`.
-        model: Vec<u8>,
-    },
-}
-
-/// A native policy with the scratch buffers of its forward pass (allocation-free once a
-/// batch size has been seen).
-struct NativePolicy {
-    policy: Policy,
-    /// Normalised observations, `[rows][observation_size]`.
-    normalised: Vec<f32>,
-    /// Actor output of one row (single-observation path).
-    head: Vec<f32>,
-    a: Vec<f32>,
-    b: Vec<f32>,
-    /// Batched forward pass (rows computed independently, so the result per row is the
-    /// same as the single-row path and does not depend on the thread count).
-    cache: MlpCache,
-}
-
-impl NativePolicy {
-    fn new(policy: Policy) -> crate::Result<Self> {
-        policy.validate()?;
-        let width = policy.actor.max_width();
-        Ok(NativePolicy {
-            normalised: vec![0.0; policy.observation_size],
-            head: vec![0.0; policy.output_size()],
-            a: vec![0.0; width],
-            b: vec![0.0; width],
-            cache: policy.actor.cache(1),
-            policy,
-        })
-    }
-
-    /// Deterministic actions (as [`Policy::act_deterministic`]) of the rows of
-    /// `observations` into `actions` (lengths checked by the caller).
-    fn act(&mut self, observations: &[f32], actions: &mut [f32]) -> crate::Result<()> {
-        if let Some(k) = observations.iter().position(|v| !v.is_finite()) {
-            return Err(crate::Error::invalid(format!(
-                "observation value {k} is {}",
-                observations[k]
-            )));
-        }
-        let p = &self.policy;
-        if p.memory.is_some() {
-            return Err(crate::Error::invalid(format!(
-                "the policy is recurrent (memory of {} floats per agent): act with \
-                 aero_policy_act_recurrent",
-                p.memory_size()
-            )));
-        }
-        let (obs_size, act_size) = (p.observation_size, p.action_space.len());
-        let rows = observations.len() / obs_size;
-        self.normalised.resize(observations.len(), 0.0);
-        for (obs, x) in observations
-            .chunks_exact(obs_size)
-            .zip(self.normalised.chunks_exact_mut(obs_size))
-        {
-            p.normaliser.normalise(obs, x);
-        }
-        let head: &[f32] = if rows == 1 {
-            p.actor
-                .forward_one(&self.normalised, &mut self.head, &mut self.a, &mut self.b);
-            &self.head
-        } else {
-            if self.cache.capacity() < rows {
-                self.cache = p.actor.cache(rows);
-            }
-            p.actor.forward(&self.normalised, rows, &mut self.cache);
-            self.cache.output()
-        };
-        let head_size = p.actor.output_size();
-        for (out, action) in head
-            .chunks_exact(head_size)
-            .zip(actions.chunks_exact_mut(act_size))
-        {
-            p.action_from_output(out, action)?;
-        }
-        Ok(())
-    }
-
-    /// Deterministic actions of a recurrent policy, row by row with each row's memory
-    /// (`memory_in` / `memory_out`: `[rows][memory_size]`).
-    fn act_recurrent(
-        &mut self,
-        observations: &[f32],
-        memory_in: &[f32],
-        memory_out: &mut [f32],
-        actions: &mut [f32],
-    ) -> crate::Result<()> {
-        let p = &self.policy;
-        let (obs_size, act_size, m) = (p.observation_size, p.action_space.len(), p.memory_size());
-        for (((obs, action), m_in), m_out) in observations
-            .chunks_exact(obs_size)
-            .zip(actions.chunks_exact_mut(act_size))
-            .zip(memory_in.chunks_exact(m.max(1)))
-            .zip(memory_out.chunks_exact_mut(m.max(1)))
-        {
-            p.actor_output_with_memory(obs, m_in, m_out, &mut self.head)?;
-            p.action_from_output(&self.head, action)?;
-        }
-        Ok(())
-    }
-}
-
-/// How a policy file is read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum FileKind {
-    Safetensors,
-    Onnx,
-}
-
-/// `.safetensors` / `.onnx` by extension; otherwise by content: a safetensors file starts
-/// with an 8-byte header length followed by the JSON header's `{`.
-fn file_kind(path: &Path, bytes: &[u8]) -> FileKind {
-    match path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-    {
-        Some(e) if e == "safetensors" => FileKind::Safetensors,
-        Some(e) if e == "onnx" => FileKind::Onnx,
-        _ if bytes.get(8) == Some(&b'{') => FileKind::Safetensors,
-        _ => FileKind::Onnx,
-    }
-}
-
 impl AeroPolicy {
+    fn new(policy: InferencePolicy) -> Self {
+        AeroPolicy {
+            state: Guarded::new(
+                "policy",
+                PolicyState {
+                    policy,
+                    actions: Vec::new(),
+                    memory: Vec::new(),
+                },
+            ),
+        }
+    }
+
     /// A handle over a native policy.
     pub fn from_policy(policy: Policy) -> crate::Result<Self> {
-        Ok(AeroPolicy {
-            kind: PolicyKind::Native(Box::new(NativePolicy::new(policy)?)),
-            actions: Vec::new(),
-            memory: Vec::new(),
-        })
+        Ok(Self::new(InferencePolicy::native(policy)?))
     }
+}
 
-    /// Load `.safetensors` (native) or `.onnx` (ONNX Runtime), by extension or content.
-    pub fn load(path: &Path) -> crate::Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
-        match file_kind(path, &bytes) {
-            FileKind::Safetensors => Self::from_policy(Policy::load(path)?),
-            FileKind::Onnx => Self::load_onnx(path, bytes),
+impl PolicyState {
+    /// `batch` after checking that `action_len` is exactly `batch * action_size` (a short
+    /// buffer is `AERO_ERROR_BUFFER_TOO_SMALL`).
+    fn check_action_len(&self, observations: &[f32], action_len: usize) -> Result<usize, Failure> {
+        let batch = self.policy.batch_of(observations)?;
+        let needed = batch * self.policy.action_size();
+        if action_len < needed {
+            return Err(Failure::buffer_too_small("action", action_len, needed));
         }
+        Ok(batch)
     }
 
-    #[cfg(feature = "onnxruntime")]
-    fn load_onnx(path: &Path, model: Vec<u8>) -> crate::Result<Self> {
-        let policy =
-            crate::onnx::runtime::OnnxPolicy::from_bytes(&model, &path.display().to_string())?;
-        Ok(AeroPolicy {
-            kind: PolicyKind::Onnx {
-                policy: Box::new(policy),
-                model,
-            },
-            actions: Vec::new(),
-            memory: Vec::new(),
-        })
+    /// Deterministic actions into the handle's own buffer (`action_len` floats).
+    fn compute(&mut self, observations: &[f32], action_len: usize) -> Result<&[f32], Failure> {
+        self.check_action_len(observations, action_len)?;
+        self.actions.resize(action_len, 0.0);
+        self.policy.act(observations, &mut self.actions)?;
+        Ok(&self.actions)
     }
 
-    #[cfg(not(feature = "onnxruntime"))]
-    fn load_onnx(path: &Path, model: Vec<u8>) -> crate::Result<Self> {
-        // A corrupt file is still a format error; a valid model needs the runtime.
-        crate::onnx::inspect::decode_model(&model, &path.display().to_string())?;
-        Err(crate::Error::Unsupported(format!(
-            "{}: ONNX models need ONNX Runtime, and this build has no `onnxruntime` feature",
-            path.display()
-        )))
-    }
-
-    /// The native policy, when this handle holds one.
-    pub fn native(&self) -> Option<&Policy> {
-        match &self.kind {
-            PolicyKind::Native(native) => Some(&native.policy),
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { .. } => None,
-        }
-    }
-
-    /// Observation length.
-    pub fn observation_size(&self) -> usize {
-        match &self.kind {
-            PolicyKind::Native(native) => native.policy.observation_size,
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { policy, .. } => policy.observation_size(),
-        }
-    }
-
-    /// Floats per action (continuous actions, or one index per discrete branch).
-    pub fn action_size(&self) -> usize {
-        match &self.kind {
-            PolicyKind::Native(native) => native.policy.action_space.len(),
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { policy, .. } => policy.action_size(),
-        }
-    }
-
-    /// Floats of memory per agent (0 for a memoryless policy).
-    pub fn memory_size(&self) -> usize {
-        match &self.kind {
-            PolicyKind::Native(native) => native.policy.memory_size(),
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { policy, .. } => policy.memory_size(),
-        }
-    }
-
-    /// Deterministic actions of a recurrent policy with caller-held memory: `memory_in` holds
-    /// `batch` rows of [`AeroPolicy::memory_size`] floats; returns the actions and the new
-    /// memory (the handle's own buffers). A memoryless policy is an error.
+    /// Deterministic actions and new memory of a recurrent policy into the handle's own
+    /// buffers.
     fn compute_recurrent(
         &mut self,
         observations: &[f32],
         memory_in: &[f32],
         action_len: usize,
     ) -> Result<(&[f32], &[f32]), Failure> {
-        let m = self.memory_size();
-        if m == 0 {
-            return Err(Failure::invalid(
-                "the policy has no memory: act with aero_policy_act",
-            ));
-        }
-        let batch = self.check_lengths(observations, action_len)?;
-        if memory_in.len() != batch * m {
-            return Err(Failure::invalid(format!(
-                "memory_len is {}; {batch} agent(s) with {m} floats of memory each need {}",
-                memory_in.len(),
-                batch * m
-            )));
-        }
-        if let Some(k) = memory_in.iter().position(|v| !v.is_finite()) {
-            return Err(Failure::invalid(format!(
-                "memory value {k} is {}",
-                memory_in[k]
-            )));
+        let m = self.policy.memory_size();
+        if m > 0 {
+            let batch = self.check_action_len(observations, action_len)?;
+            if memory_in.len() != batch * m {
+                return Err(Failure::invalid(format!(
+                    "memory_len is {}; {batch} agent(s) with {m} floats of memory each need {}",
+                    memory_in.len(),
+                    batch * m
+                )));
+            }
         }
         self.actions.resize(action_len, 0.0);
         self.memory.resize(memory_in.len(), 0.0);
-        match &mut self.kind {
-            PolicyKind::Native(native) => native.act_recurrent(
-                observations,
-                memory_in,
-                &mut self.memory,
-                &mut self.actions,
-            )?,
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { policy, .. } => {
-                // The handle's own memory is left as it was.
-                let kept = policy.memory().to_vec();
-                policy.set_memory(batch, memory_in)?;
-                let result = policy.act(observations, &mut self.actions);
-                self.memory.copy_from_slice(policy.memory());
-                policy.set_memory(kept.len() / m, &kept)?;
-                result?;
-            }
-        }
+        (self.policy).act_recurrent(
+            observations,
+            memory_in,
+            &mut self.memory,
+            &mut self.actions,
+        )?;
         Ok((&self.actions, &self.memory))
-    }
-
-    /// `batch = observations.len() / observation_size` after checking that it is whole and
-    /// positive and that `action_len` is exactly `batch * action_size`.
-    fn check_lengths(&self, observations: &[f32], action_len: usize) -> Result<usize, Failure> {
-        let (obs_size, act_size) = (self.observation_size(), self.action_size());
-        if observations.is_empty() || !observations.len().is_multiple_of(obs_size) {
-            return Err(Failure::invalid(format!(
-                "obs_len is {}; it must be a positive multiple of the observation size {obs_size}",
-                observations.len()
-            )));
-        }
-        let batch = observations.len() / obs_size;
-        let needed = batch * act_size;
-        if action_len < needed {
-            return Err(Failure::buffer_too_small("action", action_len, needed));
-        }
-        if action_len > needed {
-            return Err(Failure::invalid(format!(
-                "action_len is {action_len}; {batch} observation(s) give exactly {needed} floats"
-            )));
-        }
-        Ok(batch)
-    }
-
-    /// Deterministic actions of `batch = observations.len() / observation_size` rows, computed
-    /// into the handle's own buffer after checking that `action_len` is exactly
-    /// `batch * action_size`.
-    fn compute(&mut self, observations: &[f32], action_len: usize) -> Result<&[f32], Failure> {
-        let needed = self.check_lengths(observations, action_len)?;
-        let needed = needed * self.action_size();
-        self.actions.resize(needed, 0.0);
-        match &mut self.kind {
-            PolicyKind::Native(native) => native.act(observations, &mut self.actions)?,
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { policy, .. } => policy.act(observations, &mut self.actions)?,
-        }
-        // A model with NaN weights (a damaged or hostile file) must not hand NaN to the host.
-        if let Some(k) = self.actions.iter().position(|a| !a.is_finite()) {
-            return Err(crate::Error::Numerical(format!(
-                "the policy produced action value {k} = {}; its weights are not finite",
-                self.actions[k]
-            ))
-            .into());
-        }
-        Ok(&self.actions)
-    }
-
-    /// Clear recurrent memory (no-op for memoryless policies).
-    pub fn reset(&mut self) {
-        #[cfg(feature = "onnxruntime")]
-        if let PolicyKind::Onnx { policy, .. } = &mut self.kind {
-            policy.reset();
-        }
-    }
-
-    /// Save as safetensors (native policies only).
-    pub fn save(&self, path: &Path) -> crate::Result<()> {
-        match &self.kind {
-            PolicyKind::Native(native) => native.policy.save(path),
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { .. } => Err(crate::Error::Unsupported(format!(
-                "{}: a policy loaded from ONNX cannot be saved as safetensors (its weights stay inside ONNX Runtime)",
-                path.display()
-            ))),
-        }
-    }
-
-    /// Write as ONNX: the ML-Agents-interface export of a native policy, or the model file an
-    /// ONNX policy was loaded from, unchanged.
-    pub fn export_onnx(&self, path: &Path) -> crate::Result<()> {
-        match &self.kind {
-            PolicyKind::Native(native) => crate::onnx::write_policy_onnx(&native.policy, path),
-            #[cfg(feature = "onnxruntime")]
-            PolicyKind::Onnx { model, .. } => crate::safe_file::write(path, model),
-        }
     }
 }
 
@@ -366,15 +107,14 @@ impl AeroPolicy {
 /// the library named by the environment variable `ORT_DYLIB_PATH`.
 ///
 /// @param library_path path of the ONNX Runtime shared library (`libonnxruntime.so.*`), or
-///                     NULL to use `ORT_DYLIB_PATH`.
+///                     NULL to use `ORT_DYLIB_PATH`; borrowed for the call.
 /// @return `AERO_OK` (also when the same library is already loaded),
 ///         `AERO_ERROR_UNSUPPORTED` (no such file, not ONNX Runtime, too old, a different
 ///         library already loaded, or a build without ONNX Runtime support; the message names
-///         the path tried), `AERO_ERROR_INVALID_ARGUMENT` (path not UTF-8). Thread-safe; one
-///         ONNX Runtime per process.
+///         the path tried), `AERO_ERROR_INVALID_ARGUMENT` (path not UTF-8).
 ///
-/// # Safety
-/// `library_path` must be NULL or a NUL-terminated string.
+/// Threads: safe from any thread; one ONNX Runtime per process.
+/// @pre `library_path` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_ort_init(library_path: *const c_char) -> AeroStatus {
     call("aero_ort_init", || {
@@ -410,16 +150,16 @@ fn ort_init(path: Option<&Path>) -> Result<(), Failure> {
 /// the Unity ML-Agents interface, e.g. exported by aero or by ML-Agents; runs in ONNX
 /// Runtime, see `aero_ort_init`). Other extensions are recognised by content.
 ///
-/// @param path policy file (UTF-8).
-/// @param out  receives the new policy on success (untouched on failure); free it with
-///             `aero_policy_free`.
+/// @param path policy file (UTF-8); borrowed for the call.
+/// @param out  receives the new policy on success (untouched on failure). The caller owns it
+///             and releases it with `aero_policy_free`.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO` (cannot read),
 ///         `AERO_ERROR_FORMAT` (corrupt or truncated file, not an ML-Agents policy),
 ///         `AERO_ERROR_UNSUPPORTED` (ONNX Runtime missing, unsupported model features such
-///         as visual observations). Thread-safe.
+///         as visual observations).
 ///
-/// # Safety
-/// `path` must be NULL or a NUL-terminated string.
+/// Threads: safe from any thread.
+/// @pre `path` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_policy_load(
     path: *const c_char,
@@ -429,19 +169,21 @@ pub unsafe extern "C" fn aero_policy_load(
         let out = required(out, "out")?;
         // SAFETY: NULL or NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        let policy = AeroPolicy::load(&path)?;
-        into_handle(out, policy);
+        let policy = InferencePolicy::load(&path)?;
+        into_handle(out, AeroPolicy::new(policy));
         Ok(())
     })
 }
 
 /// Observation and action lengths of a policy.
 ///
-/// @param p   the policy.
+/// @param p   the policy; borrowed, only read.
 /// @param obs receives the floats in one observation.
 /// @param act receives the floats in one action: continuous actions in [-1, 1], or one
 ///            chosen index per discrete branch (as a float).
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+///
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
 #[no_mangle]
 pub extern "C" fn aero_policy_sizes(
     p: Option<&AeroPolicy>,
@@ -451,10 +193,12 @@ pub extern "C" fn aero_policy_sizes(
     call("aero_policy_sizes", || {
         let p = required(p, "p")?;
         let (obs, act) = (required(obs, "obs")?, required(act, "act")?);
-        let sizes = (
-            u32::try_from(p.observation_size()),
-            u32::try_from(p.action_size()),
-        );
+        let sizes = p.state.read(|s| {
+            (
+                u32::try_from(s.policy.observation_size()),
+                u32::try_from(s.policy.action_size()),
+            )
+        })?;
         let (Ok(o), Ok(a)) = sizes else {
             return Err(Failure::invalid("policy sizes do not fit in 32 bits"));
         };
@@ -470,49 +214,56 @@ pub extern "C" fn aero_policy_sizes(
 /// recurrent policy (trained with memory) is refused with `AERO_ERROR_INVALID_ARGUMENT`
 /// rather than run without memory: act with `aero_policy_act_recurrent`.
 ///
-/// @param p          the policy.
-/// @param obs        `obs_len` floats: `batch` observations of the policy's observation size.
+/// @param p          the policy; borrowed (its scratch buffers and ONNX memory change).
+/// @param obs        `obs_len` floats: `batch` observations of the policy's observation size;
+///                   borrowed for the call.
 /// @param obs_len    a positive multiple of the observation size.
-/// @param action     receives `batch` actions of the policy's action size.
+/// @param action     receives `batch` actions of the policy's action size; caller-owned.
 /// @param action_len exactly `batch * act` floats.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (obs_len
 ///         not a multiple, action_len too long, NaN or infinite observation, native
-///         recurrent policy),
-///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL` (an
-///         action came out NaN or infinite, e.g. a model with NaN weights); on failure
-///         nothing is written (a recurrent ONNX policy's memory has then advanced). Not
-///         thread-safe per policy.
+///         recurrent policy), `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short),
+///         `AERO_ERROR_NUMERICAL` (an action came out NaN or infinite, e.g. a model with NaN
+///         weights), `AERO_ERROR_BUSY`; on failure nothing is written (a recurrent ONNX
+///         policy's memory has then advanced, except after `AERO_ERROR_BUSY`).
 ///
-/// # Safety
-/// `obs` must be NULL or point to `obs_len` readable floats, `action` NULL or to
-/// `action_len` writable floats.
+/// Threads: one call at a time per policy; a call on `p` while another runs on it returns
+/// `AERO_ERROR_BUSY` and changes nothing. Different policies run in parallel.
+/// @pre `obs` is NULL or points to `obs_len` readable floats; `action` is NULL or points to
+///      `action_len` writable floats that do not overlap `obs`.
 #[no_mangle]
 pub unsafe extern "C" fn aero_policy_act(
-    p: Option<&mut AeroPolicy>,
+    p: *mut AeroPolicy,
     obs: *const f32,
     obs_len: usize,
     action: *mut f32,
     action_len: usize,
 ) -> AeroStatus {
     call("aero_policy_act", || {
-        let p = required(p, "p")?;
+        // SAFETY: NULL or live (header contract).
+        let p = unsafe { handle_ref(p, "p") }?;
         // SAFETY: `obs_len` readable floats (header contract).
         let obs = unsafe { input_slice(obs, obs_len, "obs") }?;
         // Check `action` (NULL, alignment) before any work; it is written only at the end.
         // SAFETY: writing nothing reads no caller memory.
         unsafe { write_buffer(action, action_len, "action", &[]) }?;
-        let actions = p.compute(obs, action_len)?;
-        // SAFETY: `action_len` writable floats (header contract), not overlapping the policy.
-        unsafe { write_buffer(action, action_len, "action", actions) }
+        p.state.change(|s| {
+            let actions = s.compute(obs, action_len)?;
+            // SAFETY: `action_len` writable floats (header contract), not overlapping the
+            // policy.
+            unsafe { write_buffer(action, action_len, "action", actions) }
+        })?
     })
 }
 
 /// Floats of memory each agent carries between steps: 0 for a memoryless policy, the LSTM
 /// memory (`[h, c]`) for a recurrent one.
 ///
-/// @param p   the policy.
+/// @param p   the policy; borrowed, only read.
 /// @param out receives the memory size.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing written).
+///
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
 #[no_mangle]
 pub extern "C" fn aero_policy_memory_size(
     p: Option<&AeroPolicy>,
@@ -521,7 +272,7 @@ pub extern "C" fn aero_policy_memory_size(
     call("aero_policy_memory_size", || {
         let p = required(p, "p")?;
         let out = required(out, "out")?;
-        *out = u32::try_from(p.memory_size())
+        *out = u32::try_from(p.state.read(|s| s.policy.memory_size())?)
             .map_err(|_| Failure::invalid("memory size does not fit in 32 bits"))?;
         Ok(())
     })
@@ -532,30 +283,31 @@ pub extern "C" fn aero_policy_memory_size(
 /// Each row of `obs` acts with its row of `memory_in`; the memory after the step is written to
 /// `memory_out`, which the caller passes back as `memory_in` next step. The handle keeps no
 /// memory of these calls, so any number of agents, in any order or batch size, can share one
-/// policy. `memory_out` may be the same buffer as `memory_in` (updated in place); it must not
-/// overlap `obs` or `action`.
+/// policy.
 ///
-/// @param p          the policy (must have memory: `aero_policy_memory_size` > 0).
-/// @param obs        `obs_len` floats: `batch` observations.
+/// @param p          the policy (must have memory: `aero_policy_memory_size` > 0); borrowed.
+/// @param obs        `obs_len` floats: `batch` observations; borrowed for the call.
 /// @param obs_len    a positive multiple of the observation size.
-/// @param memory_in  `memory_len` floats: `batch` rows of memory.
-/// @param memory_out receives `memory_len` floats: the new memory rows.
+/// @param memory_in  `memory_len` floats: `batch` rows of memory; borrowed for the call.
+/// @param memory_out receives `memory_len` floats: the new memory rows; caller-owned. It may
+///                   be the same buffer as `memory_in` (updated in place).
 /// @param memory_len exactly `batch * memory_size`.
-/// @param action     receives `batch` actions of the policy's action size.
+/// @param action     receives `batch` actions of the policy's action size; caller-owned.
 /// @param action_len exactly `batch * act` floats.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (memoryless
 ///         policy, lengths that do not match, NaN or infinite observation or memory),
-///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`; on
-///         failure nothing is written. Not thread-safe per policy.
+///         `AERO_ERROR_BUFFER_TOO_SMALL` (action_len too short), `AERO_ERROR_NUMERICAL`,
+///         `AERO_ERROR_BUSY`; on failure nothing is written.
 ///
-/// # Safety
-/// `obs` must be NULL or point to `obs_len` readable floats, `memory_in` NULL or to
-/// `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
-/// `action` NULL or to `action_len` writable floats.
+/// Threads: one call at a time per policy, as `aero_policy_act`.
+/// @pre `obs` is NULL or points to `obs_len` readable floats, `memory_in` NULL or to
+///      `memory_len` readable floats, `memory_out` NULL or to `memory_len` writable floats,
+///      `action` NULL or to `action_len` writable floats; `memory_out` and `action` overlap
+///      neither `obs` nor each other.
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn aero_policy_act_recurrent(
-    p: Option<&mut AeroPolicy>,
+    p: *mut AeroPolicy,
     obs: *const f32,
     obs_len: usize,
     memory_in: *const f32,
@@ -565,7 +317,8 @@ pub unsafe extern "C" fn aero_policy_act_recurrent(
     action_len: usize,
 ) -> AeroStatus {
     call("aero_policy_act_recurrent", || {
-        let p = required(p, "p")?;
+        // SAFETY: NULL or live (header contract).
+        let p = unsafe { handle_ref(p, "p") }?;
         // SAFETY: `obs_len` readable floats (header contract).
         let obs = unsafe { input_slice(obs, obs_len, "obs") }?;
         // Copied first: `memory_out` may alias `memory_in`.
@@ -575,36 +328,43 @@ pub unsafe extern "C" fn aero_policy_act_recurrent(
         unsafe { write_buffer(action, action_len, "action", &[]) }?;
         // SAFETY: as above.
         unsafe { write_buffer(memory_out, memory_len, "memory_out", &[]) }?;
-        let (actions, new_memory) = p.compute_recurrent(obs, &memory, action_len)?;
-        // SAFETY: `action_len` / `memory_len` writable floats (header contract), not
-        // overlapping the policy.
-        unsafe { write_buffer(action, action_len, "action", actions) }?;
-        unsafe { write_buffer(memory_out, memory_len, "memory_out", new_memory) }
+        p.state.change(|s| {
+            let (actions, new_memory) = s.compute_recurrent(obs, &memory, action_len)?;
+            // SAFETY: `action_len` / `memory_len` writable floats (header contract), not
+            // overlapping the policy.
+            unsafe { write_buffer(action, action_len, "action", actions) }?;
+            unsafe { write_buffer(memory_out, memory_len, "memory_out", new_memory) }
+        })?
     })
 }
 
 /// Clears a policy's recurrent memory (start of a new episode). No-op for policies without
 /// memory.
 ///
-/// @param p the policy.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. Not thread-safe per policy.
+/// @param p the policy; borrowed.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (nothing changed).
+///
+/// Threads: one call at a time per policy, as `aero_policy_act`.
+/// @pre `p` is NULL or a live policy.
 #[no_mangle]
-pub extern "C" fn aero_policy_reset(p: Option<&mut AeroPolicy>) -> AeroStatus {
+pub unsafe extern "C" fn aero_policy_reset(p: *mut AeroPolicy) -> AeroStatus {
     call("aero_policy_reset", || {
-        required(p, "p")?.reset();
-        Ok(())
+        // SAFETY: NULL or live (header contract).
+        unsafe { handle_ref(p, "p") }?
+            .state
+            .change(|s| s.policy.reset())
     })
 }
 
 /// Saves a native policy as safetensors (the format training writes), atomically.
 ///
-/// @param p    the policy.
-/// @param path file to write (UTF-8).
+/// @param p    the policy; borrowed, only read.
+/// @param path file to write (UTF-8); borrowed for the call.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`,
-///         `AERO_ERROR_UNSUPPORTED` (the policy was loaded from ONNX).
+///         `AERO_ERROR_UNSUPPORTED` (the policy was loaded from ONNX), `AERO_ERROR_BUSY`.
 ///
-/// # Safety
-/// `path` must be NULL or a NUL-terminated string.
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
+/// @pre `path` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_policy_save(
     p: Option<&AeroPolicy>,
@@ -614,7 +374,7 @@ pub unsafe extern "C" fn aero_policy_save(
         let p = required(p, "p")?;
         // SAFETY: NULL or NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        Ok(p.save(&path)?)
+        Ok(p.state.read(|s| s.policy.save(&path))??)
     })
 }
 
@@ -622,12 +382,12 @@ pub unsafe extern "C" fn aero_policy_save(
 /// observation normaliser inside the graph). A policy loaded from ONNX writes its model file
 /// back unchanged.
 ///
-/// @param p    the policy.
-/// @param path file to write (UTF-8).
-/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`.
+/// @param p    the policy; borrowed, only read.
+/// @param path file to write (UTF-8); borrowed for the call.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_IO`, `AERO_ERROR_BUSY`.
 ///
-/// # Safety
-/// `path` must be NULL or a NUL-terminated string.
+/// Threads: `AERO_ERROR_BUSY` while another call runs on `p`.
+/// @pre `path` is NULL or a NUL-terminated string.
 #[no_mangle]
 pub unsafe extern "C" fn aero_policy_export_onnx(
     p: Option<&AeroPolicy>,
@@ -637,14 +397,20 @@ pub unsafe extern "C" fn aero_policy_export_onnx(
         let p = required(p, "p")?;
         // SAFETY: NULL or NUL-terminated (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        Ok(p.export_onnx(&path)?)
+        Ok(p.state.read(|s| s.policy.export_onnx(&path))??)
     })
 }
 
-/// Releases a policy. NULL is a no-op.
+/// Releases a policy. NULL is a no-op. A call running on the policy on another thread is
+/// waited for.
+///
+/// @param p the policy from `aero_policy_load` or `aero_trainer_policy`, or NULL; ownership
+///          returns to the library, and `p` must not be used afterwards.
+/// @pre `p` is NULL or a live policy, not freed before.
 #[no_mangle]
-pub extern "C" fn aero_policy_free(p: Option<Box<AeroPolicy>>) {
-    call_value((), || drop(p))
+pub unsafe extern "C" fn aero_policy_free(p: *mut AeroPolicy) {
+    // SAFETY: NULL or live, given up by the caller (header contract).
+    call_value((), || unsafe { Guarded::free(p, |h| &h.state) })
 }
 
 #[cfg(test)]
@@ -652,28 +418,12 @@ mod tests {
     use super::*;
     use crate::rl::ActionSpace;
 
-    #[test]
-    fn file_kind_by_extension_then_content() {
-        let safetensors = b"\x10\0\0\0\0\0\0\0{\"a\":1}";
-        assert_eq!(
-            file_kind(Path::new("p.safetensors"), b""),
-            FileKind::Safetensors
-        );
-        assert_eq!(file_kind(Path::new("p.ONNX"), safetensors), FileKind::Onnx);
-        assert_eq!(
-            file_kind(Path::new("policy"), safetensors),
-            FileKind::Safetensors
-        );
-        assert_eq!(
-            file_kind(Path::new("policy.bin"), b"\x08\x07\x12"),
-            FileKind::Onnx
-        );
-    }
-
-    fn act(p: &mut AeroPolicy, obs: &[f32], out: &mut [f32]) -> Result<(), Failure> {
-        let actions = p.compute(obs, out.len())?;
-        out.copy_from_slice(actions);
-        Ok(())
+    fn act(p: &AeroPolicy, obs: &[f32], out: &mut [f32]) -> Result<(), Failure> {
+        p.state.change(|s| {
+            let actions = s.compute(obs, out.len())?;
+            out.copy_from_slice(actions);
+            Ok(())
+        })?
     }
 
     #[test]
@@ -686,19 +436,19 @@ mod tests {
             1,
         )
         .unwrap();
-        let mut p = AeroPolicy::from_policy(policy).unwrap();
+        let p = AeroPolicy::from_policy(policy).unwrap();
         let mut out = [9.0f32; 4];
-        let e = act(&mut p, &[0.0; 6], &mut out[..3]).unwrap_err();
+        let e = act(&p, &[0.0; 6], &mut out[..3]).unwrap_err();
         assert_eq!(e.status, super::super::AERO_ERROR_BUFFER_TOO_SMALL);
-        let e = act(&mut p, &[0.0; 3], &mut out[..]).unwrap_err();
+        let e = act(&p, &[0.0; 3], &mut out[..]).unwrap_err();
         assert_eq!(e.status, super::super::AERO_ERROR_INVALID_ARGUMENT);
         assert_eq!(out, [9.0; 4]);
-        let e = act(&mut p, &[0.0; 5], &mut out).unwrap_err();
+        let e = act(&p, &[0.0; 5], &mut out).unwrap_err();
         assert_eq!(e.status, super::super::AERO_ERROR_INVALID_ARGUMENT);
-        let e = act(&mut p, &[0.0, f32::NAN, 0.0], &mut out[..2]).unwrap_err();
+        let e = act(&p, &[0.0, f32::NAN, 0.0], &mut out[..2]).unwrap_err();
         assert_eq!(e.status, super::super::AERO_ERROR_INVALID_ARGUMENT);
         assert_eq!(out, [9.0; 4]);
-        act(&mut p, &[0.0; 6], &mut out).unwrap();
-        act(&mut p, &[0.0; 3], &mut out[..2]).unwrap();
+        act(&p, &[0.0; 6], &mut out).unwrap();
+        act(&p, &[0.0; 3], &mut out[..2]).unwrap();
     }
 }

@@ -3,14 +3,18 @@
 //!
 //! * [`export`] writes a `ModelProto` (messages in [`proto`], built with a small graph
 //!   builder) from a [`crate::rl::Policy`] — no Python, no protoc.
+//! * [`InferencePolicy`] runs a trained policy deterministically, native or ONNX, chosen by
+//!   the file it is loaded from.
 //! * `runtime` (cargo feature `onnxruntime`) loads ONNX Runtime at run time and runs
 //!   ML-Agents-interface models, with recurrent memory carried between calls.
 
 mod builder;
 pub mod export;
+pub mod inference;
 pub mod inspect;
 pub mod proto;
 #[cfg(feature = "onnxruntime")]
 pub mod runtime;
 
 pub use export::{policy_model, policy_onnx_bytes, write_policy_onnx};
+pub use inference::InferencePolicy;
