@@ -1,8 +1,9 @@
 //! Hostile use of the C ABI (`tests/common/c/hardening.c`): nested and cross-thread calls on
-//! a trainer from its progress callback (freeing it there included), cancelling a tunnel run
-//! from another thread, sizes that used to abort the host, non-finite heights and writes to
-//! a device node, each with its expected status, plain, under AddressSanitizer+UBSan and
-//! under valgrind. Nothing may reach the host's stderr.
+//! a trainer from its progress callback (freeing it there included), calls on an environment
+//! or a policy from a second thread while another call runs (`AERO_ERROR_BUSY`), cancelling a
+//! tunnel run from another thread, sizes that used to abort the host, non-finite heights and
+//! writes to a device node, each with its expected status, plain, under
+//! AddressSanitizer+UBSan and under valgrind. Nothing may reach the host's stderr.
 
 mod common;
 
@@ -18,6 +19,11 @@ fn check(test: &str, sanitizer: Sanitizer, runner: Runner, tools: &[&str]) {
         &dir,
         "hardening",
     );
+    if matches!(runner, Runner::Valgrind) {
+        // valgrind runs one thread at a time, and by default lets the busy thread keep
+        // running: the second thread would never meet a call in progress.
+        std::env::set_var("VALGRIND_OPTS", "--fair-sched=yes");
+    }
     let out = run(&exe, &[dir.display().to_string()], &dir, runner);
     let text = stdout(&out);
     assert!(text.contains("hardening: 0 failures"), "{text}");

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import ctypes
-from typing import TypeVar
+import threading
+from typing import Any, TypeVar
 
 from . import _lib
 from .errors import ClosedError
@@ -16,8 +17,10 @@ class Handle:
     """Owns one library handle and frees it exactly once (`close()`, `with`, or collection).
 
     A closed handle raises `aero.ClosedError` on use instead of passing NULL to the library.
-    A handle is used by one thread at a time (the library's rule for tunnels, envs, trainers
-    and policies); models are read-only and may be shared.
+    The library runs one call at a time per tunnel, env, trainer or policy (a second call
+    from another thread fails with `aero.BusyError`); calls made through `_call` hold the
+    handle's lock, so Python threads sharing a handle take turns instead. Models are
+    read-only and may be shared.
     """
 
     _free_fn = ""  # name of the `aero_*_free` function
@@ -25,7 +28,16 @@ class Handle:
     def __init__(self, ptr: ctypes.c_void_p):
         if not ptr or not ptr.value:
             raise ClosedError(f"{type(self).__name__}: the library returned no handle")
+        # Re-entrant: a callback running inside a call may call the handle again (the
+        # library then decides what a nested call may do).
+        self._lock = threading.RLock()
         self._ptr = ptr
+
+    def _call(self, name: str, *args: Any) -> None:
+        """`name(handle, *args)` with this handle's lock held (ctypes releases the GIL, so
+        without it two threads could be inside the library on one handle)."""
+        with self._lock:
+            _lib.call(name, self, *args)
 
     @property
     def _as_parameter_(self) -> ctypes.c_void_p:
@@ -47,10 +59,14 @@ class Handle:
         return self.__dict__.get("_ptr") is None
 
     def close(self) -> None:
-        """Frees the handle; calling it again is a no-op."""
-        p = self.__dict__.pop("_ptr", None)
-        if p is not None:
-            _lib.raw(self._free_fn)(p)
+        """Frees the handle (after a call running on another thread); again is a no-op."""
+        lock = self.__dict__.get("_lock")
+        if lock is None:
+            return
+        with lock:
+            p = self.__dict__.pop("_ptr", None)
+            if p is not None:
+                _lib.raw(self._free_fn)(p)
 
     def __enter__(self: _H) -> _H:
         self.ptr  # noqa: B018 — entering a closed handle is an error

@@ -1,4 +1,4 @@
-"""`Env`: the car-design environment over `aero_env_*`. One thread at a time."""
+"""`Env`: the car-design environment over `aero_env_*`. Threads sharing one env take turns."""
 
 from __future__ import annotations
 
@@ -85,7 +85,7 @@ class Env(Handle):
         self.model = model
         self.definition = _defs.as_dict(d)
         obs, act = ctypes.c_uint32(), ctypes.c_uint32()
-        _lib.call("aero_env_sizes", self, ctypes.byref(obs), ctypes.byref(act))
+        self._call("aero_env_sizes", ctypes.byref(obs), ctypes.byref(act))
         self.observation_size = obs.value
         self.action_size = act.value
         self._shape = model.shape
@@ -94,7 +94,7 @@ class Env(Handle):
     def reset(self, seed: int = 0) -> npt.NDArray[np.float32]:
         """Back to the original design; returns the first observation (float32)."""
         obs = np.empty(self.observation_size, dtype=np.float32)
-        _lib.call("aero_env_reset", self, check_uint(seed, "seed", 64), fptr(obs), obs.size)
+        self._call("aero_env_reset", check_uint(seed, "seed", 64), fptr(obs), obs.size)
         return obs
 
     def step(self, action: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], float, bool, bool]:
@@ -103,9 +103,8 @@ class Env(Handle):
         obs = np.empty(self.observation_size, dtype=np.float32)
         reward = ctypes.c_float()
         flags = [ctypes.c_uint32() for _ in _STEP_FLAGS]
-        _lib.call(
+        self._call(
             "aero_env_step",
-            self,
             fptr(a),
             a.size,
             fptr(obs),
@@ -122,12 +121,12 @@ class Env(Handle):
     def heights(self) -> npt.NDArray[np.float32]:
         """The current design's column heights, m, float32 `[ny][nx]`."""
         out = np.empty(self._shape, dtype=np.float32)
-        _lib.call("aero_env_heights", self, fptr(out), out.size)
+        self._call("aero_env_heights", fptr(out), out.size)
         return out
 
     def metrics(self) -> tuple[Metrics, Metrics]:
         """`(current, original)`: the metrics of the current design (measured by the last
         step; the original's after a reset) and of the original design."""
         current, original = _abi.AeroMetrics(), _abi.AeroMetrics()
-        _lib.call("aero_env_metrics", self, ctypes.byref(current), ctypes.byref(original))
+        self._call("aero_env_metrics", ctypes.byref(current), ctypes.byref(original))
         return Metrics(current), Metrics(original)

@@ -31,8 +31,8 @@ class Policy(Handle):
     with memory held by the caller, one row per agent: `act_recurrent(obs, memory)` returns
     the action and the new memory to pass next step (start each episode from
     `initial_memory()`); `act` then fails with InvalidArgumentError, except on recurrent ONNX
-    models, which also keep a memory per batch row inside the handle until `reset()`. One
-    thread at a time.
+    models, which also keep a memory per batch row inside the handle until `reset()`. Threads
+    sharing one policy take turns (the handle's lock).
     """
 
     _free_fn = "aero_policy_free"
@@ -40,11 +40,11 @@ class Policy(Handle):
     def __init__(self, ptr: ctypes.c_void_p):
         super().__init__(ptr)
         obs, act = ctypes.c_uint32(), ctypes.c_uint32()
-        _lib.call("aero_policy_sizes", self, ctypes.byref(obs), ctypes.byref(act))
+        self._call("aero_policy_sizes", ctypes.byref(obs), ctypes.byref(act))
         self.observation_size = obs.value
         self.action_size = act.value
         memory = ctypes.c_uint32()
-        _lib.call("aero_policy_memory_size", self, ctypes.byref(memory))
+        self._call("aero_policy_memory_size", ctypes.byref(memory))
         self.memory_size = memory.value
 
     @classmethod
@@ -74,7 +74,7 @@ class Policy(Handle):
                 1,
             )
         action = np.empty(shape, dtype=np.float32)
-        _lib.call("aero_policy_act", self, fptr(o), o.size, fptr(action), action.size)
+        self._call("aero_policy_act", fptr(o), o.size, fptr(action), action.size)
         return action
 
     def initial_memory(self, batch: int | None = None) -> npt.NDArray[np.float32]:
@@ -109,21 +109,21 @@ class Policy(Handle):
             )
         action = np.empty(shape, dtype=np.float32)
         new_memory = np.empty(m.shape, dtype=np.float32)
-        _lib.call("aero_policy_act_recurrent", self, fptr(o), o.size, fptr(m), fptr(new_memory),
-                  m.size, fptr(action), action.size)
+        self._call("aero_policy_act_recurrent", fptr(o), o.size, fptr(m), fptr(new_memory),
+                   m.size, fptr(action), action.size)
         return action, new_memory
 
     def reset(self) -> None:
         """Clears the recurrent memory (no-op for a feed-forward policy)."""
-        _lib.call("aero_policy_reset", self)
+        self._call("aero_policy_reset")
 
     def save(self, path: StrPath) -> None:
         """Writes the policy as `.safetensors`."""
-        _lib.call("aero_policy_save", self, os.fsencode(path))
+        self._call("aero_policy_save", os.fsencode(path))
 
     def export_onnx(self, path: StrPath) -> None:
         """Writes the policy as ONNX with the Unity ML-Agents interface."""
-        _lib.call("aero_policy_export_onnx", self, os.fsencode(path))
+        self._call("aero_policy_export_onnx", os.fsencode(path))
 
     def __repr__(self) -> str:
         if self.closed:

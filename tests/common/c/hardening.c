@@ -1,6 +1,7 @@
 /*
  * Hostile use of the C ABI that once killed or corrupted the host: nested and cross-thread
- * calls on a trainer from its own progress callback (including freeing it there), a tunnel
+ * calls on a trainer from its own progress callback (including freeing it there), calls on
+ * an environment or a policy from a second thread while the first one's call runs, a tunnel
  * run cancelled from another thread, sizes that used to abort on allocation, non-finite
  * heights, and writes to a device node. Every check prints one line; the last line counts
  * the failures. Meant to run plain, under AddressSanitizer+UBSan and under valgrind.
@@ -127,6 +128,194 @@ static void reentrancy(const AeroModel *model) {
     }
 }
 
+/* ---- one call at a time on an environment or a policy ---- */
+
+/* A second thread calls into a handle the main thread keeps busy: a read (sizes) and a
+ * change (a step or act that would fail on its arguments, so a call that gets in changes
+ * nothing). Each must return AERO_ERROR_BUSY while the main thread's call runs, with a
+ * message naming the function, and write nothing. */
+struct contender {
+    pthread_mutex_t lock;
+    AeroEnv *env;
+    AeroPolicy *policy;
+    int done;                 /* the main thread's calls are over */
+    int read_busy, change_busy;
+    int unexpected;           /* statuses other than the expected ones */
+    int written;              /* a busy call wrote its output */
+    char message[256];        /* aero_last_error() of the first busy change */
+};
+
+static int locked_get(struct contender *c, const int *flag) {
+    int value;
+    pthread_mutex_lock(&c->lock);
+    value = *flag;
+    pthread_mutex_unlock(&c->lock);
+    return value;
+}
+
+static void locked_set(struct contender *c, int *flag) {
+    pthread_mutex_lock(&c->lock);
+    *flag = 1;
+    pthread_mutex_unlock(&c->lock);
+}
+
+static int both_seen(struct contender *c) {
+    return locked_get(c, &c->read_busy) && locked_get(c, &c->change_busy);
+}
+
+static void *contend(void *arg) {
+    struct contender *c = (struct contender *)arg;
+    while (!locked_get(c, &c->done) && !both_seen(c)) {
+        uint32_t obs = 7, act = 7;
+        float wrong[1] = {0.0f}, out[1] = {42.0f}, reward = 42.0f;
+        uint32_t end = 42;
+        AeroStatus read, change;
+        read = c->env ? aero_env_sizes(c->env, &obs, &act) : aero_policy_sizes(c->policy, &obs, &act);
+        if (read == AERO_ERROR_BUSY) {
+            if (obs != 7 || act != 7) c->written = 1;
+            locked_set(c, &c->read_busy);
+        } else if (read != AERO_OK) {
+            c->unexpected++;
+        }
+        /* One float is never a whole action (or observation row): refused if it gets in. */
+        change = c->env ? aero_env_step(c->env, wrong, 1, out, 1, &reward, &end)
+                        : aero_policy_act(c->policy, wrong, 1, out, 1);
+        if (change == AERO_ERROR_BUSY) {
+            if (out[0] != 42.0f || reward != 42.0f || end != 42) c->written = 1;
+            if (!locked_get(c, &c->change_busy)) {
+                snprintf(c->message, sizeof c->message, "%s", aero_last_error());
+            }
+            locked_set(c, &c->change_busy);
+        } else if (change != AERO_ERROR_INVALID_ARGUMENT && change != AERO_ERROR_BUFFER_TOO_SMALL) {
+            c->unexpected++;
+        }
+    }
+    return NULL;
+}
+
+static void check_contender(const char *handle, const char *function, struct contender *c) {
+    char what[128];
+    snprintf(what, sizeof what, "a read of a busy %s from another thread", handle);
+    expect(what, c->read_busy ? AERO_ERROR_BUSY : AERO_OK, AERO_ERROR_BUSY);
+    snprintf(what, sizeof what, "a change of a busy %s from another thread", handle);
+    expect(what, c->change_busy ? AERO_ERROR_BUSY : AERO_OK, AERO_ERROR_BUSY);
+    if (c->change_busy && (strncmp(c->message, function, strlen(function)) != 0 ||
+                           strstr(c->message, "in use") == NULL)) {
+        printf("FAIL the busy message does not name %s: \"%s\"\n", function, c->message);
+        failures++;
+    }
+    if (c->written) {
+        printf("FAIL a busy call on the %s wrote its output\n", handle);
+        failures++;
+    }
+    if (c->unexpected) {
+        printf("FAIL %d unexpected statuses on the %s\n", c->unexpected, handle);
+        failures++;
+    }
+}
+
+static AeroStatus small_env(const AeroModel *model, AeroEnv **out) {
+    AeroEnvDef def = aero_env_def_default();
+    def.grid_x = 4;
+    def.grid_y = 2;
+    def.time_horizon = 8;
+    def.tunnel.particles = 512;
+    def.tunnel.bursts = 1;
+    return aero_env_new(model, &def, out);
+}
+
+/* Step `env` (reset every 8 steps) `steps` times with actions from the step index,
+ * retrying a call that finds the env busy (it changed nothing); with `c`, until `c` has
+ * seen both kinds of busy call. Returns the steps taken, or -1 on an unexpected status. */
+static int drive_env(AeroEnv *env, int steps, struct contender *c) {
+    float obs[64], action[8], reward;
+    uint32_t end;
+    int t = 0;
+    while (t < steps && !(c && both_seen(c))) {
+        AeroStatus status;
+        int k;
+        for (k = 0; k < 8; k++) action[k] = (float)((t * 3 + k) % 5 - 2) / 2.0f;
+        status = t % 8 == 0 ? aero_env_reset(env, 5, obs, 64)
+                            : aero_env_step(env, action, 8, obs, 64, &reward, &end);
+        if (status == AERO_ERROR_BUSY && c) continue;
+        if (status != AERO_OK) {
+            printf("FAIL step %d of the driven env: %s\n", t, aero_last_error());
+            failures++;
+            return -1;
+        }
+        t++;
+    }
+    return t;
+}
+
+static void one_call_at_a_time(const AeroModel *model) {
+    struct contender c;
+    pthread_t thread;
+    AeroEnv *env = NULL, *replica = NULL;
+    AeroTrainer *trainer = NULL;
+    AeroPolicy *policy = NULL;
+    float heights[4096], replica_heights[4096];
+    int steps;
+
+    memset(heights, 0, sizeof heights);
+    memset(replica_heights, 0, sizeof replica_heights);
+    memset(&c, 0, sizeof c);
+    pthread_mutex_init(&c.lock, NULL);
+    expect("env for two threads", small_env(model, &env), AERO_OK);
+    if (env == NULL) return;
+    c.env = env;
+    if (pthread_create(&thread, NULL, contend, &c) != 0) return;
+    steps = drive_env(env, 4000, &c);
+    locked_set(&c, &c.done);
+    pthread_join(thread, NULL);
+    check_contender("env", "aero_env_step", &c);
+    /* The calls refused as busy changed nothing: the env is where a lone env would be. */
+    expect("replica env", small_env(model, &replica), AERO_OK);
+    if (replica != NULL && steps > 0 && drive_env(replica, steps, NULL) == steps) {
+        expect("heights of the driven env", aero_env_heights(env, heights, 4096), AERO_OK);
+        expect("heights of the replica", aero_env_heights(replica, replica_heights, 4096), AERO_OK);
+        if (memcmp(heights, replica_heights, sizeof heights) != 0) {
+            printf("FAIL the env driven beside busy calls differs from a lone env\n");
+            failures++;
+        }
+    }
+    aero_env_free(replica);
+    aero_env_free(env);
+
+    memset(&c, 0, sizeof c);
+    pthread_mutex_init(&c.lock, NULL);
+    expect("trainer for a policy", new_trainer(model, &trainer), AERO_OK);
+    if (trainer == NULL) return;
+    expect("policy for two threads", aero_trainer_policy(trainer, &policy), AERO_OK);
+    aero_trainer_free(trainer);
+    if (policy == NULL) return;
+    c.policy = policy;
+    if (pthread_create(&thread, NULL, contend, &c) == 0) {
+        enum { ROWS = 2048 };
+        uint32_t obs_size = 0, act_size = 0;
+        float *obs, *actions;
+        int round;
+        expect("policy sizes", aero_policy_sizes(policy, &obs_size, &act_size), AERO_OK);
+        obs = (float *)calloc((size_t)ROWS * obs_size, sizeof *obs);
+        actions = (float *)calloc((size_t)ROWS * act_size, sizeof *actions);
+        for (round = 0; obs && actions && round < 20000 && !both_seen(&c); round++) {
+            AeroStatus status = aero_policy_act(policy, obs, (size_t)ROWS * obs_size, actions,
+                                                (size_t)ROWS * act_size);
+            if (status != AERO_OK && status != AERO_ERROR_BUSY) {
+                printf("FAIL aero_policy_act beside another thread: %s\n", aero_last_error());
+                failures++;
+                break;
+            }
+        }
+        locked_set(&c, &c.done);
+        pthread_join(thread, NULL);
+        free(obs);
+        free(actions);
+        check_contender("policy", "aero_policy_act", &c);
+    }
+    aero_policy_free(policy);
+}
+
 /* ---- cancellation from another thread ---- */
 
 struct canceller {
@@ -240,6 +429,7 @@ int main(int argc, char **argv) {
     expect("model", aero_model_preset("f1", 16, &model), AERO_OK);
     if (model == NULL) return 1;
     reentrancy(model);
+    one_call_at_a_time(model);
     cancellation(model);
     limits(model);
     writers(model);
