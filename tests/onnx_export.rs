@@ -139,3 +139,31 @@ fn invalid_policies_are_rejected() {
     let err = write_policy_onnx(&p, std::path::Path::new("/nonexistent-dir/x.onnx")).unwrap_err();
     assert!(matches!(err, aero::Error::Io { .. }), "{err}");
 }
+
+/// The ML-Agents reference models' interfaces, read from the files without ONNX Runtime.
+#[test]
+fn mlagents_reference_interfaces_parse_without_onnx_runtime() {
+    use aero::onnx::interface::{parse, Head, ACTION_MASKS};
+    let read = |path: &std::path::Path| parse(&std::fs::read(path).unwrap(), "model").unwrap();
+    let Some(ball) = support::mlagents_model("3DBall.onnx") else {
+        return;
+    };
+    let i = read(&ball);
+    assert_eq!(i.observation_inputs, [("obs_0".to_owned(), 8)]);
+    assert_eq!(i.head, Head::Continuous { size: 2 });
+    assert_eq!(
+        (i.memory_size, i.masks.is_none(), i.api_version),
+        (0, true, 3.0)
+    );
+    let Some(hallway) = support::mlagents_model("Hallway.onnx") else {
+        return;
+    };
+    let i = read(&hallway);
+    let widths: Vec<usize> = i.observation_inputs.iter().map(|o| o.1).collect();
+    assert_eq!(widths, [105, 3]);
+    assert_eq!(i.action_space(), ActionSpace::Discrete(vec![5]));
+    // Hallway only samples: the deterministic action is the argmax of the sampled branch.
+    assert!(matches!(&i.head, Head::DiscreteLogProbs { outputs, .. } if outputs.len() == 1));
+    assert_eq!(i.masks, Some((ACTION_MASKS.to_owned(), 5)));
+    assert_eq!(i.memory_size, 128);
+}

@@ -3,6 +3,7 @@
 //!
 //! * [`export`] writes a `ModelProto` (messages in [`proto`], built with a small graph
 //!   builder) from a [`crate::rl::Policy`] — no Python, no protoc.
+//! * [`interface`] reads an ML-Agents model's interface from the file alone.
 //! * [`InferencePolicy`] runs a trained policy deterministically, native or ONNX, chosen by
 //!   the file it is loaded from.
 //! * `runtime` (cargo feature `onnxruntime`) loads ONNX Runtime at run time and runs
@@ -12,6 +13,7 @@ mod builder;
 pub mod export;
 pub mod inference;
 pub mod inspect;
+pub mod interface;
 pub mod proto;
 #[cfg(feature = "onnxruntime")]
 pub mod runtime;

@@ -1,4 +1,5 @@
-//! An ML-Agents-interface ONNX policy run through ONNX Runtime.
+//! An ML-Agents-interface ONNX policy run through ONNX Runtime: the session and its memory.
+//! The interface itself is read by [`crate::onnx::interface`].
 
 use std::borrow::Cow;
 use std::path::Path;
@@ -9,24 +10,12 @@ use ort::session::{HasSelectedOutputs, RunOptions, Session, SessionInputValue};
 use ort::value::{DynValue, Tensor};
 
 use super::library;
-use crate::onnx::inspect;
+use crate::onnx::interface::{
+    self, Head, Interface, DETERMINISTIC_CONTINUOUS, DETERMINISTIC_DISCRETE, RECURRENT_IN,
+    RECURRENT_OUT,
+};
 use crate::rl::ActionSpace;
 use crate::Error;
-
-/// How the deterministic action is read from the model.
-#[derive(Debug, Clone)]
-enum Head {
-    /// `deterministic_continuous_actions`, float32 `[batch, n]`.
-    Continuous { size: usize },
-    /// `deterministic_discrete_actions`, int64 `[batch, branches]`.
-    DiscreteIndices { branches: Vec<usize> },
-    /// Models that only sample (`discrete_actions` from Multinomial, as older ML-Agents
-    /// exports): the masked log-probabilities of each branch, argmax taken here.
-    DiscreteLogProbs {
-        branches: Vec<usize>,
-        outputs: Vec<String>,
-    },
-}
 
 /// Recurrent state (`recurrent_in` → `recurrent_out`), carried between calls.
 #[derive(Debug, Clone)]
@@ -69,12 +58,6 @@ impl std::fmt::Debug for OnnxPolicy {
     }
 }
 
-const DETERMINISTIC_CONTINUOUS: &str = "deterministic_continuous_actions";
-const DETERMINISTIC_DISCRETE: &str = "deterministic_discrete_actions";
-const RECURRENT_IN: &str = "recurrent_in";
-const RECURRENT_OUT: &str = "recurrent_out";
-const ACTION_MASKS: &str = "action_masks";
-
 impl OnnxPolicy {
     /// Load the model at `path`. ONNX Runtime is loaded first if needed
     /// ([`init`](super::init) with no path: `$ORT_DYLIB_PATH`).
@@ -83,226 +66,53 @@ impl OnnxPolicy {
         Self::from_bytes(&bytes, &path.display().to_string())
     }
 
-    /// Load a model from its encoded bytes; `origin` names it in error messages.
+    /// Load a model from its encoded bytes; `origin` names it in error messages. The
+    /// interface is read from the file ([`interface::parse`]); the session is then checked
+    /// by one run on zeros, so a model whose outputs do not match its declared interface
+    /// fails here rather than on the first call.
     pub fn from_bytes(bytes: &[u8], origin: &str) -> crate::Result<Self> {
-        let format = |message: String| Error::Format {
-            path: origin.to_owned(),
-            message,
-        };
-        let model = inspect::decode_model(bytes, origin)?;
-        let graph = model
-            .graph
-            .as_ref()
-            .ok_or_else(|| format("no graph".into()))?;
-        let outputs: Vec<&str> = graph.output.iter().map(|o| o.name.as_str()).collect();
-        for required in ["version_number", "memory_size"] {
-            if !outputs.contains(&required) {
-                return Err(format(format!(
-                    "not an ML-Agents policy: no output `{required}` (outputs: {outputs:?})"
-                )));
-            }
-        }
-        // Decide how deterministic actions are read; branch sizes are filled in below.
-        let mut model_bytes = Cow::Borrowed(bytes);
-        let mut head = if outputs.contains(&DETERMINISTIC_CONTINUOUS) {
-            Head::Continuous { size: 0 }
-        } else if outputs.contains(&DETERMINISTIC_DISCRETE) {
-            Head::DiscreteIndices {
-                branches: Vec::new(),
-            }
-        } else if outputs.contains(&"discrete_actions") {
-            let sources = inspect::multinomial_sources(graph, "discrete_actions").ok_or_else(|| {
-                format("`discrete_actions` is not sampled by Multinomial and there is no deterministic output".into())
-            })?;
-            model_bytes = Cow::Owned(inspect::with_extra_outputs(bytes, &sources));
-            Head::DiscreteLogProbs {
-                branches: Vec::new(),
-                outputs: sources,
-            }
-        } else if outputs.contains(&"continuous_actions") {
-            return Err(Error::Unsupported(format!(
-                "{origin}: only sampled `continuous_actions`, no `{DETERMINISTIC_CONTINUOUS}` output"
-            )));
-        } else {
-            return Err(format(format!(
-                "not an ML-Agents policy: no action output (outputs: {outputs:?})"
-            )));
-        };
+        let interface = interface::parse(bytes, origin)?;
+        let mut policy = Self::with_session(bytes, origin, interface)?;
+        let mut actions = vec![0.0; policy.action_size()];
+        policy.act(&vec![0.0; policy.observation_size], &mut actions)?;
+        policy.reset();
+        Ok(policy)
+    }
 
+    /// An ONNX Runtime session for the model `bytes` with the interface `interface`.
+    fn with_session(bytes: &[u8], origin: &str, interface: Interface) -> crate::Result<Self> {
         library::init(None)?;
-        let ort_error = |e: ort::Error| format(format!("ONNX Runtime: {e}"));
+        let ort_error = |e: ort::Error| Error::Format {
+            path: origin.to_owned(),
+            message: format!("ONNX Runtime: {e}"),
+        };
         let session = Session::builder()
             .and_then(|b| b.with_intra_threads(1))
             .and_then(|b| b.with_optimization_level(GraphOptimizationLevel::Level3))
-            .and_then(|b| b.commit_from_memory(&model_bytes))
+            .and_then(|b| b.commit_from_memory(&interface.session_model(bytes)))
             .map_err(ort_error)?;
-
-        let mut observation_inputs: Vec<(usize, String, usize)> = Vec::new();
-        let mut masks = None;
-        let mut memory_width = None;
-        for input in &session.inputs {
-            let dims = input
-                .input_type
-                .tensor_dimensions()
-                .cloned()
-                .unwrap_or_default();
-            let fixed = |k: usize| dims.get(k).copied().filter(|d| *d > 0).map(|d| d as usize);
-            let name = input.name.as_str();
-            if let Some(index) = name
-                .strip_prefix("obs_")
-                .and_then(|i| i.parse::<usize>().ok())
-            {
-                match (dims.len(), fixed(1)) {
-                    (2, Some(width)) => observation_inputs.push((index, name.to_owned(), width)),
-                    _ => {
-                        return Err(Error::Unsupported(format!(
-                            "{origin}: observation input {name} has shape {dims:?}; only vector observations [batch, n] are supported"
-                        )))
-                    }
-                }
-            } else if name == ACTION_MASKS {
-                let width = fixed(1).ok_or_else(|| format(format!("{name} has shape {dims:?}")))?;
-                masks = Some((name.to_owned(), width));
-            } else if name == RECURRENT_IN {
-                let width = match (dims.len(), fixed(2)) {
-                    (3, Some(w)) => w,
-                    _ => {
-                        return Err(format(format!(
-                            "{name} has shape {dims:?}, expected [batch, 1, memory]"
-                        )))
-                    }
-                };
-                memory_width = Some(width);
-            } else {
-                return Err(Error::Unsupported(format!(
-                    "{origin}: input `{name}` is not part of the ML-Agents interface"
-                )));
-            }
-        }
-        observation_inputs.sort();
-        if observation_inputs.is_empty() {
-            return Err(format("not an ML-Agents policy: no `obs_0` input".into()));
-        }
-        if observation_inputs.iter().enumerate().any(|(k, o)| o.0 != k) {
-            return Err(format(
-                "observation inputs are not numbered obs_0, obs_1, …".into(),
-            ));
-        }
-        let observation_inputs: Vec<(String, usize)> = observation_inputs
-            .into_iter()
-            .map(|(_, name, width)| (name, width))
-            .collect();
-        let observation_size = observation_inputs.iter().map(|o| o.1).sum();
-
-        let selected = match &head {
-            Head::Continuous { .. } => vec![DETERMINISTIC_CONTINUOUS.to_owned()],
-            Head::DiscreteIndices { .. } => vec![DETERMINISTIC_DISCRETE.to_owned()],
-            Head::DiscreteLogProbs { outputs, .. } => outputs.clone(),
-        };
         let mut selector = OutputSelector::no_default();
-        for name in selected
-            .iter()
-            .map(String::as_str)
-            .chain(memory_width.map(|_| RECURRENT_OUT))
-        {
+        for name in interface.run_outputs() {
             selector = selector.with(name);
         }
         let run_options = RunOptions::new().map_err(ort_error)?.with_outputs(selector);
-
-        let mut policy = OnnxPolicy {
+        let observation_size = interface.observation_size();
+        let memory_size = interface.memory_size;
+        Ok(OnnxPolicy {
             session,
             origin: origin.to_owned(),
-            observation_inputs,
+            observation_inputs: interface.observation_inputs,
             observation_size,
-            head: head.clone(),
-            masks,
-            memory: memory_width.map(|size| Memory {
-                size,
+            head: interface.head,
+            masks: interface.masks,
+            memory: (memory_size > 0).then(|| Memory {
+                size: memory_size,
                 batch: 1,
-                state: vec![0.0; size],
+                state: vec![0.0; memory_size],
             }),
             run_options,
-            api_version: 0.0,
-        };
-
-        // The interface constants are graph outputs: run once on zeros to read them.
-        let zeros = vec![0.0; observation_size];
-        let inputs = policy.inputs(&zeros, 1)?;
-        let outputs = policy.session.run(inputs).map_err(ort_error)?;
-        let constant = |name: &str| -> crate::Result<Vec<f32>> {
-            let value = outputs
-                .get(name)
-                .ok_or_else(|| format(format!("no output `{name}`")))?;
-            Ok(float_values(value, name, origin)?.to_vec())
-        };
-        let version = constant("version_number")?;
-        let memory_size = constant("memory_size")?;
-        let (Some(&version), Some(&memory_size)) = (version.first(), memory_size.first()) else {
-            return Err(format("empty version_number or memory_size".into()));
-        };
-        if !(2.0..=3.0).contains(&version) {
-            return Err(Error::Unsupported(format!(
-                "{origin}: ML-Agents model interface version {version} (2 or 3 supported)"
-            )));
-        }
-        let memory_size = memory_size as usize;
-        if memory_size != memory_width.unwrap_or(0) {
-            return Err(format(format!(
-                "memory_size {memory_size} but recurrent_in holds {}",
-                memory_width.unwrap_or(0)
-            )));
-        }
-        match &mut head {
-            Head::Continuous { size } => {
-                let shape = constant("continuous_action_output_shape")?;
-                *size = shape.first().copied().unwrap_or(0.0) as usize;
-                let width = float_values(
-                    outputs
-                        .get(DETERMINISTIC_CONTINUOUS)
-                        .ok_or_else(|| format("no deterministic output".into()))?,
-                    DETERMINISTIC_CONTINUOUS,
-                    origin,
-                )?
-                .len();
-                if *size == 0 || width != *size {
-                    return Err(format(format!(
-                        "continuous_action_output_shape says {size} actions, {DETERMINISTIC_CONTINUOUS} has {width}"
-                    )));
-                }
-            }
-            Head::DiscreteIndices { branches } | Head::DiscreteLogProbs { branches, .. } => {
-                let shape = constant("discrete_action_output_shape")?;
-                *branches = shape.iter().map(|s| *s as usize).collect();
-                if branches.is_empty() || branches.contains(&0) {
-                    return Err(format(format!("discrete_action_output_shape {shape:?}")));
-                }
-                let total: usize = branches.iter().sum();
-                if let Some((_, width)) = &policy.masks {
-                    if *width != total {
-                        return Err(format(format!(
-                            "action_masks has {width} columns for branches {branches:?}"
-                        )));
-                    }
-                }
-            }
-        }
-        if let Head::DiscreteLogProbs {
-            branches,
-            outputs: sources,
-        } = &head
-        {
-            if branches.len() != sources.len() {
-                return Err(format(format!(
-                    "{} sampled branches but discrete_action_output_shape lists {}",
-                    sources.len(),
-                    branches.len()
-                )));
-            }
-        }
-        drop(outputs);
-        policy.head = head;
-        policy.api_version = version;
-        Ok(policy)
+            api_version: interface.api_version,
+        })
     }
 
     /// Length of one (flat) observation: the observation inputs' widths added up.
