@@ -332,6 +332,39 @@ fn mlagents_hallway_memory_through_the_c_abi() {
     assert_eq!(fresh, memoryless);
 }
 
+/// An ONNX model with a NaN bias (a damaged or hostile file) loads, but `aero_policy_act`
+/// returns `AERO_ERROR_NUMERICAL` instead of handing NaN actions to the host, single rows
+/// and batches alike, and writes nothing.
+#[test]
+fn onnx_policy_with_a_nan_bias_is_a_numerical_error() {
+    if !ort_ready() {
+        return;
+    }
+    let policy = random_policy(62, 4, &[8], ActionSpace::Continuous(2), Activation::Tanh);
+    let mut model = aero::onnx::policy_model(&policy).unwrap();
+    let graph = model.graph.as_mut().unwrap();
+    let head = policy.actor.layers.len() - 1;
+    let bias = (graph.initializer.iter_mut())
+        .find(|t| t.name == format!("actor.{head}.bias"))
+        .unwrap();
+    bias.raw_data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let path = scratch("onnx_c_api_nan_bias").join("nan_bias.onnx");
+    std::fs::write(&path, prost::Message::encode_to_vec(&model)).unwrap();
+
+    let handle = Handle::load(&path).expect("a NaN weight is not a format error");
+    assert_eq!(handle.sizes(), (4, 2));
+    for rows in [1, 3] {
+        let mut action = vec![7.0f32; 2 * rows];
+        assert_eq!(
+            handle.act_status(&vec![0.25; 4 * rows], &mut action),
+            AERO_ERROR_NUMERICAL,
+            "{rows} row(s)"
+        );
+        assert!(last_error().contains("not finite"), "{}", last_error());
+        assert_eq!(action, vec![7.0; 2 * rows], "nothing written on failure");
+    }
+}
+
 #[test]
 fn bad_input_gives_status_and_message() {
     let dir = scratch("onnx_c_api_bad");

@@ -6,6 +6,8 @@
 #[path = "onnx/support.rs"]
 mod support;
 
+mod design_common;
+
 use aero::onnx::runtime::{init, OnnxPolicy};
 use aero::onnx::{policy_onnx_bytes, write_policy_onnx};
 use aero::rl::{ActionSpace, Activation};
@@ -225,4 +227,39 @@ fn wrong_runtime_library_is_unsupported() {
     let loaded = aero::onnx::runtime::loaded_library().unwrap();
     assert_eq!(init(Some(&loaded)).unwrap(), loaded);
     assert_eq!(init(None).unwrap(), loaded);
+}
+
+/// `design::apply_policy` runs the ONNX export of a policy through `InferencePolicy` as it
+/// runs the native policy: the same control grid, the same design up to ONNX Runtime's
+/// rounding of the actions.
+#[test]
+fn apply_policy_runs_an_onnx_policy_like_the_native_one() {
+    use aero::design::apply_policy;
+    use aero::onnx::InferencePolicy;
+    if init_ort().is_none() {
+        return;
+    }
+    let dir = scratch("onnx_runtime_apply_policy");
+    let (car, config) = (design_common::small_car(24), design_common::quick_config());
+    let cells = config.env.grid_x * config.env.grid_y;
+    let policy = random_policy(
+        71,
+        cells + aero::design::OBSERVATION_EXTRAS,
+        &[16],
+        ActionSpace::Continuous(cells),
+        Activation::Tanh,
+    );
+    let onnx_path = dir.join("policy.onnx");
+    write_policy_onnx(&policy, &onnx_path).unwrap();
+    let mut native = InferencePolicy::native(policy).unwrap();
+    let mut onnx = InferencePolicy::load(&onnx_path).unwrap();
+    assert!(onnx.as_native().is_none());
+    let from_native = apply_policy(&car, &config, &mut native).unwrap();
+    let from_onnx = apply_policy(&car, &config, &mut onnx).unwrap();
+    assert_eq!(from_native.len(), from_onnx.len());
+    assert!(
+        max_abs_diff(&from_native, &from_onnx) < 1e-4,
+        "heights differ"
+    );
+    assert_ne!(from_native, car.heights(), "the policy changed the design");
 }
