@@ -1195,8 +1195,9 @@ AeroStatus aero_env_sizes(const struct AeroEnv *e, uint32_t *obs, uint32_t *act)
  * @param seed    episode seed; the same seed gives the same episode.
  * @param obs     receives the observation; caller-owned.
  * @param obs_len floats at `obs`, at least the observation length from `aero_env_sizes`.
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
- *         `AERO_ERROR_NUMERICAL`, `AERO_ERROR_BUSY` (nothing changed or written).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (the episode
+ *         has not restarted), `AERO_ERROR_NUMERICAL`, `AERO_ERROR_BUSY` (nothing changed);
+ *         on failure nothing is written.
  *
  * Threads: one call at a time per environment; a call on `e` while another runs on it
  * returns `AERO_ERROR_BUSY` and changes nothing. Different environments run in parallel.

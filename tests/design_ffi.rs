@@ -86,6 +86,11 @@ fn env_resets_steps_and_checks_its_arguments() {
             aero_env_reset(e, 1, obs_ptr, 12),
             AERO_ERROR_BUFFER_TOO_SMALL
         );
+        assert_eq!(
+            step(e, 8, &mut reward, &mut done),
+            AERO_ERROR_INVALID_ARGUMENT,
+            "a reset refused for its buffer starts no episode"
+        );
         assert_eq!(aero_env_reset(e, 1, obs_ptr, 13), AERO_OK);
         for k in 0..4 {
             assert_eq!(step(e, 8, &mut reward, &mut done), AERO_OK);

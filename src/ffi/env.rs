@@ -210,8 +210,9 @@ pub extern "C" fn aero_env_sizes(
 /// @param seed    episode seed; the same seed gives the same episode.
 /// @param obs     receives the observation; caller-owned.
 /// @param obs_len floats at `obs`, at least the observation length from `aero_env_sizes`.
-/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
-///         `AERO_ERROR_NUMERICAL`, `AERO_ERROR_BUSY` (nothing changed or written).
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (the episode
+///         has not restarted), `AERO_ERROR_NUMERICAL`, `AERO_ERROR_BUSY` (nothing changed);
+///         on failure nothing is written.
 ///
 /// Threads: one call at a time per environment; a call on `e` while another runs on it
 /// returns `AERO_ERROR_BUSY` and changes nothing. Different environments run in parallel.
@@ -229,6 +230,12 @@ pub unsafe extern "C" fn aero_env_reset(
         let handle = unsafe { handle_ref(e, "e") }?;
         handle.env.change(|env| {
             let mut buffer = vec![0.0; env.observation_size()];
+            // The buffer is checked before the episode restarts, so a bad one changes nothing.
+            // SAFETY: writing nothing reads no caller memory.
+            unsafe { write_buffer(obs, obs_len, "obs", &[]) }?;
+            if obs_len < buffer.len() {
+                return Err(Failure::buffer_too_small("obs", obs_len, buffer.len()));
+            }
             env.reset(seed, &mut buffer)?;
             // SAFETY: `obs` is valid for `obs_len` floats (header contract).
             unsafe { write_buffer(obs, obs_len, "obs", &buffer) }

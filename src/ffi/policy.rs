@@ -93,12 +93,8 @@ impl PolicyState {
         }
         self.actions.resize(action_len, 0.0);
         self.memory.resize(memory_in.len(), 0.0);
-        (self.policy).act_recurrent(
-            observations,
-            memory_in,
-            &mut self.memory,
-            &mut self.actions,
-        )?;
+        self.policy
+            .act_recurrent(observations, memory_in, &mut self.memory, &mut self.actions)?;
         Ok((&self.actions, &self.memory))
     }
 }
