@@ -5,22 +5,27 @@
 //! CartPole-v1 and Pendulum-v1 used to check the trainer.
 
 mod adam;
+mod advantage;
 pub mod cartpole;
 mod checkpoint;
 mod config;
 mod distribution;
 mod env;
 mod kernels;
+mod loss;
 mod lstm;
+mod minibatch;
 mod mlp;
+mod networks;
 mod normaliser;
 pub mod pendulum;
 mod policy;
 mod recurrent;
-mod rng;
+mod rollout;
 mod tensor_file;
 mod trainer;
 
+pub use crate::rng::Rng;
 pub use adam::{clip_global_norm, global_norm, Adam, ADAM_EPSILON};
 pub use cartpole::{CartPole, CartPoleNoVel};
 pub use checkpoint::CHECKPOINT_FORMAT;
@@ -36,5 +41,4 @@ pub use normaliser::Normaliser;
 pub use pendulum::Pendulum;
 pub use policy::{actor_outputs, Policy, ACTION_CLIP, POLICY_FORMAT, POLICY_FORMAT_VERSION};
 pub use recurrent::Recurrent;
-pub use rng::Rng;
 pub use trainer::{Trainer, UpdateStats, RETURN_WINDOW};

@@ -54,10 +54,9 @@ impl Handle {
         }
     }
 
-    #[allow(clippy::mut_from_ref)] // a test handle, used by one thread, one call at a time
-    fn get(&self) -> &mut AeroPolicy {
+    fn get(&self) -> &AeroPolicy {
         // SAFETY: a live handle from aero_policy_load, used by this thread only.
-        unsafe { &mut *self.0 }
+        unsafe { &*self.0 }
     }
 
     fn sizes(&self) -> (usize, usize) {
@@ -73,7 +72,7 @@ impl Handle {
         // SAFETY: both buffers are valid for their lengths.
         unsafe {
             aero_policy_act(
-                Some(self.get()),
+                self.0,
                 obs.as_ptr(),
                 obs.len(),
                 action.as_mut_ptr(),
@@ -97,14 +96,15 @@ impl Handle {
     }
 
     fn reset(&self) {
-        assert_eq!(aero_policy_reset(Some(self.get())), AERO_OK);
+        // SAFETY: a live handle.
+        assert_eq!(unsafe { aero_policy_reset(self.0) }, AERO_OK);
     }
 }
 
 impl Drop for Handle {
     fn drop(&mut self) {
         // SAFETY: the handle came from aero_policy_load and is released once.
-        aero_policy_free(Some(unsafe { Box::from_raw(self.0) }));
+        unsafe { aero_policy_free(self.0) };
     }
 }
 
@@ -331,6 +331,39 @@ fn mlagents_hallway_memory_through_the_c_abi() {
     assert_eq!(fresh, memoryless);
 }
 
+/// An ONNX model with a NaN bias (a damaged or hostile file) loads, but `aero_policy_act`
+/// returns `AERO_ERROR_NUMERICAL` instead of handing NaN actions to the host, single rows
+/// and batches alike, and writes nothing.
+#[test]
+fn onnx_policy_with_a_nan_bias_is_a_numerical_error() {
+    if !ort_ready() {
+        return;
+    }
+    let policy = random_policy(62, 4, &[8], ActionSpace::Continuous(2), Activation::Tanh);
+    let mut model = aero::onnx::policy_model(&policy).unwrap();
+    let graph = model.graph.as_mut().unwrap();
+    let head = policy.actor.layers.len() - 1;
+    let bias = (graph.initializer.iter_mut())
+        .find(|t| t.name == format!("actor.{head}.bias"))
+        .unwrap();
+    bias.raw_data[..4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let path = scratch("onnx_c_api_nan_bias").join("nan_bias.onnx");
+    std::fs::write(&path, prost::Message::encode_to_vec(&model)).unwrap();
+
+    let handle = Handle::load(&path).expect("a NaN weight is not a format error");
+    assert_eq!(handle.sizes(), (4, 2));
+    for rows in [1, 3] {
+        let mut action = vec![7.0f32; 2 * rows];
+        assert_eq!(
+            handle.act_status(&vec![0.25; 4 * rows], &mut action),
+            AERO_ERROR_NUMERICAL,
+            "{rows} row(s)"
+        );
+        assert!(last_error().contains("not finite"), "{}", last_error());
+        assert_eq!(action, vec![7.0; 2 * rows], "nothing written on failure");
+    }
+}
+
 #[test]
 fn bad_input_gives_status_and_message() {
     let dir = scratch("onnx_c_api_bad");
@@ -361,15 +394,15 @@ fn bad_input_gives_status_and_message() {
     assert_eq!(action, [7.0; 2], "nothing written on failure");
     // SAFETY: NULL pointers are checked.
     unsafe {
+        let status = aero_policy_act(handle.0, std::ptr::null(), 4, action.as_mut_ptr(), 2);
+        assert_eq!(status, AERO_ERROR_NULL_POINTER);
         let status = aero_policy_act(
-            Some(handle.get()),
-            std::ptr::null(),
+            std::ptr::null_mut(),
+            [0.0f32; 4].as_ptr(),
             4,
             action.as_mut_ptr(),
             2,
         );
-        assert_eq!(status, AERO_ERROR_NULL_POINTER);
-        let status = aero_policy_act(None, [0.0f32; 4].as_ptr(), 4, action.as_mut_ptr(), 2);
         assert_eq!(status, AERO_ERROR_NULL_POINTER);
         assert_eq!(
             aero_policy_load(std::ptr::null(), Some(&mut std::ptr::null_mut())),
@@ -377,7 +410,7 @@ fn bad_input_gives_status_and_message() {
         );
     }
     assert_eq!(handle.act_status(&[0.0; 4], &mut action), AERO_OK);
-    aero_policy_free(None);
+    unsafe { aero_policy_free(std::ptr::null_mut()) };
 
     assert_eq!(
         Handle::load(&dir.join("missing.onnx")).err().unwrap().0,
