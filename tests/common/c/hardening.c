@@ -256,6 +256,7 @@ static void one_call_at_a_time(const AeroModel *model) {
     AeroPolicy *policy = NULL;
     float heights[4096], replica_heights[4096];
     int steps;
+    uint32_t obs_size = 0, act_size = 0;
 
     memset(heights, 0, sizeof heights);
     memset(replica_heights, 0, sizeof replica_heights);
@@ -290,12 +291,13 @@ static void one_call_at_a_time(const AeroModel *model) {
     aero_trainer_free(trainer);
     if (policy == NULL) return;
     c.policy = policy;
+    /* The sizes are read before the other thread starts, which would otherwise race this
+     * call and make it the busy one. */
+    expect("policy sizes", aero_policy_sizes(policy, &obs_size, &act_size), AERO_OK);
     if (pthread_create(&thread, NULL, contend, &c) == 0) {
         enum { ROWS = 2048 };
-        uint32_t obs_size = 0, act_size = 0;
         float *obs, *actions;
         int round;
-        expect("policy sizes", aero_policy_sizes(policy, &obs_size, &act_size), AERO_OK);
         obs = (float *)calloc((size_t)ROWS * obs_size, sizeof *obs);
         actions = (float *)calloc((size_t)ROWS * act_size, sizeof *actions);
         for (round = 0; obs && actions && round < 20000 && !both_seen(&c); round++) {
