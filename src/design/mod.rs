@@ -50,8 +50,8 @@ pub use run::{
     write_report_files, Method, Progress, RunOutcome, RunSpec, METHODS,
 };
 pub use search::{
-    cmaes_search, cmaes_search_from, keep_top, offsets_from_unit, random_search, CurvePoint,
-    SearchResult, CMAES_SIGMA, CMAES_STALL, RANDOM_BATCH, TOP_KEPT,
+    cmaes_search, cmaes_search_from, keep_top, offsets_from_unit, random_search, Batch, CurvePoint,
+    Search, SearchMethod, SearchResult, CMAES_SIGMA, CMAES_STALL, RANDOM_BATCH, TOP_KEPT,
 };
 pub use select::{select, Selection};
 pub use transfer::apply_policy;

@@ -6,22 +6,21 @@
 //! Candidates are evaluated in batches that share one tunnel seed; the original is measured
 //! once per batch under the same seed and counts against the budget.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
-
-use cmaes::{CMAESOptions, DVector, Mode};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::config::{DesignConfig, EnvConfig};
 use super::env::BestDesign;
-use super::grid::ControlGrid;
-use super::measure::{design_domain_height, mix64, training_seed, Probe};
+use super::measure::{mix64, Probe};
 use super::objective::Ratios;
-use super::rng::SplitMix;
 use crate::model::VoxelModel;
 use crate::tunnel::Metrics;
-use crate::{Error, Result};
+use crate::Result;
+
+mod ask_tell;
+mod checkpoint;
+
+pub use ask_tell::{Batch, Search, SearchMethod};
 
 /// One point of a learning curve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -100,97 +99,47 @@ pub fn offsets_from_unit(x: &[f64], env: &EnvConfig) -> Vec<f32> {
         .collect()
 }
 
-/// Scores candidates of one car.
-struct Scorer {
-    model: VoxelModel,
-    config: DesignConfig,
-    grid: ControlGrid,
-    /// Every probe is shared from this one (one lattice reference run per search).
-    template: Probe,
-}
-
+/// A candidate measured and scored.
+#[derive(Clone)]
 struct Scored {
     design: BestDesign,
     metrics: Metrics,
 }
 
-impl Scorer {
-    fn new(model: &VoxelModel, config: &DesignConfig) -> Result<Scorer> {
-        config.validate()?;
-        let domain_height = design_domain_height(model, &config.env);
-        Ok(Scorer {
-            grid: ControlGrid::new(model, config.env.grid_x, config.env.grid_y)?,
-            template: Probe::new(model, &config.tunnel, domain_height)?,
-            model: model.clone(),
-            config: config.clone(),
-        })
-    }
+/// Measures a batch as the built-in loops do: every design under the batch's seed, in
+/// parallel, each thread with a probe shared from `template` (one lattice reference run).
+fn measure_batch(template: &Probe, batch: &Batch) -> Result<Vec<Metrics>> {
+    batch
+        .designs
+        .par_iter()
+        .map_init(
+            || template.share(),
+            |probe, heights| probe.measure(heights, batch.seed),
+        )
+        .collect()
+}
 
-    fn probe(&self) -> Result<Probe> {
-        Ok(self.template.share())
-    }
-
-    /// Evaluations the original costs in a batch of a run that has used `used` so far: one
-    /// per batch in the particle tunnels (a new seed each), only the first in the lattice
-    /// (deterministic, run once).
-    fn original_cost(&self, used: u64) -> u64 {
-        let lattice = self.config.tunnel.solver == crate::tunnel::Solver::Lattice;
-        u64::from(!(lattice && used > 0))
-    }
-
-    fn original(&self, seed: u64) -> Result<Metrics> {
-        self.probe()?.measure(self.model.heights(), seed)
-    }
-
-    fn score(&self, probe: &mut Probe, x: &[f64], seed: u64, original: &Metrics) -> Result<Scored> {
-        let offsets = offsets_from_unit(x, &self.config.env);
-        let mut heights = vec![0.0; self.model.heights().len()];
-        self.grid.apply(
-            self.model.heights(),
-            &offsets,
-            self.model.voxel_size(),
-            &mut heights,
-        );
-        let metrics = probe.measure(&heights, seed)?;
-        let ratios = Ratios::of(&metrics, original);
-        let improvement = self
-            .config
-            .objective
-            .design_improvement(&ratios, &heights, &self.model);
-        if !improvement.is_finite() {
-            return Err(Error::Numerical(format!(
-                "design objective is {improvement} (metrics {metrics:?})"
-            )));
+/// Runs `search` to the end with the built-in measurement, calling `progress` after each
+/// batch (false stops early).
+fn drive(
+    mut search: Search,
+    progress: &mut dyn FnMut(&SearchResult) -> bool,
+) -> Result<SearchResult> {
+    let template = Probe::new(
+        search.model(),
+        &search.config().tunnel,
+        search.domain_height(),
+    )?;
+    while let Some(batch) = search.ask()? {
+        let metrics = measure_batch(&template, batch)?;
+        search.tell(&metrics)?;
+        if !progress(search.result()) {
+            let mut result = search.into_result();
+            result.completed = false;
+            return Ok(result);
         }
-        Ok(Scored {
-            design: BestDesign {
-                improvement,
-                offsets,
-                heights,
-                ratios,
-                seed,
-            },
-            metrics,
-        })
     }
-
-    fn score_batch(
-        &self,
-        candidates: &[Vec<f64>],
-        seed: u64,
-        original: &Metrics,
-    ) -> Result<Vec<Scored>> {
-        candidates
-            .par_iter()
-            .map_init(
-                || self.probe(),
-                |probe, x| match probe {
-                    Ok(p) => self.score(p, x, seed, original),
-                    Err(e) => Err(Error::invalid(e.to_string())),
-                },
-            )
-            .collect()
-    }
+    Ok(search.into_result())
 }
 
 fn curve_point(step: u64, scored: &[&Scored], best: &Option<BestDesign>) -> CurvePoint {
@@ -233,34 +182,16 @@ pub fn random_search(
     start: Option<SearchResult>,
     progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
-    let scorer = Scorer::new(model, config)?;
-    let cells = scorer.grid.cells();
-    let mut result = resume_from(start);
-    let mut batch_index = result.curve.len() as u64;
-    while result.evaluations + scorer.original_cost(result.evaluations) < budget {
-        let mut rng = SplitMix::new(mix64(seed ^ 0x5241_4E44_4F4D) ^ mix64(batch_index));
-        let original_cost = scorer.original_cost(result.evaluations);
-        let size = (RANDOM_BATCH as u64).min(budget - result.evaluations - original_cost) as usize;
-        let candidates: Vec<Vec<f64>> = (0..size)
-            .map(|_| (0..cells).map(|_| rng.uniform(-1.0, 1.0)).collect())
-            .collect();
-        let tunnel_seed = training_seed(seed ^ 0x5EA2C4, batch_index);
-        batch_index += 1;
-        let original = scorer.original(tunnel_seed)?;
-        let scored = scorer.score_batch(&candidates, tunnel_seed, &original)?;
-        result.evaluations += original_cost + size as u64;
-        for s in &scored {
-            result.consider(&s.design);
-        }
-        let refs: Vec<&Scored> = scored.iter().collect();
-        let point = curve_point(result.evaluations, &refs, &result.best);
-        result.curve.push(point);
-        if !progress(&result) {
-            result.completed = false;
-            break;
-        }
-    }
-    Ok(result)
+    let search = Search::continuing(
+        model,
+        config,
+        SearchMethod::Random,
+        budget,
+        seed,
+        start,
+        CMAES_SIGMA,
+    )?;
+    drive(search, progress)
 }
 
 /// Initial CMA-ES step size in the unit box.
@@ -268,40 +199,6 @@ pub const CMAES_SIGMA: f64 = 0.3;
 
 /// Generations without a better design after which CMA-ES restarts (IPOP).
 pub const CMAES_STALL: u64 = 25;
-
-struct CmaObjective<'a> {
-    scorer: &'a Scorer,
-    seed: AtomicU64,
-    original: Mutex<Metrics>,
-    scored: Mutex<Vec<Scored>>,
-    error: Mutex<Option<Error>>,
-}
-
-impl CmaObjective<'_> {
-    fn evaluate(&self, x: &DVector<f64>) -> f64 {
-        let seed = self.seed.load(Ordering::Relaxed);
-        let original = *self.original.lock().unwrap_or_else(|p| p.into_inner());
-        let outcome = self
-            .scorer
-            .probe()
-            .and_then(|mut p| self.scorer.score(&mut p, x.as_slice(), seed, &original));
-        match outcome {
-            Ok(s) => {
-                let value = s.design.improvement;
-                self.scored
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .push(s);
-                value
-            }
-            Err(e) => {
-                let mut slot = self.error.lock().unwrap_or_else(|p| p.into_inner());
-                slot.get_or_insert(e);
-                f64::NAN
-            }
-        }
-    }
-}
 
 /// CMA-ES (the `cmaes` crate, default population `4 + ⌊3 ln K⌋`, step size [`CMAES_SIGMA`])
 /// with IPOP restarts until `budget` tunnel evaluations are used: when a run stalls (the
@@ -335,89 +232,16 @@ pub fn cmaes_search_from(
     sigma: f64,
     progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
-    let scorer = Scorer::new(model, config)?;
-    let cells = scorer.grid.cells();
-    let objective = CmaObjective {
-        scorer: &scorer,
-        seed: AtomicU64::new(0),
-        original: Mutex::new(Metrics::default()),
-        scored: Mutex::new(Vec::new()),
-        error: Mutex::new(None),
-    };
-    let evaluate = |x: &DVector<f64>| objective.evaluate(x);
-    let resumed = start.is_some();
-    let mut result = resume_from(start);
-    let mut mean = vec![0.0; cells];
-    let mut population = 0usize;
-    let mut generation = result.curve.len() as u64;
-    let mut restart = 0u64;
-    if resumed {
-        restart = 1 + generation;
-        if let Some(best) = &result.best {
-            mean = unit_from_offsets(&best.offsets, &config.env);
-        }
-    }
-    'restarts: loop {
-        let mut options = CMAESOptions::new(mean.clone(), sigma).mode(Mode::Maximize);
-        if population > 0 {
-            options = options.population_size(population);
-        }
-        let mut state = options
-            .seed(mix_restart(seed, restart))
-            .tol_stagnation(1_000_000)
-            .tol_fun_hist(0.0)
-            .build(&evaluate)
-            .map_err(|e| Error::invalid(format!("CMA-ES options: {e:?}")))?;
-        let lambda = state.parameters().lambda() as u64;
-        let (mut best_then, mut stalled) = (best_value(&result), 0u64);
-        loop {
-            let original_cost = scorer.original_cost(result.evaluations);
-            if result.evaluations + lambda + original_cost > budget {
-                break 'restarts;
-            }
-            let tunnel_seed = training_seed(seed ^ 0x000C_3AE5, generation);
-            generation += 1;
-            let original = scorer.original(tunnel_seed)?;
-            objective.seed.store(tunnel_seed, Ordering::Relaxed);
-            *objective.original.lock().unwrap_or_else(|p| p.into_inner()) = original;
-            let stop = state.next_parallel();
-            if let Some(e) = objective
-                .error
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .take()
-            {
-                return Err(e);
-            }
-            let mut scored =
-                std::mem::take(&mut *objective.scored.lock().unwrap_or_else(|p| p.into_inner()));
-            // Evaluation order across threads is not fixed; sort so that the result is.
-            scored.sort_by(|a, b| a.design.offsets.partial_cmp(&b.design.offsets).unwrap());
-            result.evaluations += original_cost + scored.len() as u64;
-            for s in &scored {
-                result.consider(&s.design);
-            }
-            let refs: Vec<&Scored> = scored.iter().collect();
-            let point = curve_point(result.evaluations, &refs, &result.best);
-            result.curve.push(point);
-            if !progress(&result) {
-                result.completed = false;
-                break 'restarts;
-            }
-            let best_now = best_value(&result);
-            stalled = if best_now > best_then { 0 } else { stalled + 1 };
-            best_then = best_then.max(best_now);
-            if stop.is_some() || stalled >= CMAES_STALL {
-                break;
-            }
-        }
-        restart += 1;
-        population = 2 * lambda as usize;
-        if let Some(best) = &result.best {
-            mean = unit_from_offsets(&best.offsets, &config.env);
-        }
-    }
-    Ok(result)
+    let search = Search::continuing(
+        model,
+        config,
+        SearchMethod::Cmaes,
+        budget,
+        seed,
+        start,
+        sigma,
+    )?;
+    drive(search, progress)
 }
 
 fn best_value(result: &SearchResult) -> f64 {
