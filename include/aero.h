@@ -122,6 +122,12 @@ typedef struct AeroModel AeroModel;
 typedef struct AeroPolicy AeroPolicy;
 
 /**
+ * A search over one car. Use it from one thread at a time. Release it with
+ * `aero_search_free`.
+ */
+typedef struct AeroSearch AeroSearch;
+
+/**
  * PPO over parallel design environments of one car. Use one trainer from one thread at a
  * time (it runs its environments on the library's worker threads). A call that finds the
  * trainer in use (from its own progress callback, or from another thread) returns
@@ -542,6 +548,118 @@ typedef int32_t (*AeroProgressFn)(uint64_t step,
                                   void *user);
 
 /**
+ * Search method, one of the `AERO_SEARCH_*` values.
+ */
+typedef uint32_t AeroSearchMethod;
+
+/**
+ * Configuration of a search. Get one from `aero_search_def_default()`, then change fields.
+ */
+typedef struct AeroSearchDef {
+    /**
+     * `AERO_SEARCH_CMAES` (default) or `AERO_SEARCH_RANDOM`.
+     */
+    AeroSearchMethod method;
+    /**
+     * Tunnel evaluations the search may use, the original's measurements included, >= 2.
+     * Default 300.
+     */
+    uint64_t evaluations;
+    /**
+     * Seed of the candidates and of the batches' tunnel seeds. Default 1.
+     */
+    uint64_t seed;
+    /**
+     * Control grid, edit range, objective and tunnel (its seed is replaced per batch;
+     * `time_horizon` and `seed_salt` play no part). Default `aero_env_def_default()`.
+     */
+    struct AeroEnvDef env;
+    /**
+     * Set by `aero_search_def_default()`; do not change.
+     */
+    uint32_t internal_cookie;
+} AeroSearchDef;
+
+/**
+ * The batch a search asked for: what to measure it with.
+ */
+typedef struct AeroSearchBatch {
+    /**
+     * Designs in the batch (height maps written by `aero_search_ask`).
+     */
+    uint32_t count;
+    /**
+     * 1 when design 0 is the original car (measured for the ratios the others are scored
+     * by), else 0.
+     */
+    uint32_t original;
+    /**
+     * Measure every design of the batch with this tunnel (its `seed` is the batch's)...
+     */
+    struct AeroTunnelDef tunnel;
+    /**
+     * ...with the domain sized for cars this tall, m (`aero_tunnel_reserve_height`).
+     */
+    double domain_height;
+} AeroSearchBatch;
+
+/**
+ * How far a search has come.
+ */
+typedef struct AeroSearchProgress {
+    /**
+     * Tunnel evaluations told so far (the original's included).
+     */
+    uint64_t evaluations;
+    /**
+     * Evaluations the search may use.
+     */
+    uint64_t budget;
+    /**
+     * Batches told so far.
+     */
+    uint64_t batches;
+    /**
+     * 1 once the budget has no room for another batch, else 0.
+     */
+    uint32_t finished;
+    /**
+     * 1 when a best design exists (after the first batch), else 0.
+     */
+    uint32_t has_best;
+} AeroSearchProgress;
+
+/**
+ * The best design told so far, scored against the original under the same tunnel seed.
+ */
+typedef struct AeroSearchBest {
+    /**
+     * Objective improvement Phi - Phi_0 (dimensionless; > 0 is better than the original).
+     */
+    double improvement;
+    /**
+     * Drag force over the original's.
+     */
+    double drag_ratio;
+    /**
+     * Outgoing kinetic energy over the original's.
+     */
+    double kinetic_energy_ratio;
+    /**
+     * Voxel collision count over the original's.
+     */
+    double collision_count_ratio;
+    /**
+     * Height-map sum over the original's.
+     */
+    double heightmap_sum_ratio;
+    /**
+     * Tunnel seed it was measured with.
+     */
+    uint64_t seed;
+} AeroSearchBest;
+
+/**
  * Success.
  */
 #define AERO_OK 0
@@ -662,6 +780,17 @@ typedef int32_t (*AeroProgressFn)(uint64_t step,
  * Stays at its initial value.
  */
 #define AERO_SCHEDULE_CONSTANT 1
+
+/**
+ * CMA-ES with IPOP restarts (population 4 + 3 ln K for K control cells, doubled at each
+ * restart; initial step 0.3 of the edit range).
+ */
+#define AERO_SEARCH_CMAES 0
+
+/**
+ * Uniform random designs in batches of 16.
+ */
+#define AERO_SEARCH_RANDOM 1
 
 #ifdef __cplusplus
 extern "C" {
@@ -1334,6 +1463,128 @@ AeroStatus aero_trainer_load_checkpoint(const struct AeroTrainer *t, const char 
  * `t` must be NULL or a live trainer, not used again after this call.
  */
 void aero_trainer_free(struct AeroTrainer *t);
+
+/**
+ * The default search: CMA-ES, 300 evaluations, seed 1, `aero_env_def_default()`.
+ */
+struct AeroSearchDef aero_search_def_default(void);
+
+/**
+ * Creates a search.
+ *
+ * @param def from `aero_search_def_default()`; copied.
+ * @param m   the car (its editable mask decides which columns may change); only read.
+ * @param out receives the search on success (untouched on failure); free it with
+ *            `aero_search_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`,
+ *         `AERO_ERROR_INVALID_ARGUMENT` (a value out of range, no editable column).
+ */
+AeroStatus aero_search_new(const struct AeroSearchDef *def,
+                           const struct AeroModel *m,
+                           struct AeroSearch **out);
+
+/**
+ * Asks for the next batch: writes its designs' column heights, design after design (each
+ * `nx * ny` floats, m, row-major `[ny][nx]`), and their number. Asking again before
+ * `aero_search_tell` gives the same batch. `*count_out == 0` means the search is finished.
+ *
+ * Two-call pattern: with `heights_out` NULL and `capacity` 0 only `*count_out` is set.
+ *
+ * @param heights_out `capacity` floats, at least `count * nx * ny`, or NULL.
+ * @param count_out   receives the number of designs in the batch.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
+ *         written).
+ *
+ * # Safety
+ * `heights_out` must be NULL or valid for writing `capacity` floats.
+ */
+AeroStatus aero_search_ask(struct AeroSearch *s,
+                           float *heights_out,
+                           size_t capacity,
+                           uint32_t *count_out);
+
+/**
+ * How to measure the asked batch: its size, whether design 0 is the original, the tunnel
+ * (with the batch's seed) and the domain height to reserve. Measuring every design with
+ * `aero_tunnel_new(m, &out->tunnel)`, `aero_tunnel_reserve_height(t, out->domain_height)`,
+ * `aero_tunnel_set_heights` and `aero_tunnel_run` gives the built-in search's result.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no batch
+ *         asked, or the search is finished).
+ */
+AeroStatus aero_search_batch(struct AeroSearch *s, struct AeroSearchBatch *out);
+
+/**
+ * Tells the metrics of the asked batch's designs, in the batch's order. On failure the
+ * search is unchanged and the batch still asked.
+ *
+ * @param metrics `count` metrics, one per design of the batch.
+ * @param count   must equal the batch's design count.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no batch
+ *         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite).
+ *
+ * # Safety
+ * `metrics` must be NULL or point to `count` readable `AeroMetrics`.
+ */
+AeroStatus aero_search_tell(struct AeroSearch *s, const struct AeroMetrics *metrics, size_t count);
+
+/**
+ * Evaluations used, budget, batches told, whether the search is finished.
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+ */
+AeroStatus aero_search_progress(struct AeroSearch *s, struct AeroSearchProgress *out);
+
+/**
+ * The best design told so far: its column heights and scores.
+ *
+ * @param heights_out `len` floats, at least `nx * ny`; receives the heights, m.
+ * @param out         receives the scores.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
+ *         `AERO_ERROR_INVALID_ARGUMENT` (nothing told yet).
+ *
+ * # Safety
+ * `heights_out` must be NULL or valid for writing `len` floats.
+ */
+AeroStatus aero_search_best(const struct AeroSearch *s,
+                            float *heights_out,
+                            size_t len,
+                            struct AeroSearchBest *out);
+
+/**
+ * Writes a checkpoint of the search (atomically: a crash leaves the previous file). It holds
+ * the metrics told so far; `aero_search_load` with the same def and car continues exactly
+ * where this search stands.
+ *
+ * @param path UTF-8 file path.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT`,
+ *         `AERO_ERROR_IO`.
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_search_save(const struct AeroSearch *s, const char *path);
+
+/**
+ * Creates a search from a checkpoint of `aero_search_save`, made with the same def and car.
+ *
+ * @param out receives the search on success (untouched on failure).
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`, `AERO_ERROR_IO`,
+ *         `AERO_ERROR_FORMAT` (not a search checkpoint, damaged),
+ *         `AERO_ERROR_INVALID_ARGUMENT` (the checkpoint belongs to another def or car).
+ *
+ * # Safety
+ * `path` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_search_load(const struct AeroSearchDef *def,
+                            const struct AeroModel *m,
+                            const char *path,
+                            struct AeroSearch **out);
+
+/**
+ * Releases a search; NULL is a no-op.
+ */
+void aero_search_free(struct AeroSearch *s);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -68,6 +68,9 @@ mod policy;
 mod env;
 mod trainer;
 
+// Ask/tell searches (CMA-ES, random) for hosts that measure designs themselves.
+mod search;
+
 pub(crate) use args::{c_path, c_str};
 pub(crate) use args::{input_slice, into_handle, required, write_buffer};
 pub use boundary::aero_last_error;
@@ -82,6 +85,7 @@ pub use limits::*;
 pub use metrics::AeroMetrics;
 pub use model::*;
 pub use policy::*;
+pub use search::*;
 pub(crate) use status::Failure;
 pub use status::*;
 pub use trainer::*;

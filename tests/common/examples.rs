@@ -30,6 +30,10 @@ pub const EXAMPLES: &[Example] = &[
         args: &["3000", "2"],
     },
     Example {
+        name: "search",
+        args: &["{out}/search.ckpt", "60", "2000", "24"],
+    },
+    Example {
         name: "train",
         args: &["{out}/policy.onnx", "128", "600"],
     },

@@ -198,6 +198,59 @@ namespace Aero
     }
 
     /// <summary>
+    /// AeroSearchDef: an ask/tell search (CMA-ES or random) over a car's control cells. Start
+    /// from <see cref="SearchDef.Default"/>; method 0 = CMA-ES, 1 = random.
+    /// </summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct SearchDef
+    {
+        public uint method;
+        public ulong evaluations;
+        public ulong seed;
+        public EnvDef env;
+        public uint internal_cookie;
+
+        /// <summary>The library's defaults (aero_search_def_default()).</summary>
+        public static SearchDef Default()
+        {
+            return Native.aero_search_def_default();
+        }
+    }
+
+    /// <summary>AeroSearchBatch: how to measure the asked batch (tunnel, domain height).</summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct SearchBatch
+    {
+        public uint count;
+        public uint original;
+        public TunnelDef tunnel;
+        public double domain_height;
+    }
+
+    /// <summary>AeroSearchProgress: evaluations used, budget, batches told.</summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct SearchProgress
+    {
+        public ulong evaluations;
+        public ulong budget;
+        public ulong batches;
+        public uint finished;
+        public uint has_best;
+    }
+
+    /// <summary>AeroSearchBest: the best design's scores against the original.</summary>
+    [StructLayout(LayoutKind.Sequential)]
+    public struct SearchBest
+    {
+        public double improvement;
+        public double drag_ratio;
+        public double kinetic_energy_ratio;
+        public double collision_count_ratio;
+        public double heightmap_sum_ratio;
+        public ulong seed;
+    }
+
+    /// <summary>
     /// AeroTrainerDef: PPO settings, defaults = the paper's Table I. Start from
     /// <see cref="TrainerDef.Default"/>.
     /// </summary>
@@ -406,6 +459,40 @@ namespace Aero
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern void aero_env_free(IntPtr env);
 
+        // ---- ask/tell searches ----
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern SearchDef aero_search_def_default();
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_new(ref SearchDef def, ModelHandle model, out SearchHandle search);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_ask(
+            SearchHandle search, [Out] float[] heights, UIntPtr capacity, out uint count);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_batch(SearchHandle search, out SearchBatch batch);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_tell(SearchHandle search, Metrics[] metrics, UIntPtr count);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_progress(SearchHandle search, out SearchProgress progress);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_best(
+            SearchHandle search, [Out] float[] heights, UIntPtr len, out SearchBest best);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_save(SearchHandle search, byte[] path);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_search_load(
+            ref SearchDef def, ModelHandle model, byte[] path, out SearchHandle search);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern void aero_search_free(IntPtr search);
+
         // ---- trainers ----
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern TrainerDef aero_trainer_def_default();
@@ -530,6 +617,18 @@ namespace Aero
         protected override bool ReleaseHandle()
         {
             Native.aero_env_free(handle);
+            return true;
+        }
+    }
+
+    /// <summary>Owner of an AeroSearch*.</summary>
+    public sealed class SearchHandle : SafeHandle
+    {
+        public SearchHandle() : base(IntPtr.Zero, true) { }
+        public override bool IsInvalid { get { return handle == IntPtr.Zero; } }
+        protected override bool ReleaseHandle()
+        {
+            Native.aero_search_free(handle);
             return true;
         }
     }
