@@ -147,10 +147,11 @@ wheel-windows-files:
 
 # $(call stage-python,DIR,LIBRARY,CLI): the Python package in DIR, LIBRARY and CLI inside it.
 define stage-python
-rm -rf $(1) && mkdir -p $(1)/aero $(WHEEL_OUT)
+rm -rf $(1) && mkdir -p $(1)/aero/ray $(WHEEL_OUT)
 cp bindings/python/pyproject.toml bindings/python/setup.py bindings/python/README.md \
    LICENSE $(1)/
 cp bindings/python/aero/*.py bindings/python/aero/py.typed $(1)/aero/
+cp bindings/python/aero/ray/*.py $(1)/aero/ray/
 cp $(2) $(1)/aero/
 cp $(3) $(1)/aero/
 endef

@@ -9,6 +9,8 @@ The library is found through `AERO_LIBRARY`, next to this package, or in the sou
 `target/release` (a wheel carries it inside the package). Every failure raises a subclass of `aero.AeroError` carrying the library's
 message. `aero.gym.DesignEnv` (needs gymnasium) wraps the design environment as a
 `gymnasium.Env`, registered as `gymnasium.make("aero/Design-v0", car=..., objective=...)`.
+`aero.Search` is CMA-ES or random search with an ask/tell face (the host measures the designs);
+`aero.ray` (needs Ray) spreads evaluations and searches over a Ray cluster.
 `python -m aero` runs the aero CLI.
 """
 
@@ -35,6 +37,7 @@ from .env import Env, env_def
 from .metrics import Metrics
 from .model import Model
 from .policy import Policy, ort_init
+from .search import Search
 from .trainer import Progress, Trainer
 from .tunnel import Tunnel, tunnel_def
 
@@ -56,6 +59,7 @@ __all__ = [
     "PanicError",
     "Policy",
     "Progress",
+    "Search",
     "Trainer",
     "Tunnel",
     "UninitializedError",

@@ -46,9 +46,11 @@ AERO_ACTIVATION_SWISH = 0
 AERO_ACTIVATION_TANH = 1
 AERO_SCHEDULE_LINEAR = 0
 AERO_SCHEDULE_CONSTANT = 1
+AERO_SEARCH_CMAES = 0
+AERO_SEARCH_RANDOM = 1
 
 #: Opaque handle types (pointers to them are `ctypes.c_void_p`).
-OPAQUE_TYPES = ('AeroEnv', 'AeroModel', 'AeroPolicy', 'AeroTrainer', 'AeroTunnel')
+OPAQUE_TYPES = ('AeroEnv', 'AeroModel', 'AeroPolicy', 'AeroSearch', 'AeroTrainer', 'AeroTunnel')
 
 
 class AeroTunnelDef(ctypes.Structure):
@@ -159,6 +161,54 @@ class AeroTrainerDef(ctypes.Structure):
         ("internal_cookie", ctypes.c_uint32),
     ]
 
+
+class AeroSearchDef(ctypes.Structure):
+    """`AeroSearchDef` of aero.h."""
+
+    _fields_ = [
+        ("method", ctypes.c_uint32),
+        ("evaluations", ctypes.c_uint64),
+        ("seed", ctypes.c_uint64),
+        ("env", AeroEnvDef),
+        ("internal_cookie", ctypes.c_uint32),
+    ]
+
+
+class AeroSearchBatch(ctypes.Structure):
+    """`AeroSearchBatch` of aero.h."""
+
+    _fields_ = [
+        ("count", ctypes.c_uint32),
+        ("original", ctypes.c_uint32),
+        ("tunnel", AeroTunnelDef),
+        ("domain_height", ctypes.c_double),
+    ]
+
+
+class AeroSearchProgress(ctypes.Structure):
+    """`AeroSearchProgress` of aero.h."""
+
+    _fields_ = [
+        ("evaluations", ctypes.c_uint64),
+        ("budget", ctypes.c_uint64),
+        ("batches", ctypes.c_uint64),
+        ("finished", ctypes.c_uint32),
+        ("has_best", ctypes.c_uint32),
+    ]
+
+
+class AeroSearchBest(ctypes.Structure):
+    """`AeroSearchBest` of aero.h."""
+
+    _fields_ = [
+        ("improvement", ctypes.c_double),
+        ("drag_ratio", ctypes.c_double),
+        ("kinetic_energy_ratio", ctypes.c_double),
+        ("collision_count_ratio", ctypes.c_double),
+        ("heightmap_sum_ratio", ctypes.c_double),
+        ("seed", ctypes.c_uint64),
+    ]
+
 AeroProgressFn = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_uint64, ctypes.c_double, ctypes.POINTER(AeroMetrics), ctypes.c_void_p)
 AeroProgressFn_PARAMS = ('step', 'mean_reward', 'metrics', 'user')
 
@@ -215,4 +265,14 @@ FUNCTIONS = {
     "aero_trainer_save_checkpoint": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('t', 'path')),
     "aero_trainer_load_checkpoint": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('t', 'path')),
     "aero_trainer_free": (None, (ctypes.c_void_p,), ('t',)),
+    "aero_search_def_default": (AeroSearchDef, (), ()),
+    "aero_search_new": (ctypes.c_uint32, (ctypes.POINTER(AeroSearchDef), ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)), ('def', 'm', 'out')),
+    "aero_search_ask": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_uint32)), ('s', 'heights_out', 'capacity', 'count_out')),
+    "aero_search_batch": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroSearchBatch)), ('s', 'out')),
+    "aero_search_tell": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroMetrics), ctypes.c_size_t), ('s', 'metrics', 'count')),
+    "aero_search_progress": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(AeroSearchProgress)), ('s', 'out')),
+    "aero_search_best": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(AeroSearchBest)), ('s', 'heights_out', 'len', 'out')),
+    "aero_search_save": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.c_char_p), ('s', 'path')),
+    "aero_search_load": (ctypes.c_uint32, (ctypes.POINTER(AeroSearchDef), ctypes.c_void_p, ctypes.c_char_p, ctypes.POINTER(ctypes.c_void_p)), ('def', 'm', 'path', 'out')),
+    "aero_search_free": (None, (ctypes.c_void_p,), ('s',)),
 }

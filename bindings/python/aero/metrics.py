@@ -34,6 +34,15 @@ class Metrics:
         """The metrics as a plain dict (JSON-ready)."""
         return {name: getattr(self, name) for name in FIELDS}
 
+    @classmethod
+    def from_dict(cls, fields: dict[str, Any]) -> "Metrics":
+        """Metrics from `as_dict()`'s output (every field of `AeroMetrics`)."""
+        return cls(_abi.AeroMetrics(**{name: fields[name] for name in FIELDS}))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Picklable (to and from other processes, e.g. Ray workers) through its fields.
+        return (Metrics.from_dict, (self.as_dict(),))
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Metrics) and self.as_dict() == other.as_dict()
 
