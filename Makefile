@@ -54,6 +54,15 @@ $(BLENDER_VENV)/.stamp: tests/requirements-blender.txt
 	$(BLENDER_VENV)/bin/python -m pip install --quiet -r tests/requirements-blender.txt
 	touch $@
 
+# Ray for the aero.ray tests (a two-node cluster on loopback; part of `make test`; skipped
+# without it, except under AERO_TEST_ALL=1).
+.PHONY: venv-ray
+test: venv-ray
+venv-ray: $(VENV)/.stamp-ray
+$(VENV)/.stamp-ray: $(VENV)/.stamp tests/requirements-ray.txt
+	$(PY) -m pip install --quiet -r tests/requirements-ray.txt
+	touch $@
+
 bench:
 	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) bench
 
