@@ -75,7 +75,11 @@ class Runner:
             if not ray.is_initialized():
                 ray.init(address=address, log_to_driver=False)
             self._ray = ray
-            self._remote = ray.remote(max_retries=TASK_RETRIES, num_cpus=1)(measure_chunk_task)
+            # SPREAD: a batch goes over every node instead of queueing behind the first
+            # worker that frees up (Ray reuses a leased worker for short tasks otherwise).
+            self._remote = ray.remote(
+                max_retries=TASK_RETRIES, num_cpus=1, scheduling_strategy="SPREAD"
+            )(measure_chunk_task)
             self._car = ray.put(self._heights)
 
     def cpus(self) -> int:
