@@ -173,3 +173,21 @@ fn unknown_method_names_are_refused() {
     );
     assert!(SearchMethod::from_name("ppo").is_err());
 }
+
+#[test]
+fn a_tunnel_sized_after_creation_measures_as_one_sized_at_creation() {
+    // C and Python hosts make a tunnel, then reserve the batch's domain height
+    // (aero_tunnel_new, aero_tunnel_reserve_height); the built-in loop does both at once.
+    let model = small_car(24);
+    let mut search = Search::new(&model, &quick_config(), SearchMethod::Cmaes, 40, 2).unwrap();
+    let batch = search.ask().unwrap().unwrap().clone();
+    let def = search.tunnel_def(&batch);
+    for heights in &batch.designs[..3] {
+        let mut at_once = Tunnel::with_domain_height(&model, &def, search.domain_height()).unwrap();
+        let mut after = Tunnel::new(&model, &def).unwrap();
+        after.reserve_height(search.domain_height()).unwrap();
+        at_once.set_heights(heights).unwrap();
+        after.set_heights(heights).unwrap();
+        assert_eq!(at_once.run().unwrap(), after.run().unwrap());
+    }
+}
