@@ -41,6 +41,8 @@ pytestmark = requires("aero_search_new")
 
 LOOPBACK = "127.0.0.1"
 TUNNEL = dict(particles=4096, bursts=2)
+#: Evaluations of a quarter of a second, so that every node gets work and is busy when it goes.
+SLOW = dict(particles=1 << 20, bursts=2, threads=1)
 GRID = dict(grid_x=4, grid_y=2)
 #: Evaluations of one CMA-ES generation on a 4 x 2 grid: the original and 10 candidates.
 GENERATION = 11
@@ -145,13 +147,15 @@ def test_every_part_of_the_cluster_is_on_loopback(cluster):
 def test_evaluate_many_on_the_cluster_equals_local_tunnels(f1, cluster):
     designs = designs_of(f1, 16, seed=1)
     log = Log()
+    # Tasks of half a second: Ray's scheduler keeps a burst of very short tasks on the first
+    # worker it leased, and this test is to see both nodes work.
     got = aero.ray.evaluate_many(
         f1, designs, address=cluster["address"], chunk_size=2, progress=log,
-        timeout=BATCH_TIMEOUT, yaw_deg=4.0, **TUNNEL,
+        timeout=BATCH_TIMEOUT, yaw_deg=4.0, **SLOW,
     )
     assert len(got) == 16
     for design, m in zip(designs, got):
-        with aero.Tunnel(f1, yaw_deg=4.0, **TUNNEL) as t:
+        with aero.Tunnel(f1, yaw_deg=4.0, **SLOW) as t:
             t.set_heights(design)
             assert t.run() == m  # every field, bit for bit
     assert "8/8 tasks" in log.text
@@ -238,9 +242,6 @@ class Log:
     def flush(self):
         pass
 
-
-#: Tasks of a quarter of a second, so that the second node is busy when it goes.
-SLOW = dict(particles=1 << 20, bursts=2, threads=1)
 
 
 def test_a_search_survives_losing_a_node_midway(f1, cluster):
