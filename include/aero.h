@@ -1509,8 +1509,10 @@ AeroStatus aero_search_ask(struct AeroSearch *s,
  * `aero_tunnel_new(m, &out->tunnel)`, `aero_tunnel_reserve_height(t, out->domain_height)`,
  * `aero_tunnel_set_heights` and `aero_tunnel_run` gives the built-in search's result.
  *
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no batch
- *         asked, or the search is finished).
+ * Asks for the batch first when none is asked (as `aero_search_ask` would).
+ *
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (the search is
+ *         finished: there is no batch).
  */
 AeroStatus aero_search_batch(struct AeroSearch *s, struct AeroSearchBatch *out);
 

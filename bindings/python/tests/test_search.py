@@ -123,6 +123,8 @@ def test_evaluate_many_in_process_equals_tunnels(f1):
     assert aero.ray.evaluate_many(f1, []) == []
     with pytest.raises(aero.InvalidArgumentError, match="shape"):
         aero.ray.evaluate_many(f1, [np.zeros((2, 2))])
+    with pytest.raises(TypeError, match="unknown field 'speed'"):
+        aero.ray.evaluate_many(f1, designs, address="127.0.0.1:1", speed=3)
 
 
 @requires("aero_search_new")

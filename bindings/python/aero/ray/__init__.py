@@ -31,6 +31,7 @@ from ..errors import InvalidArgumentError
 from ..metrics import Metrics
 from ..model import Model
 from ..search import Search
+from ..tunnel import tunnel_def
 from ._runner import Reporter, Runner, stream_for
 
 __all__ = ["SearchResult", "evaluate_many", "search"]
@@ -58,6 +59,7 @@ def evaluate_many(
         raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
     arrays = [as_float32(d, f"designs[{k}]", model.shape) for k, d in enumerate(designs)]
     arrays = [a.reshape(model.shape) for a in arrays]
+    tunnel_def(**tunnel_fields)  # unknown or ill-typed fields fail here, before any task
     if not arrays:
         return []
     runner = Runner(model, address, timeout)
