@@ -54,6 +54,15 @@ $(BLENDER_VENV)/.stamp: tests/requirements-blender.txt
 	$(BLENDER_VENV)/bin/python -m pip install --quiet -r tests/requirements-blender.txt
 	touch $@
 
+# Ray for the aero.ray tests (a two-node cluster on loopback; part of `make test`; skipped
+# without it, except under AERO_TEST_ALL=1).
+.PHONY: venv-ray
+test: venv-ray
+venv-ray: $(VENV)/.stamp-ray
+$(VENV)/.stamp-ray: $(VENV)/.stamp tests/requirements-ray.txt
+	$(PY) -m pip install --quiet -r tests/requirements-ray.txt
+	touch $@
+
 bench:
 	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) bench
 
@@ -147,10 +156,11 @@ wheel-windows-files:
 
 # $(call stage-python,DIR,LIBRARY,CLI): the Python package in DIR, LIBRARY and CLI inside it.
 define stage-python
-rm -rf $(1) && mkdir -p $(1)/aero $(WHEEL_OUT)
+rm -rf $(1) && mkdir -p $(1)/aero/ray $(WHEEL_OUT)
 cp bindings/python/pyproject.toml bindings/python/setup.py bindings/python/README.md \
    LICENSE $(1)/
 cp bindings/python/aero/*.py bindings/python/aero/py.typed $(1)/aero/
+cp bindings/python/aero/ray/*.py $(1)/aero/ray/
 cp $(2) $(1)/aero/
 cp $(3) $(1)/aero/
 endef

@@ -54,7 +54,8 @@ pub use run::{
     Progress, RunOutcome, RunSpec, METHODS,
 };
 pub use search::{
-    cmaes_search, cmaes_search_from, random_search, CurvePoint, SearchResult, CMAES_SIGMA, TOP_KEPT,
+    cmaes_search, cmaes_search_from, random_search, Batch, CurvePoint, Search, SearchMethod,
+    SearchResult, CMAES_SIGMA, TOP_KEPT,
 };
 pub use select::{select, Selection};
 pub use training::DesignTrainer;

@@ -4,6 +4,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod ask_tell;
 mod env;
 mod ffi;
 mod lattice;
