@@ -3,19 +3,14 @@
 //! (exit code 2 for a bad value, 1 for a file that cannot be written), checked before any
 //! large allocation.
 
+use crate::common::aero;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use aero::design::{ControlGrid, DesignConfig};
 use aero::model::{heightmap, VoxelModel};
 use aero::tunnel::{Solver, Tunnel, TunnelDef};
-
-fn aero(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_aero"))
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 fn scratch(label: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aero-hardening-{label}-{}", std::process::id()));

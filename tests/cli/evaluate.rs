@@ -1,13 +1,6 @@
 //! `aero evaluate` as a user runs it: JSON keys, readable output, bad flags → exit code 2.
 
-use std::process::Command;
-
-fn aero(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_aero"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use crate::common::aero;
 
 const METRIC_KEYS: [&str; 16] = [
     "drag_force",

@@ -4,23 +4,11 @@
 //! mixed checkpoint, and a flipped byte in a policy, are clear errors; a fresh run refuses
 //! to overwrite one.
 
+use crate::common::{aero, scratch};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn aero(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_aero"))
-        .args(args)
-        .output()
-        .expect("run aero")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 /// A small PPO run: several updates of 64 steps, a few seconds in all.
 fn config(dir: &Path) -> PathBuf {

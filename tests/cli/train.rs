@@ -1,22 +1,10 @@
 //! `aero train` and `aero reproduce` from the outside: outputs, JSON report, bad input,
 //! interruption and resume.
 
+use crate::common::{aero, scratch};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn aero(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_aero"))
-        .args(args)
-        .output()
-        .expect("run aero")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::process::Output;
 
 /// A tiny configuration so that a run takes a second or two.
 fn tiny_config(dir: &Path) -> PathBuf {

@@ -54,6 +54,22 @@ pub fn scratch_dir(label: &str) -> PathBuf {
     dir
 }
 
+/// Runs the `aero` command line built with these tests and collects its output.
+pub fn aero(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_aero"))
+        .args(args)
+        .output()
+        .expect("run aero")
+}
+
+/// An empty folder `name` in cargo's scratch space for tests (emptied first).
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch folder");
+    dir
+}
+
 /// True when `AERO_TEST_ALL=1`: a missing tool is then a failure instead of a skip.
 pub fn test_all() -> bool {
     std::env::var("AERO_TEST_ALL").is_ok_and(|v| v == "1")

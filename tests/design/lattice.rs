@@ -2,9 +2,10 @@
 //! finer-grid re-measurement, the lattice cross-check of particle designs, multi-fidelity
 //! search, candidate re-ranking and the side-view figure, at sizes that run in seconds.
 
+use crate::common::scratch;
+
 use crate::common::design as design_common;
 
-use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use aero::design::{self, lattice_design_config, DesignConfig, Method, Probe, RunSpec, FINER_GRID};
@@ -29,13 +30,6 @@ fn lattice_config() -> DesignConfig {
 
 fn car() -> VoxelModel {
     small_car(16)
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// Heights of `model` with the columns of its first control cell raised by `voxels`.
