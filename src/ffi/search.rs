@@ -180,7 +180,9 @@ pub extern "C" fn aero_search_new(
 ///
 /// Two-call pattern: with `heights_out` NULL and `capacity` 0 only `*count_out` is set.
 ///
+/// @param s           the search.
 /// @param heights_out `capacity` floats, at least `count * nx * ny`, or NULL.
+/// @param capacity    length of `heights_out` in floats.
 /// @param count_out   receives the number of designs in the batch.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
 ///         written).
@@ -218,6 +220,8 @@ pub unsafe extern "C" fn aero_search_ask(
 ///
 /// Asks for the batch first when none is asked (as `aero_search_ask` would).
 ///
+/// @param s   the search.
+/// @param out receives the batch's measuring settings (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (the search is
 ///         finished: there is no batch).
 #[no_mangle]
@@ -246,6 +250,7 @@ pub extern "C" fn aero_search_batch(
 /// Tells the metrics of the asked batch's designs, in the batch's order. On failure the
 /// search is unchanged and the batch still asked.
 ///
+/// @param s       the search.
 /// @param metrics `count` metrics, one per design of the batch.
 /// @param count   must equal the batch's design count.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no batch
@@ -269,6 +274,8 @@ pub unsafe extern "C" fn aero_search_tell(
 
 /// Evaluations used, budget, batches told, whether the search is finished.
 ///
+/// @param s   the search.
+/// @param out receives the progress.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
 #[no_mangle]
 pub extern "C" fn aero_search_progress(
@@ -292,7 +299,9 @@ pub extern "C" fn aero_search_progress(
 
 /// The best design told so far: its column heights and scores.
 ///
+/// @param s           the search.
 /// @param heights_out `len` floats, at least `nx * ny`; receives the heights, m.
+/// @param len         length of `heights_out` in floats.
 /// @param out         receives the scores.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
 ///         `AERO_ERROR_INVALID_ARGUMENT` (nothing told yet).
@@ -331,7 +340,8 @@ pub unsafe extern "C" fn aero_search_best(
 /// the metrics told so far; `aero_search_load` with the same def and car continues exactly
 /// where this search stands.
 ///
-/// @param path UTF-8 file path.
+/// @param s    the search.
+/// @param path NUL-terminated UTF-8 file path (borrowed).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT`,
 ///         `AERO_ERROR_IO`.
 ///
@@ -351,6 +361,9 @@ pub unsafe extern "C" fn aero_search_save(
 
 /// Creates a search from a checkpoint of `aero_search_save`, made with the same def and car.
 ///
+/// @param def  the def the saved search was made with, from `aero_search_def_default()`.
+/// @param m    the car the saved search was made with; only read.
+/// @param path NUL-terminated UTF-8 file path (borrowed).
 /// @param out receives the search on success (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_UNINITIALIZED`, `AERO_ERROR_IO`,
 ///         `AERO_ERROR_FORMAT` (not a search checkpoint, damaged),
@@ -378,6 +391,9 @@ pub unsafe extern "C" fn aero_search_load(
 }
 
 /// Releases a search; NULL is a no-op.
+///
+/// @param s the search (NULL or from `aero_search_new` / `aero_search_load`); invalid
+///          afterwards.
 #[no_mangle]
 pub extern "C" fn aero_search_free(s: Option<Box<AeroSearch>>) {
     call_value((), || drop(s));
