@@ -102,7 +102,7 @@ class Trainer(Handle):
 
         callback = _abi.AeroProgressFn(on_progress)  # kept alive for the whole call
         try:
-            _lib.call("aero_trainer_train", self, steps, callback, None)
+            self._call("aero_trainer_train", steps, callback, None)
         except CancelledError:
             if not (failure or stopped):
                 raise
@@ -112,19 +112,19 @@ class Trainer(Handle):
     def policy(self) -> Policy:
         """A snapshot of the current policy."""
         out = new_handle_slot()
-        _lib.call("aero_trainer_policy", self, ctypes.byref(out))
+        self._call("aero_trainer_policy", ctypes.byref(out))
         return Policy(out)
 
     def best_heights(self) -> npt.NDArray[np.float32]:
         """The best design seen so far (by the training objective), m, float32 `[ny][nx]`."""
         out = np.empty(self.model.shape, dtype=np.float32)
-        _lib.call("aero_trainer_best_heights", self, fptr(out), out.size)
+        self._call("aero_trainer_best_heights", fptr(out), out.size)
         return out
 
     def save_checkpoint(self, path: StrPath) -> None:
         """Writes a resumable checkpoint (atomically)."""
-        _lib.call("aero_trainer_save_checkpoint", self, os.fsencode(path))
+        self._call("aero_trainer_save_checkpoint", os.fsencode(path))
 
     def load_checkpoint(self, path: StrPath) -> None:
         """Restores a checkpoint written by `save_checkpoint`."""
-        _lib.call("aero_trainer_load_checkpoint", self, os.fsencode(path))
+        self._call("aero_trainer_load_checkpoint", os.fsencode(path))

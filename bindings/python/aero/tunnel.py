@@ -48,56 +48,57 @@ class Tunnel(Handle):
 
     def run(self) -> Metrics:
         """Runs one full evaluation (all bursts) and returns its metrics."""
-        _lib.call("aero_tunnel_run", self)
+        self._call("aero_tunnel_run")
         return self.metrics()
 
     def step(self, n: int = 1) -> None:
         """Advances the stepped simulation by `n` time steps."""
-        _lib.call("aero_tunnel_step", self, check_uint(n, "n"))
+        self._call("aero_tunnel_step", check_uint(n, "n"))
 
     def cancel(self) -> None:
         """Stops a `run()` or `step()` in progress on another thread (it then raises
         `aero.CancelledError`), or the next one when none is running. Thread-safe."""
+        # Without the lock: it must reach a run that holds it, from another thread.
         _lib.call("aero_tunnel_cancel", self)
 
     def reset(self) -> None:
         """Clears particles, metrics and the heat map; keeps the heights."""
-        _lib.call("aero_tunnel_reset", self)
+        self._call("aero_tunnel_reset")
 
     def metrics(self) -> Metrics:
         """Metrics of the last evaluation, or of the stepped simulation so far."""
         raw = _abi.AeroMetrics()
-        _lib.call("aero_metrics", self, ctypes.byref(raw))
+        self._call("aero_metrics", ctypes.byref(raw))
         return Metrics(raw)
 
     def particles(self) -> np.ndarray:
         """Positions of the live particles of the stepped simulation, m, float32 `(n, 3)`."""
         count = ctypes.c_size_t()
-        _lib.call("aero_tunnel_particles", self, None, 0, ctypes.byref(count))
+        self._call("aero_tunnel_particles", None, 0, ctypes.byref(count))
         out = np.empty((count.value, 3), dtype=np.float32)
         if count.value:
-            _lib.call("aero_tunnel_particles", self, fptr(out), out.size, ctypes.byref(count))
+            self._call("aero_tunnel_particles", fptr(out), out.size, ctypes.byref(count))
             out = out[: count.value]
         return out
 
     def heatmap(self) -> np.ndarray:
         """Collisions per column, float32 `[ny][nx]`."""
         out = np.empty(self._shape, dtype=np.float32)
-        _lib.call("aero_tunnel_heatmap", self, fptr(out), out.size)
+        self._call("aero_tunnel_heatmap", fptr(out), out.size)
         return out
 
     def set_heights(self, heights: npt.ArrayLike) -> None:
         """Replaces the column heights (m, `[ny][nx]`) for the next evaluation. The domain keeps
         its size while the car fits under it, and grows for a taller car."""
         arr = as_float32(heights, "heights", self._shape)
-        _lib.call("aero_tunnel_set_heights", self, fptr(arr), arr.size)
+        self._call("aero_tunnel_set_heights", fptr(arr), arr.size)
 
     def reserve_height(self, height: float) -> None:
         """Sizes the domain for cars up to `height` m tall, so that designs up to that height
         are measured with the same inlet (kinetic energy and collision count depend on it)."""
         if isinstance(height, bool) or not isinstance(height, (int, float)):
             raise TypeError(f"height must be a number, got {height!r}")
-        _lib.call("aero_tunnel_reserve_height", self, float(height))
+        self._call("aero_tunnel_reserve_height", float(height))
 
     def __repr__(self) -> str:
         state = "closed" if self.closed else f"{self._shape[1]}x{self._shape[0]}"

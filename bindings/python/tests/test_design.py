@@ -167,3 +167,46 @@ def test_train_in_the_lattice_tunnel(f1):
     m = seen[-1].metrics
     assert m.lattice_steps > 0 and m.reynolds_number > 0 and m.drag_force > 0
     assert best.shape == f1.shape and np.all(np.isfinite(best))
+
+
+@requires(*TRAINER_FUNCTIONS)
+def test_trainer_reads_inside_its_callback_and_takes_turns_across_threads(f1, scratch):
+    """Inside the progress callback the trainer may be read (policy, best design, checkpoint)
+    but not changed (BusyError); another thread's call waits for the training call to end
+    (the per-handle lock) instead of racing it."""
+    import threading
+
+    small_ppo = dict(buffer_size=16, batch_size=8, num_epoch=1, hidden_units=8,
+                     time_horizon=4, envs=2, seed=3)
+    with aero.Trainer(f1, tunnel=SMALL, env=dict(time_horizon=4), **small_ppo) as trainer:
+        inside = {}
+
+        def progress(_p):
+            with trainer.policy() as policy:
+                inside["observation_size"] = policy.observation_size
+            inside["best"] = trainer.best_heights()
+            trainer.save_checkpoint(scratch / "inside.ckpt")
+            try:
+                trainer.train(16)
+            except aero.BusyError as e:
+                inside["busy"] = str(e)
+            return False
+
+        trainer.train(64, progress=progress)
+        assert inside["observation_size"] > 0 and inside["best"].shape == f1.shape
+        assert "aero_trainer_train" in inside["busy"]
+        assert (scratch / "inside.ckpt").is_file()
+
+        started, finished = threading.Event(), []
+
+        def slow(_p):
+            started.set()
+            return True
+
+        worker = threading.Thread(target=lambda: trainer.train(64, progress=slow))
+        worker.start()
+        assert started.wait(60)
+        heights = trainer.best_heights()  # waits for the other thread's call
+        finished.append(heights)
+        worker.join(60)
+        assert not worker.is_alive() and finished[0].shape == f1.shape
