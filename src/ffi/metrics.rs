@@ -83,9 +83,48 @@ impl From<&Metrics> for AeroMetrics {
     }
 }
 
+/// The library's metrics from what a host passes back (e.g. measured in its own tunnels).
+impl From<&AeroMetrics> for Metrics {
+    fn from(m: &AeroMetrics) -> Self {
+        Metrics {
+            drag_force: m.drag_force,
+            lift_force: m.lift_force,
+            side_force: m.side_force,
+            drag_force_stderr: m.drag_force_stderr,
+            drag_coefficient: m.drag_coefficient,
+            frontal_area: m.frontal_area,
+            kinetic_energy: m.kinetic_energy,
+            kinetic_energy_ratio: m.kinetic_energy_ratio,
+            collision_count: m.collision_count,
+            collisions: m.collisions,
+            particles_emitted: m.particles_emitted,
+            particles_hit: m.particles_hit,
+            particles_exited: m.particles_exited,
+            particles_absorbed: m.particles_absorbed,
+            heightmap_sum: m.heightmap_sum,
+            simulated_time: m.simulated_time,
+            reynolds_number: m.reynolds_number,
+            lattice_steps: m.lattice_steps,
+            converged: m.converged != 0,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn metrics_round_trip_through_the_c_mirror() {
+        let m = Metrics {
+            drag_force: 1.5,
+            collisions: 7,
+            lattice_steps: 3,
+            converged: false,
+            ..Metrics::default()
+        };
+        assert_eq!(Metrics::from(&AeroMetrics::from(&m)), m);
+    }
 
     #[test]
     fn same_fields_in_the_same_order_as_metrics() {

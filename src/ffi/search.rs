@@ -267,7 +267,7 @@ pub unsafe extern "C" fn aero_search_tell(
         let search = &mut required(s, "s")?.search;
         // SAFETY: `count` readable metrics (header contract).
         let metrics = unsafe { input_slice(metrics, count, "metrics") }?;
-        let metrics: Vec<Metrics> = metrics.iter().map(to_metrics).collect();
+        let metrics: Vec<Metrics> = metrics.iter().map(Metrics::from).collect();
         Ok(search.tell(&metrics)?)
     })
 }
@@ -399,45 +399,9 @@ pub extern "C" fn aero_search_free(s: Option<Box<AeroSearch>>) {
     call_value((), || drop(s));
 }
 
-fn to_metrics(m: &AeroMetrics) -> Metrics {
-    Metrics {
-        drag_force: m.drag_force,
-        lift_force: m.lift_force,
-        side_force: m.side_force,
-        drag_force_stderr: m.drag_force_stderr,
-        drag_coefficient: m.drag_coefficient,
-        frontal_area: m.frontal_area,
-        kinetic_energy: m.kinetic_energy,
-        kinetic_energy_ratio: m.kinetic_energy_ratio,
-        collision_count: m.collision_count,
-        collisions: m.collisions,
-        particles_emitted: m.particles_emitted,
-        particles_hit: m.particles_hit,
-        particles_exited: m.particles_exited,
-        particles_absorbed: m.particles_absorbed,
-        heightmap_sum: m.heightmap_sum,
-        simulated_time: m.simulated_time,
-        reynolds_number: m.reynolds_number,
-        lattice_steps: m.lattice_steps,
-        converged: m.converged != 0,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn metrics_round_trip_through_the_c_mirror() {
-        let m = Metrics {
-            drag_force: 1.5,
-            collisions: 7,
-            lattice_steps: 3,
-            converged: false,
-            ..Metrics::default()
-        };
-        assert_eq!(to_metrics(&AeroMetrics::from(&m)), m);
-    }
 
     #[test]
     fn zeroed_def_and_unknown_methods_are_rejected() {
