@@ -785,6 +785,140 @@ namespace Aero
         public void Dispose() { Handle.Dispose(); }
     }
 
+    /// <summary>One batch a <see cref="Search"/> asked for, and how to measure it.</summary>
+    public sealed class SearchAsk
+    {
+        /// <summary>Column heights of each design, m, [ny][nx] row-major.</summary>
+        public float[][] Designs;
+        /// <summary>Tunnel (with the batch's seed) and domain height of every measurement.</summary>
+        public SearchBatch Batch;
+        /// <summary>True when Designs[0] is the original car.</summary>
+        public bool Original { get { return Batch.original != 0; } }
+    }
+
+    /// <summary>
+    /// CMA-ES or random search with an ask/tell face: <see cref="Ask"/> gives a batch of
+    /// designs, the host measures them wherever it likes (other threads, machines, a render
+    /// farm) and hands the metrics to <see cref="Tell"/> in order. Measuring each design with
+    /// <see cref="Measure"/> gives the library's built-in search result for the same seed.
+    /// One thread at a time.
+    /// </summary>
+    public sealed class Search : IDisposable
+    {
+        /// <summary>The owned handle.</summary>
+        public SearchHandle Handle { get; private set; }
+        private readonly int columns;
+
+        /// <summary>A new search over <paramref name="model"/>'s editable columns.</summary>
+        public Search(Model model, SearchDef def)
+        {
+            SearchHandle h;
+            AeroException.Check(Native.aero_search_new(ref def, model.Handle, out h));
+            Handle = h;
+            columns = model.Nx * model.Ny;
+        }
+
+        private Search(SearchHandle h, int columns)
+        {
+            Handle = h;
+            this.columns = columns;
+        }
+
+        /// <summary>Resumes a checkpoint of <see cref="Save"/> made with the same def and car.</summary>
+        public static Search Load(Model model, SearchDef def, string path)
+        {
+            SearchHandle h;
+            AeroException.Check(Native.aero_search_load(ref def, model.Handle, Native.Utf8(path), out h));
+            return new Search(h, model.Nx * model.Ny);
+        }
+
+        /// <summary>The next batch, or null when the search is finished. Asking again before
+        /// Tell gives the same batch.</summary>
+        public SearchAsk Ask()
+        {
+            uint count;
+            AeroException.Check(Native.aero_search_ask(Handle, null, UIntPtr.Zero, out count));
+            if (count == 0)
+            {
+                return null;
+            }
+            float[] flat = new float[checked((int)count * columns)];
+            AeroException.Check(Native.aero_search_ask(Handle, flat, (UIntPtr)flat.Length, out count));
+            SearchAsk ask = new SearchAsk { Designs = new float[count][] };
+            for (int k = 0; k < count; k++)
+            {
+                ask.Designs[k] = new float[columns];
+                Array.Copy(flat, k * columns, ask.Designs[k], 0, columns);
+            }
+            AeroException.Check(Native.aero_search_batch(Handle, out ask.Batch));
+            return ask;
+        }
+
+        /// <summary>Measures one design of <paramref name="ask"/> as the built-in search does:
+        /// a fresh tunnel around <paramref name="model"/> with the batch's settings.</summary>
+        public static Metrics Measure(Model model, SearchAsk ask, int index)
+        {
+            using (Tunnel t = new Tunnel(model, ask.Batch.tunnel))
+            {
+                t.ReserveHeight(ask.Batch.domain_height);
+                t.SetHeights(ask.Designs[index]);
+                return t.Run();
+            }
+        }
+
+        /// <summary>Hands back the metrics of the asked batch, one per design, in order.</summary>
+        public void Tell(Metrics[] metrics)
+        {
+            AeroException.Check(Native.aero_search_tell(Handle, metrics, (UIntPtr)metrics.Length));
+        }
+
+        /// <summary>Ask, measure every design here, tell, until the budget is spent
+        /// (<paramref name="maxBatches"/> &lt; 0: no limit). Returns false when batches remain.</summary>
+        public bool Run(Model model, int maxBatches)
+        {
+            for (int done = 0; maxBatches < 0 || done < maxBatches; done++)
+            {
+                SearchAsk ask = Ask();
+                if (ask == null)
+                {
+                    return true;
+                }
+                Metrics[] m = new Metrics[ask.Designs.Length];
+                for (int k = 0; k < m.Length; k++)
+                {
+                    m[k] = Measure(model, ask, k);
+                }
+                Tell(m);
+            }
+            return Progress().finished != 0;
+        }
+
+        /// <summary>Evaluations used, budget and batches told.</summary>
+        public SearchProgress Progress()
+        {
+            SearchProgress p;
+            AeroException.Check(Native.aero_search_progress(Handle, out p));
+            return p;
+        }
+
+        /// <summary>The best design so far, m, [ny][nx] row-major, and its scores against the
+        /// original (throws before the original has been told).</summary>
+        public float[] Best(out SearchBest best)
+        {
+            float[] heights = new float[columns];
+            AeroException.Check(Native.aero_search_best(Handle, heights, (UIntPtr)heights.Length, out best));
+            return heights;
+        }
+
+        /// <summary>Writes a checkpoint (atomically); <see cref="Load"/> continues exactly here.</summary>
+        public void Save(string path)
+        {
+            AeroException.Check(Native.aero_search_save(Handle, Native.Utf8(path)));
+        }
+
+        public void Dispose() { Handle.Dispose(); }
+    }
+
     /// <summary>One design step's result.</summary>
     public sealed class EnvStep
     {

@@ -194,6 +194,54 @@ public static class Smoke
             }
         }
 
+        if (Has("aero_search_new", "aero_search_ask", "aero_search_tell", "aero_search_load"))
+        {
+            using (Model car = SmallCar())
+            {
+                SearchDef searchDef = SearchDef.Default();
+                searchDef.evaluations = 33;
+                searchDef.seed = 3;
+                searchDef.env.grid_x = 4;
+                searchDef.env.grid_y = 2;
+                searchDef.env.tunnel.particles = 1024;
+                searchDef.env.tunnel.bursts = 1;
+                string ckpt = Path.Combine(outDir, "smoke.search");
+                using (Search whole = new Search(car, searchDef))
+                using (Search first = new Search(car, searchDef))
+                {
+                    SearchAsk ask = whole.Ask();
+                    Check(ask != null && ask.Original && ask.Designs[0].Length == car.Nx * car.Ny,
+                        "search asks " + (ask == null ? 0 : ask.Designs.Length) + " designs, the original first");
+                    Check(StatusOf(() => whole.Tell(new Metrics[ask.Designs.Length - 1])) == AeroStatus.InvalidArgument,
+                        "a short tell is refused");
+                    Check(whole.Run(car, -1), "search runs to its budget");
+                    SearchProgress p = whole.Progress();
+                    Check(p.finished != 0 && p.evaluations <= p.budget && p.budget == 33,
+                        "search used " + p.evaluations + " of " + p.budget + " evaluations");
+                    Check(whole.Ask() == null, "a finished search asks for nothing");
+                    SearchBest best;
+                    float[] heights = whole.Best(out best);
+                    Check(best.improvement >= 0 && heights.Length == car.Nx * car.Ny,
+                        "best improvement " + best.improvement);
+
+                    Check(!first.Run(car, 1), "one batch of several leaves the search unfinished");
+                    first.Save(ckpt);
+                    using (Search resumed = Search.Load(car, searchDef, ckpt))
+                    {
+                        Check(resumed.Run(car, -1), "resumed search finishes");
+                        SearchBest again;
+                        float[] same = resumed.Best(out again);
+                        bool equal = again.improvement == best.improvement && again.seed == best.seed;
+                        for (int k = 0; equal && k < same.Length; k++) equal &= same[k] == heights[k];
+                        Check(equal, "a search resumed from its checkpoint ends with the same best design");
+                    }
+                    searchDef.evaluations = 1;
+                    Check(StatusOf(() => new Search(car, searchDef).Dispose()) == AeroStatus.InvalidArgument,
+                        "a budget below 2 evaluations is refused");
+                }
+            }
+        }
+
         if (Has("aero_trainer_new", "aero_trainer_train", "aero_trainer_policy"))
         {
             using (Model car = SmallCar())
