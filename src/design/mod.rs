@@ -48,7 +48,7 @@ pub use multifidelity::run_multifidelity_design;
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
 pub use ppo::{design_trainer, run_ppo_design};
 pub use preset::{trainer_preset, PpoSettings, MAX_ENVS, PPO_PRESETS};
-pub use report::Report;
+pub use report::{Report, CURVES_HEADER};
 pub use run::{
     run_baseline_design, write_design_files, write_policy_files, write_report_files, Method,
     Progress, RunOutcome, RunSpec, METHODS,

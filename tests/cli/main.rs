@@ -1,10 +1,11 @@
-//! The `aero` command line: evaluate, voxelize, train and its fault tolerance (signals, full
-//! disks, damaged checkpoints).
+//! The `aero` command line: evaluate, voxelize, train, reproduce (cells and assembly) and
+//! the fault tolerance of a run (signals, full disks, damaged checkpoints).
 
 #[path = "../common/mod.rs"]
 mod common;
 
 mod evaluate;
 mod fault_tolerance;
+mod reproduce;
 mod train;
 mod voxelize;
