@@ -222,6 +222,96 @@ def test_a_killed_driver_resumes_from_its_checkpoint(cluster, scratch):
     assert resumed["best_score"] == whole.best_score
 
 
+#: `aero reproduce` settings small enough for the 17 cells to take a few seconds in all.
+TINY_CONFIG = (
+    "[env]\ngrid_x = 4\ngrid_y = 2\ntime_horizon = 4\n"
+    "[tunnel]\nparticles = 1500\nbursts = 1\n"
+    "[heldout]\nseeds = 3\nbursts = 1\n"
+    "[ppo]\nenvs = 2\n"
+)
+TINY_FLAGS = ["--steps", "8", "--nx", "32", "--no-lattice-check"]
+TABLES = [f"table_{t}.{e}" for t in ("drag", "ke", "vcc") for e in ("md", "csv")]
+
+
+def without_seconds(value):
+    """results.json's rows without their wall times."""
+    if isinstance(value, dict):
+        return {k: without_seconds(v) for k, v in value.items() if k != "seconds"}
+    if isinstance(value, list):
+        return [without_seconds(v) for v in value]
+    return value
+
+
+@pytest.fixture(scope="module")
+def reproduced_locally(tmp_path_factory):
+    """`aero reproduce` with the tiny settings, run by the command line in this process."""
+    from aero.__main__ import cli_path
+
+    root = tmp_path_factory.mktemp("reproduce")
+    config = root / "tiny.toml"
+    config.write_text(TINY_CONFIG)
+    out = root / "local"
+    done = subprocess.run(
+        [cli_path(), "reproduce", "--out", str(out), "--config", str(config), *TINY_FLAGS],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    return config, out
+
+
+def test_reproduce_on_the_cluster_writes_what_aero_reproduce_writes(cluster, reproduced_locally,
+                                                                    scratch):
+    config, local = reproduced_locally
+    out = scratch / "ray"
+    log = Log()
+    rows = aero.ray.reproduce(
+        out, quick=False, steps=8, nx=32, config=config, lattice_check=False,
+        address=cluster["address"], progress=log, timeout=BATCH_TIMEOUT,
+    )
+    expected = json.loads((local / "results.json").read_text())
+    assert len(rows) == 17
+    assert without_seconds(rows) == without_seconds(expected)
+    for name in TABLES:
+        assert (out / name).read_bytes() == (local / name).read_bytes(), name
+    for car in ("f1", "duesen-bayern", "corvette-c8"):
+        assert (out / f"curves_{car}.png").stat().st_size > 0
+    # The folders came back from the nodes: policies, design files and transfer reports.
+    assert (out / "runs" / "f1_ke-df-vcc_ppo" / "policy.onnx").stat().st_size > 0
+    assert (out / "runs" / "corvette-c8_ke-df-vcc_random" / "best_heights.png").is_file()
+    assert (out / "runs" / "duesen-bayern_ke-df-vcc_ppo-transfer" / "report.json").is_file()
+    assert "Total wall time" in (out / "summary.md").read_text()
+    assert "reproduce: 17/17 tasks" in log.text, log.text
+    assert "2 nodes in use" in log.text, log.text
+
+
+def test_python_m_aero_ray_reproduce_runs_on_the_cluster(cluster, reproduced_locally, scratch):
+    config, local = reproduced_locally
+    out = scratch / "cli"
+    done = subprocess.run(
+        [sys.executable, "-m", "aero.ray", "reproduce", "--out", str(out), "--config",
+         str(config), *TINY_FLAGS, "--timeout", str(BATCH_TIMEOUT),
+         "--address", cluster["address"]],
+        env=node_env(), capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "reproduce: 17/17 tasks" in done.stderr and "node" in done.stderr, done.stderr
+    printed = json.loads(done.stdout)
+    expected = json.loads((local / "results.json").read_text())
+    assert [(r["car"], r["method"]) for r in printed] == [
+        (r["car"], r["method"]) for r in expected
+    ]
+    for name in TABLES:
+        assert (out / name).read_bytes() == (local / name).read_bytes(), name
+
+
+def test_reproduce_refuses_the_lattice_cross_check_and_bad_settings(cluster, scratch):
+    with pytest.raises(aero.UnsupportedError, match="cross-check"):
+        aero.ray.reproduce(scratch / "x", solver="lattice", address=cluster["address"])
+    # Checked by the driver's command line before any task is sent.
+    with pytest.raises(aero.InvalidArgumentError, match="--steps"):
+        aero.ray.reproduce(scratch / "y", steps=0, address=cluster["address"])
+
+
 class Log:
     """A progress stream that keeps the text and calls `action` (in the writing thread) the
     first time `mark` appears."""

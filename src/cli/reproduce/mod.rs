@@ -69,7 +69,8 @@ pub struct Args {
     /// cells' run times summed).
     #[arg(long, requires = "assemble")]
     pub wall_time: Option<f64>,
-    /// Print the cells of the matrix as JSON (name, folder, the files each reads) and stop.
+    /// Check the settings, print the cells of the matrix as JSON (name, folder, the files
+    /// each reads) and stop.
     #[arg(long)]
     pub plan: bool,
 }
@@ -135,10 +136,10 @@ pub fn run(args: Args) -> CliResult {
         }
         None => {}
     }
+    let settings = settings(&args)?;
     if args.plan {
         return plan();
     }
-    let settings = settings(&args)?;
     if let Some(name) = &args.cell {
         let cell = Cell::parse(name)?;
         prepare_out_dir(&args.out)?;

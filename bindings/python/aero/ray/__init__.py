@@ -1,10 +1,13 @@
-"""aero on a Ray cluster: batch evaluations and population searches as Ray tasks.
+"""aero on a Ray cluster: batch evaluations, population searches and the paper's experiment
+as Ray tasks.
 
     import aero, aero.ray
     car = aero.Model.preset("f1", nx=48)
     metrics = aero.ray.evaluate_many(car, designs, address="auto", particles=16384)
     result = aero.ray.search(car, objective="ke+df+vcc", evaluations=300,
                              address="ray-head:6379", checkpoint="f1.search")
+    rows = aero.ray.reproduce("paper", quick=True, address="auto")
+
 
 `address=None` runs everything in this process without Ray; any other value is handed to
 `ray.init` (a `host:port` of a running cluster, or "auto"). Each task measures a chunk of
@@ -13,6 +16,11 @@ libaero) installed; nothing from the driver's file system is used. Results do no
 where or in which order tasks run: the Ray path gives the same numbers as the local one.
 Ray is an optional dependency (`pip install 'aero[ray]'`); importing this module without
 it works, and using a cluster then raises `aero.UnsupportedError`.
+
+`reproduce` runs each cell of `aero reproduce` (one optimisation or the F1 policy's
+transfer) with the `aero` command line inside the package on the task's node, in a
+temporary folder there; the cell's files come back as the task's result and the driver
+writes them and the tables, as `aero reproduce` would.
 """
 
 from __future__ import annotations
@@ -32,9 +40,10 @@ from ..metrics import Metrics
 from ..model import Model
 from ..search import Search
 from ..tunnel import tunnel_def
+from ._reproduce import reproduce as _reproduce
 from ._runner import Reporter, Runner, stream_for
 
-__all__ = ["SearchResult", "evaluate_many", "search"]
+__all__ = ["SearchResult", "evaluate_many", "reproduce", "search"]
 
 
 def evaluate_many(
@@ -181,3 +190,39 @@ def search(
             evaluations=int(p["evaluations"]),
             generations=int(p["batches"]),
         )
+
+
+def reproduce(
+    out_dir: str | os.PathLike[str],
+    *,
+    quick: bool = True,
+    steps: int | None = None,
+    nx: int | None = None,
+    seed: int = 1,
+    config: str | os.PathLike[str] | None = None,
+    lattice_check: bool = True,
+    solver: str | None = None,
+    address: str | None = None,
+    cpus_per_cell: int = 1,
+    progress: bool | TextIO | None = None,
+    timeout: float | None = None,
+) -> list[dict[str, Any]]:
+    """The paper's experiment, as `aero reproduce` runs it, with each of its 17 cells (3 cars
+    × 3 objectives with PPO, CMA-ES and random search on the full objective, and the F1
+    policy transferred to the other two cars) as a Ray task on the cluster at `address`
+    (None: one after another in this process). Writes into `out_dir` what `aero reproduce
+    --out out_dir` writes (table_*.md/csv, summary.md, results.json, curves_*.png, runs/)
+    and returns results.json's rows; the numbers do not depend on where the cells ran.
+
+    `quick`, `steps` (PPO environment steps per run), `nx` (columns along each car), `seed`,
+    `config` (a TOML file, read here and sent to the tasks) and `lattice_check` are the
+    flags of `aero reproduce`. Each task reserves `cpus_per_cell` CPUs and its cell uses
+    that many threads. `progress` prints a line per finished cell (True = standard error);
+    `timeout` (s) bounds the whole run. `solver="lattice"` (the cross-check) is refused
+    with `aero.UnsupportedError`: it is not split into cells.
+    """
+    return _reproduce(
+        out_dir, quick=quick, steps=steps, nx=nx, seed=seed, config=config,
+        lattice_check=lattice_check, solver=solver, address=address,
+        cpus_per_cell=cpus_per_cell, progress=progress, timeout=timeout,
+    )

@@ -1,11 +1,12 @@
-"""`python -m aero.ray evaluate|search ... [--address ADDR]`: batch evaluations and searches on
-a Ray cluster (or in this process without `--address`), with progress on standard error and
-the results as JSON on standard output.
+"""`python -m aero.ray evaluate|search|reproduce ... [--address ADDR]`: batch evaluations,
+searches and the paper's experiment on a Ray cluster (or in this process without
+`--address`), with progress on standard error and the results as JSON on standard output.
 
     python -m aero.ray evaluate --car f1 --nx 48 --designs sweep.npy --set particles=16384 \\
         --address ray-head:6379
     python -m aero.ray search --car f1 --objective ke+df+vcc --evaluations 300 \\
         --checkpoint f1.search --best f1_best.npy --address auto
+    python -m aero.ray reproduce --quick --out paper --address auto
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 
 from ..errors import AeroError
 from ..model import Model
-from . import evaluate_many, search
+from . import evaluate_many, reproduce, search
 
 
 def _value(text: str) -> Any:
@@ -93,6 +94,21 @@ def _parser() -> argparse.ArgumentParser:
             c.add_argument(
                 "--stop-after", type=int, help="stop after this many generations (resumable)"
             )
+    r = sub.add_parser("reproduce", help="the paper's matrix (aero reproduce), a task per cell")
+    r.add_argument("--out", required=True, help="output folder (as aero reproduce --out)")
+    r.add_argument("--quick", action="store_true", help="the small budget of aero reproduce")
+    r.add_argument("--steps", type=int, help="PPO environment steps per run")
+    r.add_argument("--nx", type=int, help="columns along each car")
+    r.add_argument("--seed", type=int, default=1, help="seed of every run")
+    r.add_argument("--config", help="TOML configuration shared by all runs (sent to the tasks)")
+    r.add_argument(
+        "--no-lattice-check", action="store_true", help="skip the lattice re-measurement"
+    )
+    r.add_argument("--solver", help="only the particle matrix runs here; lattice is refused")
+    r.add_argument("--cpus-per-cell", type=int, default=1, help="CPUs (threads) of each task")
+    r.add_argument("--address", help="Ray cluster (host:port or auto); none = this process")
+    r.add_argument("--timeout", type=float, help="longest wait for the whole matrix, s")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
 
@@ -100,6 +116,21 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     progress = None if args.quiet else sys.stderr
     try:
+        if args.command == "reproduce":
+            rows = reproduce(
+                args.out, quick=args.quick, steps=args.steps, nx=args.nx, seed=args.seed,
+                config=args.config, lattice_check=not args.no_lattice_check,
+                solver=args.solver, address=args.address, cpus_per_cell=args.cpus_per_cell,
+                progress=progress, timeout=args.timeout,
+            )
+            out: Any = [
+                {k: row[k] for k in ("car", "objective", "method")}
+                | {"improvement_pct": row["report"]["improvement_pct"]}
+                for row in rows
+            ]
+            json.dump(_json_safe(out), sys.stdout, indent=1)
+            print()
+            return 0
         fields = _fields(args.set)
         with _car(args) as car:
             if args.command == "evaluate":
@@ -110,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                     car, list(designs), address=args.address, chunk_size=args.chunk_size,
                     progress=progress, timeout=args.timeout, **fields,
                 )
-                out: Any = [m.as_dict() for m in metrics]
+                out = [m.as_dict() for m in metrics]
             else:
                 gx, sep, gy = args.grid.lower().partition("x")
                 if not sep:

@@ -32,6 +32,14 @@ def import_ray() -> Any:
     return ray
 
 
+def connect(address: str) -> Any:
+    """The `ray` module, connected to the cluster at `address` (once per process)."""
+    ray = import_ray()
+    if not ray.is_initialized():
+        ray.init(address=address, log_to_driver=False)
+    return ray
+
+
 class Reporter:
     """Prints one progress line per finished task to `stream` (None = silent)."""
 
@@ -71,9 +79,7 @@ class Runner:
         self._remote: Any = None
         self._car: Any = None
         if address is not None:
-            ray = import_ray()
-            if not ray.is_initialized():
-                ray.init(address=address, log_to_driver=False)
+            ray = connect(address)
             self._ray = ray
             # SPREAD: a batch goes over every node instead of queueing behind the first
             # worker that frees up (Ray reuses a leased worker for short tasks otherwise).
