@@ -232,6 +232,13 @@ pub fn run(out: &Path, cell: &Cell, settings: &Settings) -> Result<(), CliError>
     let mut config = settings.config.clone();
     config.objective = Objective::preset(cell.objective)?;
     let dir = out.join(cell.dir());
+    // A record left by an earlier run would vouch for this one's files until it ends.
+    match std::fs::remove_file(dir.join(CELL_FILE)) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(Error::io(&dir.join(CELL_FILE), format!("cannot remove: {e}")).into())
+        }
+        _ => {}
+    }
     let report = match cell.kind {
         Kind::Run(method) => run_optimisation(&model, &config, method, settings, &dir)?,
         Kind::Transfer => {
