@@ -1,6 +1,6 @@
 //! `aero rl-check`: train PPO on a reference environment and report the learning result.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -56,6 +56,10 @@ pub struct Args {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Write every update's statistics (losses, entropy, KL, clip fraction, explained
+    /// variance, learning rate, mean return) as one JSON object per line to this file.
+    #[arg(long)]
+    pub curve: Option<PathBuf>,
 }
 
 /// The JSON report.
@@ -89,7 +93,25 @@ fn train<E: Env>(args: &Args, config: TrainerConfig, make: fn() -> E) -> Result<
     } else {
         None
     };
+    let mut curve = match &args.curve {
+        Some(path) => Some((
+            path,
+            std::io::BufWriter::new(
+                std::fs::File::create(path)
+                    .map_err(|e| CliError::from(aero::Error::io(path, e)))?,
+            ),
+        )),
+        None => None,
+    };
+    let mut curve_error = None;
     let mut on_update = |s: &UpdateStats| {
+        if let Some((path, out)) = &mut curve {
+            let line = serde_json::to_string(s).expect("statistics serialise");
+            if let Err(e) = writeln!(out, "{line}") {
+                curve_error = Some(aero::Error::io(path, e));
+                return false;
+            }
+        }
         if let Some(bar) = &bar {
             bar.set_position(s.env_steps.min(args.steps));
             bar.set_message(format!(
@@ -100,6 +122,13 @@ fn train<E: Env>(args: &Args, config: TrainerConfig, make: fn() -> E) -> Result<
         true
     };
     trainer.train(args.steps, &mut on_update)?;
+    if let Some(e) = curve_error {
+        return Err(e.into());
+    }
+    if let Some((path, mut out)) = curve {
+        out.flush()
+            .map_err(|e| CliError::from(aero::Error::io(path, e)))?;
+    }
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }

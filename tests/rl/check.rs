@@ -57,6 +57,49 @@ fn short_cartpole_run_reports_json_and_saves_a_policy() {
 }
 
 #[test]
+fn curve_has_one_line_per_update() {
+    let dir = std::env::temp_dir().join(format!("aero-rl-curve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let curve = dir.join("curve.jsonl");
+    let out = aero()
+        .args([
+            "rl-check", "--env", "cartpole", "--steps", "1024", "--seed", "2", "--json",
+        ])
+        .arg("--curve")
+        .arg(&curve)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let text = std::fs::read_to_string(&curve).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // The cartpole preset collects 256 steps per update.
+    assert_eq!(lines.len(), 4);
+    for (k, u) in lines.iter().enumerate() {
+        assert_eq!(u["update"].as_u64(), Some(k as u64 + 1));
+        assert_eq!(u["env_steps"].as_u64(), Some(256 * (k as u64 + 1)));
+        assert!(u["learning_rate"].as_f64().unwrap() > 0.0);
+        assert!(u["entropy"].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(lines[3]["episodes"], report["episodes"]);
+    let unwritable = aero()
+        .args(["rl-check", "--env", "cartpole", "--steps", "256", "--curve"])
+        .arg(dir.join("missing").join("curve.jsonl"))
+        .output()
+        .unwrap();
+    assert!(!unwritable.status.success());
+    assert!(String::from_utf8_lossy(&unwritable.stderr).contains("curve.jsonl"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn usage_errors_exit_with_code_two() {
     for args in [
         vec!["rl-check", "--env", "cartpole", "--steps", "0"],
