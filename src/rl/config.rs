@@ -139,7 +139,10 @@ impl TrainerConfig {
     ///   with the actor's; seed 1 then stalls near 270 (BENCHMARKS.md).
     /// - `cartpole-lstm`: CartPole without velocities (`cartpole-novel`) — `cartpole` with
     ///   memory: a 1 × 64 tanh encoder, an LSTM of 64 units (memory 128), sequences of 32
-    ///   steps, observation normalisation, lr 3e-4 linear (1e-3 swings late in training).
+    ///   steps, observation normalisation, lr 3e-4 linear (1e-3 swings late in training),
+    ///   γ 0.99 with rewards × 0.05. Without velocities the cart drifts, and a drift ends the
+    ///   episode at the track's edge a few seconds later: γ 0.98 (a horizon of 50 steps, 1 s)
+    ///   hardly sees it; × 0.05 keeps the critic's targets at most 5, as in `cartpole`.
     /// - `pendulum`: Pendulum-v1 — buffer 2048 (8 envs × 256 steps), minibatch 256,
     ///   10 epochs, 2 × 64 tanh, lr 1e-3 linear, ε 0.2 constant, γ 0.9, λ 0.95, no entropy
     ///   bonus, no value clipping, observation normalisation, rewards × 0.1, gradient-norm
@@ -182,6 +185,8 @@ impl TrainerConfig {
                 memory_size: 128,
                 sequence_length: 32,
                 learning_rate: 3e-4,
+                gamma: 0.99,
+                reward_scale: 0.05,
                 ..Self::preset("cartpole")?
             }),
             "pendulum" => Ok(TrainerConfig {
