@@ -7,7 +7,8 @@
 #           ppo_lstm preset for CartPoleNoVel-v1 (seeds 1, 2 x 100k steps), and aero's
 #           cartpole-lstm on the same seeds and steps; target: aero >= 10x its steps/s.
 # sb3-contrib, torch and gymnasium go from PyPI into a scratch venv ($SB3_VENV, default
-# target/sb3-venv), never into the test venvs.
+# target/sb3-venv), never into the test venvs. $SIDE_STEPS (default 100000) sets the steps of
+# the side-by-side runs; the load average is printed before each, as the machine is shared.
 #
 #   scripts/recurrent_check.sh [aero|sb3|all]     (default: all)
 set -euo pipefail
@@ -41,9 +42,12 @@ if [ "$which" = sb3 ] || [ "$which" = all ]; then
         "$venv/bin/python" -m pip install --quiet sb3-contrib gymnasium
     fi
     "$venv/bin/python" -c "import sb3_contrib, stable_baselines3, torch; print('sb3-contrib', sb3_contrib.__version__, 'stable-baselines3', stable_baselines3.__version__, 'torch', torch.__version__)"
-    echo "== side by side, 100000 steps, seeds 1 and 2 (aero first, then sb3-contrib, alternating)"
+    side="${SIDE_STEPS:-100000}"
+    echo "== side by side, $side steps, seeds 1 and 2 (aero first, then sb3-contrib, alternating)"
     for seed in 1 2; do
-        echo "aero seed $seed: $("$aero" rl-check --env cartpole-novel --steps 100000 --seed "$seed" --json)"
-        echo "sb3 seed $seed: $("$venv/bin/python" scripts/sb3_cartpole_novel.py 100000 "$seed")"
+        echo "load average $(cut -d' ' -f1-3 /proc/loadavg)"
+        echo "aero seed $seed: $("$aero" rl-check --env cartpole-novel --steps "$side" --seed "$seed" --json)"
+        echo "load average $(cut -d' ' -f1-3 /proc/loadavg)"
+        echo "sb3 seed $seed: $("$venv/bin/python" scripts/sb3_cartpole_novel.py "$side" "$seed")"
     done
 fi

@@ -480,11 +480,18 @@ pub fn linear_forward_t(
     }
 }
 
-/// Transpose `[rows][cols]` into `out` (`[cols][rows]`).
+/// Transpose `[rows][cols]` into `out` (`[cols][rows]`), in tiles of 8 × 8 so that both
+/// sides stay in cache.
 pub fn transpose(a: &[f32], rows: usize, cols: usize, out: &mut [f32]) {
-    for r in 0..rows {
-        for c in 0..cols {
-            out[c * rows + r] = a[r * cols + c];
+    const TILE: usize = 8;
+    let (a, out) = (&a[..rows * cols], &mut out[..rows * cols]);
+    for r0 in (0..rows).step_by(TILE) {
+        for c0 in (0..cols).step_by(TILE) {
+            for r in r0..(r0 + TILE).min(rows) {
+                for c in c0..(c0 + TILE).min(cols) {
+                    out[c * rows + r] = a[r * cols + c];
+                }
+            }
         }
     }
 }

@@ -7,7 +7,7 @@ use super::env::ActionSpace;
 use super::mlp::{MlpCache, MlpGrad};
 use super::networks::Networks;
 use super::policy::actor_outputs;
-use super::recurrent::{self, Recurrent, RecurrentCache};
+use super::recurrent::{self, Recurrent, RecurrentCache, RecurrentWeightsT};
 
 /// Forward/backward buffers and partial gradients for one chunk of a minibatch.
 pub(super) struct ChunkWork {
@@ -46,6 +46,9 @@ pub(super) struct LossParams<'a> {
     pub nets: &'a Networks,
     pub actor_wt: &'a [Vec<f32>],
     pub critic_wt: &'a [Vec<f32>],
+    /// With memory: the recurrent networks' transposed weights (else `None`).
+    pub actor_memory_wt: Option<&'a RecurrentWeightsT>,
+    pub critic_memory_wt: Option<&'a RecurrentWeightsT>,
     pub space: &'a ActionSpace,
     pub epsilon: f32,
     pub beta: f32,
@@ -97,15 +100,17 @@ impl ChunkWork {
         let seq = data.sequence_length;
         let recurrent = seq > 0;
         let seqs = if recurrent { rows / seq } else { 0 };
-        if let (Some(ra), Some(rc), Some(ca), Some(cc)) = (
+        if let (Some(ra), Some(rc), Some(wa), Some(ca), Some(cc), Some(wc)) = (
             &nets.actor_memory,
             &mut self.actor_recurrent,
+            p.actor_memory_wt,
             &nets.critic_memory,
             &mut self.critic_recurrent,
+            p.critic_memory_wt,
         ) {
             recurrent::forward_sequences(
                 &nets.actor,
-                p.actor_wt,
+                wa,
                 ra,
                 data.obs,
                 seq,
@@ -116,7 +121,7 @@ impl ChunkWork {
             );
             recurrent::forward_sequences(
                 &nets.critic,
-                p.critic_wt,
+                wc,
                 ca,
                 data.obs,
                 seq,

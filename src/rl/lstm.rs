@@ -5,7 +5,8 @@
 //! `hidden` units carries `2 · hidden` memory values.
 
 use super::kernels::{linear_backward_input, linear_backward_params, linear_forward_t, transpose};
-use super::mlp::{fast_sigmoid, fast_tanh, Dense};
+use super::lstm_cell;
+use super::mlp::Dense;
 use crate::rng::Rng;
 
 /// An LSTM layer: `z = W x + R h + b` split into gates `i, o, f, g`;
@@ -47,8 +48,8 @@ pub struct LstmCache {
     dc: Vec<f32>,
     scratch: Vec<f32>,
     zero_bias: Vec<f32>,
-    wt_input: Vec<f32>,
-    wt_hidden: Vec<f32>,
+    /// Transposed weights of [`Lstm::forward_sequences`].
+    wt: LstmWeightsT,
 }
 
 impl LstmCache {
@@ -58,8 +59,9 @@ impl LstmCache {
     }
 }
 
-/// Transposed weights for acting one row at a time ([`Lstm::step`]).
-#[derive(Debug, Clone)]
+/// Transposed weights for acting one row at a time ([`Lstm::step`]) and for the batched
+/// pass ([`Lstm::forward_sequences_transposed`]).
+#[derive(Debug, Clone, Default)]
 pub struct LstmWeightsT {
     w_input: Vec<f32>,
     w_hidden: Vec<f32>,
@@ -146,39 +148,36 @@ impl Lstm {
         }
     }
 
-    /// Weights transposed for [`Lstm::step`].
+    /// Weights transposed for [`Lstm::step`] and [`Lstm::forward_sequences_transposed`].
     pub fn transposed(&self) -> LstmWeightsT {
+        let mut wt = LstmWeightsT::default();
+        self.transpose_into(&mut wt);
+        wt
+    }
+
+    /// Write the transposed weights into `wt` (resized as needed), so that one
+    /// transposition serves every chunk of a minibatch.
+    pub fn transpose_into(&self, wt: &mut LstmWeightsT) {
         let (i, h) = (self.inputs, self.hidden);
-        let mut w_input = vec![0.0; self.w_input.len()];
-        transpose(&self.w_input, 4 * h, i, &mut w_input);
-        let mut w_hidden = vec![0.0; self.w_hidden.len()];
-        transpose(&self.w_hidden, 4 * h, h, &mut w_hidden);
-        LstmWeightsT {
-            w_input,
-            w_hidden,
-            zero_bias: vec![0.0; 4 * h],
-        }
+        wt.w_input.resize(self.w_input.len(), 0.0);
+        transpose(&self.w_input, 4 * h, i, &mut wt.w_input);
+        wt.w_hidden.resize(self.w_hidden.len(), 0.0);
+        transpose(&self.w_hidden, 4 * h, h, &mut wt.w_hidden);
+        wt.zero_bias.clear();
+        wt.zero_bias.resize(4 * h, 0.0);
     }
 
     /// One step of one row: `memory` (`[h, c]`, 2·hidden values) is replaced by the new
-    /// memory, whose first half is the output. `z` is scratch of `8 · hidden` values. Gives
+    /// memory, whose first half is the output. `z` is scratch of `9 · hidden` values. Gives
     /// the same bits as the row inside [`Lstm::forward_sequences`].
     pub fn step(&self, wt: &LstmWeightsT, x: &[f32], memory: &mut [f32], z: &mut [f32]) {
         let h = self.hidden;
-        let (gates, tmp) = z.split_at_mut(4 * h);
+        let (gates, rest) = z.split_at_mut(4 * h);
+        let (tmp, tanh_c) = rest.split_at_mut(4 * h);
         linear_forward_t(x, 1, self.inputs, &wt.w_input, &self.bias, 4 * h, gates);
         linear_forward_t(&memory[..h], 1, h, &wt.w_hidden, &wt.zero_bias, 4 * h, tmp);
-        for (g, t) in gates.iter_mut().zip(tmp.iter()) {
-            *g += t;
-        }
-        activate_gates(gates, h);
         let (hm, cm) = memory.split_at_mut(h);
-        for j in 0..h {
-            let (i, o, f, g) = (gates[j], gates[h + j], gates[2 * h + j], gates[3 * h + j]);
-            let c = f * cm[j] + i * g;
-            cm[j] = c;
-            hm[j] = o * fast_tanh(c);
-        }
+        lstm_cell::forward(gates, tmp, cm, &mut tanh_c[..h], hm, h);
     }
 
     /// Forward `steps` steps of `rows` sequences. `x` is `[t][row][inputs]`, `initial`
@@ -187,6 +186,25 @@ impl Lstm {
     /// [`LstmCache::output`].
     pub fn forward_sequences(
         &self,
+        x: &[f32],
+        steps: usize,
+        rows: usize,
+        initial: &[f32],
+        resets: &[bool],
+        cache: &mut LstmCache,
+    ) {
+        let mut wt = std::mem::take(&mut cache.wt);
+        self.transpose_into(&mut wt);
+        self.forward_sequences_transposed(&wt, x, steps, rows, initial, resets, cache);
+        cache.wt = wt;
+    }
+
+    /// [`Lstm::forward_sequences`] with the weights already transposed by
+    /// [`Lstm::transpose_into`] (several caches can share one transposition).
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_sequences_transposed(
+        &self,
+        wt: &LstmWeightsT,
         x: &[f32],
         steps: usize,
         rows: usize,
@@ -213,15 +231,11 @@ impl Lstm {
         cache.dc.resize(rows * h, 0.0);
         cache.scratch.resize(rows * 4 * h, 0.0);
         cache.zero_bias.resize(4 * h, 0.0);
-        cache.wt_input.resize(self.w_input.len(), 0.0);
-        cache.wt_hidden.resize(self.w_hidden.len(), 0.0);
-        transpose(&self.w_input, 4 * h, i, &mut cache.wt_input);
-        transpose(&self.w_hidden, 4 * h, h, &mut cache.wt_hidden);
         linear_forward_t(
             &x[..n * i],
             n,
             i,
-            &cache.wt_input,
+            &wt.w_input,
             &self.bias,
             4 * h,
             &mut cache.gates,
@@ -248,26 +262,21 @@ impl Lstm {
                 hp,
                 rows,
                 h,
-                &cache.wt_hidden,
-                &cache.zero_bias,
+                &wt.w_hidden,
+                &wt.zero_bias,
                 4 * h,
                 &mut cache.scratch,
             );
-            let gates = &mut cache.gates[rr.start * 4 * h..rr.end * 4 * h];
-            for (g, s) in gates.iter_mut().zip(&cache.scratch) {
-                *g += s;
-            }
-            for r in 0..rows {
-                let row = t * rows + r;
-                activate_gates(&mut cache.gates[row * 4 * h..(row + 1) * 4 * h], h);
-                for j in 0..h {
-                    let c = cell(&cache.gates, &cache.c_prev, row, h, j);
-                    cache.c[row * h + j] = c;
-                    let tc = fast_tanh(c);
-                    cache.tanh_c[row * h + j] = tc;
-                    cache.h[row * h + j] = cache.gates[row * 4 * h + h + j] * tc;
-                }
-            }
+            let span = rr.start * h..rr.end * h;
+            cache.c[span.clone()].copy_from_slice(&cache.c_prev[span.clone()]);
+            lstm_cell::forward(
+                &mut cache.gates[rr.start * 4 * h..rr.end * 4 * h],
+                &cache.scratch,
+                &mut cache.c[span.clone()],
+                &mut cache.tanh_c[span.clone()],
+                &mut cache.h[span],
+                h,
+            );
         }
     }
 
@@ -290,23 +299,22 @@ impl Lstm {
         cache.dh.fill(0.0);
         cache.dc.fill(0.0);
         for t in (0..steps).rev() {
-            for r in 0..rows {
-                let row = t * rows + r;
-                let g = &cache.gates[row * 4 * h..(row + 1) * 4 * h];
-                let dz = &mut cache.dz[row * 4 * h..(row + 1) * 4 * h];
-                for j in 0..h {
-                    let (ig, og, fg, gg) = (g[j], g[h + j], g[2 * h + j], g[3 * h + j]);
-                    let tc = cache.tanh_c[row * h + j];
-                    let dh = d_out[row * h + j] + cache.dh[r * h + j];
-                    let dc = cache.dc[r * h + j] + dh * og * (1.0 - tc * tc);
-                    let cp = cache.c_prev[row * h + j];
-                    dz[j] = dc * gg * ig * (1.0 - ig);
-                    dz[h + j] = dh * tc * og * (1.0 - og);
-                    dz[2 * h + j] = dc * cp * fg * (1.0 - fg);
-                    dz[3 * h + j] = dc * ig * (1.0 - gg * gg);
-                    cache.dc[r * h + j] = dc * fg;
-                }
-            }
+            let (span, gate_span) = (
+                t * rows * h..(t + 1) * rows * h,
+                t * rows * 4 * h..(t + 1) * rows * 4 * h,
+            );
+            lstm_cell::backward(
+                &lstm_cell::StepCache {
+                    gates: &cache.gates[gate_span.clone()],
+                    tanh_c: &cache.tanh_c[span.clone()],
+                    c_prev: &cache.c_prev[span.clone()],
+                    hidden: h,
+                },
+                &d_out[span],
+                &cache.dh,
+                &mut cache.dc,
+                &mut cache.dz[gate_span],
+            );
             let dz_t = &cache.dz[t * rows * 4 * h..(t + 1) * rows * 4 * h];
             linear_backward_input(dz_t, rows, 4 * h, &self.w_hidden, h, &mut cache.dh);
             for r in 0..rows {
@@ -337,25 +345,6 @@ impl Lstm {
         );
         cache.zero_bias.fill(0.0);
         linear_backward_input(&cache.dz[..n * 4 * h], n, 4 * h, &self.w_input, i, d_x);
-    }
-}
-
-/// `c' = f·c + i·g` of cached row `row`, unit `j`.
-#[inline]
-fn cell(gates: &[f32], c_prev: &[f32], row: usize, h: usize, j: usize) -> f32 {
-    let g = &gates[row * 4 * h..(row + 1) * 4 * h];
-    g[2 * h + j] * c_prev[row * h + j] + g[j] * g[3 * h + j]
-}
-
-/// Sigmoid on the i, o, f blocks and tanh on the g block of one row of `4·h` gates.
-#[inline]
-fn activate_gates(gates: &mut [f32], h: usize) {
-    let (sig, cand) = gates.split_at_mut(3 * h);
-    for v in sig {
-        *v = fast_sigmoid(*v);
-    }
-    for v in cand {
-        *v = fast_tanh(*v);
     }
 }
 
@@ -464,7 +453,7 @@ mod tests {
         let mut c = LstmCache::default();
         l.forward_sequences(&x, steps, rows, &init, &resets, &mut c);
         let wt = l.transposed();
-        let mut z = vec![0.0; 8 * h];
+        let mut z = vec![0.0; 9 * h];
         for r in 0..rows {
             let mut memory = init[r * 2 * h..(r + 1) * 2 * h].to_vec();
             for t in 0..steps {

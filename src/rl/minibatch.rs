@@ -10,7 +10,7 @@ use super::loss::{add_grad, ChunkData, ChunkWork, LossParams, LossSums};
 use super::mlp::MlpGrad;
 use super::networks::Networks;
 use super::policy::actor_outputs;
-use super::recurrent::{Recurrent, RecurrentCache};
+use super::recurrent::{transpose_into, transposed, Recurrent, RecurrentCache, RecurrentWeightsT};
 use super::rollout::Worker;
 
 /// Minibatch buffers, per-chunk work areas and the summed gradients.
@@ -42,9 +42,12 @@ pub(super) struct UpdateWorkspace {
     pub critic_memory_grad: Option<Recurrent>,
     /// A permutation of the samples (without memory) or of the sequences (with memory).
     pub indices: Vec<u32>,
-    /// Weights transposed once per minibatch, shared by the chunks.
+    /// Weights transposed once per minibatch, shared by the chunks (with memory, the whole
+    /// recurrent networks: encoder, LSTM and head).
     pub actor_wt: Vec<Vec<f32>>,
     pub critic_wt: Vec<Vec<f32>>,
+    pub actor_memory_wt: Option<RecurrentWeightsT>,
+    pub critic_memory_wt: Option<RecurrentWeightsT>,
 }
 
 impl UpdateWorkspace {
@@ -118,6 +121,8 @@ impl UpdateWorkspace {
             indices: (0..units as u32).collect(),
             actor_wt: nets.actor.transposed_weights(),
             critic_wt: nets.critic.transposed_weights(),
+            actor_memory_wt: (nets.actor_memory.as_ref()).map(|m| transposed(&nets.actor, m)),
+            critic_memory_wt: (nets.critic_memory.as_ref()).map(|m| transposed(&nets.critic, m)),
         }
     }
 
@@ -237,12 +242,20 @@ impl UpdateWorkspace {
                 0.0
             };
         }
-        nets.actor.transpose_into(&mut self.actor_wt);
-        nets.critic.transpose_into(&mut self.critic_wt);
+        match (&nets.actor_memory, &mut self.actor_memory_wt) {
+            (Some(m), Some(wt)) => transpose_into(&nets.actor, m, wt),
+            _ => nets.actor.transpose_into(&mut self.actor_wt),
+        }
+        match (&nets.critic_memory, &mut self.critic_memory_wt) {
+            (Some(m), Some(wt)) => transpose_into(&nets.critic, m, wt),
+            _ => nets.critic.transpose_into(&mut self.critic_wt),
+        }
         let params = LossParams {
             nets,
             actor_wt: &self.actor_wt,
             critic_wt: &self.critic_wt,
+            actor_memory_wt: self.actor_memory_wt.as_ref(),
+            critic_memory_wt: self.critic_memory_wt.as_ref(),
             space,
             epsilon,
             beta,

@@ -14,6 +14,7 @@ mod env;
 mod kernels;
 mod loss;
 mod lstm;
+mod lstm_cell;
 mod minibatch;
 mod mlp;
 mod networks;

@@ -106,8 +106,9 @@ impl Recurrent {
     }
 }
 
-/// Transposed weights of a whole recurrent network for acting one row at a time.
-#[derive(Debug, Clone)]
+/// Transposed weights of a whole recurrent network, for acting one row at a time and for the
+/// batched passes of an update (one transposition per minibatch).
+#[derive(Debug, Clone, Default)]
 pub struct RecurrentWeightsT {
     encoder: Vec<Vec<f32>>,
     lstm: LstmWeightsT,
@@ -123,20 +124,24 @@ pub struct StepScratch {
     z: Vec<f32>,
 }
 
-/// Transposed weights of `encoder` and `rec` for [`step`].
+/// Transposed weights of `encoder` and `rec` for [`step`] and [`forward_sequences`].
 pub fn transposed(encoder: &Mlp, rec: &Recurrent) -> RecurrentWeightsT {
-    let mut head = vec![0.0; rec.head.weight.len()];
+    let mut wt = RecurrentWeightsT::default();
+    transpose_into(encoder, rec, &mut wt);
+    wt
+}
+
+/// [`transposed`] into existing buffers (resized as needed).
+pub fn transpose_into(encoder: &Mlp, rec: &Recurrent, wt: &mut RecurrentWeightsT) {
+    encoder.transpose_into(&mut wt.encoder);
+    rec.lstm.transpose_into(&mut wt.lstm);
+    wt.head.resize(rec.head.weight.len(), 0.0);
     transpose(
         &rec.head.weight,
         rec.head.outputs,
         rec.head.inputs,
-        &mut head,
+        &mut wt.head,
     );
-    RecurrentWeightsT {
-        encoder: encoder.transposed_weights(),
-        lstm: rec.lstm.transposed(),
-        head,
-    }
 }
 
 /// One step for one agent: `memory` (`[h, c]`) is replaced by the new memory and `out` gets
@@ -155,7 +160,7 @@ pub fn step(
     s.a.resize(width, 0.0);
     s.b.resize(width, 0.0);
     s.features.resize(f, 0.0);
-    s.z.resize(8 * rec.lstm.hidden, 0.0);
+    s.z.resize(9 * rec.lstm.hidden, 0.0);
     encoder.forward_one_t(&wt.encoder, obs, &mut s.features, &mut s.a, &mut s.b);
     s.a[..f].copy_from_slice(&s.features);
     encoder.activation.apply_slice(&s.a[..f], &mut s.features);
@@ -178,7 +183,6 @@ pub struct RecurrentCache {
     encoder: MlpCache,
     features: Vec<f32>,
     lstm: LstmCache,
-    head_wt: Vec<f32>,
     out: Vec<f32>,
     d_h: Vec<f32>,
     d_features: Vec<f32>,
@@ -191,7 +195,6 @@ impl RecurrentCache {
             encoder: encoder.cache(capacity),
             features: Vec::new(),
             lstm: LstmCache::default(),
-            head_wt: Vec::new(),
             out: Vec::new(),
             d_h: Vec::new(),
             d_features: Vec::new(),
@@ -205,12 +208,12 @@ impl RecurrentCache {
 }
 
 /// Forward `steps × rows` observations (time-major `[t][row][obs]`) through the encoder
-/// (weights pre-transposed as `encoder_wt`), the LSTM (from `initial`, `[row][h, c]`, zeroed
+/// (every weight pre-transposed in `wt` by [`transpose_into`]), the LSTM (from `initial`, `[row][h, c]`, zeroed
 /// where `resets` is set) and the head; the result is [`RecurrentCache::output`].
 #[allow(clippy::too_many_arguments)]
 pub fn forward_sequences(
     encoder: &Mlp,
-    encoder_wt: &[Vec<f32>],
+    wt: &RecurrentWeightsT,
     rec: &Recurrent,
     obs: &[f32],
     steps: usize,
@@ -221,12 +224,13 @@ pub fn forward_sequences(
 ) {
     let n = steps * rows;
     let f = encoder.output_size();
-    encoder.forward_transposed(encoder_wt, obs, n, &mut cache.encoder);
+    encoder.forward_transposed(&wt.encoder, obs, n, &mut cache.encoder);
     cache.features.resize(n * f, 0.0);
     encoder
         .activation
         .apply_slice(cache.encoder.output(), &mut cache.features);
-    rec.lstm.forward_sequences(
+    rec.lstm.forward_sequences_transposed(
+        &wt.lstm,
         &cache.features,
         steps,
         rows,
@@ -235,14 +239,12 @@ pub fn forward_sequences(
         &mut cache.lstm,
     );
     let (h, o) = (rec.head.inputs, rec.head.outputs);
-    cache.head_wt.resize(h * o, 0.0);
-    transpose(&rec.head.weight, o, h, &mut cache.head_wt);
     cache.out.resize(n * o, 0.0);
     linear_forward_t(
         cache.lstm.output(),
         n,
         h,
-        &cache.head_wt,
+        &wt.head,
         &rec.head.bias,
         o,
         &mut cache.out,
