@@ -47,9 +47,13 @@ fn load_obj(path: &Path) -> Result<Mesh> {
         ignore_points: true,
         ignore_lines: true,
     };
-    // Materials are irrelevant to the shape; a missing .mtl file is not an error.
-    let (models, _materials) = tobj::load_obj(path, &options)
-        .map_err(|e| Error::format(path, format!("not a readable OBJ file ({e})")))?;
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    // Materials are irrelevant to the shape, so `mtllib` files are never opened: a name
+    // such as /dev/zero or a FIFO would otherwise be read without end.
+    let no_materials = |_: &Path| -> tobj::MTLLoadResult { Ok(Default::default()) };
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut BufReader::new(file), &options, no_materials)
+            .map_err(|e| Error::format(path, format!("not a readable OBJ file ({e})")))?;
     let mut mesh = Mesh {
         orientation: orientation_comment(path)?,
         ..Mesh::default()
@@ -200,4 +204,25 @@ pub(super) fn check_mesh(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn material_libraries_are_never_opened() {
+        let dir = std::env::temp_dir().join(format!("aero-mtllib-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("tri.obj");
+        // /dev/zero has no line end: reading it as a material library never returns.
+        std::fs::write(
+            &path,
+            "mtllib /dev/zero\nmtllib missing.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n",
+        )
+        .unwrap();
+        let mesh = load_mesh(&path).unwrap();
+        assert_eq!((mesh.vertices.len(), mesh.indices.len()), (3, 1));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
