@@ -195,8 +195,9 @@ typedef struct AeroModel AeroModel;
 typedef struct AeroPolicy AeroPolicy;
 
 /**
- * A search over one car. Use it from one thread at a time. Release it with
- * `aero_search_free`.
+ * A search over one car. One call at a time per search: a call made while another runs on
+ * the same search (on another thread) returns `AERO_ERROR_BUSY` and changes nothing.
+ * Release it with `aero_search_free`.
  */
 typedef struct AeroSearch AeroSearch;
 
@@ -212,8 +213,10 @@ typedef struct AeroTrainer AeroTrainer;
 
 /**
  * A wind tunnel around one car: its own copy of the heights, the last metrics, the heat
- * map and the live particles of the stepped simulation. Use one tunnel from one thread at
- * a time (different tunnels may run on different threads at once). Release it with
+ * map and the live particles of the stepped simulation. One call at a time per tunnel: a
+ * call made while another runs on the same tunnel (on another thread) returns
+ * `AERO_ERROR_BUSY` and changes nothing; `aero_tunnel_cancel` is the one call that reaches
+ * a running one. Different tunnels may run on different threads at once. Release it with
  * `aero_tunnel_free`.
  */
 typedef struct AeroTunnel AeroTunnel;
@@ -223,6 +226,13 @@ typedef struct AeroTunnel AeroTunnel;
  * integer, so any value coming back from C is well defined.
  */
 typedef uint32_t AeroStatus;
+
+/**
+ * Called about every 50 ms while a mesh is read and voxelised, on the thread that made the
+ * call: columns cast so far, and columns of the grid (0 while the mesh is still being read
+ * or its BVH built). Return non-zero to stop; the call then returns `AERO_ERROR_CANCELLED`.
+ */
+typedef int32_t (*AeroVoxelizeProgressFn)(uint64_t columns_done, uint64_t columns_total, void *user);
 
 /**
  * Surface representation of the car, one of the `AERO_SURFACE_*` values.
@@ -866,24 +876,51 @@ AeroStatus aero_model_preset(const char *name, uint32_t nx, struct AeroModel **o
 /**
  * Loads a model from a file, chosen by extension: a `.png` height map (8- or 16-bit
  * grayscale; pixel value x height scale = column height) or an `.obj` / `.stl` mesh
- * (x = car length, y = width, z = up, metres), voxelised from above.
+ * (x = car length, y = width, z = up, metres), voxelised from above. Not cancellable: see
+ * `aero_model_load_with_progress` for large meshes.
  *
  * @param path       NUL-terminated UTF-8 path.
  * @param voxel_size column width, m; 0 = from the PNG's `aero:voxel_size` text chunk, or
  *                   for a mesh chosen so that the car spans 256 columns.
  * @param out        receives the new model on success (untouched on failure).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (non-UTF-8 or
- *         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
- *         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
+ *         empty path, negative voxel size, unusable content, a grid over
+ *         `AERO_MAX_GRID_SIDE` columns per side or `AERO_MAX_COLUMNS` in all),
+ *         `AERO_ERROR_IO` (cannot read the file), `AERO_ERROR_FORMAT` (not a valid PNG /
+ *         OBJ / STL). Thread-safe.
  *
  * @pre `path` must be NULL or a NUL-terminated string.
  */
 AeroStatus aero_model_load(const char *path, float voxel_size, struct AeroModel **out);
 
 /**
+ * `aero_model_load` that reports progress and can be stopped: while a mesh is read and
+ * voxelised, `progress` is called about every 50 ms on the calling thread, and a non-zero
+ * return stops the work within one column's rays per worker thread (reading the file and
+ * building the mesh's BVH finish their stage first). A PNG is read without calls.
+ *
+ * @param path       NUL-terminated UTF-8 path.
+ * @param voxel_size as for `aero_model_load`.
+ * @param progress   the callback, or NULL (then this is `aero_model_load`).
+ * @param user       passed to `progress` unchanged.
+ * @param out        receives the new model on success (untouched on failure).
+ * @return as `aero_model_load`, and `AERO_ERROR_CANCELLED` (the callback asked to stop;
+ *         nothing is allocated or kept). Thread-safe.
+ *
+ * @pre `path` must be NULL or a NUL-terminated string; `progress`, when not NULL, must be
+ *      safe to call with `user` from the calling thread until this call returns.
+ */
+AeroStatus aero_model_load_with_progress(const char *path,
+                                         float voxel_size,
+                                         AeroVoxelizeProgressFn progress,
+                                         void *user,
+                                         struct AeroModel **out);
+
+/**
  * Voxelises a triangle mesh given in memory (for example by a modelling tool's add-on)
  * into a height map of `nx` columns along the car, one empty column kept at each end and
- * side. Each column's height is the highest surface above its centre.
+ * side. Each column's height is the highest surface above its centre. Not cancellable: see
+ * `aero_model_from_mesh_with_progress` for large meshes.
  *
  * @param vertices       `3 * vertex_count` floats: x, y, z of each vertex, m, with x the car
  *                       length (flow direction), y its width and z up.
@@ -894,7 +931,8 @@ AeroStatus aero_model_load(const char *path, float voxel_size, struct AeroModel 
  * @param out            receives the new model on success (untouched on failure).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no triangles,
  *         an index out of range, non-finite coordinates, a mesh flat in plan view or in
- *         height, nx out of range). Thread-safe.
+ *         height, nx out of range, a grid over `AERO_MAX_GRID_SIDE` columns across or
+ *         `AERO_MAX_COLUMNS` in all). Thread-safe.
  *
  * @pre `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
  *      to `3 * triangle_count` readable integers.
@@ -905,6 +943,34 @@ AeroStatus aero_model_from_mesh(const float *vertices,
                                 size_t triangle_count,
                                 uint32_t nx,
                                 struct AeroModel **out);
+
+/**
+ * `aero_model_from_mesh` that reports progress and can be stopped: `progress` is called
+ * about every 50 ms on the calling thread, and a non-zero return stops the voxelisation
+ * within one column's rays per worker thread (building the mesh's BVH finishes first).
+ *
+ * @param vertices       as for `aero_model_from_mesh`.
+ * @param vertex_count   number of vertices.
+ * @param indices        as for `aero_model_from_mesh`.
+ * @param triangle_count number of triangles, >= 1.
+ * @param nx             columns along x including the margins, 4..8192.
+ * @param progress       the callback, or NULL (then this is `aero_model_from_mesh`).
+ * @param user           passed to `progress` unchanged.
+ * @param out            receives the new model on success (untouched on failure).
+ * @return as `aero_model_from_mesh`, and `AERO_ERROR_CANCELLED` (the callback asked to
+ *         stop; nothing is allocated or kept). Thread-safe.
+ *
+ * @pre as `aero_model_from_mesh`; `progress`, when not NULL, must be safe to call with
+ *      `user` from the calling thread until this call returns.
+ */
+AeroStatus aero_model_from_mesh_with_progress(const float *vertices,
+                                              size_t vertex_count,
+                                              const uint32_t *indices,
+                                              size_t triangle_count,
+                                              uint32_t nx,
+                                              AeroVoxelizeProgressFn progress,
+                                              void *user,
+                                              struct AeroModel **out);
 
 /**
  * Builds a model from a row-major `[ny][nx]` array of column heights in metres.
@@ -996,9 +1062,10 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
  * @param len     must equal `nx * ny` of the model the tunnel was made from.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
- *         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
+ *         mismatch, bad height; the tunnel is unchanged), `AERO_ERROR_BUSY` (another call
+ *         runs on `t`; nothing changed).
  *
- * @pre `heights` must be NULL or point to `len` readable floats.
+ * @pre `t` must be NULL or a live tunnel; `heights` NULL or point to `len` readable floats.
  */
 AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, size_t len);
 
@@ -1011,7 +1078,9 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  * @param t      the tunnel.
  * @param height tallest car height the domain must hold, m, finite and >= 0.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
- *         finite or negative; the tunnel is unchanged).
+ *         finite or negative; the tunnel is unchanged), `AERO_ERROR_BUSY`.
+ *
+ * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
 
@@ -1023,8 +1092,11 @@ AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
  * @param t the tunnel.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL` (a metric came out
  *         NaN or infinite), `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`),
- *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
- *         time per tunnel; the worker threads are the library's own.
+ *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build),
+ *         `AERO_ERROR_BUSY` (another call runs on `t`). The worker threads are the
+ *         library's own.
+ *
+ * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_run(struct AeroTunnel *t);
 
@@ -1035,7 +1107,10 @@ AeroStatus aero_tunnel_run(struct AeroTunnel *t);
  * @param t     the tunnel.
  * @param steps number of time steps (0 does nothing).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
- *         `AERO_ERROR_UNSUPPORTED`. One thread at a time per tunnel.
+ *         `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`), `AERO_ERROR_UNSUPPORTED`,
+ *         `AERO_ERROR_BUSY`.
+ *
+ * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
 
@@ -1043,7 +1118,9 @@ AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
  * Clears the stepped simulation, the metrics and the heat map (heights are kept).
  *
  * @param t the tunnel.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. One thread at a time per tunnel.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY`.
+ *
+ * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
 
@@ -1053,8 +1130,8 @@ AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
  *
  * @param t   the tunnel.
  * @param out receives the metrics.
- * @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written). May run on several
- *         threads at once, but not alongside a call that changes the same tunnel.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (another call runs on
+ *         `t`); nothing written on failure.
  */
 AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
 
@@ -1068,8 +1145,8 @@ AeroStatus aero_metrics(const struct AeroTunnel *t, struct AeroMetrics *out);
  * @param capacity length of `xyz` in floats (3 per particle).
  * @param count    receives the number of particles (not floats).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (t or count NULL),
- *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
- *         a call that changes the same tunnel.
+ *         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched),
+ *         `AERO_ERROR_BUSY` (another call runs on `t`; nothing written).
  *
  * @pre `xyz` must be NULL or point to `capacity` writable floats.
  */
@@ -1086,17 +1163,19 @@ AeroStatus aero_tunnel_particles(const struct AeroTunnel *t,
  * @param out buffer of `len` floats.
  * @param len its length, at least `nx * ny` (extra elements are left as they are).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
- *         written). Not alongside a call that changes the same tunnel.
+ *         written), `AERO_ERROR_BUSY` (another call runs on `t`; nothing written).
  *
  * @pre `out` must be NULL or point to `len` writable floats.
  */
 AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t len);
 
 /**
- * Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
- * calls on the same tunnel.
+ * Releases a tunnel and everything it holds. NULL is a no-op. A call running on the tunnel
+ * on another thread is cancelled (as by `aero_tunnel_cancel`) and waited for.
  *
  * @param t the tunnel (NULL or from `aero_tunnel_new`); invalid afterwards.
+ *
+ * @pre `t` is NULL or a live tunnel, not freed before.
  */
 void aero_tunnel_free(struct AeroTunnel *t);
 
@@ -1583,9 +1662,10 @@ AeroStatus aero_search_new(const struct AeroSearchDef *def,
  * @param capacity    length of `heights_out` in floats.
  * @param count_out   receives the number of designs in the batch.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
- *         written).
+ *         written), `AERO_ERROR_BUSY` (another call runs on `s`; nothing written).
  *
- * @pre `heights_out` must be NULL or valid for writing `capacity` floats.
+ * @pre `s` must be NULL or a live search; `heights_out` NULL or valid for writing
+ *      `capacity` floats.
  */
 AeroStatus aero_search_ask(struct AeroSearch *s,
                            float *heights_out,
@@ -1603,7 +1683,9 @@ AeroStatus aero_search_ask(struct AeroSearch *s,
  * @param s   the search.
  * @param out receives the batch's measuring settings (untouched on failure).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (the search is
- *         finished: there is no batch).
+ *         finished: there is no batch), `AERO_ERROR_BUSY` (another call runs on `s`).
+ *
+ * @pre `s` must be NULL or a live search.
  */
 AeroStatus aero_search_batch(struct AeroSearch *s, struct AeroSearchBatch *out);
 
@@ -1615,9 +1697,11 @@ AeroStatus aero_search_batch(struct AeroSearch *s, struct AeroSearchBatch *out);
  * @param metrics `count` metrics, one per design of the batch.
  * @param count   must equal the batch's design count.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no batch
- *         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite).
+ *         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite),
+ *         `AERO_ERROR_BUSY` (another call runs on `s`; nothing changed).
  *
- * @pre `metrics` must be NULL or point to `count` readable `AeroMetrics`.
+ * @pre `s` must be NULL or a live search; `metrics` NULL or point to `count` readable
+ *      `AeroMetrics`.
  */
 AeroStatus aero_search_tell(struct AeroSearch *s, const struct AeroMetrics *metrics, size_t count);
 
@@ -1626,7 +1710,10 @@ AeroStatus aero_search_tell(struct AeroSearch *s, const struct AeroMetrics *metr
  *
  * @param s   the search.
  * @param out receives the progress.
- * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUSY` (another call runs on
+ *         `s`).
+ *
+ * @pre `s` must be NULL or a live search.
  */
 AeroStatus aero_search_progress(struct AeroSearch *s, struct AeroSearchProgress *out);
 
@@ -1638,7 +1725,8 @@ AeroStatus aero_search_progress(struct AeroSearch *s, struct AeroSearchProgress 
  * @param len         length of `heights_out` in floats.
  * @param out         receives the scores.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
- *         `AERO_ERROR_INVALID_ARGUMENT` (nothing told yet).
+ *         `AERO_ERROR_INVALID_ARGUMENT` (nothing told yet), `AERO_ERROR_BUSY` (another call
+ *         runs on `s`; nothing written).
  *
  * @pre `heights_out` must be NULL or valid for writing `len` floats.
  */
@@ -1655,7 +1743,7 @@ AeroStatus aero_search_best(const struct AeroSearch *s,
  * @param s    the search.
  * @param path NUL-terminated UTF-8 file path (borrowed).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT`,
- *         `AERO_ERROR_IO`.
+ *         `AERO_ERROR_IO`, `AERO_ERROR_BUSY` (another call runs on `s`; nothing written).
  *
  * @pre `path` must be NULL or a NUL-terminated string.
  */
@@ -1680,10 +1768,13 @@ AeroStatus aero_search_load(const struct AeroSearchDef *def,
                             struct AeroSearch **out);
 
 /**
- * Releases a search; NULL is a no-op.
+ * Releases a search; NULL is a no-op. A call running on the search on another thread is
+ * waited for.
  *
  * @param s the search (NULL or from `aero_search_new` / `aero_search_load`); invalid
  *          afterwards.
+ *
+ * @pre `s` is NULL or a live search, not freed before.
  */
 void aero_search_free(struct AeroSearch *s);
 

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use super::CliError;
+use aero::model::mesh::VoxelizeControl;
 use aero::model::{heightmap, VoxelModel, PRESETS};
 
 /// The car of a command: exactly one of `--car`, `--heightmap`, `--mesh`.
@@ -72,14 +73,17 @@ impl CarArgs {
             )?);
         }
         if let Some(path) = &self.mesh {
+            // Ctrl-C and SIGTERM stop a long voxelisation (exit code 130).
+            let control = VoxelizeControl::with_cancel_flag(super::train::interrupt_flag());
             let mesh = aero::model::mesh::load_mesh(path)?;
+            control.check("after the mesh was read")?;
             let options = aero::model::mesh::MeshOptions {
                 nx,
                 voxel_size: self.voxel_size,
                 orientation: mesh.orientation.unwrap_or_default(),
                 ..aero::model::mesh::MeshOptions::default()
             };
-            let (model, _) = aero::model::mesh::voxelize(&mesh, &options)?;
+            let (model, _) = aero::model::mesh::voxelize_controlled(&mesh, &options, &control)?;
             let name = path.file_stem().map(|s| s.to_string_lossy().into_owned());
             return Ok(model.with_name(name.unwrap_or_else(|| "mesh".into())));
         }

@@ -62,12 +62,15 @@ impl From<aero::Error> for CliError {
     fn from(err: aero::Error) -> Self {
         let code = match err {
             aero::Error::InvalidArgument(_) => 2,
+            // Ctrl-C or SIGTERM (the commands' cancel flag), as the shell's 128 + SIGINT.
+            aero::Error::Cancelled(_) => 130,
             _ => 1,
         };
-        CliError {
-            message: err.to_string(),
-            code,
-        }
+        let message = match err {
+            aero::Error::Cancelled(m) => format!("interrupted: {m}"),
+            other => other.to_string(),
+        };
+        CliError { message, code }
     }
 }
 

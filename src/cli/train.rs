@@ -9,6 +9,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::{print_json, CliError, CliResult};
 use aero::design::{self, DesignConfig, Method, Objective, Progress, RunOutcome, RunSpec};
+use aero::model::mesh::VoxelizeControl;
 use aero::model::VoxelModel;
 use aero::tunnel::Solver;
 use aero::Error;
@@ -96,7 +97,11 @@ pub fn load_car(args: &Args, nx: usize) -> Result<VoxelModel, CliError> {
             let size = (args.voxel_size > 0.0).then_some(args.voxel_size);
             aero::model::heightmap::load_png(path, size, None)?
         }
-        (None, None, Some(path)) => VoxelModel::load(path, args.voxel_size)?,
+        (None, None, Some(path)) => {
+            // Ctrl-C and SIGTERM stop a long voxelisation (exit code 130).
+            let control = VoxelizeControl::with_cancel_flag(interrupt_flag());
+            VoxelModel::load_controlled(path, args.voxel_size, &control)?
+        }
         _ => {
             return Err(CliError::usage(
                 "give exactly one of --car NAME, --heightmap FILE.png or --mesh FILE",

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use super::{print_json, CliError, CliResult};
-use aero::model::mesh::{self, Axis, MeshOptions, Orientation, Reduce, Unit};
+use aero::model::mesh::{self, Axis, MeshOptions, Orientation, Reduce, Unit, VoxelizeControl};
 use aero::model::{heightmap, obj, MAX_GRID_SIDE};
 
 /// Arguments of `aero voxelize`.
@@ -117,14 +117,17 @@ pub fn run(args: Args) -> CliResult {
     if let Some(path) = &args.obj {
         aero::safe_file::check_distinct(path, &[&args.mesh, &args.out])?;
     }
+    // Ctrl-C and SIGTERM stop a long voxelisation: nothing is written, exit code 130.
+    let control = VoxelizeControl::with_cancel_flag(super::train::interrupt_flag());
     let loaded = mesh::load_mesh(&args.mesh)?;
+    control.check("after the mesh was read")?;
     // Files that record their axes (aero's own OBJ export) need no orientation flags.
     if args.from.is_none() && args.forward.is_none() {
         if let Some(recorded) = loaded.orientation {
             options.orientation = recorded;
         }
     }
-    let (model, report) = mesh::voxelize(&loaded, &options)?;
+    let (model, report) = mesh::voxelize_controlled(&loaded, &options, &control)?;
     let model = model.with_name(aero::model::file_stem(&args.mesh));
     heightmap::save_png(&model, &args.out)?;
     if let Some(path) = &args.obj {

@@ -53,6 +53,7 @@ mod limits;
 
 // Voxel car models and the wind tunnel.
 mod model;
+mod voxelizing;
 
 mod def;
 mod metrics;
@@ -91,3 +92,4 @@ pub use status::*;
 pub use trainer::*;
 pub use tunnel::*;
 pub use version::*;
+pub use voxelizing::AeroVoxelizeProgressFn;

@@ -5,11 +5,12 @@
 // Markdown.
 #![allow(clippy::missing_safety_doc)]
 
-use std::ffi::c_char;
+use std::ffi::{c_char, c_void};
 
-use crate::model::mesh::{voxelize_triangles, MeshOptions};
+use crate::model::mesh::{voxelize_triangles_controlled, MeshOptions};
 use crate::model::{VoxelModel, MAX_GRID_SIDE};
 
+use super::voxelizing::{with_progress, AeroVoxelizeProgressFn};
 use super::{
     c_path, c_str, call, call_value, input_slice, into_handle, required, write_buffer, AeroStatus,
     Failure,
@@ -69,15 +70,18 @@ pub unsafe extern "C" fn aero_model_preset(
 
 /// Loads a model from a file, chosen by extension: a `.png` height map (8- or 16-bit
 /// grayscale; pixel value x height scale = column height) or an `.obj` / `.stl` mesh
-/// (x = car length, y = width, z = up, metres), voxelised from above.
+/// (x = car length, y = width, z = up, metres), voxelised from above. Not cancellable: see
+/// `aero_model_load_with_progress` for large meshes.
 ///
 /// @param path       NUL-terminated UTF-8 path.
 /// @param voxel_size column width, m; 0 = from the PNG's `aero:voxel_size` text chunk, or
 ///                   for a mesh chosen so that the car spans 256 columns.
 /// @param out        receives the new model on success (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (non-UTF-8 or
-///         empty path, negative voxel size, unusable content), `AERO_ERROR_IO` (cannot read
-///         the file), `AERO_ERROR_FORMAT` (not a valid PNG / OBJ / STL). Thread-safe.
+///         empty path, negative voxel size, unusable content, a grid over
+///         `AERO_MAX_GRID_SIDE` columns per side or `AERO_MAX_COLUMNS` in all),
+///         `AERO_ERROR_IO` (cannot read the file), `AERO_ERROR_FORMAT` (not a valid PNG /
+///         OBJ / STL). Thread-safe.
 ///
 /// @pre `path` must be NULL or a NUL-terminated string.
 #[no_mangle]
@@ -86,11 +90,77 @@ pub unsafe extern "C" fn aero_model_load(
     voxel_size: f32,
     out: Option<&mut *mut AeroModel>,
 ) -> AeroStatus {
-    call("aero_model_load", || {
+    // SAFETY: forwarded contract; no callback.
+    unsafe {
+        load(
+            "aero_model_load",
+            path,
+            voxel_size,
+            None,
+            std::ptr::null_mut(),
+            out,
+        )
+    }
+}
+
+/// `aero_model_load` that reports progress and can be stopped: while a mesh is read and
+/// voxelised, `progress` is called about every 50 ms on the calling thread, and a non-zero
+/// return stops the work within one column's rays per worker thread (reading the file and
+/// building the mesh's BVH finish their stage first). A PNG is read without calls.
+///
+/// @param path       NUL-terminated UTF-8 path.
+/// @param voxel_size as for `aero_model_load`.
+/// @param progress   the callback, or NULL (then this is `aero_model_load`).
+/// @param user       passed to `progress` unchanged.
+/// @param out        receives the new model on success (untouched on failure).
+/// @return as `aero_model_load`, and `AERO_ERROR_CANCELLED` (the callback asked to stop;
+///         nothing is allocated or kept). Thread-safe.
+///
+/// @pre `path` must be NULL or a NUL-terminated string; `progress`, when not NULL, must be
+///      safe to call with `user` from the calling thread until this call returns.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_load_with_progress(
+    path: *const c_char,
+    voxel_size: f32,
+    progress: AeroVoxelizeProgressFn,
+    user: *mut c_void,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    // SAFETY: forwarded contract.
+    unsafe {
+        load(
+            "aero_model_load_with_progress",
+            path,
+            voxel_size,
+            progress,
+            user,
+            out,
+        )
+    }
+}
+
+/// The body of both loads.
+///
+/// # Safety
+/// As `aero_model_load_with_progress`.
+unsafe fn load(
+    function: &str,
+    path: *const c_char,
+    voxel_size: f32,
+    progress: AeroVoxelizeProgressFn,
+    user: *mut c_void,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call(function, || {
         let out = required(out, "out")?;
         // SAFETY: the caller passes a NUL-terminated string (header contract).
         let path = unsafe { c_path(path, "path") }?;
-        let model = VoxelModel::load(&path, voxel_size)?;
+        // SAFETY: the callback is the caller's, called on its thread (header contract).
+        let model = unsafe {
+            with_progress(progress, user, |control| {
+                VoxelModel::load_controlled(&path, voxel_size, control)
+            })
+        }?;
         into_handle(out, AeroModel { model });
         Ok(())
     })
@@ -98,7 +168,8 @@ pub unsafe extern "C" fn aero_model_load(
 
 /// Voxelises a triangle mesh given in memory (for example by a modelling tool's add-on)
 /// into a height map of `nx` columns along the car, one empty column kept at each end and
-/// side. Each column's height is the highest surface above its centre.
+/// side. Each column's height is the highest surface above its centre. Not cancellable: see
+/// `aero_model_from_mesh_with_progress` for large meshes.
 ///
 /// @param vertices       `3 * vertex_count` floats: x, y, z of each vertex, m, with x the car
 ///                       length (flow direction), y its width and z up.
@@ -109,7 +180,8 @@ pub unsafe extern "C" fn aero_model_load(
 /// @param out            receives the new model on success (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no triangles,
 ///         an index out of range, non-finite coordinates, a mesh flat in plan view or in
-///         height, nx out of range). Thread-safe.
+///         height, nx out of range, a grid over `AERO_MAX_GRID_SIDE` columns across or
+///         `AERO_MAX_COLUMNS` in all). Thread-safe.
 ///
 /// @pre `vertices` must be NULL or point to `3 * vertex_count` readable floats, `indices` NULL or
 ///      to `3 * triangle_count` readable integers.
@@ -122,7 +194,75 @@ pub unsafe extern "C" fn aero_model_from_mesh(
     nx: u32,
     out: Option<&mut *mut AeroModel>,
 ) -> AeroStatus {
-    call("aero_model_from_mesh", || {
+    // SAFETY: forwarded contract; no callback.
+    unsafe {
+        from_mesh(
+            "aero_model_from_mesh",
+            (vertices, vertex_count),
+            (indices, triangle_count),
+            nx,
+            (None, std::ptr::null_mut()),
+            out,
+        )
+    }
+}
+
+/// `aero_model_from_mesh` that reports progress and can be stopped: `progress` is called
+/// about every 50 ms on the calling thread, and a non-zero return stops the voxelisation
+/// within one column's rays per worker thread (building the mesh's BVH finishes first).
+///
+/// @param vertices       as for `aero_model_from_mesh`.
+/// @param vertex_count   number of vertices.
+/// @param indices        as for `aero_model_from_mesh`.
+/// @param triangle_count number of triangles, >= 1.
+/// @param nx             columns along x including the margins, 4..8192.
+/// @param progress       the callback, or NULL (then this is `aero_model_from_mesh`).
+/// @param user           passed to `progress` unchanged.
+/// @param out            receives the new model on success (untouched on failure).
+/// @return as `aero_model_from_mesh`, and `AERO_ERROR_CANCELLED` (the callback asked to
+///         stop; nothing is allocated or kept). Thread-safe.
+///
+/// @pre as `aero_model_from_mesh`; `progress`, when not NULL, must be safe to call with
+///      `user` from the calling thread until this call returns.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)] // the C signature: two arrays, a size, a callback, out
+pub unsafe extern "C" fn aero_model_from_mesh_with_progress(
+    vertices: *const f32,
+    vertex_count: usize,
+    indices: *const u32,
+    triangle_count: usize,
+    nx: u32,
+    progress: AeroVoxelizeProgressFn,
+    user: *mut c_void,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    // SAFETY: forwarded contract.
+    unsafe {
+        from_mesh(
+            "aero_model_from_mesh_with_progress",
+            (vertices, vertex_count),
+            (indices, triangle_count),
+            nx,
+            (progress, user),
+            out,
+        )
+    }
+}
+
+/// The body of both in-memory voxelisations: `vertices` and `indices` as pointer and count
+/// (in vertices and triangles), `progress` the host's callback and its pointer.
+///
+/// # Safety
+/// As `aero_model_from_mesh_with_progress`.
+unsafe fn from_mesh(
+    function: &str,
+    (vertices, vertex_count): (*const f32, usize),
+    (indices, triangle_count): (*const u32, usize),
+    nx: u32,
+    (progress, user): (AeroVoxelizeProgressFn, *mut c_void),
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call(function, || {
         let out = required(out, "out")?;
         // SAFETY: the caller passes 3 * vertex_count floats and 3 * triangle_count indices;
         // [f32; 3] and [u32; 3] have the alignment of their elements and no padding.
@@ -135,12 +275,16 @@ pub unsafe extern "C" fn aero_model_from_mesh(
             nx: nx as usize,
             ..MeshOptions::default()
         };
-        let (model, _report) = voxelize_triangles(vertices, indices, &options)?;
+        // SAFETY: the callback is the caller's, called on its thread (header contract).
+        let (model, _report) = unsafe {
+            with_progress(progress, user, |control| {
+                voxelize_triangles_controlled(vertices, indices, &options, control)
+            })
+        }?;
         into_handle(out, AeroModel { model });
         Ok(())
     })
 }
-
 /// Builds a model from a row-major `[ny][nx]` array of column heights in metres.
 ///
 /// @param heights    `nx * ny` floats, m, finite and >= 0; copied, not kept.

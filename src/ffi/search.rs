@@ -12,6 +12,7 @@ use std::os::raw::c_char;
 use crate::design::{Search, SearchMethod};
 use crate::tunnel::Metrics;
 
+use super::in_use::{handle_ref, Guarded};
 use super::{
     c_path, call, call_value, input_slice, into_handle, required, write_buffer, AeroEnvDef,
     AeroMetrics, AeroModel, AeroStatus, AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
@@ -143,10 +144,11 @@ pub extern "C" fn aero_search_def_default() -> AeroSearchDef {
     )
 }
 
-/// A search over one car. Use it from one thread at a time. Release it with
-/// `aero_search_free`.
+/// A search over one car. One call at a time per search: a call made while another runs on
+/// the same search (on another thread) returns `AERO_ERROR_BUSY` and changes nothing.
+/// Release it with `aero_search_free`.
 pub struct AeroSearch {
-    search: Search,
+    search: Guarded<Search>,
 }
 
 /// Creates a search.
@@ -169,7 +171,12 @@ pub extern "C" fn aero_search_new(
         let out = required(out, "out")?;
         let (config, method) = def.parts()?;
         let search = Search::new(model, &config, method, def.evaluations, def.seed)?;
-        into_handle(out, AeroSearch { search });
+        into_handle(
+            out,
+            AeroSearch {
+                search: Guarded::new("search", search),
+            },
+        );
         Ok(())
     })
 }
@@ -185,31 +192,35 @@ pub extern "C" fn aero_search_new(
 /// @param capacity    length of `heights_out` in floats.
 /// @param count_out   receives the number of designs in the batch.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
-///         written).
+///         written), `AERO_ERROR_BUSY` (another call runs on `s`; nothing written).
 ///
-/// @pre `heights_out` must be NULL or valid for writing `capacity` floats.
+/// @pre `s` must be NULL or a live search; `heights_out` NULL or valid for writing
+///      `capacity` floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_ask(
-    s: Option<&mut AeroSearch>,
+    s: *mut AeroSearch,
     heights_out: *mut f32,
     capacity: usize,
     count_out: Option<&mut u32>,
 ) -> AeroStatus {
     call("aero_search_ask", || {
-        let search = &mut required(s, "s")?.search;
+        // SAFETY: NULL or live (header contract).
+        let search = &unsafe { handle_ref(s, "s") }?.search;
         let count_out = required(count_out, "count_out")?;
-        let Some(batch) = search.ask()? else {
-            *count_out = 0;
-            return Ok(());
-        };
-        let count = batch.designs.len();
-        if !(heights_out.is_null() && capacity == 0) {
-            let flat = batch.designs.concat();
-            // SAFETY: `heights_out` is valid for `capacity` floats (header contract).
-            unsafe { write_buffer(heights_out, capacity, "heights_out", &flat) }?;
-        }
-        *count_out = count as u32;
-        Ok(())
+        search.change(|search| -> Result<(), Failure> {
+            let Some(batch) = search.ask()? else {
+                *count_out = 0;
+                return Ok(());
+            };
+            let count = batch.designs.len();
+            if !(heights_out.is_null() && capacity == 0) {
+                let flat = batch.designs.concat();
+                // SAFETY: `heights_out` is valid for `capacity` floats (header contract).
+                unsafe { write_buffer(heights_out, capacity, "heights_out", &flat) }?;
+            }
+            *count_out = count as u32;
+            Ok(())
+        })?
     })
 }
 
@@ -223,26 +234,31 @@ pub unsafe extern "C" fn aero_search_ask(
 /// @param s   the search.
 /// @param out receives the batch's measuring settings (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (the search is
-///         finished: there is no batch).
+///         finished: there is no batch), `AERO_ERROR_BUSY` (another call runs on `s`).
+///
+/// @pre `s` must be NULL or a live search.
 #[no_mangle]
-pub extern "C" fn aero_search_batch(
-    s: Option<&mut AeroSearch>,
+pub unsafe extern "C" fn aero_search_batch(
+    s: *mut AeroSearch,
     out: Option<&mut AeroSearchBatch>,
 ) -> AeroStatus {
     call("aero_search_batch", || {
-        let search = &mut required(s, "s")?.search;
+        // SAFETY: NULL or live (header contract).
+        let search = &unsafe { handle_ref(s, "s") }?.search;
         let out = required(out, "out")?;
-        let domain_height = search.domain_height();
-        let batch = search
-            .ask()?
-            .ok_or_else(|| Failure::invalid("the search is finished: it has no batch"))?
-            .clone();
-        *out = AeroSearchBatch {
-            count: batch.designs.len() as u32,
-            original: u32::from(batch.original),
-            tunnel: AeroTunnelDef::from(&search.tunnel_def(&batch)),
-            domain_height,
-        };
+        *out = search.change(|search| {
+            let domain_height = search.domain_height();
+            let batch = search
+                .ask()?
+                .ok_or_else(|| Failure::invalid("the search is finished: it has no batch"))?
+                .clone();
+            Ok::<_, Failure>(AeroSearchBatch {
+                count: batch.designs.len() as u32,
+                original: u32::from(batch.original),
+                tunnel: AeroTunnelDef::from(&search.tunnel_def(&batch)),
+                domain_height,
+            })
+        })??;
         Ok(())
     })
 }
@@ -254,21 +270,24 @@ pub extern "C" fn aero_search_batch(
 /// @param metrics `count` metrics, one per design of the batch.
 /// @param count   must equal the batch's design count.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (no batch
-///         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite).
+///         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite),
+///         `AERO_ERROR_BUSY` (another call runs on `s`; nothing changed).
 ///
-/// @pre `metrics` must be NULL or point to `count` readable `AeroMetrics`.
+/// @pre `s` must be NULL or a live search; `metrics` NULL or point to `count` readable
+///      `AeroMetrics`.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_tell(
-    s: Option<&mut AeroSearch>,
+    s: *mut AeroSearch,
     metrics: *const AeroMetrics,
     count: usize,
 ) -> AeroStatus {
     call("aero_search_tell", || {
-        let search = &mut required(s, "s")?.search;
+        // SAFETY: NULL or live (header contract).
+        let search = &unsafe { handle_ref(s, "s") }?.search;
         // SAFETY: `count` readable metrics (header contract).
         let metrics = unsafe { input_slice(metrics, count, "metrics") }?;
         let metrics: Vec<Metrics> = metrics.iter().map(Metrics::from).collect();
-        Ok(search.tell(&metrics)?)
+        Ok(search.change(|search| search.tell(&metrics))??)
     })
 }
 
@@ -276,23 +295,30 @@ pub unsafe extern "C" fn aero_search_tell(
 ///
 /// @param s   the search.
 /// @param out receives the progress.
-/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUSY` (another call runs on
+///         `s`).
+///
+/// @pre `s` must be NULL or a live search.
 #[no_mangle]
-pub extern "C" fn aero_search_progress(
-    s: Option<&mut AeroSearch>,
+pub unsafe extern "C" fn aero_search_progress(
+    s: *mut AeroSearch,
     out: Option<&mut AeroSearchProgress>,
 ) -> AeroStatus {
     call("aero_search_progress", || {
-        let search = &mut required(s, "s")?.search;
+        // SAFETY: NULL or live (header contract).
+        let search = &unsafe { handle_ref(s, "s") }?.search;
         let out = required(out, "out")?;
-        let finished = search.is_done()?;
-        *out = AeroSearchProgress {
-            evaluations: search.result().evaluations,
-            budget: search.budget(),
-            batches: search.batches(),
-            finished: u32::from(finished),
-            has_best: u32::from(search.result().best.is_some()),
-        };
+        // Whether the search is finished may take its next ask, so this is a change.
+        *out = search.change(|search| {
+            let finished = search.is_done()?;
+            Ok::<_, crate::Error>(AeroSearchProgress {
+                evaluations: search.result().evaluations,
+                budget: search.budget(),
+                batches: search.batches(),
+                finished: u32::from(finished),
+                has_best: u32::from(search.result().best.is_some()),
+            })
+        })??;
         Ok(())
     })
 }
@@ -304,7 +330,8 @@ pub extern "C" fn aero_search_progress(
 /// @param len         length of `heights_out` in floats.
 /// @param out         receives the scores.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL`,
-///         `AERO_ERROR_INVALID_ARGUMENT` (nothing told yet).
+///         `AERO_ERROR_INVALID_ARGUMENT` (nothing told yet), `AERO_ERROR_BUSY` (another call
+///         runs on `s`; nothing written).
 ///
 /// @pre `heights_out` must be NULL or valid for writing `len` floats.
 #[no_mangle]
@@ -317,22 +344,24 @@ pub unsafe extern "C" fn aero_search_best(
     call("aero_search_best", || {
         let search = &required(s, "s")?.search;
         let out = required(out, "out")?;
-        let best = search
-            .result()
-            .best
-            .as_ref()
-            .ok_or_else(|| Failure::invalid("no design has been told yet"))?;
-        // SAFETY: `heights_out` is valid for `len` floats (header contract).
-        unsafe { write_buffer(heights_out, len, "heights_out", &best.heights) }?;
-        *out = AeroSearchBest {
-            improvement: best.improvement,
-            drag_ratio: best.ratios.drag,
-            kinetic_energy_ratio: best.ratios.kinetic_energy,
-            collision_count_ratio: best.ratios.collision_count,
-            heightmap_sum_ratio: best.ratios.heightmap_sum,
-            seed: best.seed,
-        };
-        Ok(())
+        search.read(|search| -> Result<(), Failure> {
+            let best = search
+                .result()
+                .best
+                .as_ref()
+                .ok_or_else(|| Failure::invalid("no design has been told yet"))?;
+            // SAFETY: `heights_out` is valid for `len` floats (header contract).
+            unsafe { write_buffer(heights_out, len, "heights_out", &best.heights) }?;
+            *out = AeroSearchBest {
+                improvement: best.improvement,
+                drag_ratio: best.ratios.drag,
+                kinetic_energy_ratio: best.ratios.kinetic_energy,
+                collision_count_ratio: best.ratios.collision_count,
+                heightmap_sum_ratio: best.ratios.heightmap_sum,
+                seed: best.seed,
+            };
+            Ok(())
+        })?
     })
 }
 
@@ -343,7 +372,7 @@ pub unsafe extern "C" fn aero_search_best(
 /// @param s    the search.
 /// @param path NUL-terminated UTF-8 file path (borrowed).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT`,
-///         `AERO_ERROR_IO`.
+///         `AERO_ERROR_IO`, `AERO_ERROR_BUSY` (another call runs on `s`; nothing written).
 ///
 /// @pre `path` must be NULL or a NUL-terminated string.
 #[no_mangle]
@@ -355,7 +384,7 @@ pub unsafe extern "C" fn aero_search_save(
         let search = &required(s, "s")?.search;
         // SAFETY: forwarded contract.
         let path = unsafe { c_path(path, "path") }?;
-        Ok(search.save(&path)?)
+        Ok(search.read(|search| search.save(&path))??)
     })
 }
 
@@ -385,18 +414,27 @@ pub unsafe extern "C" fn aero_search_load(
         let out = required(out, "out")?;
         let (config, method) = def.parts()?;
         let search = Search::load(model, &config, method, def.evaluations, def.seed, &path)?;
-        into_handle(out, AeroSearch { search });
+        into_handle(
+            out,
+            AeroSearch {
+                search: Guarded::new("search", search),
+            },
+        );
         Ok(())
     })
 }
 
-/// Releases a search; NULL is a no-op.
+/// Releases a search; NULL is a no-op. A call running on the search on another thread is
+/// waited for.
 ///
 /// @param s the search (NULL or from `aero_search_new` / `aero_search_load`); invalid
 ///          afterwards.
+///
+/// @pre `s` is NULL or a live search, not freed before.
 #[no_mangle]
-pub extern "C" fn aero_search_free(s: Option<Box<AeroSearch>>) {
-    call_value((), || drop(s));
+pub unsafe extern "C" fn aero_search_free(s: *mut AeroSearch) {
+    // SAFETY: NULL or live, given up by the caller (header contract).
+    call_value((), || unsafe { Guarded::free(s, |h| &h.search) });
 }
 
 #[cfg(test)]

@@ -5,26 +5,27 @@
 // Markdown.
 #![allow(clippy::missing_safety_doc)]
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
 use crate::tunnel::Tunnel;
 
+use super::in_use::{handle_ref, Guarded};
 use super::{
     call, call_value, input_slice, into_handle, required, write_buffer, AeroMetrics, AeroModel,
-    AeroStatus, AeroTunnelDef,
+    AeroStatus, AeroTunnelDef, Failure,
 };
 
 /// A wind tunnel around one car: its own copy of the heights, the last metrics, the heat
-/// map and the live particles of the stepped simulation. Use one tunnel from one thread at
-/// a time (different tunnels may run on different threads at once). Release it with
+/// map and the live particles of the stepped simulation. One call at a time per tunnel: a
+/// call made while another runs on the same tunnel (on another thread) returns
+/// `AERO_ERROR_BUSY` and changes nothing; `aero_tunnel_cancel` is the one call that reaches
+/// a running one. Different tunnels may run on different threads at once. Release it with
 /// `aero_tunnel_free`.
 pub struct AeroTunnel {
-    pub(crate) tunnel: Tunnel,
-}
-
-impl AeroTunnel {
-    /// The library's tunnel behind this handle.
-    pub fn tunnel(&self) -> &Tunnel {
-        &self.tunnel
-    }
+    tunnel: Guarded<Tunnel>,
+    /// The tunnel's cancel flag, reachable while a call holds the tunnel.
+    cancel: Arc<AtomicBool>,
 }
 
 /// Creates a tunnel around a model.
@@ -48,9 +49,15 @@ pub extern "C" fn aero_tunnel_new(
         let def = required(def, "def")?.to_tunnel_def()?;
         let out = required(out, "out")?;
         let tunnel = Tunnel::new(model, &def)?;
-        let flag = tunnel.cancel_flag();
-        into_handle(out, AeroTunnel { tunnel });
-        super::cancel::register(*out, flag);
+        let cancel = tunnel.cancel_flag();
+        into_handle(
+            out,
+            AeroTunnel {
+                tunnel: Guarded::new("tunnel", tunnel),
+                cancel: cancel.clone(),
+            },
+        );
+        super::cancel::register(*out, cancel);
         Ok(())
     })
 }
@@ -64,20 +71,22 @@ pub extern "C" fn aero_tunnel_new(
 /// @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
 /// @param len     must equal `nx * ny` of the model the tunnel was made from.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
-///         mismatch, bad height; the tunnel is unchanged). One thread at a time per tunnel.
+///         mismatch, bad height; the tunnel is unchanged), `AERO_ERROR_BUSY` (another call
+///         runs on `t`; nothing changed).
 ///
-/// @pre `heights` must be NULL or point to `len` readable floats.
+/// @pre `t` must be NULL or a live tunnel; `heights` NULL or point to `len` readable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_set_heights(
-    t: Option<&mut AeroTunnel>,
+    t: *mut AeroTunnel,
     heights: *const f32,
     len: usize,
 ) -> AeroStatus {
     call("aero_tunnel_set_heights", || {
-        let tunnel = &mut required(t, "t")?.tunnel;
+        // SAFETY: NULL or live (header contract).
+        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
         // SAFETY: the caller passes `len` readable floats (header contract).
         let heights = unsafe { input_slice(heights, len, "heights") }?;
-        Ok(tunnel.set_heights(heights)?)
+        Ok(tunnel.change(|tunnel| tunnel.set_heights(heights))??)
     })
 }
 
@@ -89,15 +98,15 @@ pub unsafe extern "C" fn aero_tunnel_set_heights(
 /// @param t      the tunnel.
 /// @param height tallest car height the domain must hold, m, finite and >= 0.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
-///         finite or negative; the tunnel is unchanged).
+///         finite or negative; the tunnel is unchanged), `AERO_ERROR_BUSY`.
+///
+/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
-pub extern "C" fn aero_tunnel_reserve_height(
-    t: Option<&mut AeroTunnel>,
-    height: f64,
-) -> AeroStatus {
+pub unsafe extern "C" fn aero_tunnel_reserve_height(t: *mut AeroTunnel, height: f64) -> AeroStatus {
     call("aero_tunnel_reserve_height", || {
-        let tunnel = &mut required(t, "t")?.tunnel;
-        Ok(tunnel.reserve_height(height)?)
+        // SAFETY: NULL or live (header contract).
+        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
+        Ok(tunnel.change(|tunnel| tunnel.reserve_height(height))??)
     })
 }
 
@@ -108,12 +117,17 @@ pub extern "C" fn aero_tunnel_reserve_height(
 /// @param t the tunnel.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL` (a metric came out
 ///         NaN or infinite), `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`),
-///         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build). One thread at a
-///         time per tunnel; the worker threads are the library's own.
+///         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build),
+///         `AERO_ERROR_BUSY` (another call runs on `t`). The worker threads are the
+///         library's own.
+///
+/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
-pub extern "C" fn aero_tunnel_run(t: Option<&mut AeroTunnel>) -> AeroStatus {
+pub unsafe extern "C" fn aero_tunnel_run(t: *mut AeroTunnel) -> AeroStatus {
     call("aero_tunnel_run", || {
-        required(t, "t")?.tunnel.run()?;
+        // SAFETY: NULL or live (header contract).
+        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
+        tunnel.change(|tunnel| tunnel.run().map(|_| ()))??;
         Ok(())
     })
 }
@@ -124,22 +138,31 @@ pub extern "C" fn aero_tunnel_run(t: Option<&mut AeroTunnel>) -> AeroStatus {
 /// @param t     the tunnel.
 /// @param steps number of time steps (0 does nothing).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
-///         `AERO_ERROR_UNSUPPORTED`. One thread at a time per tunnel.
+///         `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`), `AERO_ERROR_UNSUPPORTED`,
+///         `AERO_ERROR_BUSY`.
+///
+/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
-pub extern "C" fn aero_tunnel_step(t: Option<&mut AeroTunnel>, steps: u32) -> AeroStatus {
+pub unsafe extern "C" fn aero_tunnel_step(t: *mut AeroTunnel, steps: u32) -> AeroStatus {
     call("aero_tunnel_step", || {
-        Ok(required(t, "t")?.tunnel.step(steps)?)
+        // SAFETY: NULL or live (header contract).
+        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
+        Ok(tunnel.change(|tunnel| tunnel.step(steps))??)
     })
 }
 
 /// Clears the stepped simulation, the metrics and the heat map (heights are kept).
 ///
 /// @param t the tunnel.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER`. One thread at a time per tunnel.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY`.
+///
+/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
-pub extern "C" fn aero_tunnel_reset(t: Option<&mut AeroTunnel>) -> AeroStatus {
+pub unsafe extern "C" fn aero_tunnel_reset(t: *mut AeroTunnel) -> AeroStatus {
     call("aero_tunnel_reset", || {
-        required(t, "t")?.tunnel.reset();
+        // SAFETY: NULL or live (header contract).
+        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
+        tunnel.change(|tunnel| tunnel.reset())?;
         Ok(())
     })
 }
@@ -149,16 +172,17 @@ pub extern "C" fn aero_tunnel_reset(t: Option<&mut AeroTunnel>) -> AeroStatus {
 ///
 /// @param t   the tunnel.
 /// @param out receives the metrics.
-/// @return `AERO_OK` or `AERO_ERROR_NULL_POINTER` (nothing written). May run on several
-///         threads at once, but not alongside a call that changes the same tunnel.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (another call runs on
+///         `t`); nothing written on failure.
 #[no_mangle]
 pub extern "C" fn aero_metrics(
     t: Option<&AeroTunnel>,
     out: Option<&mut AeroMetrics>,
 ) -> AeroStatus {
     call("aero_metrics", || {
-        let metrics = required(t, "t")?.tunnel.metrics();
-        *required(out, "out")? = AeroMetrics::from(metrics);
+        let tunnel = &required(t, "t")?.tunnel;
+        let out = required(out, "out")?;
+        *out = tunnel.read(|tunnel| AeroMetrics::from(tunnel.metrics()))?;
         Ok(())
     })
 }
@@ -172,8 +196,8 @@ pub extern "C" fn aero_metrics(
 /// @param capacity length of `xyz` in floats (3 per particle).
 /// @param count    receives the number of particles (not floats).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (t or count NULL),
-///         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched). Not alongside
-///         a call that changes the same tunnel.
+///         `AERO_ERROR_BUFFER_TOO_SMALL` (nothing written, `*count` untouched),
+///         `AERO_ERROR_BUSY` (another call runs on `t`; nothing written).
 ///
 /// @pre `xyz` must be NULL or point to `capacity` writable floats.
 #[no_mangle]
@@ -184,15 +208,18 @@ pub unsafe extern "C" fn aero_tunnel_particles(
     count: Option<&mut usize>,
 ) -> AeroStatus {
     call("aero_tunnel_particles", || {
-        let particles = required(t, "t")?.tunnel.particles();
+        let tunnel = &required(t, "t")?.tunnel;
         let count = required(count, "count")?;
-        if !xyz.is_null() {
-            let flat = particles.as_flattened();
-            // SAFETY: the caller passes `capacity` writable floats (header contract).
-            unsafe { write_buffer(xyz, capacity, "xyz", flat) }?;
-        }
-        *count = particles.len();
-        Ok(())
+        tunnel.read(|tunnel| -> Result<(), Failure> {
+            let particles = tunnel.particles();
+            if !xyz.is_null() {
+                let flat = particles.as_flattened();
+                // SAFETY: the caller passes `capacity` writable floats (header contract).
+                unsafe { write_buffer(xyz, capacity, "xyz", flat) }?;
+            }
+            *count = particles.len();
+            Ok(())
+        })?
     })
 }
 
@@ -203,7 +230,7 @@ pub unsafe extern "C" fn aero_tunnel_particles(
 /// @param out buffer of `len` floats.
 /// @param len its length, at least `nx * ny` (extra elements are left as they are).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
-///         written). Not alongside a call that changes the same tunnel.
+///         written), `AERO_ERROR_BUSY` (another call runs on `t`; nothing written).
 ///
 /// @pre `out` must be NULL or point to `len` writable floats.
 #[no_mangle]
@@ -214,21 +241,30 @@ pub unsafe extern "C" fn aero_tunnel_heatmap(
 ) -> AeroStatus {
     call("aero_tunnel_heatmap", || {
         let tunnel = &required(t, "t")?.tunnel;
-        // SAFETY: the caller passes `len` writable floats (header contract).
-        unsafe { write_buffer(out, len, "out", tunnel.heatmap()) }
+        tunnel.read(|tunnel| {
+            // SAFETY: the caller passes `len` writable floats (header contract).
+            unsafe { write_buffer(out, len, "out", tunnel.heatmap()) }
+        })?
     })
 }
 
-/// Releases a tunnel and everything it holds. NULL is a no-op. Must not race with other
-/// calls on the same tunnel.
+/// Releases a tunnel and everything it holds. NULL is a no-op. A call running on the tunnel
+/// on another thread is cancelled (as by `aero_tunnel_cancel`) and waited for.
 ///
 /// @param t the tunnel (NULL or from `aero_tunnel_new`); invalid afterwards.
+///
+/// @pre `t` is NULL or a live tunnel, not freed before.
 #[no_mangle]
-pub extern "C" fn aero_tunnel_free(t: Option<Box<AeroTunnel>>) {
+pub unsafe extern "C" fn aero_tunnel_free(t: *mut AeroTunnel) {
     call_value((), || {
-        if let Some(t) = &t {
-            super::cancel::unregister(&**t);
-        }
-        drop(t)
+        // SAFETY: NULL or live (header contract).
+        let Some(live) = (unsafe { t.as_ref() }) else {
+            return;
+        };
+        super::cancel::unregister(t);
+        // Nobody can read the result of a run the tunnel is freed under.
+        live.cancel.store(true, Ordering::SeqCst);
+        // SAFETY: NULL or live, given up by the caller (header contract).
+        unsafe { Guarded::free(t, |h| &h.tunnel) }
     })
 }

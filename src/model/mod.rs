@@ -259,6 +259,18 @@ impl VoxelModel {
     /// read in aero axes (Z up, front towards −X) unless the file records its orientation
     /// (OBJ files written by [`obj::save_obj`] do), so an exported model loads back upright.
     pub fn load(path: &Path, voxel_size: f32) -> Result<VoxelModel> {
+        Self::load_controlled(path, voxel_size, &mesh::VoxelizeControl::new())
+    }
+
+    /// [`VoxelModel::load`] whose mesh loading and voxelising stop with
+    /// [`Error::Cancelled`] when `control` is cancelled (before parsing, after parsing and
+    /// during the voxelisation; a PNG is checked once, before it is read).
+    pub fn load_controlled(
+        path: &Path,
+        voxel_size: f32,
+        control: &mesh::VoxelizeControl,
+    ) -> Result<VoxelModel> {
+        control.check("before the file was read")?;
         if !(voxel_size.is_finite() && voxel_size >= 0.0) {
             return Err(Error::invalid(format!(
                 "voxel size must be >= 0 m (0 = automatic), got {voxel_size}"
@@ -273,12 +285,13 @@ impl VoxelModel {
             Some("png") => heightmap::load_png(path, given, None),
             Some("obj") | Some("stl") => {
                 let mesh = mesh::load_mesh(path)?;
+                control.check("after the mesh was read")?;
                 let options = mesh::MeshOptions {
                     voxel_size: given,
                     orientation: mesh.orientation.unwrap_or_default(),
                     ..mesh::MeshOptions::default()
                 };
-                let (model, _) = mesh::voxelize(&mesh, &options)?;
+                let (model, _) = mesh::voxelize_controlled(&mesh, &options, control)?;
                 Ok(model.with_name(file_stem(path)))
             }
             _ => {

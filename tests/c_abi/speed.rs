@@ -97,17 +97,18 @@ fn boundary_call_ns(model: &VoxelModel, def: &TunnelDef) -> f64 {
         ffi::AERO_OK
     );
     // SAFETY: aero_tunnel_new returned a valid handle, used by this thread only.
-    let tunnel = unsafe { &mut *handle };
-    assert_eq!(ffi::aero_tunnel_run(Some(&mut *tunnel)), ffi::AERO_OK);
+    assert_eq!(unsafe { ffi::aero_tunnel_run(handle) }, ffi::AERO_OK);
+    // SAFETY: as above; only read from here on.
+    let tunnel = unsafe { &*handle };
     let mut out = ffi::AeroMetrics::default();
     let start = Instant::now();
     for _ in 0..CALLS {
-        black_box(ffi::aero_metrics(Some(black_box(&*tunnel)), Some(&mut out)));
+        black_box(ffi::aero_metrics(Some(black_box(tunnel)), Some(&mut out)));
     }
     let ns = start.elapsed().as_secs_f64() * 1e9 / CALLS as f64;
     // SAFETY: both handles came from Box::into_raw in the library and are not used again.
     unsafe {
-        ffi::aero_tunnel_free(Some(Box::from_raw(handle)));
+        ffi::aero_tunnel_free(handle);
         ffi::aero_model_free(Some(Box::from_raw(
             c_model as *const _ as *mut ffi::AeroModel,
         )));

@@ -6,5 +6,6 @@ mod common;
 
 mod evaluate;
 mod fault_tolerance;
+mod interrupt;
 mod train;
 mod voxelize;

@@ -560,3 +560,52 @@ fn result_does_not_depend_on_the_thread_count() {
     };
     assert_eq!(run(1).heights(), run(2).heights());
 }
+
+#[test]
+fn a_cancelled_voxelisation_stops_and_an_uncancelled_one_is_unchanged() {
+    use aero::model::mesh::{voxelize_controlled, VoxelizeControl};
+    use std::time::{Duration, Instant};
+
+    let mesh = uv_sphere([0.0, 0.0, 0.6], 0.5, 48, 24);
+    let (plain, _) = voxelize(&mesh, &options(64)).unwrap();
+    let control = VoxelizeControl::new();
+    let (watched, _) = voxelize_controlled(&mesh, &options(64), &control).unwrap();
+    assert_eq!(plain.heights(), watched.heights());
+    let columns = plain.nx() * plain.ny();
+    assert_eq!(control.progress(), (columns, columns));
+
+    let stopped = VoxelizeControl::new();
+    stopped.cancel();
+    match voxelize_controlled(&mesh, &options(64), &stopped) {
+        Err(Error::Cancelled(m)) => assert!(m.contains("before it started"), "{m}"),
+        other => panic!("expected Cancelled, got {other:?}"),
+    }
+
+    // About 2048 x 2048 columns of 8 x 8 rays (a quarter of a billion) take minutes; a flag
+    // set from another thread stops them within a column's rays per worker.
+    let huge = MeshOptions {
+        nx: 2048,
+        supersample: 8,
+        ..MeshOptions::default()
+    };
+    let control = VoxelizeControl::new();
+    let started = Instant::now();
+    let result = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            std::thread::sleep(Duration::from_millis(200));
+            control.cancel();
+        });
+        voxelize_controlled(&mesh, &huge, &control)
+    });
+    let (done, total) = control.progress();
+    match result {
+        Err(Error::Cancelled(m)) => assert!(m.contains("while casting rays"), "{m}"),
+        other => panic!("expected Cancelled, got {other:?}"),
+    }
+    assert!(total > 2048 * 2000 && done < total, "{done} of {total}");
+    assert!(
+        started.elapsed() < Duration::from_secs(20),
+        "{:?}",
+        started.elapsed()
+    );
+}

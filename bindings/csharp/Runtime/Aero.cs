@@ -9,6 +9,7 @@
 // field against the C compiler's offsetof.
 
 using System;
+using System.Collections.Generic;
 using System.Runtime.InteropServices;
 using System.Text;
 
@@ -310,6 +311,14 @@ namespace Aero
     public delegate int ProgressFn(ulong step, double mean_reward, IntPtr metrics, IntPtr user);
 
     /// <summary>
+    /// Progress callback of aero_model_load_with_progress and aero_model_from_mesh_with_progress,
+    /// called about every 50 ms on the calling thread: columns cast so far and columns in the
+    /// grid (0 while the mesh is read). Return non-zero to stop (AERO_ERROR_CANCELLED).
+    /// </summary>
+    [UnmanagedFunctionPointer(CallingConvention.Cdecl)]
+    public delegate int VoxelizeProgressFn(ulong columns_done, ulong columns_total, IntPtr user);
+
+    /// <summary>
     /// Marks a static method that native code calls back. IL2CPP recognises the attribute by
     /// its name, so the package needs no UnityEngine reference (AOT.MonoPInvokeCallback).
     /// </summary>
@@ -354,6 +363,16 @@ namespace Aero
         public static extern uint aero_model_from_mesh(
             float[] vertices, UIntPtr vertex_count, uint[] indices, UIntPtr triangle_count, uint nx,
             out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_load_with_progress(
+            byte[] path, float voxel_size, VoxelizeProgressFn progress, IntPtr user,
+            out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_from_mesh_with_progress(
+            float[] vertices, UIntPtr vertex_count, uint[] indices, UIntPtr triangle_count, uint nx,
+            VoxelizeProgressFn progress, IntPtr user, out ModelHandle model);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_model_dims(
@@ -920,6 +939,73 @@ namespace Aero
         }
 
         /// <summary>
+        /// Load that reports progress while a mesh is voxelised: <paramref name="progress"/> gets
+        /// the columns cast so far and the grid's columns about every 50 ms on this thread and
+        /// returns false to stop, which throws an AeroException with AeroStatus.Cancelled.
+        /// </summary>
+        public static Model Load(string path, float voxelSize, Func<ulong, ulong, bool> progress)
+        {
+            Native.RequireVersion();
+            byte[] utf8 = Native.Utf8(path);
+            return WithProgress(progress, (fn, user) =>
+            {
+                ModelHandle h;
+                uint status = Native.aero_model_load_with_progress(utf8, voxelSize, fn, user, out h);
+                return new KeyValuePair<uint, ModelHandle>(status, h);
+            });
+        }
+
+        /// <summary>What one voxelising call hands to the trampoline through the user pointer.</summary>
+        private sealed class VoxelizeCall
+        {
+            public readonly Func<ulong, ulong, bool> Progress;
+            public Exception Failure;
+            public VoxelizeCall(Func<ulong, ulong, bool> progress) { Progress = progress; }
+        }
+
+        // As for Trainer.Train: IL2CPP hands only static [MonoPInvokeCallback] methods to
+        // native code; the per-call state travels in the user pointer.
+        private static readonly VoxelizeProgressFn VoxelizeTrampolineFn = VoxelizeTrampoline;
+
+        [MonoPInvokeCallback(typeof(VoxelizeProgressFn))]
+        private static int VoxelizeTrampoline(ulong done, ulong total, IntPtr user)
+        {
+            VoxelizeCall call = (VoxelizeCall)GCHandle.FromIntPtr(user).Target;
+            try
+            {
+                return call.Progress(done, total) ? 0 : 1;
+            }
+            catch (Exception e)
+            {
+                call.Failure = e;  // never let an exception cross into native code
+                return 1;
+            }
+        }
+
+        private static Model WithProgress(
+            Func<ulong, ulong, bool> progress,
+            Func<VoxelizeProgressFn, IntPtr, KeyValuePair<uint, ModelHandle>> native)
+        {
+            VoxelizeCall call = new VoxelizeCall(progress);
+            GCHandle pinned = GCHandle.Alloc(call);
+            KeyValuePair<uint, ModelHandle> result;
+            try
+            {
+                result = native(progress == null ? null : VoxelizeTrampolineFn, GCHandle.ToIntPtr(pinned));
+            }
+            finally
+            {
+                pinned.Free();
+            }
+            if (call.Failure != null)
+            {
+                throw call.Failure;
+            }
+            AeroException.Check(result.Key);
+            return new Model(result.Value);
+        }
+
+        /// <summary>
         /// Voxelises a triangle mesh: <paramref name="vertices"/> x y z per vertex (m; x along the
         /// car, y across, z up), <paramref name="indices"/> three per triangle; nx columns along x
         /// including one empty margin column at each end.
@@ -941,6 +1027,34 @@ namespace Aero
                 vertices, (UIntPtr)(vertices.Length / 3), indices, (UIntPtr)(indices.Length / 3),
                 checked((uint)nx), out h));
             return new Model(h);
+        }
+
+        /// <summary>
+        /// FromMesh that reports progress: <paramref name="progress"/> gets the columns cast so far
+        /// and the grid's columns about every 50 ms on this thread and returns false to stop,
+        /// which throws an AeroException with AeroStatus.Cancelled.
+        /// </summary>
+        public static Model FromMesh(float[] vertices, uint[] indices, int nx, Func<ulong, ulong, bool> progress)
+        {
+            if (vertices == null || indices == null)
+            {
+                throw new ArgumentNullException(vertices == null ? "vertices" : "indices");
+            }
+            if (vertices.Length % 3 != 0 || indices.Length % 3 != 0)
+            {
+                throw new AeroException(AeroStatus.InvalidArgument,
+                    "vertices and indices must hold three values per vertex / triangle");
+            }
+            Native.RequireVersion();
+            uint columns = checked((uint)nx);
+            return WithProgress(progress, (fn, user) =>
+            {
+                ModelHandle h;
+                uint status = Native.aero_model_from_mesh_with_progress(
+                    vertices, (UIntPtr)(vertices.Length / 3), indices, (UIntPtr)(indices.Length / 3),
+                    columns, fn, user, out h);
+                return new KeyValuePair<uint, ModelHandle>(status, h);
+            });
         }
 
         /// <summary>A copy of the heights, m, [ny][nx] row-major.</summary>

@@ -211,6 +211,9 @@ class AeroSearchBest(ctypes.Structure):
         ("seed", ctypes.c_uint64),
     ]
 
+AeroVoxelizeProgressFn = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_void_p)
+AeroVoxelizeProgressFn_PARAMS = ('columns_done', 'columns_total', 'user')
+
 AeroProgressFn = ctypes.CFUNCTYPE(ctypes.c_int32, ctypes.c_uint64, ctypes.c_double, ctypes.POINTER(AeroMetrics), ctypes.c_void_p)
 AeroProgressFn_PARAMS = ('step', 'mean_reward', 'metrics', 'user')
 
@@ -223,7 +226,9 @@ FUNCTIONS = {
     "aero_last_error": (ctypes.c_char_p, (), ()),
     "aero_model_preset": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_uint32, ctypes.POINTER(ctypes.c_void_p)), ('name', 'nx', 'out')),
     "aero_model_load": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_float, ctypes.POINTER(ctypes.c_void_p)), ('path', 'voxel_size', 'out')),
+    "aero_model_load_with_progress": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_float, AeroVoxelizeProgressFn, ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)), ('path', 'voxel_size', 'progress', 'user', 'out')),
     "aero_model_from_mesh": (ctypes.c_uint32, (ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_uint32), ctypes.c_size_t, ctypes.c_uint32, ctypes.POINTER(ctypes.c_void_p)), ('vertices', 'vertex_count', 'indices', 'triangle_count', 'nx', 'out')),
+    "aero_model_from_mesh_with_progress": (ctypes.c_uint32, (ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_uint32), ctypes.c_size_t, ctypes.c_uint32, AeroVoxelizeProgressFn, ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)), ('vertices', 'vertex_count', 'indices', 'triangle_count', 'nx', 'progress', 'user', 'out')),
     "aero_model_from_heights": (ctypes.c_uint32, (ctypes.POINTER(ctypes.c_float), ctypes.c_uint32, ctypes.c_uint32, ctypes.c_float, ctypes.POINTER(ctypes.c_void_p)), ('heights', 'nx', 'ny', 'voxel_size', 'out')),
     "aero_model_dims": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_uint32), ctypes.POINTER(ctypes.c_float)), ('m', 'nx', 'ny', 'voxel_size')),
     "aero_model_heights": (ctypes.c_uint32, (ctypes.c_void_p, ctypes.POINTER(ctypes.c_float), ctypes.c_size_t), ('m', 'out', 'len')),

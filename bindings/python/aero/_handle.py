@@ -17,9 +17,8 @@ class Handle:
     """Owns one library handle and frees it exactly once (`close()`, `with`, or collection).
 
     A closed handle raises `aero.ClosedError` on use instead of passing NULL to the library.
-    The library runs one call at a time per env, trainer or policy (a second call from
-    another thread fails with `aero.BusyError`; tunnels and searches have no such guard);
-    calls made through `_call` hold the handle's lock, so Python threads sharing a handle
+    The library runs one call at a time per env, trainer, policy, tunnel or search (a second
+    call from another thread fails with `aero.BusyError`); calls made through `_call` hold the handle's lock, so Python threads sharing a handle
     take turns instead. Models are read-only and may be shared.
     """
 

@@ -4,15 +4,45 @@ from __future__ import annotations
 
 import ctypes
 import os
+from typing import Any, Callable
 
 import numpy as np
 import numpy.typing as npt
 
-from . import _lib
+from . import _abi, _lib
 from ._arrays import as_float32, as_uint32, check_uint, fptr, uptr
 from ._types import StrPath
 from ._handle import Handle, new_handle_slot
 from .errors import InvalidArgumentError
+
+VoxelizeProgress = Callable[[int, int], object]
+"""`progress(columns_done, columns_total)` while a mesh is voxelised; False stops."""
+
+
+def _call_with_progress(
+    function: str, args: tuple[Any, ...], progress: VoxelizeProgress | None
+) -> None:
+    """Calls a `*_with_progress` export: `progress` runs about every 50 ms on this thread;
+    returning False stops the work (`CancelledError`), and an exception it raises stops it
+    and is re-raised here."""
+    failure: list[BaseException] = []
+
+    def on_progress(done: int, total: int, _user: object) -> int:
+        try:
+            if progress is not None and progress(done, total) is False:
+                return 1
+        except BaseException as e:  # noqa: BLE001 — re-raised below, never into C
+            failure.append(e)
+            return 1
+        return 0
+
+    callback = _abi.AeroVoxelizeProgressFn(on_progress)  # kept alive for the whole call
+    try:
+        _lib.call(function, *args[:-1], callback, None, args[-1])
+    except BaseException:
+        if failure:
+            raise failure[0] from None
+        raise
 
 
 class Model(Handle):
@@ -58,10 +88,18 @@ class Model(Handle):
 
     @classmethod
     def from_mesh(
-        cls, vertices: npt.ArrayLike, triangles: npt.ArrayLike, nx: int = 256
+        cls,
+        vertices: npt.ArrayLike,
+        triangles: npt.ArrayLike,
+        nx: int = 256,
+        progress: VoxelizeProgress | None = None,
     ) -> "Model":
         """Voxelises a triangle mesh: `vertices` (n, 3) in metres (x forward, y left, z up),
-        `triangles` (m, 3) vertex indices; `nx` columns along the car."""
+        `triangles` (m, 3) vertex indices; `nx` columns along the car.
+
+        `progress(columns_done, columns_total)`, if given, is called about every 50 ms on
+        this thread; returning False stops the voxelisation with `CancelledError`, and an
+        exception it raises stops it and is re-raised."""
         v = as_float32(vertices, "vertices")
         if v.ndim == 1 and v.size % 3 == 0:
             v = v.reshape(-1, 3)
@@ -69,22 +107,28 @@ class Model(Handle):
             raise InvalidArgumentError(f"vertices has shape {v.shape}, expected (n, 3)", 1)
         t = as_uint32(triangles, "triangles", 3)
         out = new_handle_slot()
-        _lib.call(
-            "aero_model_from_mesh",
-            fptr(v),
-            v.shape[0],
-            uptr(t),
-            t.shape[0],
-            check_uint(nx, "nx"),
-            ctypes.byref(out),
-        )
+        args = (fptr(v), v.shape[0], uptr(t), t.shape[0], check_uint(nx, "nx"), ctypes.byref(out))
+        if progress is None:
+            _lib.call("aero_model_from_mesh", *args)
+        else:
+            _call_with_progress("aero_model_from_mesh_with_progress", args, progress)
         return cls(out)
 
     @classmethod
-    def load(cls, path: StrPath, voxel_size: float = 0.0) -> "Model":
-        """A model from a height-map PNG, OBJ or STL file; `voxel_size` 0 = from the file."""
+    def load(
+        cls, path: StrPath, voxel_size: float = 0.0, progress: VoxelizeProgress | None = None
+    ) -> "Model":
+        """A model from a height-map PNG, OBJ or STL file; `voxel_size` 0 = from the file.
+
+        `progress(columns_done, columns_total)`, if given, is called about every 50 ms while
+        a mesh is read and voxelised (on this thread); returning False stops with
+        `CancelledError`, and an exception it raises stops the load and is re-raised."""
         out = new_handle_slot()
-        _lib.call("aero_model_load", os.fsencode(path), float(voxel_size), ctypes.byref(out))
+        args = (os.fsencode(path), float(voxel_size), ctypes.byref(out))
+        if progress is None:
+            _lib.call("aero_model_load", *args)
+        else:
+            _call_with_progress("aero_model_load_with_progress", args, progress)
         return cls(out)
 
     @property

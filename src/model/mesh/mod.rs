@@ -15,7 +15,10 @@ mod load;
 mod voxelize;
 
 pub use load::load_mesh;
-pub use voxelize::{voxelize, voxelize_triangles, VoxelizeReport};
+pub use voxelize::{
+    voxelize, voxelize_controlled, voxelize_triangles, voxelize_triangles_controlled,
+    VoxelizeControl, VoxelizeReport,
+};
 
 /// Largest accepted coordinate magnitude after scaling, m.
 pub const MAX_COORDINATE: f32 = 1.0e5;

@@ -1,5 +1,7 @@
 //! Ray-cast voxelisation: one vertical ray per column (or per sub-column) from above.
 
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use parry3d::math::Vector;
@@ -9,7 +11,7 @@ use rayon::prelude::*;
 
 use super::load::check_mesh;
 use super::{Mesh, MeshOptions, MAX_COORDINATE, MAX_EXTENT};
-use crate::model::{VoxelModel, MAX_GRID_SIDE};
+use crate::model::{VoxelModel, MAX_COLUMNS, MAX_GRID_SIDE};
 use crate::{Error, Result};
 
 /// Summary of a voxelisation (the fields of `aero voxelize --json`).
@@ -35,24 +37,102 @@ pub struct VoxelizeReport {
     pub seconds: f64,
 }
 
+/// What a running voxelisation shares with other threads: a cancel flag any thread may set
+/// (a signal handler, a host's progress poll), and how many columns have been cast so far.
+///
+/// The flag is checked before each stage and before every column's rays, so a cancelled
+/// voxelisation returns [`Error::Cancelled`] within one column's rays on each worker thread
+/// (or once the stage in progress, the mesh's parsing or its BVH build, is over).
+#[derive(Debug, Default)]
+pub struct VoxelizeControl {
+    cancel: Arc<AtomicBool>,
+    columns_done: AtomicUsize,
+    columns_total: AtomicUsize,
+}
+
+impl VoxelizeControl {
+    /// A control with its own cancel flag, not set.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A control that stops when `flag` is set (for example the command line's Ctrl-C flag).
+    pub fn with_cancel_flag(flag: Arc<AtomicBool>) -> Self {
+        VoxelizeControl {
+            cancel: flag,
+            ..Self::default()
+        }
+    }
+
+    /// Asks the voxelisation to stop; safe from any thread.
+    pub fn cancel(&self) {
+        self.cancel.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether a stop was asked for.
+    pub fn is_cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
+    }
+
+    /// Columns cast so far and columns in the grid (0 until the grid is known).
+    pub fn progress(&self) -> (usize, usize) {
+        (
+            self.columns_done.load(Ordering::Relaxed),
+            self.columns_total.load(Ordering::Relaxed),
+        )
+    }
+
+    /// `Error::Cancelled` naming `stage` when a stop was asked for.
+    pub fn check(&self, stage: &str) -> Result<()> {
+        if self.is_cancelled() {
+            let (done, total) = self.progress();
+            return Err(Error::Cancelled(format!(
+                "voxelising stopped {stage} ({done} of {total} columns cast)"
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Voxelises a loaded mesh (see the module documentation of [`crate::model::mesh`]) with
 /// `options.orientation` (the mesh's own recorded orientation is not consulted here; callers
 /// choose, as [`crate::model::VoxelModel::load`] and `aero voxelize` do).
 pub fn voxelize(mesh: &Mesh, options: &MeshOptions) -> Result<(VoxelModel, VoxelizeReport)> {
-    voxelize_triangles(&mesh.vertices, &mesh.indices, options)
+    voxelize_controlled(mesh, options, &VoxelizeControl::new())
+}
+
+/// [`voxelize`] that stops with [`Error::Cancelled`] when `control` is cancelled.
+pub fn voxelize_controlled(
+    mesh: &Mesh,
+    options: &MeshOptions,
+    control: &VoxelizeControl,
+) -> Result<(VoxelModel, VoxelizeReport)> {
+    voxelize_triangles_controlled(&mesh.vertices, &mesh.indices, options, control)
 }
 
 /// Voxelises raw triangles: `vertices` in the mesh's axes and units, `indices` into them.
 ///
 /// Errors (all [`Error::InvalidArgument`]) on no triangles, out-of-range indices, non-finite
-/// or huge coordinates, a mesh flat in plan view or in height, only degenerate triangles, or
-/// options out of range. Deterministic for any thread count.
+/// or huge coordinates, a mesh flat in plan view or in height, only degenerate triangles, a
+/// grid over [`MAX_GRID_SIDE`] columns per side or [`MAX_COLUMNS`] in all, or options out of
+/// range. Deterministic for any thread count.
 pub fn voxelize_triangles(
     vertices: &[[f32; 3]],
     indices: &[[u32; 3]],
     options: &MeshOptions,
 ) -> Result<(VoxelModel, VoxelizeReport)> {
+    voxelize_triangles_controlled(vertices, indices, options, &VoxelizeControl::new())
+}
+
+/// [`voxelize_triangles`] that stops with [`Error::Cancelled`] when `control` is cancelled.
+pub fn voxelize_triangles_controlled(
+    vertices: &[[f32; 3]],
+    indices: &[[u32; 3]],
+    options: &MeshOptions,
+    control: &VoxelizeControl,
+) -> Result<(VoxelModel, VoxelizeReport)> {
     let start = Instant::now();
+    control.check("before it started")?;
     check_options(options)?;
     check_mesh(vertices, indices).map_err(Error::invalid)?;
 
@@ -130,6 +210,16 @@ pub fn voxelize_triangles(
     }
     let (inner_x, inner_y) = (columns_x as usize, columns_y as usize);
     let (nx, ny) = (inner_x + 2 * margin, inner_y + 2 * margin);
+    // Checked before any ray is cast: the model would be refused afterwards anyway.
+    if nx * ny > MAX_COLUMNS {
+        return Err(Error::invalid(format!(
+            "a {:.3} x {:.3} m mesh at {dx} m columns needs {nx} x {ny} = {} columns, over the {MAX_COLUMNS} limit",
+            extent[0],
+            extent[1],
+            nx * ny
+        )));
+    }
+    control.columns_total.store(nx * ny, Ordering::Relaxed);
 
     let x_mid = 0.5 * (lo[0] as f64 + hi[0] as f64);
     let y_mid = 0.5 * (lo[1] as f64 + hi[1] as f64);
@@ -138,15 +228,21 @@ pub fn voxelize_triangles(
         .iter()
         .map(|p| Vector::new(p[0], p[1], p[2]))
         .collect();
+    control.check("before the BVH was built")?;
     let slabs = Slabs::build(vertices, &good, lo[1], extent[1])?;
+    control.check("after the BVH was built")?;
 
     let k = options.supersample;
     let ray_z = hi[2] + extent[2].max(1.0);
     let max_toi = ray_z - lo[2] + extent[2].max(1.0);
     let dxd = dx as f64;
     let mut heights = vec![0.0f32; nx * ny];
-    heights.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
+    let cast_row = |(j, row): (usize, &mut [f32])| {
         for (i, cell) in row.iter_mut().enumerate() {
+            // One relaxed load per column: a huge grid or mesh stops within a column's rays.
+            if control.is_cancelled() {
+                return;
+            }
             let mut best = 0.0f64;
             let mut sum = 0.0f64;
             for a in 0..k {
@@ -169,7 +265,15 @@ pub fn voxelize_triangles(
                 super::Reduce::Mean => (sum / (k * k) as f64) as f32,
             };
         }
-    });
+        control.columns_done.fetch_add(nx, Ordering::Relaxed);
+    };
+    // Every column is computed alone, so both paths give the same heights.
+    if nx * ny * k * k < PARALLEL_RAYS {
+        heights.chunks_mut(nx).enumerate().for_each(cast_row);
+    } else {
+        heights.par_chunks_mut(nx).enumerate().for_each(cast_row);
+    }
+    control.check("while casting rays")?;
 
     let model = VoxelModel::from_heights(nx, ny, dx, heights)?.with_name("mesh");
     let report = VoxelizeReport {
@@ -185,6 +289,11 @@ pub fn voxelize_triangles(
     };
     Ok((model, report))
 }
+
+/// Fewest rays handed to the worker threads: a smaller grid is cast on the calling thread,
+/// where it finishes sooner than the workers could be woken and scheduled (on a loaded
+/// machine that wait dominated small voxelisations).
+const PARALLEL_RAYS: usize = 1 << 14;
 
 /// Triangles per BVH slab; fixed so the split (and so every result) is the same for any
 /// thread count.
@@ -228,17 +337,23 @@ impl Slabs {
                 slab.push(*t);
             }
         }
-        slabs.meshes = members
-            .into_par_iter()
-            .map(|m| {
-                if m.is_empty() {
-                    return Ok(None);
-                }
-                TriMesh::new(vertices.clone(), m)
-                    .map(Some)
-                    .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let build = |m: Vec<[u32; 3]>| {
+            if m.is_empty() {
+                return Ok(None);
+            }
+            TriMesh::new(vertices.clone(), m)
+                .map(Some)
+                .map_err(|e| Error::invalid(format!("cannot build the triangle mesh: {e}")))
+        };
+        // One slab (up to TRIANGLES_PER_SLAB triangles) is built on the calling thread.
+        slabs.meshes = if count == 1 {
+            members.into_iter().map(build).collect::<Result<Vec<_>>>()?
+        } else {
+            members
+                .into_par_iter()
+                .map(build)
+                .collect::<Result<Vec<_>>>()?
+        };
         Ok(slabs)
     }
 

@@ -1,8 +1,9 @@
 /*
  * Hostile use of the C ABI that once killed or corrupted the host: nested and cross-thread
  * calls on a trainer from its own progress callback (including freeing it there), calls on
- * an environment or a policy from a second thread while the first one's call runs, a tunnel
- * run cancelled from another thread, sizes that used to abort on allocation, non-finite
+ * an environment, a policy, a tunnel or a search from a second thread while the first one's
+ * call runs, a tunnel run cancelled from another thread, a voxelisation stopped by its
+ * progress callback (asked from the callback's own count or by another thread), sizes that used to abort on allocation, non-finite
  * heights, and writes to a device node. Every check prints one line; the last line counts
  * the failures. Meant to run plain, under AddressSanitizer+UBSan and under valgrind.
  *
@@ -138,6 +139,8 @@ struct contender {
     pthread_mutex_t lock;
     AeroEnv *env;
     AeroPolicy *policy;
+    AeroTunnel *tunnel;
+    AeroSearch *search;
     int done;                 /* the main thread's calls are over */
     int read_busy, change_busy;
     int unexpected;           /* statuses other than the expected ones */
@@ -163,9 +166,57 @@ static int both_seen(struct contender *c) {
     return locked_get(c, &c->read_busy) && locked_get(c, &c->change_busy);
 }
 
+/* The tunnel and search versions of the two calls: a read that writes a sentinel-filled
+ * output only on success, and a change refused on its arguments if it gets in. */
+static void contend_tunnel_or_search(struct contender *c) {
+    AeroStatus read, change;
+    float wrong[1] = {0.0f};
+    if (c->tunnel) {
+        AeroMetrics metrics;
+        memset(&metrics, 0x5a, sizeof metrics);
+        read = aero_metrics(c->tunnel, &metrics);
+        if (read == AERO_ERROR_BUSY) {
+            unsigned char first = 0;
+            memcpy(&first, &metrics, 1);
+            if (first != 0x5a) c->written = 1;
+            locked_set(c, &c->read_busy);
+        } else if (read != AERO_OK) {
+            c->unexpected++;
+        }
+        change = aero_tunnel_set_heights(c->tunnel, wrong, 1); /* never the model's length */
+    } else {
+        AeroSearchBest best;
+        float heights[1] = {42.0f};
+        AeroMetrics none[1];
+        memset(&best, 0x5a, sizeof best);
+        memset(none, 0, sizeof none);
+        read = aero_search_best(c->search, heights, 1, &best);
+        if (read == AERO_ERROR_BUSY) {
+            if (heights[0] != 42.0f) c->written = 1;
+            locked_set(c, &c->read_busy);
+        } else if (read != AERO_ERROR_INVALID_ARGUMENT && read != AERO_ERROR_BUFFER_TOO_SMALL) {
+            c->unexpected++; /* nothing is told in this test, and one float is no design */
+        }
+        change = aero_search_tell(c->search, none, 1); /* never a whole batch */
+    }
+    if (change == AERO_ERROR_BUSY) {
+        if (!locked_get(c, &c->change_busy)) {
+            snprintf(c->message, sizeof c->message, "%s", aero_last_error());
+        }
+        locked_set(c, &c->change_busy);
+    } else if (change != AERO_ERROR_INVALID_ARGUMENT) {
+        c->unexpected++;
+    }
+}
+
 static void *contend(void *arg) {
     struct contender *c = (struct contender *)arg;
     while (!locked_get(c, &c->done) && !both_seen(c)) {
+        if (c->tunnel || c->search) {
+            contend_tunnel_or_search(c);
+            continue;
+        }
+        {
         uint32_t obs = 7, act = 7;
         float wrong[1] = {0.0f}, out[1] = {42.0f}, reward = 42.0f;
         uint32_t end = 42;
@@ -188,6 +239,7 @@ static void *contend(void *arg) {
             locked_set(c, &c->change_busy);
         } else if (change != AERO_ERROR_INVALID_ARGUMENT && change != AERO_ERROR_BUFFER_TOO_SMALL) {
             c->unexpected++;
+        }
         }
     }
     return NULL;
@@ -318,6 +370,90 @@ static void one_call_at_a_time(const AeroModel *model) {
     aero_policy_free(policy);
 }
 
+/* A tunnel run and a search's asks while another thread reads and changes the same handle:
+ * the other thread's calls are busy, the main thread's calls work (or are busy while the
+ * other thread's call is inside), and the run's metrics equal a lone tunnel's. */
+static void tunnel_and_search_one_call_at_a_time(const AeroModel *model) {
+    struct contender c;
+    pthread_t thread;
+    AeroTunnelDef def = aero_tunnel_def_default();
+    AeroTunnel *tunnel = NULL, *lone = NULL;
+    AeroSearchDef search_def = aero_search_def_default();
+    AeroSearch *search = NULL;
+    AeroModel *large = NULL;
+    AeroMetrics driven, alone;
+    int round;
+
+    memset(&c, 0, sizeof c);
+    pthread_mutex_init(&c.lock, NULL);
+    def.particles = 4096;
+    def.bursts = 1;
+    expect("tunnel for two threads", aero_tunnel_new(model, &def, &tunnel), AERO_OK);
+    if (tunnel == NULL) return;
+    c.tunnel = tunnel;
+    if (pthread_create(&thread, NULL, contend, &c) == 0) {
+        for (round = 0; round < 20000 && !both_seen(&c); round++) {
+            AeroStatus status = aero_tunnel_run(tunnel);
+            if (status != AERO_OK && status != AERO_ERROR_BUSY) {
+                printf("FAIL aero_tunnel_run beside another thread: %s\n", aero_last_error());
+                failures++;
+                break;
+            }
+        }
+        locked_set(&c, &c.done);
+        pthread_join(thread, NULL);
+        check_contender("tunnel", "aero_tunnel_set_heights", &c);
+    }
+    /* Every run uses the same seed, so the last one equals a lone tunnel's run. */
+    expect("run after the contention", aero_tunnel_run(tunnel), AERO_OK);
+    expect("lone tunnel", aero_tunnel_new(model, &def, &lone), AERO_OK);
+    if (lone != NULL && aero_tunnel_run(lone) == AERO_OK &&
+        aero_metrics(tunnel, &driven) == AERO_OK && aero_metrics(lone, &alone) == AERO_OK &&
+        (driven.drag_force != alone.drag_force || driven.collision_count != alone.collision_count)) {
+        printf("FAIL the tunnel run beside busy calls differs from a lone tunnel\n");
+        failures++;
+    }
+    aero_tunnel_free(lone);
+    aero_tunnel_free(tunnel);
+
+    /* A larger car makes each ask copy a batch of big height maps, so calls overlap. */
+    memset(&c, 0, sizeof c);
+    pthread_mutex_init(&c.lock, NULL);
+    expect("large car for a search", aero_model_preset("f1", 512, &large), AERO_OK);
+    if (large == NULL) return;
+    search_def.evaluations = 40;
+    expect("search for two threads", aero_search_new(&search_def, large, &search), AERO_OK);
+    if (search != NULL) {
+        uint32_t count = 0;
+        uint32_t nx = 0, ny = 0;
+        float voxel = 0.0f;
+        float *heights = NULL;
+        expect("large car dims", aero_model_dims(large, &nx, &ny, &voxel), AERO_OK);
+        expect("batch size", aero_search_ask(search, NULL, 0, &count), AERO_OK);
+        heights = (float *)calloc((size_t)count * nx * ny, sizeof *heights);
+        c.search = search;
+        if (heights && pthread_create(&thread, NULL, contend, &c) == 0) {
+            for (round = 0; round < 200000 && !both_seen(&c); round++) {
+                uint32_t again = 0;
+                AeroStatus status =
+                    aero_search_ask(search, heights, (size_t)count * nx * ny, &again);
+                if ((status != AERO_OK && status != AERO_ERROR_BUSY) ||
+                    (status == AERO_OK && again != count)) {
+                    printf("FAIL aero_search_ask beside another thread: %s\n", aero_last_error());
+                    failures++;
+                    break;
+                }
+            }
+            locked_set(&c, &c.done);
+            pthread_join(thread, NULL);
+            check_contender("search", "aero_search_tell", &c);
+        }
+        free(heights);
+    }
+    aero_search_free(search);
+    aero_model_free(large);
+}
+
 /* ---- cancellation from another thread ---- */
 
 struct canceller {
@@ -364,6 +500,132 @@ static void cancellation(const AeroModel *model) {
            aero_tunnel_cancel((const AeroTunnel *)(const void *)&not_a_tunnel),
            AERO_ERROR_INVALID_ARGUMENT);
     expect("cancel of NULL", aero_tunnel_cancel(NULL), AERO_ERROR_NULL_POINTER);
+}
+
+/* ---- stopping a voxelisation ---- */
+
+/* What the progress callback sees and how it answers: stop at its `stop_at`-th call (0:
+ * never), or once another thread has set `flag`. */
+struct voxelizing {
+    pthread_mutex_t lock;
+    int calls, stop_at, flag, stopped;
+    uint64_t done, total;
+};
+
+static int32_t voxelize_progress(uint64_t done, uint64_t total, void *user) {
+    struct voxelizing *v = (struct voxelizing *)user;
+    int stop;
+    pthread_mutex_lock(&v->lock);
+    v->calls++;
+    v->done = done;
+    v->total = total;
+    stop = v->flag || (v->stop_at > 0 && v->calls >= v->stop_at);
+    if (stop) v->stopped = 1;
+    pthread_mutex_unlock(&v->lock);
+    return stop ? 1 : 0;
+}
+
+static void *raise_flag_soon(void *arg) {
+    struct voxelizing *v = (struct voxelizing *)arg;
+    struct timespec pause = {0, 120 * 1000 * 1000};
+    nanosleep(&pause, NULL);
+    pthread_mutex_lock(&v->lock);
+    v->flag = 1;
+    pthread_mutex_unlock(&v->lock);
+    return NULL;
+}
+
+/* A wedge 16 m long and 0.9 m wide, two triangles on top: at 8192 columns along it has 463
+ * across, 3.8 million columns (and rays) in all, seconds of work, minutes under valgrind. */
+static const float wedge_vertices[] = {0, 0, 0, 16, 0, 0.5f, 16, 0.9f, 0.5f, 0, 0.9f, 0};
+static const uint32_t wedge_triangles[] = {0, 1, 2, 0, 2, 3};
+
+static void voxelize_cancellation(const char *scratch) {
+    struct voxelizing v;
+    AeroModel *model = NULL;
+    pthread_t thread;
+    char path[1100];
+    FILE *obj;
+    uint32_t nx = 0, ny = 0;
+    float voxel = 0.0f;
+
+    memset(&v, 0, sizeof v);
+    pthread_mutex_init(&v.lock, NULL);
+    v.stop_at = 1;
+    expect("aero_model_from_mesh_with_progress stopped by its callback",
+           aero_model_from_mesh_with_progress(wedge_vertices, 4, wedge_triangles, 2, 8192,
+                                              voxelize_progress, &v, &model),
+           AERO_ERROR_CANCELLED);
+    if (model != NULL) {
+        printf("FAIL a cancelled voxelisation wrote its model\n");
+        failures++;
+    }
+    if (v.calls != 1 || v.total != 8192u * 463u || v.done >= v.total) {
+        printf("FAIL the callback saw %d calls, %llu of %llu columns\n", v.calls,
+               (unsigned long long)v.done, (unsigned long long)v.total);
+        failures++;
+    }
+
+    memset(&v, 0, sizeof v);
+    pthread_mutex_init(&v.lock, NULL);
+    if (pthread_create(&thread, NULL, raise_flag_soon, &v) == 0) {
+        expect("aero_model_from_mesh_with_progress stopped from another thread",
+               aero_model_from_mesh_with_progress(wedge_vertices, 4, wedge_triangles, 2, 8192,
+                                                  voxelize_progress, &v, &model),
+               AERO_ERROR_CANCELLED);
+        pthread_join(thread, NULL);
+        if (!v.stopped || model != NULL) {
+            printf("FAIL the flag of another thread did not stop the voxelisation\n");
+            failures++;
+        }
+    }
+
+    /* A callback that never stops changes nothing: the same model as without one. */
+    memset(&v, 0, sizeof v);
+    pthread_mutex_init(&v.lock, NULL);
+    expect("aero_model_from_mesh_with_progress to the end",
+           aero_model_from_mesh_with_progress(wedge_vertices, 4, wedge_triangles, 2, 64,
+                                              voxelize_progress, &v, &model),
+           AERO_OK);
+    if (model != NULL) {
+        expect("dims of the voxelised wedge", aero_model_dims(model, &nx, &ny, &voxel), AERO_OK);
+        if (nx != 64 || ny != 5) {
+            printf("FAIL the wedge voxelised to %u x %u columns, want 64 x 5\n", nx, ny);
+            failures++;
+        }
+    }
+    aero_model_free(model);
+    model = NULL;
+
+    /* The same from a file: a 4 m x 4 m OBJ at 2 mm columns, 2000 x 2000 columns. */
+    snprintf(path, sizeof path, "%s/slab.obj", scratch);
+    obj = fopen(path, "w");
+    if (obj == NULL) {
+        printf("FAIL cannot write %s\n", path);
+        failures++;
+        return;
+    }
+    fputs("v 0 0 0\nv 4 0 0.5\nv 4 4 0.5\nv 0 4 0\nf 1 2 3\nf 1 3 4\n", obj);
+    fclose(obj);
+    memset(&v, 0, sizeof v);
+    pthread_mutex_init(&v.lock, NULL);
+    v.stop_at = 1;
+    expect("aero_model_load_with_progress stopped by its callback",
+           aero_model_load_with_progress(path, 0.002f, voxelize_progress, &v, &model),
+           AERO_ERROR_CANCELLED);
+    if (model != NULL || v.calls != 1) {
+        printf("FAIL the cancelled load left a model or called back %d times\n", v.calls);
+        failures++;
+    }
+    expect("a NULL callback loads as aero_model_load",
+           aero_model_load_with_progress(path, 0.05f, NULL, NULL, &model), AERO_OK);
+    aero_model_free(model);
+    model = NULL;
+    memset(&v, 0, sizeof v);
+    pthread_mutex_init(&v.lock, NULL);
+    expect("a mesh grid over AERO_MAX_COLUMNS is refused before casting",
+           aero_model_load_with_progress(path, 0.0015f, voxelize_progress, &v, &model),
+           AERO_ERROR_INVALID_ARGUMENT);
 }
 
 /* ---- sizes and values that used to abort or return nonsense ---- */
@@ -432,7 +694,9 @@ int main(int argc, char **argv) {
     if (model == NULL) return 1;
     reentrancy(model);
     one_call_at_a_time(model);
+    tunnel_and_search_one_call_at_a_time(model);
     cancellation(model);
+    voxelize_cancellation(argv[1]);
     limits(model);
     writers(model);
     aero_model_free(model);
