@@ -33,6 +33,26 @@ enum Parked {
 struct State {
     phase: Phase,
     free_requested: bool,
+    /// Threads waiting on `read_done`: a call wakes them only when there are any, since a
+    /// wake-up is a system call (about a microsecond, next to a read of a few nanoseconds).
+    waiting: u32,
+}
+
+impl State {
+    /// Waits on `done` until notified, counted in `waiting`.
+    fn wait<'a>(mut guard: MutexGuard<'a, State>, done: &Condvar) -> MutexGuard<'a, State> {
+        guard.waiting += 1;
+        let mut guard = done.wait(guard).unwrap_or_else(|p| p.into_inner());
+        guard.waiting -= 1;
+        guard
+    }
+
+    /// Wakes the waiting threads, if any.
+    fn wake(&self, done: &Condvar) {
+        if self.waiting > 0 {
+            done.notify_all();
+        }
+    }
 }
 
 /// A handle's in-use state.
@@ -48,6 +68,7 @@ impl Default for InUse {
             state: Mutex::new(State {
                 phase: Phase::Idle,
                 free_requested: false,
+                waiting: 0,
             }),
             read_done: Condvar::new(),
         }
@@ -101,10 +122,7 @@ impl InUse {
     pub fn request_free(&self) -> bool {
         let mut state = self.lock();
         while matches!(state.phase, Phase::Reading { .. }) {
-            state = self
-                .read_done
-                .wait(state)
-                .unwrap_or_else(|p| p.into_inner());
+            state = State::wait(state, &self.read_done);
         }
         if state.phase == Phase::Idle {
             return true;
@@ -118,10 +136,7 @@ impl InUse {
     fn wait_idle(&self) {
         let mut state = self.lock();
         while state.phase != Phase::Idle {
-            state = self
-                .read_done
-                .wait(state)
-                .unwrap_or_else(|p| p.into_inner());
+            state = State::wait(state, &self.read_done);
         }
     }
 }
@@ -140,11 +155,7 @@ impl Changing<'_> {
         let result = callback();
         let mut state = self.in_use.lock();
         while matches!(state.phase, Phase::Reading { .. }) {
-            state = self
-                .in_use
-                .read_done
-                .wait(state)
-                .unwrap_or_else(|p| p.into_inner());
+            state = State::wait(state, &self.in_use.read_done);
         }
         state.phase = Phase::Changing;
         result
@@ -160,7 +171,7 @@ impl Changing<'_> {
         self.finished = true;
         let mut state = self.in_use.lock();
         state.phase = Phase::Idle;
-        self.in_use.read_done.notify_all();
+        state.wake(&self.in_use.read_done);
         state.free_requested
     }
 }
@@ -172,7 +183,7 @@ impl Drop for Changing<'_> {
             let mut state = self.in_use.lock();
             state.phase = Phase::Idle;
             state.free_requested = false;
-            self.in_use.read_done.notify_all();
+            state.wake(&self.in_use.read_done);
         }
     }
 }
@@ -191,7 +202,7 @@ impl Drop for Reading<'_> {
                 Parked::InCallback => Phase::InCallback,
             };
         }
-        self.in_use.read_done.notify_all();
+        state.wake(&self.in_use.read_done);
     }
 }
 
