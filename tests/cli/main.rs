@@ -7,5 +7,6 @@ mod common;
 mod evaluate;
 mod fault_tolerance;
 mod reproduce;
+mod interrupt;
 mod train;
 mod voxelize;
