@@ -6,7 +6,7 @@ mod common;
 
 mod evaluate;
 mod fault_tolerance;
-mod reproduce;
 mod interrupt;
+mod reproduce;
 mod train;
 mod voxelize;

@@ -318,7 +318,9 @@ static void one_call_at_a_time(const AeroModel *model) {
     if (env == NULL) return;
     c.env = env;
     if (pthread_create(&thread, NULL, contend, &c) != 0) return;
-    steps = drive_env(env, 4000, &c);
+    /* Driven until the other thread has met both kinds of busy call; the cap is generous
+     * because under valgrind on a loaded machine the threads interleave rarely. */
+    steps = drive_env(env, 100000, &c);
     locked_set(&c, &c.done);
     pthread_join(thread, NULL);
     check_contender("env", "aero_env_step", &c);
