@@ -1,11 +1,11 @@
-//! The row kernel of a time step: bulk cells `LANES` at a time through fixed offsets, boundary
-//! cells gathered one by one into a batch that collides `LANES` at a time too. It is compiled
-//! twice, for baseline x86-64 and with AVX2 and FMA ([`super::Kernel`]).
+//! The row kernel of a time step: bulk cells `LANES` at a time through the row's offsets,
+//! boundary cells gathered one by one into a batch that collides `LANES` at a time too. It is
+//! compiled twice, for baseline x86-64 and with AVX2 and FMA ([`super::Kernel`]).
 
 // Kernels index several per-direction arrays with one direction index.
 #![allow(clippy::needless_range_loop)]
 
-use super::collide::{collide_lanes, LANES};
+use super::collide::{collide_lanes, Slots, LANES};
 use super::domain::Face;
 use super::lattice::{Core, Shared, StepTally, FLUID};
 use super::stencil::VelocitySet;
@@ -25,6 +25,58 @@ impl<const Q: usize> Batch<Q> {
             cell: [[0; 3]; LANES],
             len: 0,
         }
+    }
+}
+
+/// The slots of `LANES` consecutive bulk cells of one row, from padded index `cell` on:
+/// direction `i` is read at `f + read[i] + cell` and written at `f + write[i] + cell`, the
+/// parity and the row's neighbour offsets folded into one offset per direction. The AA
+/// pattern reads and writes each pair of opposite directions in the same two slots, which
+/// [`Slots`] allows.
+pub(super) struct RowSlots<const Q: usize> {
+    read: [*mut f32; Q],
+    write: [*mut f32; Q],
+    cell: usize,
+}
+
+impl<const Q: usize> RowSlots<Q> {
+    /// The slots of the bulk cells of a row in edge class `class` (offsets wrapped on the
+    /// periodic faces the row lies on).
+    fn new<V: VelocitySet<Q>>(core: &Core<Q, V>, fp: Shared<f32>, class: usize, odd: bool) -> Self {
+        let s = V::stencil();
+        let reach = &core.reach[class];
+        let cells = core.cells as isize;
+        let mut slots = RowSlots {
+            read: [fp.0; Q],
+            write: [fp.0; Q],
+            cell: 0,
+        };
+        for i in 0..Q {
+            let (own, opp) = (i as isize * cells, s.opp[i] as isize * cells);
+            // Odd steps read from the neighbour at −c_i and write to the one at +c_i.
+            let (read, write) = if odd {
+                (opp + reach[s.opp[i]].0, own + reach[i].0)
+            } else {
+                (own, opp)
+            };
+            // Direction bases; only base + cell, inside the lattice, is dereferenced.
+            slots.read[i] = fp.0.wrapping_offset(read);
+            slots.write[i] = fp.0.wrapping_offset(write);
+        }
+        slots
+    }
+}
+
+impl<const Q: usize> Slots<LANES> for RowSlots<Q> {
+    #[inline(always)]
+    fn load(&self, i: usize) -> [f32; LANES] {
+        // SAFETY: bulk cells lie inside the box, and their neighbours by these offsets too.
+        unsafe { std::ptr::read_unaligned(self.read[i].add(self.cell) as *const _) }
+    }
+    #[inline(always)]
+    fn store(&mut self, i: usize, v: [f32; LANES]) {
+        // SAFETY: as in `load`; no other cell of this step touches these slots.
+        unsafe { std::ptr::write_unaligned(self.write[i].add(self.cell) as *mut _, v) }
     }
 }
 
@@ -59,6 +111,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let mut batch = Batch::<Q>::new();
         let nx = self.n[0];
         let base = self.pidx([0, y, z]);
+        // Bulk cells lie off the x faces, so their offsets are those of the row's y and z
+        // position: wrapped on a periodic face, the plain offsets inside the box.
+        let mut slots = RowSlots::new(self, fp, self.edge_class([2, y, z]) & !3, odd);
         let mut x = 1;
         while x <= nx {
             let n = base + x;
@@ -72,10 +127,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 continue;
             }
             let start = x;
-            while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
-                x += 1;
-            }
-            let done = self.bulk_run::<FMA>(fp, base + start, base + x, odd);
+            x = self.bulk_end(base, x);
+            let done = self.bulk_run::<FMA>(&mut slots, base + start, base + x);
             for m in done - base..x {
                 self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally);
             }
@@ -84,45 +137,44 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         tally
     }
 
-    /// Cells `[from, to)` of one row, all bulk fluid: fixed offsets, no boundary rules,
-    /// `LANES` cells at a time. Returns where it stopped (fewer than `LANES` cells before
-    /// `to`).
+    /// The first cell from `x` on along the row at padded index `base` that is not bulk
+    /// fluid (or `nx + 1`), looking at 8 cells at once while all of them are.
+    #[inline(always)]
+    fn bulk_end(&self, base: usize, mut x: usize) -> usize {
+        let nx = self.n[0];
+        // SAFETY: `bool` is one byte, 0 or 1.
+        let near: &[u8] =
+            unsafe { std::slice::from_raw_parts(self.near.as_ptr().cast(), self.near.len()) };
+        while x + 8 <= nx + 1 {
+            let at = base + x..base + x + 8;
+            let flags = u64::from_ne_bytes(self.flag[at.clone()].try_into().expect("8 bytes"));
+            let nears = u64::from_ne_bytes(near[at].try_into().expect("8 bytes"));
+            // FLUID is 0 and bulk cells are not near: all 16 bytes 0.
+            if flags | nears != 0 {
+                break;
+            }
+            x += 8;
+        }
+        while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
+            x += 1;
+        }
+        x
+    }
+
+    /// Cells `[from, to)` of one row, all bulk fluid, `LANES` at a time, through the row's
+    /// slot offsets `slots` ([`RowSlots`]). Returns where it stopped (fewer than `LANES`
+    /// cells before `to`).
     #[inline(always)]
     pub(super) fn bulk_run<const FMA: bool>(
         &self,
-        fp: Shared<f32>,
+        slots: &mut RowSlots<Q>,
         from: usize,
         to: usize,
-        odd: bool,
     ) -> usize {
-        let s = V::stencil();
-        let f = fp.0;
-        let cells = self.cells;
         let mut n = from;
         while n + LANES <= to {
-            let mut fc = [[0.0f32; LANES]; Q];
-            // Each direction reads and writes LANES consecutive slots.
-            unsafe {
-                for i in 0..Q {
-                    let src = if odd {
-                        f.add(s.opp[i] * cells + (n as isize - self.offset[i]) as usize)
-                    } else {
-                        f.add(i * cells + n)
-                    };
-                    fc[i] = std::ptr::read_unaligned(src as *const [f32; LANES]);
-                }
-            }
-            collide_lanes::<Q, LANES, FMA>(s, &mut fc, &self.relax, self.force);
-            unsafe {
-                for i in 0..Q {
-                    let dst = if odd {
-                        f.add(i * cells + (n as isize + self.offset[i]) as usize)
-                    } else {
-                        f.add(s.opp[i] * cells + n)
-                    };
-                    std::ptr::write_unaligned(dst as *mut [f32; LANES], fc[i]);
-                }
-            }
+            slots.cell = n;
+            collide_lanes::<Q, LANES, FMA>(V::stencil(), slots, &self.relax, self.force);
             n += LANES;
         }
         n

@@ -158,160 +158,282 @@ pub fn collide<const Q: usize, const FMA: bool>(
     (rho[0], [u[0][0], u[1][0], u[2][0]])
 }
 
-/// [`collide`] for `L` cells at once; `f[i][l]` is population `i` of cell `l`. Returns
-/// each cell's density and velocity before collision.
+/// Where a collision finds its cells' populations: direction `i` of `L` cells side by side.
+/// The collision reads every direction once for the moments, and later reads each pair
+/// of opposite directions again just before it writes that pair back; so an implementation
+/// may write a pair into the very slots it read it from (the AA pattern does), and reading
+/// them again costs a load, not a spill.
+pub trait Slots<const L: usize> {
+    /// The populations of direction `i`.
+    fn load(&self, i: usize) -> [f32; L];
+    /// Replaces the populations of direction `i`.
+    fn store(&mut self, i: usize, v: [f32; L]);
+}
+
+impl<const Q: usize, const L: usize> Slots<L> for [[f32; L]; Q] {
+    #[inline(always)]
+    fn load(&self, i: usize) -> [f32; L] {
+        self[i]
+    }
+    #[inline(always)]
+    fn store(&mut self, i: usize, v: [f32; L]) {
+        self[i] = v;
+    }
+}
+
+/// Half the two TRT rates, `(ω⁺/2, ω⁻/2)`, from `a = 2τ`, with one division:
+/// ω⁺/2 = 1/a and ω⁻/2 = (τ − ½)/(τ − ½ + 2Λ) = (a − 1)/d with d = a − 1 + 4Λ, so both
+/// are quotients by `a·d`. ω⁻ is floored at [`OMEGA_MINUS_FLOOR`] as compare-and-select,
+/// which vectorises; NaN gives the floor, as `f32::max` would.
+#[inline(always)]
+fn half_rates<const L: usize, const FMA: bool>(a: [f32; L], magic: f32) -> ([f32; L], [f32; L]) {
+    let am1 = lanes::sub(a, lanes::splat(1.0));
+    let d = lanes::add(am1, lanes::splat(4.0 * magic));
+    let r = lanes::div(lanes::splat(1.0), lanes::mul(a, d));
+    let hm = lanes::mul(lanes::mul(am1, a), r);
+    (lanes::mul(d, r), lanes::max_or(hm, 0.5 * OMEGA_MINUS_FLOOR))
+}
+
+/// [`collide`] for `L` cells at once, reading and writing through `f` ([`Slots`]).
+/// Returns each cell's density and velocity before collision.
 ///
-/// Directions `2k − 1` and `2k` are opposite, so the kernel works on the pair sums
-/// `f⁺ = f_a + f_b` and differences `f⁻ = f_a − f_b`: the density and the momentum flux Π
-/// need only the sums, the momentum only the differences, and the TRT collision relaxes
-/// exactly these two parts. The equilibrium is never stored: its symmetric part is
-/// `w ρ (1 + 9/2 (c·u)² − 3/2 u²)` and its antisymmetric part `3 w ρ c·u` per direction,
-/// and its momentum flux is `ρ/3 δ + ρ u u` in closed form, so Π⁽ⁿᵉᑫ⁾ = Π − ρ/3 δ − ρ u u.
-/// Every branch depends on the stencil (a constant), none on the data.
+/// Directions `2k − 1` and `2k` are opposite, so the moments come from the pair sums
+/// `f_a + f_b` (density, momentum flux Π) and differences `f_a − f_b` (momentum). The
+/// equilibrium is never stored: Π⁽ⁿᵉᑫ⁾ = Π − ρ/3 δ − ρuu in closed form, and the TRT update
+/// of a pair, with `h± = ω±/2`, is
+///
+/// `f_a' = k₁ f_a − k₂ f_b + E + O`,  `f_b' = k₁ f_b − k₂ f_a + E − O`,
+///
+/// `k₁ = 1 − h⁺ − h⁻`, `k₂ = h⁺ − h⁻`, where `E = ω⁺ f⁺ᵉᑫ` plus the even force term and
+/// `O = ω⁻ f⁻ᵉᑫ` plus the odd one (Guo et al. 2002, each part weighted by its own rate):
+/// `E = w (2h⁺ρ(1 − 3/2 u²) − 3 (1 − h⁺) u·g + 9 h⁺ ρ (c·u)² + 9 (1 − h⁺)(c·g)(c·u))` and
+/// `O = w (6 h⁻ ρ c·u + 3 (1 − h⁻) c·g)`. The per-cell factors of `E` and `O` are formed
+/// once per weight, so a pair costs a few multiply-adds. Every branch depends on the
+/// stencil or the settings (constants for all cells), none on the data.
 #[inline(always)]
 pub fn collide_lanes<const Q: usize, const L: usize, const FMA: bool>(
     s: &Stencil<Q>,
-    f: &mut [[f32; L]; Q],
+    f: &mut impl Slots<L>,
     r: &Relaxation,
     force: Option<[f32; 3]>,
 ) -> ([f32; L], [[f32; L]; 3]) {
-    // Moments from the pair sums and differences.
-    let mut rho = f[0];
+    // Moments from the pair sums and differences. Every statement below is one operation
+    // over all lanes (see `lanes`), so each becomes one SIMD instruction.
+    let mut rho = f.load(0);
     let mut j = [[0.0f32; L]; 3];
     // Π in the order xx, yy, zz, xy, xz, yz.
     let mut pi = [[0.0f32; L]; 6];
     each_pair!(Q, K => {
         let c = s.c[K];
-        for l in 0..L {
-            let plus = f[K][l] + f[K + 1][l];
-            let minus = f[K][l] - f[K + 1][l];
-            rho[l] += plus;
-            for a in 0..3 {
-                j[a][l] = add_scaled(j[a][l], c[a], minus);
-                // c_a² is 0 or 1.
-                pi[a][l] = add_scaled(pi[a][l], c[a] * c[a], plus);
-            }
-            pi[3][l] = add_scaled(pi[3][l], c[0] * c[1], plus);
-            pi[4][l] = add_scaled(pi[4][l], c[0] * c[2], plus);
-            pi[5][l] = add_scaled(pi[5][l], c[1] * c[2], plus);
+        let (fa, fb) = (f.load(K), f.load(K + 1));
+        let plus = lanes::add(fa, fb);
+        let minus = lanes::sub(fa, fb);
+        rho = lanes::add(rho, plus);
+        for a in 0..3 {
+            j[a] = lanes::add_scaled(j[a], c[a], minus);
+            // c_a² is 0 or 1.
+            pi[a] = lanes::add_scaled(pi[a], c[a] * c[a], plus);
         }
+        pi[3] = lanes::add_scaled(pi[3], c[0] * c[1], plus);
+        pi[4] = lanes::add_scaled(pi[4], c[0] * c[2], plus);
+        pi[5] = lanes::add_scaled(pi[5], c[1] * c[2], plus);
     });
-    // Each loop below runs over the lanes without a branch inside, so it vectorises; the
-    // branches on the force and the subgrid model are the same for every cell.
+    // The branches on the force and the subgrid model are the same for every cell.
     let g = force.unwrap_or([0.0; 3]);
-    let mut inv = [0.0f32; L];
-    for l in 0..L {
-        inv[l] = 1.0 / rho[l];
-    }
+    let inv = lanes::div(lanes::splat(1.0), rho);
     // ρu = Σ f c + F/2.
     let mut jj = j;
     if force.is_some() {
         for a in 0..3 {
-            for l in 0..L {
-                jj[a][l] = madd::<FMA>(0.5, g[a], j[a][l]);
-            }
+            jj[a] = lanes::add(j[a], lanes::splat(0.5 * g[a]));
         }
     }
-    let mut u = [[0.0f32; L]; 3];
-    for a in 0..3 {
-        for l in 0..L {
-            u[a][l] = jj[a][l] * inv[l];
-        }
-    }
-    // 1 − 3/2 u², the velocity-independent part of every symmetric equilibrium.
-    let mut base = [0.0f32; L];
-    for l in 0..L {
-        let usq = madd::<FMA>(u[1][l], u[1][l], u[0][l] * u[0][l]);
-        let usq = madd::<FMA>(u[2][l], u[2][l], usq);
-        base[l] = madd::<FMA>(-1.5, usq, 1.0);
-    }
-    let mut tau = [r.tau; L];
-    if r.smagorinsky > 0.0 {
+    let u = [
+        lanes::mul(jj[0], inv),
+        lanes::mul(jj[1], inv),
+        lanes::mul(jj[2], inv),
+    ];
+    let (hp, hm) = if r.smagorinsky > 0.0 {
         let smag = 18.0 * std::f32::consts::SQRT_2 * r.smagorinsky * r.smagorinsky;
-        for l in 0..L {
-            // |Π⁽ⁿᵉᑫ⁾| from the six independent components of the symmetric tensor.
-            let third = rho[l] * (1.0 / 3.0);
-            let xx = pi[0][l] - madd::<FMA>(jj[0][l], u[0][l], third);
-            let yy = pi[1][l] - madd::<FMA>(jj[1][l], u[1][l], third);
-            let zz = pi[2][l] - madd::<FMA>(jj[2][l], u[2][l], third);
-            let xy = madd::<FMA>(-jj[0][l], u[1][l], pi[3][l]);
-            let xz = madd::<FMA>(-jj[0][l], u[2][l], pi[4][l]);
-            let yz = madd::<FMA>(-jj[1][l], u[2][l], pi[5][l]);
-            let off = madd::<FMA>(xy, xy, madd::<FMA>(xz, xz, yz * yz));
-            let q = madd::<FMA>(xx, xx, madd::<FMA>(yy, yy, madd::<FMA>(zz, zz, 2.0 * off)));
-            // τ = ½ (τ₀ + √(τ₀² + 18 √2 C² |Π| / ρ)), from ν₀ + (CΔ)²|S| = c_s²(τ − ½).
-            tau[l] = 0.5 * (r.tau + madd::<FMA>(smag * q.sqrt(), inv[l], r.tau * r.tau).sqrt());
-        }
-    }
-    let mut wp = [0.0f32; L];
-    let mut wm = [0.0f32; L];
-    for l in 0..L {
-        wp[l] = 1.0 / tau[l];
-        // ω⁻ = 1 / (½ + Λ/(τ − ½)) = (τ − ½) / (½ (τ − ½) + Λ), one division. The floor
-        // as compare-and-select, which vectorises; NaN gives the floor, as `f32::max` would.
-        let t = tau[l] - 0.5;
-        let w = t / madd::<FMA>(0.5, t, r.magic);
-        wm[l] = if w > OMEGA_MINUS_FLOOR {
-            w
-        } else {
-            OMEGA_MINUS_FLOOR
-        };
-    }
+        // |Π⁽ⁿᵉᑫ⁾| from the six independent components of the symmetric tensor.
+        let third = lanes::mul(rho, lanes::splat(1.0 / 3.0));
+        let diag = |a: usize| lanes::sub(pi[a], lanes::madd::<L, FMA>(jj[a], u[a], third));
+        let (xx, yy, zz) = (diag(0), diag(1), diag(2));
+        let xy = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[1], pi[3]);
+        let xz = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[2], pi[4]);
+        let yz = lanes::madd::<L, FMA>(lanes::neg(jj[1]), u[2], pi[5]);
+        let off = lanes::madd::<L, FMA>(xy, xy, lanes::madd::<L, FMA>(xz, xz, lanes::mul(yz, yz)));
+        let off2 = lanes::add(off, off);
+        let q = lanes::madd::<L, FMA>(
+            xx,
+            xx,
+            lanes::madd::<L, FMA>(yy, yy, lanes::madd::<L, FMA>(zz, zz, off2)),
+        );
+        // 2τ = τ₀ + √(τ₀² + 18 √2 C² |Π| / ρ), from ν₀ + (CΔ)²|S| = c_s²(τ − ½).
+        let x = lanes::mul(lanes::splat(smag), lanes::sqrt(q));
+        let root = lanes::sqrt(lanes::madd::<L, FMA>(x, inv, lanes::splat(r.tau * r.tau)));
+        half_rates::<L, FMA>(lanes::add(lanes::splat(r.tau), root), r.magic)
+    } else {
+        half_rates::<L, FMA>(lanes::splat(2.0 * r.tau), r.magic)
+    };
 
-    // Relaxation; Guo et al. (2002) forcing split into its even and odd parts so each part
-    // is weighted by its own relaxation rate.
-    let mut ke = [0.0f32; L];
-    let mut ko = [0.0f32; L];
-    let mut ug = [0.0f32; L];
+    // Per-cell factors of E and O (see above), before the weight.
+    let k1 = lanes::sub(lanes::sub(lanes::splat(1.0), hp), hm);
+    let k2 = lanes::sub(hp, hm);
+    // 1 − 3/2 u², the velocity-independent part of every symmetric equilibrium.
+    let usq = lanes::madd::<L, FMA>(u[1], u[1], lanes::mul(u[0], u[0]));
+    let usq = lanes::madd::<L, FMA>(u[2], u[2], usq);
+    let base = lanes::madd::<L, FMA>(lanes::splat(-1.5), usq, lanes::splat(1.0));
+    let hr = lanes::mul(hp, rho);
+    let mut e0 = lanes::mul(lanes::add(hr, hr), base);
+    let e2 = lanes::mul(lanes::splat(9.0), hr);
+    let o1 = lanes::mul(lanes::splat(6.0), lanes::mul(hm, rho));
+    let (mut ecg, mut ocg, mut src0) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
     if force.is_some() {
-        for l in 0..L {
-            ke[l] = madd::<FMA>(-0.5, wp[l], 1.0);
-            ko[l] = madd::<FMA>(-0.5, wm[l], 1.0);
-            ug[l] = madd::<FMA>(u[0][l], g[0], madd::<FMA>(u[1][l], g[1], u[2][l] * g[2]));
-        }
+        let ke = lanes::sub(lanes::splat(1.0), hp);
+        let ug = lanes::madd::<L, FMA>(
+            u[0],
+            lanes::splat(g[0]),
+            lanes::madd::<L, FMA>(
+                u[1],
+                lanes::splat(g[1]),
+                lanes::mul(u[2], lanes::splat(g[2])),
+            ),
+        );
+        src0 = lanes::mul(lanes::splat(-3.0), lanes::mul(ke, ug));
+        e0 = lanes::add(e0, src0);
+        ecg = lanes::mul(lanes::splat(9.0), ke);
+        ocg = lanes::mul(lanes::splat(3.0), lanes::sub(lanes::splat(1.0), hm));
     }
+    // c₀ = 0: f₀' = f₀ − ω⁺ (f₀ − w₀ ρ (1 − 3/2 u²)) + w₀ (the even force term). The rest
+    // weight is large, so this direction relaxes its non-equilibrium part: the pair form's
+    // sum of large terms would cost it several roundings of 2 w₀.
     let w0 = s.w[0];
-    for l in 0..L {
-        let neq = madd::<FMA>(-w0 * rho[l], base[l], f[0][l]);
-        f[0][l] = madd::<FMA>(-wp[l], neq, f[0][l]);
-    }
+    let f0 = f.load(0);
+    let neq0 = lanes::madd::<L, FMA>(lanes::mul(lanes::splat(-w0), rho), base, f0);
+    let mut out0 = lanes::madd::<L, FMA>(lanes::neg(lanes::add(hp, hp)), neq0, f0);
     if force.is_some() {
-        for l in 0..L {
-            // c₀ = 0: only the even part −3 w₀ u·g.
-            f[0][l] = madd::<FMA>(ke[l], -3.0 * w0 * ug[l], f[0][l]);
-        }
+        out0 = lanes::madd::<L, FMA>(lanes::splat(w0), src0, out0);
     }
+    f.store(0, out0);
     each_pair!(Q, K => {
         let c = s.c[K];
-        let w = s.w[K];
-        let mut cu = [0.0f32; L];
-        let mut even = [0.0f32; L];
-        let mut odd = [0.0f32; L];
-        for l in 0..L {
-            cu[l] = c_dot(c, [u[0][l], u[1][l], u[2][l]]);
-            let wr = w * rho[l];
-            let sym = wr * madd::<FMA>(4.5 * cu[l], cu[l], base[l]);
-            let (fa, fb) = (f[K][l], f[K + 1][l]);
-            let neq_plus = madd::<FMA>(0.5, fa + fb, -sym);
-            let neq_minus = madd::<FMA>(0.5, fa - fb, -3.0 * wr * cu[l]);
-            even[l] = wp[l] * neq_plus;
-            odd[l] = wm[l] * neq_minus;
-        }
+        let w = lanes::splat(s.w[K]);
+        let cu = lanes::c_dot(c, u);
+        let (e, o);
+        // The force branch outside the lane loops: one inside keeps them scalar.
         if force.is_some() {
-            // Source terms enter with the opposite sign of the relaxation.
-            let cg = c_dot(c, g);
-            for l in 0..L {
-                let source = w * madd::<FMA>(9.0 * cu[l], cg, -3.0 * ug[l]);
-                even[l] = madd::<FMA>(-ke[l], source, even[l]);
-                odd[l] = madd::<FMA>(-ko[l], 3.0 * w * cg, odd[l]);
-            }
+            let wcg = lanes::splat(s.w[K] * c_dot(c, g));
+            let inner = lanes::madd::<L, FMA>(lanes::mul(w, e2), cu, lanes::mul(wcg, ecg));
+            e = lanes::madd::<L, FMA>(inner, cu, lanes::mul(w, e0));
+            o = lanes::madd::<L, FMA>(lanes::mul(w, o1), cu, lanes::mul(wcg, ocg));
+        } else {
+            e = lanes::madd::<L, FMA>(lanes::mul(lanes::mul(w, e2), cu), cu, lanes::mul(w, e0));
+            o = lanes::mul(lanes::mul(w, o1), cu);
         }
-        for l in 0..L {
-            f[K][l] = f[K][l] - even[l] - odd[l];
-            f[K + 1][l] = f[K + 1][l] - even[l] + odd[l];
-        }
+        let (ep, em) = (lanes::add(e, o), lanes::sub(e, o));
+        let (fa, fb) = (f.load(K), f.load(K + 1));
+        let nk2 = lanes::neg(k2);
+        f.store(K, lanes::madd::<L, FMA>(k1, fa, lanes::madd::<L, FMA>(nk2, fb, ep)));
+        f.store(K + 1, lanes::madd::<L, FMA>(k1, fb, lanes::madd::<L, FMA>(nk2, fa, em)));
     });
     (rho, u)
+}
+
+/// Operations over `L` lanes, one statement each, so that each is one SIMD instruction.
+mod lanes {
+    use super::madd as madd1;
+
+    #[inline(always)]
+    pub fn splat<const L: usize>(v: f32) -> [f32; L] {
+        [v; L]
+    }
+    #[inline(always)]
+    fn map2<const L: usize>(a: [f32; L], b: [f32; L], op: impl Fn(f32, f32) -> f32) -> [f32; L] {
+        let mut r = [0.0f32; L];
+        for l in 0..L {
+            r[l] = op(a[l], b[l]);
+        }
+        r
+    }
+    #[inline(always)]
+    pub fn add<const L: usize>(a: [f32; L], b: [f32; L]) -> [f32; L] {
+        map2(a, b, |x, y| x + y)
+    }
+    #[inline(always)]
+    pub fn sub<const L: usize>(a: [f32; L], b: [f32; L]) -> [f32; L] {
+        map2(a, b, |x, y| x - y)
+    }
+    #[inline(always)]
+    pub fn mul<const L: usize>(a: [f32; L], b: [f32; L]) -> [f32; L] {
+        map2(a, b, |x, y| x * y)
+    }
+    #[inline(always)]
+    pub fn div<const L: usize>(a: [f32; L], b: [f32; L]) -> [f32; L] {
+        map2(a, b, |x, y| x / y)
+    }
+    #[inline(always)]
+    pub fn neg<const L: usize>(a: [f32; L]) -> [f32; L] {
+        let mut r = a;
+        for v in r.iter_mut() {
+            *v = -*v;
+        }
+        r
+    }
+    #[inline(always)]
+    pub fn sqrt<const L: usize>(a: [f32; L]) -> [f32; L] {
+        let mut r = a;
+        for v in r.iter_mut() {
+            *v = v.sqrt();
+        }
+        r
+    }
+    /// `a·b + c`, fused when `FMA`.
+    #[inline(always)]
+    pub fn madd<const L: usize, const FMA: bool>(
+        a: [f32; L],
+        b: [f32; L],
+        c: [f32; L],
+    ) -> [f32; L] {
+        let mut r = [0.0f32; L];
+        for l in 0..L {
+            r[l] = madd1::<FMA>(a[l], b[l], c[l]);
+        }
+        r
+    }
+    /// The lane-wise `a > b ? a : b`, with `b` where `a` is NaN.
+    #[inline(always)]
+    pub fn max_or<const L: usize>(a: [f32; L], b: f32) -> [f32; L] {
+        let mut r = a;
+        for v in r.iter_mut() {
+            *v = if *v > b { *v } else { b };
+        }
+        r
+    }
+    /// `acc + c·v` for a lattice velocity component `c` ∈ {−1, 0, 1}: nothing for 0.
+    #[inline(always)]
+    pub fn add_scaled<const L: usize>(acc: [f32; L], c: i32, v: [f32; L]) -> [f32; L] {
+        match c {
+            0 => acc,
+            1 => add(acc, v),
+            -1 => sub(acc, v),
+            _ => map2(acc, v, |x, y| x + c as f32 * y),
+        }
+    }
+    /// `c·u` for one lattice velocity, skipping the zero components.
+    #[inline(always)]
+    pub fn c_dot<const L: usize>(c: [i32; 3], u: [[f32; L]; 3]) -> [f32; L] {
+        let mut s: Option<[f32; L]> = None;
+        for a in 0..3 {
+            s = match (s, c[a]) {
+                (_, 0) => s,
+                (None, 1) => Some(u[a]),
+                (None, k) => Some(map2(u[a], u[a], |x, _| k as f32 * x)),
+                (Some(acc), k) => Some(add_scaled(acc, k, u[a])),
+            };
+        }
+        s.unwrap_or([0.0; L])
+    }
 }
 
 #[cfg(test)]

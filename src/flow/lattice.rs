@@ -11,8 +11,9 @@
 //! **Boundaries.** The box carries a one-cell ghost shell. A population that would come from a
 //! solid cell or a ghost is computed from what the cell itself sent out one step before
 //! (half-way bounce-back, moving-wall bounce-back, specular reflection) or from an equilibrium
-//! (inlet, outlet). Cells that touch anything but bulk fluid take that general path; all
-//! others take a straight path with fixed offsets. Both paths live in `links.rs`; the row
+//! (inlet, outlet). Cells that touch anything but fluid (after wrap-around on periodic
+//! axes), and the cells of the two x faces, take that general path; all others take a
+//! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). Both paths live in `links.rs`; the row
 //! kernel that drives them, `LANES` cells at a time, in `bulk.rs`.
 //!
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
@@ -471,6 +472,48 @@ mod tests {
             }
         });
         (c.f.iter().map(|v| v.to_bits()).collect(), force)
+    }
+
+    /// A periodic box with a body that crosses the y and z faces: the cells on those faces
+    /// that see only fluid after wrap-around take the bulk path (its wrapped offsets), and
+    /// give the bits of the gathered path.
+    #[test]
+    fn periodic_face_cells_take_the_bulk_path_with_the_gathered_bits() {
+        let n = [20, 9, 10];
+        let mut d = Domain::periodic(n);
+        for (x, y, z) in [(5, 0, 0), (6, 8, 0), (7, 8, 9), (12, 4, 9), (13, 0, 5)] {
+            d.solid[x + n[0] * (y + n[1] * z)] = true;
+        }
+        let relax = Relaxation::for_viscosity(5e-3, 0.16);
+        for k in kernels() {
+            let mut fast = Core::<19, SetQ19>::new(&d, relax, [0.04, -0.02, 0.01]).unwrap();
+            fast.kernel = k;
+            fast.set_body_force([1e-5, 0.0, 2e-6]);
+            let mut gathered = fast.clone();
+            let face_bulk = (0..n[2])
+                .flat_map(|z| (0..n[1]).map(move |y| (y, z)))
+                .filter(|&(y, z)| y == 0 || y == n[1] - 1 || z == 0 || z == n[2] - 1)
+                .flat_map(|(y, z)| (0..n[0]).map(move |x| (x, y, z)))
+                .filter(|&(x, y, z)| {
+                    !fast.near[fast.idx(x, y, z)] && fast.flag[fast.idx(x, y, z)] == FLUID
+                })
+                .count();
+            assert!(face_bulk > 100, "{face_bulk} face cells on the bulk path");
+            // Cells next to the body across a face see it after wrap-around.
+            assert!(fast.near[fast.idx(6, 0, 0)] && fast.near[fast.idx(12, 4, 0)]);
+            for (i, near) in gathered.near.iter_mut().enumerate() {
+                *near = gathered.flag[i] == FLUID;
+            }
+            for step in 0..12 {
+                let (a, b) = (fast.step(), gathered.step());
+                assert_eq!(a, b, "{k} step {step}");
+            }
+            assert!(fast
+                .f
+                .iter()
+                .zip(&gathered.f)
+                .all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
     }
 
     fn kernels() -> Vec<Kernel> {

@@ -28,29 +28,26 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         self.update_near();
     }
 
-    /// A fluid cell is "near" when any neighbour is not bulk fluid inside the box.
+    /// A fluid cell is "near", and takes the gathered path, when any neighbour is not fluid
+    /// after wrap-around on periodic axes (a solid cell, or the ghost shell of a face with a
+    /// boundary rule), or when it lies on the first or last layer along x: the bulk path loads
+    /// `LANES` consecutive cells along x, which cannot wrap. Cells on the y and z faces of a
+    /// periodic box are bulk cells; the row kernel reaches their neighbours by the wrapped
+    /// offsets of the row's edge class.
     pub(super) fn update_near(&mut self) {
         let [nx, ny, nz] = self.n;
         for z in 1..=nz {
             for y in 1..=ny {
                 for x in 1..=nx {
                     let i = self.pidx([x, y, z]);
-                    let mut near = false;
-                    if self.flag[i] == FLUID {
-                        for k in 1..Q {
-                            let c = V::stencil().c[k];
-                            let q = [
-                                (x as i64 + c[0] as i64) as usize,
-                                (y as i64 + c[1] as i64) as usize,
-                                (z as i64 + c[2] as i64) as usize,
-                            ];
-                            if self.flag[self.pidx(q)] != FLUID {
-                                near = true;
-                                break;
-                            }
-                        }
+                    let mut near = x == 1 || x == nx;
+                    if self.flag[i] == FLUID && !near {
+                        let reach = &self.reach[self.edge_class([x, y, z])];
+                        near = reach[1..].iter().any(|&(delta, out)| {
+                            out != 0 || self.flag[(i as isize + delta) as usize] != FLUID
+                        });
                     }
-                    self.near[i] = near;
+                    self.near[i] = near && self.flag[i] == FLUID;
                 }
             }
         }
