@@ -1,16 +1,13 @@
-//! OBJ meshes: loading, then voxelising what loads at a small resolution.
+//! OBJ meshes: loading, then voxelising what loads on a grid of at most 16 × 16 columns.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 include!("common.rs");
+include!("small_grid.rs");
 
 fuzz_target!(|data: &[u8]| {
     with_file(data, "obj", |path| {
         if let Ok(mesh) = aero::model::mesh::load_mesh(path) {
-            let options = aero::model::mesh::MeshOptions {
-                nx: 16,
-                ..Default::default()
-            };
-            let _ = aero::model::mesh::voxelize(&mesh, &options);
+            let _ = aero::model::mesh::voxelize(&mesh, &small_grid(&mesh));
         }
     });
 });
