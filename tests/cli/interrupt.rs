@@ -102,20 +102,49 @@ fn sigterm_stops_the_voxelisation_of_aero_evaluate() {
     let dir = scratch("interrupt_evaluate");
     let mesh = dir.join("wedge.obj");
     write_rippled_wedge(&mesh, 256);
-    // 4096 x 770 columns, one ray each through a BVH of 131 072 triangles: seconds.
-    let child = spawn(&[
-        "evaluate",
-        "--mesh",
-        mesh.to_str().unwrap(),
-        "--nx",
-        "4096",
-        "--json",
-    ]);
-    let (code, stderr, took) = signal_after(child, "-TERM", Duration::from_millis(700));
-    assert_eq!(code, Some(130), "{stderr}");
-    assert!(stderr.contains("voxelising stopped"), "{stderr}");
-    assert!(
-        took < Duration::from_secs(5),
-        "stopped {took:?} after the signal"
-    );
+    // 4096 x 770 columns, one ray each through a BVH of 131 072 triangles: under a second on
+    // a free machine, several on a loaded one. A signal that comes after the voxelisation
+    // (exit 0, or 130 from the tunnel run) or before the handlers are set (killed) says nothing, so the signal comes
+    // earlier on each of a few attempts; one of them must meet the voxelisation.
+    let mut seen = Vec::new();
+    for after_ms in [700, 350, 175, 90, 45] {
+        let mut child = spawn(&[
+            "evaluate",
+            "--mesh",
+            mesh.to_str().unwrap(),
+            "--nx",
+            "4096",
+            "--json",
+        ]);
+        std::thread::sleep(Duration::from_millis(after_ms));
+        if child.try_wait().unwrap().is_some() {
+            seen.push(format!("{after_ms} ms: ended before the signal"));
+            continue;
+        }
+        let sent = Instant::now();
+        let killed = Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let out = child.wait_with_output().unwrap();
+        let took = sent.elapsed();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        match out.status.code() {
+            Some(130) if stderr.contains("voxelising stopped") => {
+                assert!(
+                    took < Duration::from_secs(5),
+                    "stopped {took:?} after the signal"
+                );
+                return;
+            }
+            // Too late (the run after the voxelisation ended or was stopped) or too early.
+            Some(0) | Some(130) | None => seen.push(format!(
+                "{after_ms} ms: exit {:?}: {stderr}",
+                out.status.code()
+            )),
+            other => panic!("exit {other:?} after SIGTERM: {stderr}"),
+        }
+    }
+    panic!("no SIGTERM met the voxelisation: {seen:?}");
 }
