@@ -16,7 +16,9 @@ pub enum Face {
     Outlet,
     /// Free-slip wall: populations are mirrored in the wall's normal (specular reflection).
     Slip,
-    /// No-slip wall moving at the given velocity (cells/step), half-way bounce-back.
+    /// No-slip wall moving at the given velocity (cells/step), half-way bounce-back. A
+    /// velocity with a part normal to the face makes it a velocity boundary that lets air in
+    /// (or out) at that speed, like the inlet (the yawed tunnel's sides).
     Wall([f32; 3]),
 }
 

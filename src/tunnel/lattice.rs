@@ -12,7 +12,9 @@
 //!
 //! **Tunnel.** Velocity inlet upstream, pressure outlet downstream, free-slip sides and top,
 //! and a floor that moves at the air speed (a rolling road), so no boundary layer grows on it
-//! ahead of the car. The margins are those of the [`TunnelDef`], each widened to at least
+//! ahead of the car. Yaw turns the inflow in the x–y plane; the sides then hold the yawed
+//! far-field velocity, so the cross-wind enters on one side and leaves on the other, and the
+//! road keeps moving along the car's axis at the inflow's x speed. The margins are those of the [`TunnelDef`], each widened to at least
 //! [`MIN_MARGINS`] times the car's size, which keeps blockage and outlet reflections small.
 
 use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally};
@@ -144,11 +146,19 @@ impl Geometry {
     fn domain(&self, solid: Vec<bool>) -> Domain {
         let mut d = Domain::periodic(self.n);
         d.solid = solid;
+        // Under yaw the cross-wind must cross the tunnel: free-slip sides would turn it back
+        // along x. The sides then hold the far-field velocity (air enters on the windward
+        // side and leaves on the leeward one), as the inlet does.
+        let sides = if self.inflow[1] == 0.0 {
+            Face::Slip
+        } else {
+            Face::Wall(self.inflow)
+        };
         d.faces = [
             Face::Inlet,
             Face::Outlet,
-            Face::Slip,
-            Face::Slip,
+            sides,
+            sides,
             Face::Wall([self.inflow[0], 0.0, 0.0]),
             Face::Slip,
         ];
@@ -481,6 +491,162 @@ impl LatticeTunnel {
             steps,
             window_steps: w.tallies.len() as u64,
             converged,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An empty tunnel (a car of zero height) of `yaw_deg`, run for `flow_throughs` domain
+    /// lengths at the inflow speed from the uniform inflow state. Returns the tunnel's
+    /// geometry and lattice.
+    fn empty_tunnel(def: &TunnelDef, flow_throughs: f64) -> (Geometry, Lattice) {
+        let (nx, ny, voxel) = (16, 6, 0.25);
+        let g = Geometry::new(def, nx, ny, voxel, 1.0).unwrap();
+        let domain = g.domain(g.mask(&vec![0.0; nx * ny], voxel));
+        let relax = Relaxation::for_viscosity(g.nu as f32, def.lattice_smagorinsky);
+        let mut lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, g.inflow).unwrap();
+        for _ in 0..(flow_throughs * g.n[0] as f64 / g.u_lat) as usize {
+            lattice.step();
+        }
+        (g, lattice)
+    }
+
+    /// Velocities of the fluid cells with `x` in `xs`.
+    fn velocities(g: &Geometry, lattice: &Lattice, xs: std::ops::Range<usize>) -> Vec<[f32; 3]> {
+        let mut out = Vec::new();
+        for z in 0..g.n[2] {
+            for y in 0..g.n[1] {
+                for x in xs.clone() {
+                    out.extend(lattice.moments(x, y, z).map(|(_, u)| u));
+                }
+            }
+        }
+        out
+    }
+
+    /// A lattice Reynolds number low enough (ν = 0.01 cells²/step on the 16-cell car) for
+    /// the TRT lattice to be linearly stable at the default lattice speed, so that the
+    /// checks below see the boundaries and not the noise of an unstable stream.
+    fn stable(yaw_deg: f32) -> TunnelDef {
+        TunnelDef {
+            solver: super::super::Solver::Lattice,
+            lattice_reynolds: 160.0,
+            yaw_deg,
+            ..TunnelDef::default()
+        }
+    }
+
+    /// Under yaw the cross-wind crosses the empty tunnel at its far-field speed: with
+    /// free-slip sides it would be turned back along x, most of all downstream.
+    #[test]
+    fn the_cross_wind_of_a_yawed_tunnel_crosses_it() {
+        let (g, lattice) = empty_tunnel(&stable(10.0), 2.0);
+        let far = g.inflow[1] as f64;
+        assert!((far - 0.1 * 10f64.to_radians().sin()).abs() < 1e-7);
+        for x in [g.n[0] / 4, g.n[0] / 2, 3 * g.n[0] / 4] {
+            let u = velocities(&g, &lattice, x..x + 1);
+            let v = u.iter().map(|u| u[1] as f64).sum::<f64>() / u.len() as f64;
+            assert!(
+                (v - far).abs() < 0.02 * far,
+                "cross-wind {v} at x = {x}, far field {far}"
+            );
+        }
+    }
+
+    /// A uniform stream through the empty tunnel stays uniform: inlet, outlet, sides, top
+    /// and rolling road add nothing to it.
+    #[test]
+    fn an_empty_tunnel_keeps_its_stream_uniform() {
+        let (g, lattice) = empty_tunnel(&stable(0.0), 3.0);
+        let worst = velocities(&g, &lattice, 0..g.n[0])
+            .iter()
+            .map(|u| {
+                let d = [u[0] - g.inflow[0], u[1], u[2]];
+                ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt()
+            })
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-4 * g.u_lat,
+            "largest deviation {worst} cells/step"
+        );
+    }
+
+    /// The freestream of the empty tunnel at the default settings (BENCHMARKS.md): rms of
+    /// the velocity's deviation from the inflow over the interior, as a fraction of the
+    /// inflow speed, per lattice setting. `cargo test --release --lib freestream_noise --
+    /// --ignored --nocapture`.
+    #[test]
+    #[ignore = "a measurement for BENCHMARKS.md"]
+    fn freestream_noise() {
+        let base = TunnelDef {
+            solver: super::super::Solver::Lattice,
+            ..TunnelDef::default()
+        };
+        let settings = [
+            ("defaults (the car's Re)", base.clone()),
+            (
+                "lattice_reynolds 4000",
+                TunnelDef {
+                    lattice_reynolds: 4000.0,
+                    ..base.clone()
+                },
+            ),
+            (
+                "lattice_reynolds 1000",
+                TunnelDef {
+                    lattice_reynolds: 1000.0,
+                    ..base.clone()
+                },
+            ),
+            (
+                "lattice_reynolds 400",
+                TunnelDef {
+                    lattice_reynolds: 400.0,
+                    ..base.clone()
+                },
+            ),
+            (
+                "lattice_reynolds 160",
+                TunnelDef {
+                    lattice_reynolds: 160.0,
+                    ..base.clone()
+                },
+            ),
+            (
+                "lattice_speed 0.05",
+                TunnelDef {
+                    lattice_speed: 0.05,
+                    ..base.clone()
+                },
+            ),
+            (
+                "lattice_speed 0.05, lattice_reynolds 1000",
+                TunnelDef {
+                    lattice_speed: 0.05,
+                    lattice_reynolds: 1000.0,
+                    ..base.clone()
+                },
+            ),
+        ];
+        for (name, def) in settings {
+            let (g, lattice) = empty_tunnel(&def, 10.0);
+            let u = velocities(&g, &lattice, 1..g.n[0] - 1);
+            let ms = u
+                .iter()
+                .map(|u| {
+                    let d = [u[0] - g.inflow[0], u[1], u[2]];
+                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64
+                })
+                .sum::<f64>()
+                / u.len() as f64;
+            println!(
+                "{name}: nu {:.2e} cells²/step, rms deviation {:.4} of the inflow speed",
+                g.nu,
+                ms.sqrt() / g.u_lat
+            );
         }
     }
 }
