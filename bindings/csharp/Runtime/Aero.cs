@@ -1146,27 +1146,13 @@ namespace Aero
         /// </summary>
         public static Model FromMesh(float[] vertices, uint[] indices, int nx)
         {
-            if (vertices == null || indices == null)
-            {
-                throw new ArgumentNullException(vertices == null ? "vertices" : "indices");
-            }
-            if (vertices.Length % 3 != 0 || indices.Length % 3 != 0)
-            {
-                throw new AeroException(AeroStatus.InvalidArgument,
-                    "vertices and indices must hold three values per vertex / triangle");
-            }
-            Native.RequireVersion();
-            ModelHandle h;
-            AeroException.Check(Native.aero_model_from_mesh(
-                vertices, (UIntPtr)(vertices.Length / 3), indices, (UIntPtr)(indices.Length / 3),
-                checked((uint)nx), out h));
-            return new Model(h);
+            return FromMesh(vertices, indices, nx, null);
         }
 
         /// <summary>
         /// FromMesh that reports progress: <paramref name="progress"/> gets the columns cast so far
         /// and the grid's columns about every 50 ms on this thread and returns false to stop,
-        /// which throws an AeroException with AeroStatus.Cancelled.
+        /// which throws an AeroException with AeroStatus.Cancelled; null reports nothing.
         /// </summary>
         public static Model FromMesh(float[] vertices, uint[] indices, int nx, Func<ulong, ulong, bool> progress)
         {
