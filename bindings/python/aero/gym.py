@@ -84,7 +84,9 @@ class DesignEnv(gymnasium.Env):
         h = self.env.heights()
         level = np.clip(h / self._max_height, 0.0, 1.0)
         rgb = np.stack([level, level ** 0.5, 1.0 - level], axis=-1)
-        return (255 * rgb).astype(np.uint8)
+        # Annotated: some numpy releases type this arithmetic as Any.
+        image: npt.NDArray[np.uint8] = (255 * rgb).astype(np.uint8)
+        return image
 
     def close(self) -> None:
         self.env.close()
