@@ -14,8 +14,9 @@
 //! and a floor that moves at the air speed (a rolling road), so no boundary layer grows on it
 //! ahead of the car. Yaw turns the inflow in the x–y plane; the sides then hold the yawed
 //! far-field velocity, so the cross-wind enters on one side and leaves on the other, and the
-//! road keeps moving along the car's axis at the inflow's x speed. The margins are those of the [`TunnelDef`], each widened to at least
-//! [`MIN_MARGINS`] times the car's size, which keeps blockage and outlet reflections small.
+//! road keeps moving along the car's axis at the inflow's x speed. The margins are those of
+//! the [`TunnelDef`], each widened to at least [`MIN_MARGINS`] times the car's size, which
+//! keeps blockage and outlet reflections small.
 
 use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally};
 use crate::model::round_to_voxels;
@@ -499,9 +500,8 @@ impl LatticeTunnel {
 mod tests {
     use super::*;
 
-    /// An empty tunnel (a car of zero height) of `yaw_deg`, run for `flow_throughs` domain
-    /// lengths at the inflow speed from the uniform inflow state. Returns the tunnel's
-    /// geometry and lattice.
+    /// An empty tunnel (a car of zero height) with the settings `def`, run for
+    /// `flow_throughs` domain lengths at the inflow speed from the uniform inflow state.
     fn empty_tunnel(def: &TunnelDef, flow_throughs: f64) -> (Geometry, Lattice) {
         let (nx, ny, voxel) = (16, 6, 0.25);
         let g = Geometry::new(def, nx, ny, voxel, 1.0).unwrap();
@@ -525,6 +525,11 @@ mod tests {
             }
         }
         out
+    }
+
+    /// |u − inflow|², cells²/step².
+    fn deviation2(g: &Geometry, u: &[f32; 3]) -> f64 {
+        (0..3).map(|a| ((u[a] - g.inflow[a]) as f64).powi(2)).sum()
     }
 
     /// A lattice Reynolds number low enough (ν = 0.01 cells²/step on the 16-cell car) for
@@ -563,10 +568,7 @@ mod tests {
         let (g, lattice) = empty_tunnel(&stable(0.0), 3.0);
         let worst = velocities(&g, &lattice, 0..g.n[0])
             .iter()
-            .map(|u| {
-                let d = [u[0] - g.inflow[0], u[1], u[2]];
-                ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt()
-            })
+            .map(|u| deviation2(&g, u).sqrt())
             .fold(0.0, f64::max);
         assert!(
             worst < 1e-4 * g.u_lat,
@@ -574,76 +576,36 @@ mod tests {
         );
     }
 
-    /// The freestream of the empty tunnel at the default settings (BENCHMARKS.md): rms of
-    /// the velocity's deviation from the inflow over the interior, as a fraction of the
-    /// inflow speed, per lattice setting. `cargo test --release --lib freestream_noise --
-    /// --ignored --nocapture`.
+    /// The freestream of the empty tunnel (BENCHMARKS.md): rms of the velocity's deviation
+    /// from the inflow over the cells between the first and the last layer, as a fraction of
+    /// the inflow speed, at the defaults and at lower lattice Reynolds numbers and speeds.
+    /// `cargo test --release --lib freestream_noise -- --ignored --nocapture`.
     #[test]
     #[ignore = "a measurement for BENCHMARKS.md"]
     fn freestream_noise() {
-        let base = TunnelDef {
-            solver: super::super::Solver::Lattice,
-            ..TunnelDef::default()
-        };
+        // (lattice_reynolds, lattice_speed); 0 is the car's own Reynolds number.
         let settings = [
-            ("defaults (the car's Re)", base.clone()),
-            (
-                "lattice_reynolds 4000",
-                TunnelDef {
-                    lattice_reynolds: 4000.0,
-                    ..base.clone()
-                },
-            ),
-            (
-                "lattice_reynolds 1000",
-                TunnelDef {
-                    lattice_reynolds: 1000.0,
-                    ..base.clone()
-                },
-            ),
-            (
-                "lattice_reynolds 400",
-                TunnelDef {
-                    lattice_reynolds: 400.0,
-                    ..base.clone()
-                },
-            ),
-            (
-                "lattice_reynolds 160",
-                TunnelDef {
-                    lattice_reynolds: 160.0,
-                    ..base.clone()
-                },
-            ),
-            (
-                "lattice_speed 0.05",
-                TunnelDef {
-                    lattice_speed: 0.05,
-                    ..base.clone()
-                },
-            ),
-            (
-                "lattice_speed 0.05, lattice_reynolds 1000",
-                TunnelDef {
-                    lattice_speed: 0.05,
-                    lattice_reynolds: 1000.0,
-                    ..base.clone()
-                },
-            ),
+            (0.0, 0.1),
+            (4000.0, 0.1),
+            (1000.0, 0.1),
+            (400.0, 0.1),
+            (160.0, 0.1),
+            (0.0, 0.05),
+            (1000.0, 0.05),
         ];
-        for (name, def) in settings {
+        for (lattice_reynolds, lattice_speed) in settings {
+            let def = TunnelDef {
+                solver: super::super::Solver::Lattice,
+                lattice_reynolds,
+                lattice_speed,
+                ..TunnelDef::default()
+            };
             let (g, lattice) = empty_tunnel(&def, 10.0);
             let u = velocities(&g, &lattice, 1..g.n[0] - 1);
-            let ms = u
-                .iter()
-                .map(|u| {
-                    let d = [u[0] - g.inflow[0], u[1], u[2]];
-                    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64
-                })
-                .sum::<f64>()
-                / u.len() as f64;
+            let ms = u.iter().map(|u| deviation2(&g, u)).sum::<f64>() / u.len() as f64;
             println!(
-                "{name}: nu {:.2e} cells²/step, rms deviation {:.4} of the inflow speed",
+                "lattice_reynolds {lattice_reynolds} (0: the car's), lattice_speed \
+                 {lattice_speed}: nu {:.2e} cells²/step, rms deviation {:.4} of the inflow speed",
                 g.nu,
                 ms.sqrt() / g.u_lat
             );
