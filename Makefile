@@ -30,7 +30,7 @@ ORT_LIB = $$($(PY) tests/ort_path.py)
 
 lint:
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --release --all-targets -- -D warnings
+	$(CARGO) clippy --release --workspace --all-targets -- -D warnings
 
 test: build venv lint
 	ORT_DYLIB_PATH=$(ORT_LIB) AERO_PYTHON=$(abspath $(PY)) $(CARGO) nextest run --release --no-fail-fast
@@ -64,7 +64,7 @@ $(VENV)/.stamp-ray: $(VENV)/.stamp tests/requirements-ray.txt
 	touch $@
 
 bench:
-	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) bench
+	ORT_DYLIB_PATH=$(ORT_LIB) $(CARGO) bench -p aero-benches
 
 clean:
 	$(CARGO) clean

@@ -4,7 +4,7 @@
 # from its committed corpus (fuzz/corpus/TARGET, which grows) with allocations capped at
 # 512 MB; a crash, an abort, a leak or a larger allocation fails the script.
 #
-#   scripts/fuzz.sh SECONDS            each target for SECONDS (CI: 30)
+#   scripts/fuzz.sh SECONDS            each target for SECONDS (CI: 20)
 #   RUNS=1000000 scripts/fuzz.sh       each target for RUNS executions (BENCHMARKS.md)
 #
 # The last line of each target's log ("Done N runs in S second(s)") is printed.

@@ -10,7 +10,7 @@ Measures, in one run:
    for the ghost-layer exchange. Two streaming patterns are timed by default:
    `pull` (two fields, swapped every step; lbmpy's default) and `aa` (one field, in place,
    even/odd kernels; the pattern aero uses). A step is sync + kernel (+ swap).
-2. aero: `cargo bench --bench lattice -- --noplot`, only if `benches/lattice.rs` exists; the
+2. aero: `cargo bench -p aero-benches --bench lattice -- --noplot`, only if `benches/lattice.rs` exists; the
    criterion `thrpt` point estimate (Melem/s) of each bench id is taken as aero's MLUPs.
 3. The copy bandwidth measured with numpy (a 512 MiB float32 array copied into another, bytes read
    + written per second, median of several runs; once with one thread and once split over
@@ -366,7 +366,7 @@ def aero_run(args):
         return [], [], "skipped: benches/lattice.rs does not exist yet"
     if args.quick and args.aero == "auto":
         return [], [], "skipped under --quick (pass --aero on to run it)"
-    cmd = ["cargo", "bench", "--bench", "lattice", "--", "--noplot", *shlex.split(args.bench_args)]
+    cmd = ["cargo", "bench", "-p", "aero-benches", "--bench", "lattice", "--", "--noplot", *shlex.split(args.bench_args)]
     env = dict(os.environ)
     env["RAYON_NUM_THREADS"] = str(args.threads)
     env.pop("OMP_NUM_THREADS", None)
@@ -527,7 +527,7 @@ def inner_main(args):
               f"compressible={r['compressible']}; field finite after run: {r['finite']}; "
               f"mass drift {r['mass_drift']:.1e} (relative to sum |f - w|)")
     if aero_results:
-        print(f"- aero: `cargo bench --bench lattice -- --noplot{(' ' + args.bench_args) if args.bench_args else ''}` "
+        print(f"- aero: `cargo bench -p aero-benches --bench lattice -- --noplot{(' ' + args.bench_args) if args.bench_args else ''}` "
               f"with RAYON_NUM_THREADS={args.threads}; MLUPs = criterion thrpt point estimate in Melem/s "
               f"(the middle of its three numbers); grid read from benches/lattice.rs")
         try:
