@@ -1,13 +1,14 @@
 //! Lattice-Boltzmann throughput (BENCHMARKS.md): cell updates per second of one time step on
 //! a periodic box of 256 x 128 x 128 cells (4.2 M cells, 341 MB of D3Q19 populations), D3Q19
-//! and D3Q27, TRT with the Smagorinsky model as the tunnel runs it, and the machine's copy
-//! bandwidth, which bounds any streaming kernel: a D3Q19 FP32 update moves 152 bytes.
+//! (the tunnel's regularised collision and TRT) and D3Q27, with the Smagorinsky model as the
+//! tunnel runs it, and the machine's copy bandwidth, which bounds any streaming kernel: a
+//! D3Q19 FP32 update moves 152 bytes.
 //! `scripts/lbm_speed.py` runs lbmpy's D3Q19 kernel on the same box beside it. The step runs
 //! the kernel the CPU supports best; `AERO_LATTICE_KERNEL=baseline` measures the baseline one.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 
-use aero::flow::{Domain, Lattice, Relaxation, Velocities};
+use aero::flow::{Collision, Domain, Lattice, Relaxation, Velocities};
 
 const BOX: [usize; 3] = [256, 128, 128];
 
@@ -33,12 +34,25 @@ fn step(c: &mut Criterion) {
     group.sample_size(10);
     let cells = (BOX[0] * BOX[1] * BOX[2]) as u64;
     group.throughput(Throughput::Elements(cells));
-    for (name, velocities) in [
-        ("d3q19_trt_smagorinsky_4M", Velocities::D3Q19),
-        ("d3q27_trt_smagorinsky_4M", Velocities::D3Q27),
+    for (name, velocities, collision) in [
+        (
+            "d3q19_regularised_smagorinsky_4M",
+            Velocities::D3Q19,
+            Collision::Regularised,
+        ),
+        (
+            "d3q19_trt_smagorinsky_4M",
+            Velocities::D3Q19,
+            Collision::Trt,
+        ),
+        (
+            "d3q27_regularised_smagorinsky_4M",
+            Velocities::D3Q27,
+            Collision::Regularised,
+        ),
     ] {
         let d = Domain::periodic(BOX);
-        let relax = Relaxation::for_viscosity(1e-4, 0.16);
+        let relax = Relaxation::for_viscosity(1e-4, 0.16).with(collision);
         let mut lattice = Lattice::new(velocities, &d, relax, [0.05, 0.01, 0.0]).unwrap();
         eprintln!(
             "{name}: {:.1} bytes per cell, {} kernel",

@@ -77,8 +77,8 @@ def parse_args(argv):
                    help="lbmpy streaming patterns to time, comma separated: pull, aa (default pull,aa)")
     p.add_argument("--methods", default="srt",
                    help="lbmpy collision operators, comma separated: srt (lbmpy's default incompressible SRT), "
-                        "trt-smagorinsky (compressible TRT, magic 3/16, Smagorinsky C = 0.16, as aero's tunnel "
-                        "runs it) (default srt)")
+                        "trt-smagorinsky (compressible TRT, magic 3/16, Smagorinsky C = 0.16, as aero's "
+                        "d3q19_trt_smagorinsky bench row) (default srt)")
     p.add_argument("--omega", type=float, default=1.8, help="(shear) relaxation rate (default 1.8)")
     p.add_argument("--copy-mb", type=int, default=None, help="copy-bandwidth array size in MiB (default 512; 128 quick)")
     p.add_argument("--copy-runs", type=int, default=None, help="copy-bandwidth runs, median reported (default 7; 3 quick)")

@@ -1,7 +1,7 @@
 //! `aero validate`: run a canonical flow and compare the lattice solver with its reference.
 
 use aero::flow::cases::{self, CaseOptions, CASES};
-use aero::flow::Velocities;
+use aero::flow::{Collision, Velocities};
 use aero::tunnel::MAX_THREADS;
 
 use super::{print_json, CliError, CliResult};
@@ -25,6 +25,10 @@ pub struct Args {
     /// Velocity set, d3q19 or d3q27.
     #[arg(long, default_value = "d3q19")]
     pub velocity_set: String,
+    /// Collision operator: regularised (the tunnel's) or trt (two relaxation times, which
+    /// places walls exactly but lets a fast low-viscosity stream go unstable).
+    #[arg(long, default_value = "regularised")]
+    pub collision: String,
     /// Worker threads (0 = all cores); results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: u32,
@@ -70,6 +74,15 @@ pub fn run(args: Args) -> CliResult {
             )))
         }
     };
+    let collision = match args.collision.as_str() {
+        "regularised" => Collision::Regularised,
+        "trt" => Collision::Trt,
+        other => {
+            return Err(CliError::usage(format!(
+                "--collision: '{other}' is not a collision; use regularised or trt"
+            )))
+        }
+    };
     if args.threads > MAX_THREADS {
         return Err(CliError::usage(format!(
             "--threads must be within 0..={MAX_THREADS}, got {}",
@@ -81,6 +94,7 @@ pub fn run(args: Args) -> CliResult {
         radius: args.radius,
         cells: args.cells,
         velocities,
+        collision,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads as usize)

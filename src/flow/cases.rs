@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::{Domain, Face, Lattice, Monitor, Relaxation, StepTally, Velocities};
+use super::{Collision, Domain, Face, Lattice, Monitor, Relaxation, StepTally, Velocities};
 use crate::{Error, Result};
 
 /// One validation result.
@@ -48,6 +48,8 @@ pub struct CaseOptions {
     pub cells: Option<usize>,
     /// Velocity set.
     pub velocities: Velocities,
+    /// Collision operator (the tunnel's by default).
+    pub collision: Collision,
 }
 
 /// Names of the cases, for help texts.
@@ -55,7 +57,7 @@ pub const CASES: [&str; 4] = ["poiseuille", "shear-wave", "sphere", "cylinder"];
 
 /// Runs case `name`.
 pub fn run(name: &str, o: &CaseOptions) -> Result<Validation> {
-    match name {
+    let mut v = match name {
         "poiseuille" => poiseuille(o),
         "shear-wave" => shear_wave(o),
         "sphere" => sphere(o),
@@ -64,7 +66,9 @@ pub fn run(name: &str, o: &CaseOptions) -> Result<Validation> {
             "unknown case '{other}'; expected one of {}",
             CASES.join(", ")
         ))),
-    }
+    }?;
+    v.parameters += &format!(", {} collision", o.collision.name());
+    Ok(v)
 }
 
 fn check_range(name: &str, v: usize, lo: usize, hi: usize) -> Result<usize> {
@@ -95,7 +99,7 @@ fn poiseuille(o: &CaseOptions) -> Result<Validation> {
     let mut lat = Lattice::new(
         o.velocities,
         &d,
-        Relaxation::for_viscosity(nu as f32, 0.0),
+        Relaxation::for_viscosity(nu as f32, 0.0).with(o.collision),
         [0.0; 3],
     )?;
     lat.set_body_force([g as f32, 0.0, 0.0]);
@@ -139,7 +143,7 @@ fn shear_wave(o: &CaseOptions) -> Result<Validation> {
     let mut lat = Lattice::new(
         o.velocities,
         &d,
-        Relaxation::for_viscosity(nu as f32, 0.0),
+        Relaxation::for_viscosity(nu as f32, 0.0).with(o.collision),
         [0.0; 3],
     )?;
     let profile: Vec<[f32; 3]> = (0..l)
@@ -240,7 +244,7 @@ fn sphere(o: &CaseOptions) -> Result<Validation> {
     let mut lat = Lattice::new(
         o.velocities,
         &d,
-        Relaxation::for_viscosity(nu as f32, 0.0),
+        Relaxation::for_viscosity(nu as f32, 0.0).with(o.collision),
         [u as f32, 0.0, 0.0],
     )?;
     let flow_through = (n[0] as f64 / u) as usize;
@@ -311,7 +315,7 @@ fn cylinder(o: &CaseOptions) -> Result<Validation> {
     let mut lat = Lattice::new(
         o.velocities,
         &d,
-        Relaxation::for_viscosity(nu as f32, 0.0),
+        Relaxation::for_viscosity(nu as f32, 0.0).with(o.collision),
         [0.0; 3],
     )?;
     let flow_through = (n[0] as f64 / u_mean) as usize;

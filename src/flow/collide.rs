@@ -1,14 +1,29 @@
-//! The collision: two-relaxation-time (TRT) BGK with a Smagorinsky subgrid model and Guo forcing.
+//! The collision: recursive regularised (the default) or two-relaxation-time (TRT) BGK, each
+//! with a Smagorinsky subgrid model and Guo forcing.
 //!
-//! Why TRT: it costs about what single-relaxation BGK costs, but the antisymmetric rate is a
-//! free parameter. With the "magic" product Λ = (τ⁺ − ½)(τ⁻ − ½) = 3/16 the half-way
+//! Why regularised: the tunnel runs at a car's Reynolds number, so its molecular viscosity is
+//! nearly zero (τ → ½) while the stream moves at Mach 0.17. There TRT and BGK are linearly
+//! unstable: their non-hydrodynamic (ghost) modes and the bulk part of the momentum flux
+//! relax at a rate near 2, so they flip sign every step without decaying, and a uniform
+//! stream fills with velocity noise of about 30 % of its speed (BENCHMARKS.md, "Freestream
+//! noise"). The recursive regularised collision rebuilds each cell from its hydrodynamic
+//! moments only (density, momentum, the deviatoric momentum flux and the third-order moments
+//! tied to them), so those modes are reset every step and the stream stays quiet to 3e-4
+//! of its speed at the same settings. Its price: the odd moments relax at rate 1, so a
+//! bounce-back wall sits half-way only to first order in τ − ½ (Poiseuille is 0.1 % off at
+//! 16 cells, a radius-4 sphere's drag 5-8 points further from Schiller–Naumann than TRT's).
+//!
+//! Why TRT is kept: it costs about what single-relaxation BGK costs, but the antisymmetric
+//! rate is a free parameter. With the "magic" product Λ = (τ⁺ − ½)(τ⁻ − ½) = 3/16 the half-way
 //! bounce-back wall sits exactly half a cell from the last fluid node for plane Poiseuille
-//! flow, whatever the viscosity, so wall positions and therefore forces do not drift with the
-//! Reynolds number. Why Smagorinsky: a car at the tunnel's Reynolds number is far from
-//! resolved on a voxel grid; the subgrid eddy viscosity ν_t = (C_s Δ)² |S| raises the local
-//! relaxation time where the strain is large, which keeps the under-resolved shear layers
-//! stable, and vanishes in smooth flow. |S| comes locally from the non-equilibrium momentum
-//! flux Π⁽ⁿᵉᑫ⁾, so the model needs no finite differences (Hou et al. 1996).
+//! flow, whatever the viscosity, which makes it the reference for the validation cases at
+//! moderate viscosity (`aero validate --collision trt`).
+//!
+//! Why Smagorinsky: a car at the tunnel's Reynolds number is far from resolved on a voxel
+//! grid; the subgrid eddy viscosity ν_t = (C_s Δ)² |S| raises the local relaxation time where
+//! the strain is large, which keeps the under-resolved shear layers stable, and vanishes in
+//! smooth flow. |S| comes locally from the non-equilibrium momentum flux Π⁽ⁿᵉᑫ⁾, so the model
+//! needs no finite differences (Hou et al. 1996).
 
 // Kernels index several per-direction arrays with one direction index.
 #![allow(clippy::needless_range_loop)]
@@ -20,6 +35,29 @@ use super::stencil::Stencil;
 /// at the boundaries and destabilise low-viscosity runs. Below this floor Λ is given up.
 const OMEGA_MINUS_FLOOR: f32 = 0.5;
 
+/// Which collision operator the lattice runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Collision {
+    /// Two relaxation times with Λ = 3/16: bounce-back walls sit exactly half-way for any
+    /// viscosity, but the stream is linearly unstable as ν → 0 at lattice speed 0.1.
+    Trt,
+    /// Recursive regularised, the default (see `regularised`): every non-hydrodynamic and
+    /// bulk mode is reset each step, which keeps a low-viscosity stream quiet; walls then
+    /// move a little with τ.
+    #[default]
+    Regularised,
+}
+
+impl Collision {
+    /// Its name, as `aero validate --collision` takes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Collision::Trt => "trt",
+            Collision::Regularised => "regularised",
+        }
+    }
+}
+
 /// Relaxation settings, lattice units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Relaxation {
@@ -29,17 +67,25 @@ pub struct Relaxation {
     pub smagorinsky: f32,
     /// TRT magic parameter Λ (3/16 places bounce-back walls exactly for Poiseuille flow).
     pub magic: f32,
+    /// The collision operator.
+    pub collision: Collision,
 }
 
 impl Relaxation {
-    /// Relaxation for kinematic viscosity `nu` (cells²/step) with the given subgrid constant
-    /// and Λ = 3/16.
+    /// Relaxation for kinematic viscosity `nu` (cells²/step) with the given subgrid
+    /// constant, the default collision and Λ = 3/16 (for TRT).
     pub fn for_viscosity(nu: f32, smagorinsky: f32) -> Self {
         Relaxation {
             tau: 3.0 * nu + 0.5,
             smagorinsky,
             magic: 3.0 / 16.0,
+            collision: Collision::default(),
         }
+    }
+
+    /// The same settings with another collision operator.
+    pub fn with(self, collision: Collision) -> Self {
+        Relaxation { collision, ..self }
     }
 }
 
@@ -253,15 +299,23 @@ pub fn collide_lanes<const Q: usize, const L: usize, const FMA: bool>(
         lanes::mul(jj[1], inv),
         lanes::mul(jj[2], inv),
     ];
-    let (hp, hm) = if r.smagorinsky > 0.0 {
+    // Π⁽ⁿᵉᑫ⁾ = Π − ρ/3 δ − ρuu, needed by the subgrid model and the regularised collision.
+    let needs_neq = r.smagorinsky > 0.0 || r.collision == Collision::Regularised;
+    let mut neq = [[0.0f32; L]; 6];
+    if needs_neq {
+        let third = lanes::mul(rho, lanes::splat(1.0 / 3.0));
+        for a in 0..3 {
+            neq[a] = lanes::sub(pi[a], lanes::madd::<L, FMA>(jj[a], u[a], third));
+        }
+        neq[3] = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[1], pi[3]);
+        neq[4] = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[2], pi[4]);
+        neq[5] = lanes::madd::<L, FMA>(lanes::neg(jj[1]), u[2], pi[5]);
+    }
+    // a = 2τ, the local relaxation time with the subgrid viscosity.
+    let a = if r.smagorinsky > 0.0 {
         let smag = 18.0 * std::f32::consts::SQRT_2 * r.smagorinsky * r.smagorinsky;
         // |Π⁽ⁿᵉᑫ⁾| from the six independent components of the symmetric tensor.
-        let third = lanes::mul(rho, lanes::splat(1.0 / 3.0));
-        let diag = |a: usize| lanes::sub(pi[a], lanes::madd::<L, FMA>(jj[a], u[a], third));
-        let (xx, yy, zz) = (diag(0), diag(1), diag(2));
-        let xy = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[1], pi[3]);
-        let xz = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[2], pi[4]);
-        let yz = lanes::madd::<L, FMA>(lanes::neg(jj[1]), u[2], pi[5]);
+        let [xx, yy, zz, xy, xz, yz] = neq;
         let off = lanes::madd::<L, FMA>(xy, xy, lanes::madd::<L, FMA>(xz, xz, lanes::mul(yz, yz)));
         let off2 = lanes::add(off, off);
         let q = lanes::madd::<L, FMA>(
@@ -272,18 +326,22 @@ pub fn collide_lanes<const Q: usize, const L: usize, const FMA: bool>(
         // 2τ = τ₀ + √(τ₀² + 18 √2 C² |Π| / ρ), from ν₀ + (CΔ)²|S| = c_s²(τ − ½).
         let x = lanes::mul(lanes::splat(smag), lanes::sqrt(q));
         let root = lanes::sqrt(lanes::madd::<L, FMA>(x, inv, lanes::splat(r.tau * r.tau)));
-        half_rates::<L, FMA>(lanes::add(lanes::splat(r.tau), root), r.magic)
+        lanes::add(lanes::splat(r.tau), root)
     } else {
-        half_rates::<L, FMA>(lanes::splat(2.0 * r.tau), r.magic)
+        lanes::splat(2.0 * r.tau)
     };
+    if r.collision == Collision::Regularised {
+        let hp = lanes::div(lanes::splat(1.0), a);
+        regularised::<Q, L, FMA>(s, f, rho, u, neq, hp, force);
+        return (rho, u);
+    }
+    let (hp, hm) = half_rates::<L, FMA>(a, r.magic);
 
     // Per-cell factors of E and O (see above), before the weight.
     let k1 = lanes::sub(lanes::sub(lanes::splat(1.0), hp), hm);
     let k2 = lanes::sub(hp, hm);
     // 1 − 3/2 u², the velocity-independent part of every symmetric equilibrium.
-    let usq = lanes::madd::<L, FMA>(u[1], u[1], lanes::mul(u[0], u[0]));
-    let usq = lanes::madd::<L, FMA>(u[2], u[2], usq);
-    let base = lanes::madd::<L, FMA>(lanes::splat(-1.5), usq, lanes::splat(1.0));
+    let base = one_minus_kinetic::<L, FMA>(u);
     let hr = lanes::mul(hp, rho);
     let mut e0 = lanes::mul(lanes::add(hr, hr), base);
     let e2 = lanes::mul(lanes::splat(9.0), hr);
@@ -291,15 +349,7 @@ pub fn collide_lanes<const Q: usize, const L: usize, const FMA: bool>(
     let (mut ecg, mut ocg, mut src0) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
     if force.is_some() {
         let ke = lanes::sub(lanes::splat(1.0), hp);
-        let ug = lanes::madd::<L, FMA>(
-            u[0],
-            lanes::splat(g[0]),
-            lanes::madd::<L, FMA>(
-                u[1],
-                lanes::splat(g[1]),
-                lanes::mul(u[2], lanes::splat(g[2])),
-            ),
-        );
+        let ug = dot_const::<L, FMA>(u, g);
         src0 = lanes::mul(lanes::splat(-3.0), lanes::mul(ke, ug));
         e0 = lanes::add(e0, src0);
         ecg = lanes::mul(lanes::splat(9.0), ke);
@@ -338,6 +388,158 @@ pub fn collide_lanes<const Q: usize, const L: usize, const FMA: bool>(
         f.store(K + 1, lanes::madd::<L, FMA>(k1, fb, lanes::madd::<L, FMA>(nk2, fa, em)));
     });
     (rho, u)
+}
+
+/// The recursive regularised collision (Malaspinas 2015; Coreixas et al. 2017) of `L` cells
+/// with density `rho`, velocity `u`, non-equilibrium momentum flux `neq` (xx, yy, zz, xy, xz,
+/// yz) and half rate `hp = ω/2`, written back through `f`.
+///
+/// Each cell's populations are rebuilt from their moments: the equilibrium up to the third
+/// Hermite order the velocity set carries, the relaxed deviatoric non-equilibrium momentum
+/// flux `P = (1 − ω) dev Π⁽ⁿᵉᑫ⁾`, and the third-order non-equilibrium that the
+/// Chapman–Enskog expansion ties to it, `a_αβγ = u_α P_βγ + u_β P_αγ + u_γ P_αβ` (the
+/// recursion). Every other non-equilibrium part is dropped each step: the ghost modes that
+/// TRT and BGK leave undamped as ν → 0, and the bulk part (the trace of Π⁽ⁿᵉᑫ⁾), whose
+/// undamped sound waves feed the instability of a fast stream at low viscosity (BENCHMARKS.md,
+/// "Freestream noise"); the bulk viscosity becomes about 1/9 cell²/step.
+///
+/// A pair is `f_a' = E + O`, `f_b' = E − O`, with
+/// `E = w (ρ (1 − 3/2 u²) + 9/2 ρ (c·u)² + 9/2 cc:P + (1 − h)(9 (c·u)(c·g) − 3 u·g))` and
+/// `O = w (3 ρ c·u + Σ b_k H_k(c) + 3/2 c·g)`, where `H_ααβ = c_α² c_β − c_β/3` and the odd
+/// force term has rate 1, which conserves momentum. `b_k` holds the third-order moments
+/// `A_ααβ = ρ u_α² u_β + a_ααβ`: on D3Q27 `b = 27/2 A` (and `27 A_xyz` for `H_xyz`); on
+/// D3Q19 the polynomials alias in pairs (`H_xxy` with `H_yzz`, ⟨H_xxy H_yzz⟩ = −1/27), so
+/// `b₁ = 18 A₁ + 9 A₂`, `b₂ = 9 A₁ + 18 A₂`, which gives each of the pair its own moment exactly.
+// Inlined like the TRT path, so that it is compiled with its caller's target features: out
+// of line, `mul_add` became a call to the C library's `fmaf`, and the Windows build's
+// drag then differed from Linux's in the seventh digit.
+#[inline(always)]
+fn regularised<const Q: usize, const L: usize, const FMA: bool>(
+    s: &Stencil<Q>,
+    f: &mut impl Slots<L>,
+    rho: [f32; L],
+    u: [[f32; L]; 3],
+    neq: [[f32; L]; 6],
+    hp: [f32; L],
+    force: Option<[f32; 3]>,
+) {
+    // Index of P_αβ in `p`, and the mixed moments (α, β) of A_ααβ in an order that puts the
+    // pairs D3Q19 aliases side by side: (xxy, yzz), (xzz, xyy), (yyz, xxz).
+    const P: [[usize; 3]; 3] = [[0, 3, 4], [3, 1, 5], [4, 5, 2]];
+    const MIXED: [[usize; 2]; 6] = [[0, 1], [2, 1], [2, 0], [1, 0], [1, 2], [0, 2]];
+    let keep = lanes::sub(lanes::splat(1.0), lanes::add(hp, hp));
+    let trace = lanes::add(lanes::add(neq[0], neq[1]), neq[2]);
+    let third = lanes::mul(trace, lanes::splat(1.0 / 3.0));
+    let mut p = neq;
+    for a in 0..3 {
+        p[a] = lanes::sub(neq[a], third);
+    }
+    for v in p.iter_mut() {
+        *v = lanes::mul(keep, *v);
+    }
+    let mut big_a = [[0.0f32; L]; 6];
+    for (k, [a, b]) in MIXED.into_iter().enumerate() {
+        let eq = lanes::mul(lanes::mul(rho, u[a]), lanes::mul(u[a], u[b]));
+        let two_ua = lanes::add(u[a], u[a]);
+        let rec = lanes::madd::<L, FMA>(two_ua, p[P[a][b]], lanes::mul(u[b], p[P[a][a]]));
+        big_a[k] = lanes::add(eq, rec);
+    }
+    let mut b3 = [[0.0f32; L]; 6];
+    let mut b_xyz = [0.0f32; L];
+    if Q == 27 {
+        for k in 0..6 {
+            b3[k] = lanes::mul(lanes::splat(13.5), big_a[k]);
+        }
+        let eq = lanes::mul(lanes::mul(rho, u[0]), lanes::mul(u[1], u[2]));
+        let rec = lanes::madd::<L, FMA>(
+            u[0],
+            p[5],
+            lanes::madd::<L, FMA>(u[1], p[4], lanes::mul(u[2], p[3])),
+        );
+        b_xyz = lanes::mul(lanes::splat(27.0), lanes::add(eq, rec));
+    } else {
+        for k in (0..6).step_by(2) {
+            let (a1, a2) = (big_a[k], big_a[k + 1]);
+            b3[k] =
+                lanes::madd::<L, FMA>(lanes::splat(18.0), a1, lanes::mul(lanes::splat(9.0), a2));
+            b3[k + 1] =
+                lanes::madd::<L, FMA>(lanes::splat(9.0), a1, lanes::mul(lanes::splat(18.0), a2));
+        }
+    }
+
+    let g = force.unwrap_or([0.0; 3]);
+    let base = lanes::mul(rho, one_minus_kinetic::<L, FMA>(u));
+    let rho3 = lanes::mul(lanes::splat(3.0), rho);
+    let rho45 = lanes::mul(lanes::splat(4.5), rho);
+    // The even force factor (1 − h) and its velocity-only part −3 (1 − h) u·g.
+    let (mut ke9, mut src0) = ([0.0f32; L], [0.0f32; L]);
+    if force.is_some() {
+        let ke = lanes::sub(lanes::splat(1.0), hp);
+        let ug = dot_const::<L, FMA>(u, g);
+        ke9 = lanes::mul(lanes::splat(9.0), ke);
+        src0 = lanes::mul(lanes::splat(-3.0), lanes::mul(ke, ug));
+    }
+    let base = if force.is_some() {
+        lanes::add(base, src0)
+    } else {
+        base
+    };
+    // c = 0: cc:P = 0 and the third-order polynomials vanish.
+    f.store(0, lanes::mul(lanes::splat(s.w[0]), base));
+    each_pair!(Q, K => {
+        let c = s.c[K];
+        let w = lanes::splat(s.w[K]);
+        let cu = lanes::c_dot(c, u);
+        // cc:P with the lattice velocity's constant products.
+        let mut ccp = [0.0f32; L];
+        for a in 0..3 {
+            ccp = lanes::add_const_scaled(ccp, (c[a] * c[a]) as f32, p[a]);
+        }
+        ccp = lanes::add_const_scaled(ccp, (2 * c[0] * c[1]) as f32, p[3]);
+        ccp = lanes::add_const_scaled(ccp, (2 * c[0] * c[2]) as f32, p[4]);
+        ccp = lanes::add_const_scaled(ccp, (2 * c[1] * c[2]) as f32, p[5]);
+        let mut odd3 = [0.0f32; L];
+        for (k, [a, b]) in MIXED.into_iter().enumerate() {
+            let h = (c[a] * c[a] * c[b]) as f32 - c[b] as f32 / 3.0;
+            odd3 = lanes::add_const_scaled(odd3, h, b3[k]);
+        }
+        if Q == 27 {
+            odd3 = lanes::add_const_scaled(odd3, (c[0] * c[1] * c[2]) as f32, b_xyz);
+        }
+        let mut even = lanes::madd::<L, FMA>(lanes::mul(rho45, cu), cu, base);
+        even = lanes::madd::<L, FMA>(lanes::splat(4.5), ccp, even);
+        let mut odd = lanes::madd::<L, FMA>(rho3, cu, odd3);
+        if force.is_some() {
+            let cg = c_dot(c, g);
+            even = lanes::madd::<L, FMA>(lanes::mul(ke9, cu), lanes::splat(cg), even);
+            odd = lanes::add(odd, lanes::splat(1.5 * cg));
+        }
+        let (e, o) = (lanes::mul(w, even), lanes::mul(w, odd));
+        f.store(K, lanes::add(e, o));
+        f.store(K + 1, lanes::sub(e, o));
+    });
+}
+
+/// `1 − 3/2 u²` of each lane.
+#[inline(always)]
+fn one_minus_kinetic<const L: usize, const FMA: bool>(u: [[f32; L]; 3]) -> [f32; L] {
+    let usq = lanes::madd::<L, FMA>(u[1], u[1], lanes::mul(u[0], u[0]));
+    let usq = lanes::madd::<L, FMA>(u[2], u[2], usq);
+    lanes::madd::<L, FMA>(lanes::splat(-1.5), usq, lanes::splat(1.0))
+}
+
+/// `u·g` of each lane for one vector `g`.
+#[inline(always)]
+fn dot_const<const L: usize, const FMA: bool>(u: [[f32; L]; 3], g: [f32; 3]) -> [f32; L] {
+    lanes::madd::<L, FMA>(
+        u[0],
+        lanes::splat(g[0]),
+        lanes::madd::<L, FMA>(
+            u[1],
+            lanes::splat(g[1]),
+            lanes::mul(u[2], lanes::splat(g[2])),
+        ),
+    )
 }
 
 /// Operations over `L` lanes, one statement each, so that each is one SIMD instruction.
@@ -420,6 +622,19 @@ mod lanes {
             _ => map2(acc, v, |x, y| x + c as f32 * y),
         }
     }
+    /// `acc + k·v` for a constant `k`: nothing for 0, an add or a subtract for ±1.
+    #[inline(always)]
+    pub fn add_const_scaled<const L: usize>(acc: [f32; L], k: f32, v: [f32; L]) -> [f32; L] {
+        if k == 0.0 {
+            acc
+        } else if k == 1.0 {
+            add(acc, v)
+        } else if k == -1.0 {
+            sub(acc, v)
+        } else {
+            map2(acc, v, |x, y| x + k * y)
+        }
+    }
     /// `c·u` for one lattice velocity, skipping the zero components.
     #[inline(always)]
     pub fn c_dot<const L: usize>(c: [i32; 3], u: [[f32; L]; 3]) -> [f32; L] {
@@ -447,6 +662,7 @@ mod tests {
             tau: 0.52,
             smagorinsky: 0.17,
             magic: 3.0 / 16.0,
+            collision: Collision::Trt,
         };
         let mut f = equilibrium(&D3Q19, 1.02, [0.05, -0.02, 0.01]);
         for (i, v) in f.iter_mut().enumerate() {
@@ -528,6 +744,7 @@ mod tests {
                 tau: 0.503,
                 smagorinsky,
                 magic: 3.0 / 16.0,
+                collision: Collision::Trt,
             };
             for seed in 0..16 {
                 let mut want = perturbed(s, seed);
@@ -553,8 +770,8 @@ mod tests {
         check_against_reference(&D3Q27);
     }
 
-    fn check_lanes<const Q: usize, const FMA: bool>(s: &Stencil<Q>) {
-        let r = Relaxation::for_viscosity(1e-3, 0.16);
+    fn check_lanes<const Q: usize, const FMA: bool>(s: &Stencil<Q>, collision: Collision) {
+        let r = Relaxation::for_viscosity(1e-3, 0.16).with(collision);
         let force = Some([2e-5, 0.0, -1e-5]);
         let mut lanes = [[0.0f32; LANES]; Q];
         let mut cells = [[0.0f32; Q]; LANES];
@@ -585,10 +802,109 @@ mod tests {
     /// without fused multiply-adds (`f32::mul_add` is exact in software too).
     #[test]
     fn lanes_give_the_bits_of_the_one_cell_collision() {
-        check_lanes::<19, false>(&D3Q19);
-        check_lanes::<19, true>(&D3Q19);
-        check_lanes::<27, false>(&D3Q27);
-        check_lanes::<27, true>(&D3Q27);
+        for collision in [Collision::Trt, Collision::Regularised] {
+            check_lanes::<19, false>(&D3Q19, collision);
+            check_lanes::<19, true>(&D3Q19, collision);
+            check_lanes::<27, false>(&D3Q27, collision);
+            check_lanes::<27, true>(&D3Q27, collision);
+        }
+    }
+
+    /// Third-order Hermite moment ⟨f H_ααβ⟩ of populations `f` (α ≠ β).
+    fn hermite3<const Q: usize>(s: &Stencil<Q>, f: &[f32; Q], a: usize, b: usize) -> f64 {
+        (0..Q)
+            .map(|i| {
+                let c = s.c[i].map(|v| v as f64);
+                f[i] as f64 * (c[a] * c[a] * c[b] - c[b] / 3.0)
+            })
+            .sum()
+    }
+
+    /// The regularised collision keeps mass, adds the force's momentum, relaxes the
+    /// deviatoric momentum flux at its rate, drops the bulk part, and carries the third-order
+    /// moments of the recursion: each checked on the output's own moments, computed
+    /// direction by direction in f64.
+    fn check_regularised<const Q: usize>(s: &Stencil<Q>) {
+        for force in [None, Some([1e-4, -2e-5, 3e-5])] {
+            let r = Relaxation::for_viscosity(1e-3, 0.0).with(Collision::Regularised);
+            for seed in 0..8 {
+                let f_in = perturbed(s, seed);
+                let mut f = f_in;
+                let (rho, u) = collide::<Q, false>(s, &mut f, &r, force);
+                let g = force.unwrap_or([0.0; 3]);
+                let (rho_in, j_in) = moments(s, &f_in);
+                let (rho_out, j_out) = moments(s, &f);
+                assert!(
+                    (rho_in - rho_out).abs() < 1e-6,
+                    "{} mass {rho_in} {rho_out}",
+                    s.name
+                );
+                assert!((rho - rho_in).abs() < 1e-6);
+                for a in 0..3 {
+                    assert!(
+                        (j_out[a] - (j_in[a] + g[a])).abs() < 1e-6,
+                        "{} momentum",
+                        s.name
+                    );
+                }
+                // Π⁽ⁿᵉᑫ⁾ before and after, in f64.
+                let neq = |f: &[f32; Q], a: usize, b: usize| -> f64 {
+                    let pi: f64 = (0..Q)
+                        .map(|i| f[i] as f64 * (s.c[i][a] * s.c[i][b]) as f64)
+                        .sum();
+                    let eq = rho as f64
+                        * (u[a] as f64 * u[b] as f64 + if a == b { 1.0 / 3.0 } else { 0.0 });
+                    pi - eq
+                };
+                let omega = 1.0 / r.tau as f64;
+                let trace_in: f64 = (0..3).map(|a| neq(&f_in, a, a)).sum();
+                for (a, b) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)] {
+                    let dev = neq(&f_in, a, b) - if a == b { trace_in / 3.0 } else { 0.0 };
+                    let source = (1.0 - omega / 2.0) * (u[a] * g[b] + u[b] * g[a]) as f64;
+                    let want = (1.0 - omega) * dev + source;
+                    let got = neq(&f, a, b);
+                    assert!(
+                        (got - want).abs() < 2e-6,
+                        "{} Π_{a}{b}: {got} vs {want}",
+                        s.name
+                    );
+                }
+                // The recursion's third-order moments, each A_ααβ exactly.
+                for (a, b) in [(0, 1), (1, 0), (0, 2), (2, 0), (1, 2), (2, 1)] {
+                    let p = |x: usize, y: usize| {
+                        let d = neq(&f_in, x, y) - if x == y { trace_in / 3.0 } else { 0.0 };
+                        (1.0 - omega) * d
+                    };
+                    let (ua, ub) = (u[a] as f64, u[b] as f64);
+                    let want = rho as f64 * ua * ua * ub + 2.0 * ua * p(a, b) + ub * p(a, a);
+                    let got = hermite3(s, &f, a, b);
+                    assert!(
+                        (got - want).abs() < 2e-6,
+                        "{} A_{a}{a}{b}: {got} vs {want}",
+                        s.name
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn regularised_collision_keeps_its_moments() {
+        check_regularised(&D3Q19);
+        check_regularised(&D3Q27);
+    }
+
+    /// A uniform stream in the regularised collision's own equilibrium stays where it is.
+    #[test]
+    fn regularised_collision_leaves_its_equilibrium_alone() {
+        let r = Relaxation::for_viscosity(1e-6, 0.16).with(Collision::Regularised);
+        let mut f = equilibrium(&D3Q19, 1.0, [0.1, 0.02, -0.01]);
+        collide::<19, false>(&D3Q19, &mut f, &r, None);
+        let once = f;
+        collide::<19, false>(&D3Q19, &mut f, &r, None);
+        for i in 0..19 {
+            assert!((f[i] - once[i]).abs() < 1e-7, "direction {i}");
+        }
     }
 
     #[test]

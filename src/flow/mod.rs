@@ -19,7 +19,7 @@ mod lattice;
 mod links;
 mod stencil;
 
-pub use collide::Relaxation;
+pub use collide::{Collision, Relaxation};
 pub use converge::Monitor;
 pub use domain::{Domain, Face, MAX_CELLS};
 pub use lattice::{Core, Kernel, StepTally};

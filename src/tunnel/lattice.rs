@@ -533,8 +533,8 @@ mod tests {
     }
 
     /// A lattice Reynolds number low enough (ν = 0.01 cells²/step on the 16-cell car) for
-    /// the TRT lattice to be linearly stable at the default lattice speed, so that the
-    /// checks below see the boundaries and not the noise of an unstable stream.
+    /// either collision to be linearly stable at the default lattice speed, so that the
+    /// checks below see the boundaries alone.
     fn stable(yaw_deg: f32) -> TunnelDef {
         TunnelDef {
             solver: super::super::Solver::Lattice,
@@ -574,6 +574,21 @@ mod tests {
             worst < 1e-4 * g.u_lat,
             "largest deviation {worst} cells/step"
         );
+    }
+
+    /// At the defaults (the car's Reynolds number, ν ≈ 2e-7 cells²/step, lattice speed 0.1)
+    /// the stream stays quiet too: with TRT its rms deviation grew to 0.31 of the inflow speed
+    /// within about a thousand steps; the regularised collision keeps it near 3e-4.
+    #[test]
+    fn an_empty_tunnel_at_the_defaults_stays_quiet() {
+        let def = TunnelDef {
+            solver: super::super::Solver::Lattice,
+            ..TunnelDef::default()
+        };
+        let (g, lattice) = empty_tunnel(&def, 5.0);
+        let u = velocities(&g, &lattice, 1..g.n[0] - 1);
+        let rms = (u.iter().map(|u| deviation2(&g, u)).sum::<f64>() / u.len() as f64).sqrt();
+        assert!(rms < 0.01 * g.u_lat, "rms deviation {rms} cells/step");
     }
 
     /// The freestream of the empty tunnel (BENCHMARKS.md): rms of the velocity's deviation

@@ -1,5 +1,5 @@
-//! The `aero` command line: evaluate, voxelize, train, reproduce (cells and assembly) and
-//! the fault tolerance of a run (signals, full disks, damaged checkpoints).
+//! The `aero` command line: evaluate, voxelize, train, validate, reproduce (cells and
+//! assembly) and the fault tolerance of a run (signals, full disks, damaged checkpoints).
 
 #[path = "../common/mod.rs"]
 mod common;
@@ -9,4 +9,5 @@ mod fault_tolerance;
 mod interrupt;
 mod reproduce;
 mod train;
+mod validate;
 mod voxelize;

@@ -2,7 +2,7 @@
 //! resolution (BENCHMARKS.md has the same cases at the resolution the figures quote).
 
 use aero::flow::cases::{run, CaseOptions};
-use aero::flow::Velocities;
+use aero::flow::{Collision, Velocities};
 
 fn case(name: &str, o: CaseOptions) -> aero::flow::cases::Validation {
     let v = run(name, &o).unwrap();
@@ -12,8 +12,30 @@ fn case(name: &str, o: CaseOptions) -> aero::flow::cases::Validation {
 
 #[test]
 fn poiseuille_profile_is_exact_with_the_magic_trt_parameter() {
-    let v = case("poiseuille", CaseOptions::default());
+    let trt = CaseOptions {
+        collision: Collision::Trt,
+        ..Default::default()
+    };
+    let v = case("poiseuille", trt);
     assert!(v.relative_error < 1e-3, "{v:?}");
+    let v = case(
+        "poiseuille",
+        CaseOptions {
+            velocities: Velocities::D3Q27,
+            cells: Some(8),
+            ..trt
+        },
+    );
+    assert!(v.relative_error < 1e-3, "{v:?}");
+}
+
+/// The regularised collision (the tunnel's) relaxes the odd moments at rate 1, so its
+/// bounce-back wall sits half-way only to first order in τ − ½: the profile is 0.11 % off at
+/// 16 cells (BENCHMARKS.md), and a wrong viscosity or force would be off by far more.
+#[test]
+fn poiseuille_profile_with_the_regularised_collision() {
+    let v = case("poiseuille", CaseOptions::default());
+    assert!(v.relative_error < 3e-3, "{v:?}");
     let v = case(
         "poiseuille",
         CaseOptions {
@@ -22,7 +44,7 @@ fn poiseuille_profile_is_exact_with_the_magic_trt_parameter() {
             ..Default::default()
         },
     );
-    assert!(v.relative_error < 1e-3, "{v:?}");
+    assert!(v.relative_error < 1e-2, "{v:?}");
 }
 
 #[test]
@@ -32,30 +54,37 @@ fn shear_wave_decays_at_the_configured_viscosity() {
 }
 
 // At radius 4 cells in a box 8 diameters across, the staircase surface and the confinement
-// raise C_d by 20-30 %; BENCHMARKS.md has the resolution study. The bound catches a broken
-// solver (wrong viscosity, force or boundary), which is off by far more.
-const SPHERE_TOLERANCE: f64 = 0.35;
+// raise C_d by 20-30 % with TRT, whose bounce-back walls sit exactly half-way, and by 28-37 %
+// with the regularised collision (the tunnel's), whose walls sit a little further out at this
+// τ; BENCHMARKS.md has the resolution study. The bounds catch a broken solver (wrong
+// viscosity, force or boundary), which is off by far more.
+const SPHERE_TOLERANCE_TRT: f64 = 0.35;
+const SPHERE_TOLERANCE: f64 = 0.45;
 
-#[test]
-fn sphere_drag_follows_schiller_naumann_at_re_10() {
+fn sphere_error(reynolds: f64, collision: Collision) -> f64 {
     let v = case(
         "sphere",
         CaseOptions {
-            reynolds: Some(10.0),
+            reynolds: Some(reynolds),
+            collision,
             ..Default::default()
         },
     );
-    assert!(v.relative_error < SPHERE_TOLERANCE, "{v:?}");
+    v.relative_error
+}
+
+#[test]
+fn sphere_drag_follows_schiller_naumann_at_re_10() {
+    let e = sphere_error(10.0, Collision::Regularised);
+    assert!(e < SPHERE_TOLERANCE, "{e}");
+    let e = sphere_error(10.0, Collision::Trt);
+    assert!(e < SPHERE_TOLERANCE_TRT, "{e}");
 }
 
 #[test]
 fn sphere_drag_follows_schiller_naumann_at_re_100() {
-    let v = case(
-        "sphere",
-        CaseOptions {
-            reynolds: Some(100.0),
-            ..Default::default()
-        },
-    );
-    assert!(v.relative_error < SPHERE_TOLERANCE, "{v:?}");
+    let e = sphere_error(100.0, Collision::Regularised);
+    assert!(e < SPHERE_TOLERANCE, "{e}");
+    let e = sphere_error(100.0, Collision::Trt);
+    assert!(e < SPHERE_TOLERANCE_TRT, "{e}");
 }

@@ -1,5 +1,6 @@
 //! The lattice tunnel sees shape: at equal frontal area and length, a rounded nose and a
-//! tapered tail lower the drag, which the particle tunnel cannot see. Plus the lattice
+//! tapered tail lower the drag, and the tail's slant angle matters, which the particle
+//! tunnel cannot see. Plus the lattice
 //! tunnel's bookkeeping: warm starts, determinism across thread counts, clear errors.
 
 use aero::model::VoxelModel;
@@ -40,10 +41,19 @@ fn rounded_nose(x: f32) -> f32 {
     }
 }
 
-/// Linear taper over the last 40 %, down to a third of the height.
+/// Linear taper over the last 40 %, down to a third of the height: a 23° slant.
 fn tapered_tail(x: f32) -> f32 {
     if x > 0.6 {
         1.0 - (x - 0.6) / 0.4 * (2.0 / 3.0)
+    } else {
+        1.0
+    }
+}
+
+/// Linear taper over the last 40 %, down to two thirds of the height: a 12° slant.
+fn gentle_tail(x: f32) -> f32 {
+    if x > 0.6 {
+        1.0 - (x - 0.6) / 0.4 * (1.0 / 3.0)
     } else {
         1.0
     }
@@ -75,11 +85,13 @@ fn drag(model: &VoxelModel) -> aero::tunnel::Metrics {
 #[test]
 fn rounded_nose_and_tapered_tail_lower_the_drag_at_equal_frontal_area() {
     let box_ = drag(&blunt().with_name("blunt box"));
-    let tail = drag(&body(tapered_tail).with_name("tapered tail"));
+    let gentle = drag(&body(gentle_tail).with_name("12° tail"));
+    let steep = drag(&body(tapered_tail).with_name("23° tail"));
     let both = drag(&body(|x| rounded_nose(x).min(tapered_tail(x))).with_name("nose and tail"));
-    assert_eq!(box_.frontal_area, tail.frontal_area);
-    assert_eq!(box_.frontal_area, both.frontal_area);
-    for m in [&box_, &tail, &both] {
+    for m in [&gentle, &steep, &both] {
+        assert_eq!(box_.frontal_area, m.frontal_area);
+    }
+    for m in [&box_, &gentle, &steep, &both] {
         // The wakes shed unsteadily, so a run may end at the step cap without its mean
         // settling; the standard errors below say how well the means are known.
         assert!(m.drag_force > 0.0 && m.drag_force.is_finite());
@@ -90,9 +102,19 @@ fn rounded_nose_and_tapered_tail_lower_the_drag_at_equal_frontal_area() {
         let noise = (a.drag_force_stderr.powi(2) + b.drag_force_stderr.powi(2)).sqrt();
         a.drag_force < 0.95 * b.drag_force && b.drag_force - a.drag_force > 3.0 * noise
     };
-    assert!(clearly_below(&tail, &box_), "tail {tail:?} vs box {box_:?}");
     assert!(clearly_below(&both, &box_), "both {both:?} vs box {box_:?}");
-    assert!(both.drag_force < tail.drag_force, "the nose helps too");
+    // A gentle slant lowers the drag a little; a steeper one raises it again, as the Ahmed
+    // body's does between about 12° and 30° (Ahmed, Ramm & Faltin 1984), where the slant's
+    // side vortices and lift cost more than the smaller wake saves.
+    assert!(
+        gentle.drag_force < box_.drag_force,
+        "12° tail {gentle:?} vs box {box_:?}"
+    );
+    assert!(
+        clearly_below(&gentle, &steep),
+        "12° tail {gentle:?} vs 23° tail {steep:?}"
+    );
+    assert!(both.drag_force < steep.drag_force, "the nose helps too");
 }
 
 #[test]
