@@ -174,7 +174,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let mut n = from;
         while n + LANES <= to {
             slots.cell = n;
-            collide_lanes::<Q, LANES, FMA>(V::stencil(), slots, &self.relax, self.force);
+            collide_lanes::<Q, V, LANES, FMA>(slots, &self.relax, self.force);
             n += LANES;
         }
         n
@@ -225,8 +225,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 batch.f[i][l] = v;
             }
         }
-        let (_, u) =
-            collide_lanes::<Q, LANES, FMA>(V::stencil(), &mut batch.f, &self.relax, self.force);
+        let (_, u) = collide_lanes::<Q, V, LANES, FMA>(&mut batch.f, &self.relax, self.force);
         for l in 0..len {
             let p = batch.cell[l];
             if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
