@@ -356,7 +356,8 @@ typedef struct AeroTunnelDef {
      */
     float lattice_tolerance;
     /**
-     * Lattice solver: running-mean window, steps; 0 = automatic. Default 0.
+     * Lattice solver: running-mean window, steps; 0 = automatic (one car passage from rest,
+     * a fifth of one after a height change). Default 0.
      */
     uint32_t lattice_window;
     /**

@@ -145,9 +145,17 @@ impl Probe {
             return Ok(reference.metrics);
         }
         if self.tunnel.is_none() {
+            let mut def = self.def.clone();
+            // The optimiser compares designs whose drags differ by about their noise, so a
+            // warm evaluation averages whole car passages, not a warm start's short windows.
+            if def.lattice_window == 0 {
+                def.lattice_window =
+                    Tunnel::with_domain_height(&self.model, &def, self.domain_height)?
+                        .lattice_passage_window()?;
+            }
             self.tunnel = Some(Tunnel::with_domain_height(
                 &self.model,
-                &self.def,
+                &def,
                 self.domain_height,
             )?);
         }

@@ -91,7 +91,8 @@ pub struct AeroTunnelDef {
     /// Lattice solver: converged when the drag's running mean changes by less than this
     /// fraction between two windows, 0..1 (exclusive). Default 0.005.
     pub lattice_tolerance: f32,
-    /// Lattice solver: running-mean window, steps; 0 = automatic. Default 0.
+    /// Lattice solver: running-mean window, steps; 0 = automatic (one car passage from rest,
+    /// a fifth of one after a height change). Default 0.
     pub lattice_window: u32,
     /// Lattice solver: most steps per evaluation, >= 2. Default 20000.
     pub lattice_max_steps: u32,

@@ -141,8 +141,9 @@ pub struct TunnelDef {
     /// less than this fraction, or by no more than the windows' own noise (an unsteady wake).
     /// Default 0.005.
     pub lattice_tolerance: f32,
-    /// Lattice solver: window of the running mean, steps; 0 = automatic (the time the air
-    /// takes to pass the car). Default 0.
+    /// Lattice solver: window of the running mean, steps; 0 = automatic: the time the air
+    /// takes to pass the car from rest, a fifth of it (and a fifth of the tolerance) for a
+    /// warm start after `set_heights`. Default 0.
     pub lattice_window: u32,
     /// Lattice solver: most steps per evaluation; a run that has not converged by then
     /// reports `converged = false`. Default 20 000.

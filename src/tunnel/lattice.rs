@@ -35,6 +35,8 @@ pub const MIN_MARGINS: [f64; 4] = [0.5, 1.0, 0.75, 1.5];
 const SAMPLE_EVERY: u64 = 8;
 /// Complete windows the reported averages cover (the convergence test looks at as many).
 const AVERAGED: usize = 4;
+/// Convergence windows per car passage for a warm start (one for a cold start).
+const WARM_WINDOWS_PER_PASSAGE: f64 = 5.0;
 /// Steps between checks that the flow is still physical.
 const HEALTH_EVERY: u64 = 256;
 
@@ -61,6 +63,13 @@ pub(crate) struct Geometry {
 }
 
 impl Geometry {
+    /// Steps the air takes to pass the car (at least 64): the automatic window of a cold
+    /// start's running mean.
+    pub fn passage_window(&self) -> usize {
+        let length_cells = (self.columns[0] * self.per_voxel) as f64;
+        (length_cells / self.u_lat).round().max(64.0) as usize
+    }
+
     /// The lattice for a car of `nx × ny` columns of `voxel_size` m, in a domain sized for
     /// cars up to `domain_height` m.
     pub fn new(
@@ -313,20 +322,31 @@ impl LatticeTunnel {
         progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
     ) -> Result<LatticeResult> {
         let g = &self.geometry;
-        let length_cells = (g.columns[0] * g.per_voxel) as f64;
-        let window = match def.lattice_window {
-            0 => (length_cells / g.u_lat).round().max(64.0) as usize,
-            w => w as usize,
-        };
-        let window = window + window % 2;
         // A cold start first lets the starting impulse leave the domain.
-        let settle = if cold_settle && self.lattice.steps() == 0 {
+        let cold = cold_settle && self.lattice.steps() == 0;
+        let settle = if cold {
             // Even, so that windows end on the whole step pairs the loop checks at.
             (((g.n[0] as f64 / g.u_lat) as u64).min(max_steps / 2) + 1) & !1
         } else {
             0
         };
-        let mut mon = Monitor::new(window, def.lattice_tolerance as f64);
+        // The automatic window is the time the air takes to pass the car; a warm start
+        // begins near the answer and judges it on windows of a fifth of that, with the
+        // tolerance a fifth too: the same drift per passage.
+        let passage = g.passage_window();
+        let (window, tolerance) = match def.lattice_window {
+            0 if cold => (passage, def.lattice_tolerance as f64),
+            0 => (
+                ((passage as f64 / WARM_WINDOWS_PER_PASSAGE).round() as usize).max(64),
+                def.lattice_tolerance as f64 / WARM_WINDOWS_PER_PASSAGE,
+            ),
+            w => (w as usize, def.lattice_tolerance as f64),
+        };
+        let window = window + window % 2;
+        // A transient can pause by chance, so the mean must hold still for two windows in a
+        // row, unless a warm start's windows are whole passages.
+        let confirmations = if cold || window < passage { 2 } else { 1 };
+        let mut mon = Monitor::new(window, tolerance);
         // The last AVERAGED complete windows; the result averages over them.
         let (mut current, mut recent) = (self.empty_window(), Vec::<Window>::new());
         let mut steps = 0u64;
@@ -374,9 +394,6 @@ impl LatticeTunnel {
                     )));
                 }
             }
-            // A cold start's transient can pause by chance, so it must hold still for two
-            // windows in a row; a warm start begins near the answer and needs one.
-            let confirmations = if settle > 0 { 2 } else { 1 };
             if mon.settled(confirmations) {
                 converged = true;
                 break;

@@ -405,6 +405,12 @@ impl Tunnel {
         }
     }
 
+    /// Steps the lattice's air takes to pass the car: the automatic `lattice_window` of a
+    /// run from rest (a warm start's is a fifth of it).
+    pub fn lattice_passage_window(&self) -> Result<u32> {
+        Ok(self.lattice_geometry()?.passage_window() as u32)
+    }
+
     /// Where the car sits in a lattice for the current settings and domain.
     fn lattice_geometry(&self) -> Result<lattice::Geometry> {
         lattice::Geometry::new(

@@ -165,10 +165,10 @@ fn warm_start_after_a_one_column_edit_takes_a_fraction_of_the_cold_steps() {
         "cold {} steps, warm {} steps; warm drag {:.3} N vs fresh {:.3} N",
         cold.lattice_steps, warm.lattice_steps, warm.drag_force, fresh.drag_force
     );
-    // The warm run still needs its windows of statistics, so it saves the cold start's
-    // transient, not the averaging (BENCHMARKS.md has the F1 figures).
+    // A warm start is judged on windows of a fifth of a car passage (BENCHMARKS.md has the
+    // F1 figures: 12 % of the cold steps; this short body took 15 %).
     assert!(
-        warm.lattice_steps < cold.lattice_steps,
+        5 * warm.lattice_steps <= cold.lattice_steps,
         "warm {} vs cold {}",
         warm.lattice_steps,
         cold.lattice_steps
