@@ -53,12 +53,12 @@ pub struct Args {
     /// Tunnel that scores designs: free or collisional (particles, the paper's model) or
     /// lattice (lattice Boltzmann: sees the nose, the tail and the wake). Default: the config
     /// file's, else free. The lattice also brings the lattice design defaults for what the
-    /// config does not set (8 x 4 control grid, edits of ±2 voxels, 32 columns, 300
+    /// config does not set (8 x 4 control grid, edits of ±2 voxels, 32 columns, 450
     /// evaluations, CMA-ES).
     #[arg(long, value_parser = super::tunnel_args::parse_solver)]
     pub solver: Option<Solver>,
     /// Tunnel evaluations of the run (PPO: its steps plus one original per episode).
-    /// Default: from --steps for the particle tunnels, 300 for the lattice.
+    /// Default: from --steps for the particle tunnels, 450 for the lattice.
     #[arg(long, conflicts_with = "steps")]
     pub evaluations: Option<u64>,
     /// Particle runs: skip re-measuring the original and the best design in the lattice tunnel.

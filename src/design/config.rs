@@ -88,7 +88,7 @@ pub fn default_training_tunnel() -> TunnelDef {
 pub const LATTICE_DESIGN_NX: usize = 32;
 
 /// Tunnel evaluations a lattice design run defaults to (`aero train --solver lattice`).
-pub const LATTICE_DESIGN_EVALUATIONS: u64 = 300;
+pub const LATTICE_DESIGN_EVALUATIONS: u64 = 450;
 
 /// The design defaults for the lattice tunnel, where an evaluation costs seconds rather than
 /// milliseconds: an 8 × 4 control grid (32 dimensions, which CMA-ES can search in a few
