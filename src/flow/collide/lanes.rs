@@ -75,19 +75,6 @@ pub fn add_scaled<const L: usize>(acc: [f32; L], c: i32, v: [f32; L]) -> [f32; L
         _ => map2(acc, v, |x, y| x + c as f32 * y),
     }
 }
-/// `acc + k·v` for a constant `k`: nothing for 0, an add or a subtract for ±1.
-#[inline(always)]
-pub fn add_const_scaled<const L: usize>(acc: [f32; L], k: f32, v: [f32; L]) -> [f32; L] {
-    if k == 0.0 {
-        acc
-    } else if k == 1.0 {
-        add(acc, v)
-    } else if k == -1.0 {
-        sub(acc, v)
-    } else {
-        map2(acc, v, |x, y| x + k * y)
-    }
-}
 /// `c·u` for one lattice velocity, skipping the zero components.
 #[inline(always)]
 pub fn c_dot<const L: usize>(c: [i32; 3], u: [[f32; L]; 3]) -> [f32; L] {

@@ -12,10 +12,8 @@
 //! half-way only to first order in τ − ½ (Poiseuille is 0.1 % off at 16 cells, a radius-4
 //! sphere's drag 5-8 points further from Schiller–Naumann than TRT's).
 
-use super::super::stencil::VelocitySet;
-use super::{
-    c_dot, dot_const, lanes, one_minus_kinetic, Moments, Operator, Relaxation, Slots, State,
-};
+use super::super::stencil::{Stencil, VelocitySet};
+use super::{dot_const, lanes, one_minus_kinetic, Moments, Operator, Relaxation, Slots, State};
 
 /// The recursive regularised collision.
 pub(super) struct Regularised;
@@ -56,10 +54,6 @@ impl Operator for Regularised {
             ..
         } = Moments::of::<Q, FMA>(s, f, r, force, true);
         let hp = lanes::div(lanes::splat(1.0), two_tau);
-        // Index of P_αβ in `p`, and the mixed moments (α, β) of A_ααβ in an order that puts the
-        // pairs D3Q19 aliases side by side: (xxy, yzz), (xzz, xyy), (yyz, xxz).
-        const P: [[usize; 3]; 3] = [[0, 3, 4], [3, 1, 5], [4, 5, 2]];
-        const MIXED: [[usize; 2]; 6] = [[0, 1], [2, 1], [2, 0], [1, 0], [1, 2], [0, 2]];
         let keep = lanes::sub(lanes::splat(1.0), lanes::add(hp, hp));
         let trace = lanes::add(lanes::add(neq[0], neq[1]), neq[2]);
         let third = lanes::mul(trace, lanes::splat(1.0 / 3.0));
@@ -77,6 +71,7 @@ impl Operator for Regularised {
             let rec = lanes::madd::<L, FMA>(two_ua, p[P[a][b]], lanes::mul(u[b], p[P[a][a]]));
             big_a[k] = lanes::add(eq, rec);
         }
+        // b3[k]: the coefficient of H_ααβ, (α, β) = MIXED[k], in the odd part.
         let mut b3 = [[0.0f32; L]; 6];
         let mut b_xyz = [0.0f32; L];
         if Q == 27 {
@@ -106,58 +101,215 @@ impl Operator for Regularised {
             }
         }
 
+        // Both parts of a pair are polynomials in c whose coefficients are per cell (see
+        // `PairParts`); they are formed here once per cell, already weighted, so a pair
+        // costs two to six additions.
         let g = force.unwrap_or([0.0; 3]);
-        let base = lanes::mul(rho, one_minus_kinetic::<L, FMA>(u));
-        let rho3 = lanes::mul(lanes::splat(3.0), rho);
-        let rho45 = lanes::mul(lanes::splat(4.5), rho);
-        // The even force factor (1 − h) and its velocity-only part −3 (1 − h) u·g.
-        let (mut ke9, mut src0) = ([0.0f32; L], [0.0f32; L]);
+        let ke = lanes::sub(lanes::splat(1.0), hp);
+        let mut base = lanes::mul(rho, one_minus_kinetic::<L, FMA>(u));
         if force.is_some() {
-            let ke = lanes::sub(lanes::splat(1.0), hp);
             let ug = dot_const::<L, FMA>(u, g);
-            ke9 = lanes::mul(lanes::splat(9.0), ke);
-            src0 = lanes::mul(lanes::splat(-3.0), lanes::mul(ke, ug));
+            base = lanes::madd::<L, FMA>(lanes::splat(-3.0), lanes::mul(ke, ug), base);
         }
-        let base = if force.is_some() {
-            lanes::add(base, src0)
-        } else {
-            base
-        };
+        let ru = [
+            lanes::mul(rho, u[0]),
+            lanes::mul(rho, u[1]),
+            lanes::mul(rho, u[2]),
+        ];
+        // t[α] = ρ u_α² + P_αα (+ 2 (1 − h) u_α g_α): the coefficient of c_α² in the even
+        // part, over 9/2.
+        let mut t = [[0.0f32; L]; 3];
+        for a in 0..3 {
+            t[a] = lanes::madd::<L, FMA>(ru[a], u[a], p[a]);
+            if force.is_some() {
+                let kg = lanes::mul(ke, lanes::splat(2.0 * g[a]));
+                t[a] = lanes::madd::<L, FMA>(kg, u[a], t[a]);
+            }
+        }
+        // x[plane] = ρ u_α u_β + P_αβ (+ (1 − h)(u_α g_β + u_β g_α)), plane = P[α][β] − 3:
+        // the coefficient of c_α c_β, over 9.
+        let mut x = [[0.0f32; L]; 3];
+        for (a, b) in PLANES {
+            let i = P[a][b];
+            x[i - 3] = lanes::madd::<L, FMA>(ru[a], u[b], p[i]);
+            if force.is_some() {
+                let ugs = lanes::madd::<L, FMA>(
+                    u[a],
+                    lanes::splat(g[b]),
+                    lanes::mul(u[b], lanes::splat(g[a])),
+                );
+                x[i - 3] = lanes::madd::<L, FMA>(ke, ugs, x[i - 3]);
+            }
+        }
+        // v[β] = 3 ρ u_β + 3/2 g_β − 1/3 Σ_{α≠β} b_ααβ: the odd coefficient of c_β where
+        // c_β is the only non-zero component; each non-zero c_α adds b_ααβ.
+        let mut v = [[0.0f32; L]; 3];
+        let mut sum_b = [[0.0f32; L]; 3];
+        for (k, [_, b]) in MIXED.into_iter().enumerate() {
+            sum_b[b] = lanes::add(sum_b[b], b3[k]);
+        }
+        for b in 0..3 {
+            let r3 = if force.is_some() {
+                lanes::madd::<L, FMA>(lanes::splat(3.0), ru[b], lanes::splat(1.5 * g[b]))
+            } else {
+                lanes::mul(lanes::splat(3.0), ru[b])
+            };
+            v[b] = lanes::madd::<L, FMA>(lanes::splat(-1.0 / 3.0), sum_b[b], r3);
+        }
+        let parts = PairParts::<L>::new::<Q, FMA>(s, base, t, x, v, &b3, sum_b, b_xyz);
+
         // c = 0: cc:P = 0 and the third-order polynomials vanish.
         f.store(0, lanes::mul(lanes::splat(s.w[0]), base));
         each_pair!(Q, K => {
-            let c = s.c[K];
-            let w = lanes::splat(s.w[K]);
-            let cu = lanes::c_dot(c, u);
-            // cc:P with the lattice velocity's constant products.
-            let mut ccp = [0.0f32; L];
-            for a in 0..3 {
-                ccp = lanes::add_const_scaled(ccp, (c[a] * c[a]) as f32, p[a]);
-            }
-            ccp = lanes::add_const_scaled(ccp, (2 * c[0] * c[1]) as f32, p[3]);
-            ccp = lanes::add_const_scaled(ccp, (2 * c[0] * c[2]) as f32, p[4]);
-            ccp = lanes::add_const_scaled(ccp, (2 * c[1] * c[2]) as f32, p[5]);
-            let mut odd3 = [0.0f32; L];
-            for (k, [a, b]) in MIXED.into_iter().enumerate() {
-                let h = (c[a] * c[a] * c[b]) as f32 - c[b] as f32 / 3.0;
-                odd3 = lanes::add_const_scaled(odd3, h, b3[k]);
-            }
-            if Q == 27 {
-                odd3 = lanes::add_const_scaled(odd3, (c[0] * c[1] * c[2]) as f32, b_xyz);
-            }
-            let mut even = lanes::madd::<L, FMA>(lanes::mul(rho45, cu), cu, base);
-            even = lanes::madd::<L, FMA>(lanes::splat(4.5), ccp, even);
-            let mut odd = lanes::madd::<L, FMA>(rho3, cu, odd3);
-            if force.is_some() {
-                let cg = c_dot(c, g);
-                even = lanes::madd::<L, FMA>(lanes::mul(ke9, cu), lanes::splat(cg), even);
-                odd = lanes::add(odd, lanes::splat(1.5 * cg));
-            }
-            let (e, o) = (lanes::mul(w, even), lanes::mul(w, odd));
+            let (e, o) = parts.of(s.c[K]);
             f.store(K, lanes::add(e, o));
             f.store(K + 1, lanes::sub(e, o));
         });
         (rho, u)
+    }
+}
+
+/// Index of P_αβ in `p` (xx, yy, zz, xy, xz, yz).
+const P: [[usize; 3]; 3] = [[0, 3, 4], [3, 1, 5], [4, 5, 2]];
+/// The mixed moments (α, β) of A_ααβ, in an order that puts the pairs D3Q19 aliases side by
+/// side: (xxy, yzz), (xzz, xyy), (yyz, xxz).
+const MIXED: [[usize; 2]; 6] = [[0, 1], [2, 1], [2, 0], [1, 0], [1, 2], [0, 2]];
+/// The coordinate planes (α < β), in the order of `P`'s off-diagonal entries.
+const PLANES: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
+
+/// The per-cell coefficients of a pair's even part `E` and odd part `O` as polynomials in the
+/// lattice velocity c, each multiplied by the weight of its class of directions (by the
+/// number of non-zero components: faces, edges, corners). With c_α² ∈ {0, 1}:
+///
+/// `E(c) = w (base + 9/2 Σ_α c_α² t_α + 9 Σ_{α<β} c_α c_β x_αβ)`,
+/// `O(c) = w (Σ_β c_β (v_β + Σ_{α≠β} c_α² b_ααβ) + c_x c_y c_z b_xyz)`,
+///
+/// with `b_ααβ` the coefficient of `H_ααβ`: the update of [`Regularised::collide`] term by
+/// term, with the sums over c already done for each class.
+struct PairParts<const L: usize> {
+    /// Faces: E for each axis, and O for c = +e_β.
+    face_even: [[f32; L]; 3],
+    face_odd: [[f32; L]; 3],
+    /// Edges in plane (α, β): E without the cross term, the weighted cross term
+    /// 9 w x_αβ, and `edge_odd[α][β] = w (v_β + b_ααβ)`, the part of O that c_β
+    /// multiplies.
+    edge_even: [[f32; L]; 3],
+    edge_cross: [[f32; L]; 3],
+    edge_odd: [[[f32; L]; 3]; 3],
+    /// Corners (D3Q27): E without the cross terms, the cross terms, the parts of O that
+    /// each c_β multiplies, and the weighted H_xyz coefficient.
+    corner_even: [f32; L],
+    corner_cross: [[f32; L]; 3],
+    corner_odd: [[f32; L]; 3],
+    corner_xyz: [f32; L],
+}
+
+impl<const L: usize> PairParts<L> {
+    /// The weighted coefficients; `b3[k]` is b_ααβ of (α, β) = MIXED[k], `sum_b[β]` =
+    /// Σ_{α≠β} b_ααβ.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn new<const Q: usize, const FMA: bool>(
+        s: &Stencil<Q>,
+        base: [f32; L],
+        t: [[f32; L]; 3],
+        x: [[f32; L]; 3],
+        v: [[f32; L]; 3],
+        b3: &[[f32; L]; 6],
+        sum_b: [[f32; L]; 3],
+        b_xyz: [f32; L],
+    ) -> Self {
+        // Directions 1 and 7 are a face and an edge in both sets, 19 a corner of D3Q27.
+        let (w1, w2) = (s.w[1], s.w[7]);
+        let zero = [0.0f32; L];
+        let wbase1 = lanes::mul(lanes::splat(w1), base);
+        let wbase2 = lanes::mul(lanes::splat(w2), base);
+        let mut p = PairParts {
+            face_even: [zero; 3],
+            face_odd: [zero; 3],
+            edge_even: [zero; 3],
+            edge_cross: [zero; 3],
+            edge_odd: [[zero; 3]; 3],
+            corner_even: zero,
+            corner_cross: [zero; 3],
+            corner_odd: [zero; 3],
+            corner_xyz: zero,
+        };
+        let mut wv2 = [zero; 3];
+        for a in 0..3 {
+            p.face_even[a] = lanes::madd::<L, FMA>(lanes::splat(4.5 * w1), t[a], wbase1);
+            p.face_odd[a] = lanes::mul(lanes::splat(w1), v[a]);
+            wv2[a] = lanes::mul(lanes::splat(w2), v[a]);
+        }
+        for (i, (a, b)) in PLANES.into_iter().enumerate() {
+            let tt = lanes::add(t[a], t[b]);
+            p.edge_even[i] = lanes::madd::<L, FMA>(lanes::splat(4.5 * w2), tt, wbase2);
+            p.edge_cross[i] = lanes::mul(lanes::splat(9.0 * w2), x[i]);
+        }
+        for (k, [a, b]) in MIXED.into_iter().enumerate() {
+            p.edge_odd[a][b] = lanes::madd::<L, FMA>(lanes::splat(w2), b3[k], wv2[b]);
+        }
+        if Q == 27 {
+            let w3 = s.w[19];
+            let wbase3 = lanes::mul(lanes::splat(w3), base);
+            let tt = lanes::add(lanes::add(t[0], t[1]), t[2]);
+            p.corner_even = lanes::madd::<L, FMA>(lanes::splat(4.5 * w3), tt, wbase3);
+            for i in 0..3 {
+                p.corner_cross[i] = lanes::mul(lanes::splat(9.0 * w3), x[i]);
+                let vb = lanes::add(v[i], sum_b[i]);
+                p.corner_odd[i] = lanes::mul(lanes::splat(w3), vb);
+            }
+            p.corner_xyz = lanes::mul(lanes::splat(w3), b_xyz);
+        }
+        p
+    }
+
+    /// `(E, O)` of the direction `c` (a constant once the pair loop is unrolled, so the
+    /// class, the axes and every sign fold away).
+    #[inline(always)]
+    fn of(&self, c: [i32; 3]) -> ([f32; L], [f32; L]) {
+        let nonzero = c.iter().filter(|v| **v != 0).count();
+        match nonzero {
+            1 => {
+                let a = (0..3).find(|&a| c[a] != 0).unwrap_or(0);
+                let odd = if c[a] > 0 {
+                    self.face_odd[a]
+                } else {
+                    lanes::neg(self.face_odd[a])
+                };
+                (self.face_even[a], odd)
+            }
+            2 => {
+                let a = (0..3).find(|&a| c[a] != 0).unwrap_or(0);
+                let b = (a + 1..3).find(|&b| c[b] != 0).unwrap_or(2);
+                let i = P[a][b] - 3;
+                let even = lanes::add_scaled(self.edge_even[i], c[a] * c[b], self.edge_cross[i]);
+                let odd = signed_sum(c[b], self.edge_odd[a][b], c[a], self.edge_odd[b][a]);
+                (even, odd)
+            }
+            _ => {
+                let mut even = self.corner_even;
+                for (i, (a, b)) in PLANES.into_iter().enumerate() {
+                    even = lanes::add_scaled(even, c[a] * c[b], self.corner_cross[i]);
+                }
+                let mut odd = signed_sum(c[0], self.corner_odd[0], c[1], self.corner_odd[1]);
+                odd = lanes::add_scaled(odd, c[2], self.corner_odd[2]);
+                odd = lanes::add_scaled(odd, c[0] * c[1] * c[2], self.corner_xyz);
+                (even, odd)
+            }
+        }
+    }
+}
+
+/// `sa·a + sb·b` for signs `sa`, `sb` ∈ {−1, 1}: one addition or subtraction (and a
+/// negation when both are −1).
+#[inline(always)]
+fn signed_sum<const L: usize>(sa: i32, a: [f32; L], sb: i32, b: [f32; L]) -> [f32; L] {
+    match (sa > 0, sb > 0) {
+        (true, true) => lanes::add(a, b),
+        (true, false) => lanes::sub(a, b),
+        (false, true) => lanes::sub(b, a),
+        (false, false) => lanes::neg(lanes::add(a, b)),
     }
 }
 
