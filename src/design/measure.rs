@@ -145,19 +145,15 @@ impl Probe {
             return Ok(reference.metrics);
         }
         if self.tunnel.is_none() {
-            let mut def = self.def.clone();
+            let mut tunnel =
+                Tunnel::with_domain_height(&self.model, &self.def, self.domain_height)?;
             // The optimiser compares designs whose drags differ by about their noise, so a
             // warm evaluation averages whole car passages, not a warm start's short windows.
-            if def.lattice_window == 0 {
-                def.lattice_window =
-                    Tunnel::with_domain_height(&self.model, &def, self.domain_height)?
-                        .lattice_passage_window()?;
+            if self.def.lattice_window == 0 {
+                let passage = tunnel.lattice_passage_window()?;
+                tunnel.set_lattice_window(passage);
             }
-            self.tunnel = Some(Tunnel::with_domain_height(
-                &self.model,
-                &def,
-                self.domain_height,
-            )?);
+            self.tunnel = Some(tunnel);
         }
         let tunnel = self.tunnel.as_mut().expect("tunnel just built");
         tunnel.set_heights(heights)?;

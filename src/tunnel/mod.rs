@@ -411,6 +411,12 @@ impl Tunnel {
         Ok(self.lattice_geometry()?.passage_window() as u32)
     }
 
+    /// Sets the lattice's convergence window (`lattice_window`, steps; 0 = automatic) for the
+    /// runs that follow; the flow is kept.
+    pub fn set_lattice_window(&mut self, steps: u32) {
+        self.def.lattice_window = steps;
+    }
+
     /// Where the car sits in a lattice for the current settings and domain.
     fn lattice_geometry(&self) -> Result<lattice::Geometry> {
         lattice::Geometry::new(
