@@ -83,7 +83,8 @@ pub(crate) fn parse_solver(text: &str) -> Result<Solver, String> {
     Solver::from_name(text).map_err(|e| e.to_string())
 }
 
-fn parse_velocities(text: &str) -> Result<Velocities, String> {
+/// Parses `--velocity-set` for clap.
+pub(crate) fn parse_velocities(text: &str) -> Result<Velocities, String> {
     match text {
         "d3q19" => Ok(Velocities::D3Q19),
         "d3q27" => Ok(Velocities::D3Q27),

@@ -4,7 +4,16 @@ use aero::flow::cases::{self, CaseOptions, CASES};
 use aero::flow::{Collision, Velocities};
 use aero::tunnel::MAX_THREADS;
 
+use super::tunnel_args::parse_velocities;
 use super::{print_json, CliError, CliResult};
+
+/// Parses `--collision` for clap.
+fn parse_collision(text: &str) -> Result<Collision, String> {
+    [Collision::Regularised, Collision::Trt]
+        .into_iter()
+        .find(|c| c.name() == text)
+        .ok_or_else(|| format!("'{text}' is not a collision; use regularised or trt"))
+}
 
 /// Arguments of `aero validate`.
 #[derive(clap::Args, Debug)]
@@ -23,12 +32,12 @@ pub struct Args {
     #[arg(long)]
     pub cells: Option<usize>,
     /// Velocity set, d3q19 or d3q27.
-    #[arg(long, default_value = "d3q19")]
-    pub velocity_set: String,
+    #[arg(long, default_value = "d3q19", value_parser = parse_velocities)]
+    pub velocity_set: Velocities,
     /// Collision operator: regularised (the tunnel's) or trt (two relaxation times, which
     /// places walls exactly but lets a fast low-viscosity stream go unstable).
-    #[arg(long, default_value = "regularised")]
-    pub collision: String,
+    #[arg(long, default_value = "regularised", value_parser = parse_collision)]
+    pub collision: Collision,
     /// Worker threads (0 = all cores); results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub threads: u32,
@@ -65,24 +74,6 @@ pub fn run(args: Args) -> CliResult {
     if args.cells.is_some() {
         applies("--cells", &["poiseuille", "shear-wave", "cylinder"])?;
     }
-    let velocities = match args.velocity_set.as_str() {
-        "d3q19" => Velocities::D3Q19,
-        "d3q27" => Velocities::D3Q27,
-        other => {
-            return Err(CliError::usage(format!(
-                "--velocity-set: '{other}' is not a velocity set; use d3q19 or d3q27"
-            )))
-        }
-    };
-    let collision = match args.collision.as_str() {
-        "regularised" => Collision::Regularised,
-        "trt" => Collision::Trt,
-        other => {
-            return Err(CliError::usage(format!(
-                "--collision: '{other}' is not a collision; use regularised or trt"
-            )))
-        }
-    };
     if args.threads > MAX_THREADS {
         return Err(CliError::usage(format!(
             "--threads must be within 0..={MAX_THREADS}, got {}",
@@ -93,8 +84,8 @@ pub fn run(args: Args) -> CliResult {
         reynolds: args.re,
         radius: args.radius,
         cells: args.cells,
-        velocities,
-        collision,
+        velocities: args.velocity_set,
+        collision: args.collision,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads as usize)
