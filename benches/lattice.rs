@@ -9,20 +9,25 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 
 use aero::flow::{Collision, Domain, Lattice, Relaxation, Velocities};
+use rayon::prelude::*;
 
 const BOX: [usize; 3] = [256, 128, 128];
 
 fn copy_bandwidth(c: &mut Criterion) {
-    // 256 MB each way: read + write bytes per second.
+    // 256 MB each way: read + write bytes per second, on as many threads as the step uses
+    // (one thread's copy reaches only about two thirds of this machine's bandwidth).
     let n = 64 << 20;
     let src = vec![1.0f32; n];
     let mut dst = vec![0.0f32; n];
+    let chunk = 1 << 20;
     let mut group = c.benchmark_group("lattice");
     group.sample_size(10);
     group.throughput(Throughput::Bytes((2 * n * 4) as u64));
     group.bench_function("copy_bandwidth_256MB", |b| {
         b.iter(|| {
-            dst.copy_from_slice(black_box(&src));
+            dst.par_chunks_mut(chunk)
+                .zip(black_box(&src).par_chunks(chunk))
+                .for_each(|(d, s)| d.copy_from_slice(s));
             black_box(dst[n / 2])
         })
     });
