@@ -31,6 +31,7 @@ use rayon::prelude::*;
 use super::collide::{equilibrium, Relaxation};
 use super::domain::{Domain, Face};
 pub use super::kernel::Kernel;
+use super::links::Link;
 use super::stencil::VelocitySet;
 use crate::{Error, Result};
 
@@ -86,6 +87,9 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
     /// and the mask of axes on which that neighbour lies in the ghost shell.
     pub(super) reach: Vec<[(isize, u8); Q]>,
+    /// Per edge class and direction `i`: where the population entering along `i` comes
+    /// from ([`Link`]), the face rules resolved once instead of at every cell.
+    pub(super) links: Vec<[Link; Q]>,
     pub(super) kernel: Kernel,
     pub(super) steps: u64,
 }
@@ -149,10 +153,12 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             offset,
             mirror,
             reach: Vec::new(),
+            links: Vec::new(),
             kernel: Kernel::from_env()?,
             steps: 0,
         };
         core.reach = (0..64).map(|class| core.reach_of(class)).collect();
+        core.links = (0..64).map(|class| core.links_of(class)).collect();
         core.set_flags(&domain.solid);
         Ok(core)
     }

@@ -10,7 +10,65 @@ use super::domain::Face;
 use super::lattice::{Core, StepTally, FLUID, SOLID};
 use super::stencil::{Stencil, VelocitySet};
 
+/// Where the population entering a cell along one direction comes from, for every cell of
+/// one edge class: the face rules depend only on the class and the direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Link {
+    /// From the neighbour along the opposite direction, inside the box after wrapping on
+    /// periodic axes: it streams from a fluid neighbour and bounces back from a solid one.
+    Inside,
+    /// Bounce-back on a wall, plus `6 w_i c_i·u` for the wall's velocity `u`.
+    Wall(f32),
+    /// Velocity bounce-back with the inflow velocity of the cell's inlet column.
+    Inlet,
+    /// The outlet's equilibrium at the cell's last velocity.
+    Outlet,
+    /// Specular reflection on slip faces: what the cell sent along this direction.
+    Mirror(usize),
+}
+
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+    /// The links of edge class `class` (every direction inside for a class no cell has).
+    pub(super) fn links_of(&self, class: usize) -> [Link; Q] {
+        let s = V::stencil();
+        let reach = &self.reach[class];
+        let mut links = [Link::Inside; Q];
+        for i in 1..Q {
+            // The source p − c_i is the neighbour along opp(i).
+            let out = reach[s.opp[i]].1;
+            if out == 0 {
+                continue;
+            }
+            let mut wall = None;
+            let (mut inlet, mut outlet, mut slip) = (false, false, 0usize);
+            for a in 0..3 {
+                if out & (1 << a) == 0 {
+                    continue;
+                }
+                // Out below the first layer when c_i points up, above the last otherwise.
+                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
+                    Face::Wall(u) => wall = Some(u),
+                    Face::Inlet => inlet = true,
+                    Face::Outlet => outlet = true,
+                    Face::Slip => slip |= 1 << a,
+                    Face::Periodic => unreachable!("periodic axes wrap"),
+                }
+            }
+            links[i] = if let Some(u) = wall {
+                let cu =
+                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
+                Link::Wall(6.0 * s.w[i] * cu)
+            } else if inlet {
+                Link::Inlet
+            } else if outlet {
+                Link::Outlet
+            } else {
+                Link::Mirror(self.mirror[slip][i])
+            };
+        }
+        links
+    }
+
     pub(super) fn set_flags(&mut self, solid: &[bool]) {
         let [nx, ny, nz] = self.n;
         for z in 0..nz {
@@ -145,76 +203,60 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         if self.inner(p) {
             return self.gather_inner(f, n, odd, tally);
         }
-        let reach = &self.reach[self.edge_class(p)];
+        let class = self.edge_class(p);
+        let (reach, links) = (&self.reach[class], &self.links[class]);
+        let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
         let mut fin = [0.0f32; Q];
         fin[0] = unsafe { *f.add(n) };
         for i in 1..Q {
-            // The source p − c_i is the neighbour along opp(i).
-            let (delta, out) = reach[s.opp[i]];
-            if out == 0 {
-                let si = (n as isize + delta) as usize;
-                if self.flag[si] == FLUID {
-                    fin[i] = unsafe {
-                        if odd {
-                            *f.add(s.opp[i] * self.cells + si)
-                        } else {
-                            *f.add(i * self.cells + n)
+            fin[i] = match links[i] {
+                Link::Inside => {
+                    // The source p − c_i is the neighbour along opp(i).
+                    let si = (n as isize + reach[s.opp[i]].0) as usize;
+                    if self.flag[si] == FLUID {
+                        unsafe {
+                            if odd {
+                                *f.add(s.opp[i] * self.cells + si)
+                            } else {
+                                *f.add(i * self.cells + n)
+                            }
                         }
-                    };
-                } else {
-                    // Half-way bounce-back on a solid cell; momentum 2 f c_k goes to it.
-                    // The rest state's share 2 w_k c_k is left out: it sums to zero over a
-                    // closed body but not over one standing on the floor, where it would
-                    // add the reference pressure times the top area to the lift.
-                    let k = s.opp[i];
-                    let v = self.sent(f, n, reach, k, odd);
-                    fin[i] = v;
-                    let m = 2.0 * (v as f64 - s.w[k] as f64);
-                    for a in 0..3 {
-                        tally.force[a] += m * s.c[k][a] as f64;
+                    } else {
+                        // Half-way bounce-back on a solid cell; momentum 2 f c_k goes to
+                        // it. The rest state's share 2 w_k c_k is left out: it sums to
+                        // zero over a closed body but not over one standing on the floor,
+                        // where it would add the reference pressure times the top area to
+                        // the lift.
+                        let k = s.opp[i];
+                        let v = self.sent(f, n, reach, k, odd);
+                        let m = 2.0 * (v as f64 - s.w[k] as f64);
+                        for a in 0..3 {
+                            tally.force[a] += m * s.c[k][a] as f64;
+                        }
+                        tally.bounced += v as f64;
+                        v
                     }
-                    tally.bounced += v as f64;
                 }
-                continue;
-            }
-            let mut wall = None;
-            let (mut inlet, mut outlet, mut slip) = (false, false, 0usize);
-            for a in 0..3 {
-                if out & (1 << a) == 0 {
-                    continue;
+                Link::Wall(push) => self.sent(f, n, reach, s.opp[i], odd) + push,
+                Link::Inlet => {
+                    // Velocity bounce-back: a wall moving at the inflow velocity, which
+                    // pushes the inflow's mass and momentum in.
+                    let u = self.inflow[face_cell];
+                    let cu =
+                        s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
+                    self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
                 }
-                // Out below the first layer when c_i points up, above the last otherwise.
-                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
-                    Face::Wall(u) => wall = Some(u),
-                    Face::Inlet => inlet = true,
-                    Face::Outlet => outlet = true,
-                    Face::Slip => slip |= 1 << a,
-                    Face::Periodic => unreachable!("periodic axes wrap"),
+                Link::Outlet => {
+                    // Equilibrium at density 1 with the cell's own last velocity
+                    // (zero-gradient velocity, fixed pressure). Anti-bounce-back was tried
+                    // and is unstable at the low viscosities of the tunnel. No backflow: a
+                    // wake vortex that reaches the outlet would otherwise pull air in
+                    // through it and the run diverges.
+                    let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
+                    u[0] = u[0].max(0.0);
+                    equilibrium_one(s, i, u)
                 }
-            }
-            let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
-            fin[i] = if let Some(u) = wall {
-                let cu =
-                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
-            } else if inlet {
-                // Velocity bounce-back: a wall moving at the inflow velocity, which pushes
-                // the inflow's mass and momentum in.
-                let u = self.inflow[face_cell];
-                let cu =
-                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
-            } else if outlet {
-                // Equilibrium at density 1 with the cell's own last velocity (zero-gradient
-                // velocity, fixed pressure). Anti-bounce-back was tried and is unstable at
-                // the low viscosities of the tunnel.
-                // No backflow: a wake vortex that reaches the outlet would otherwise pull
-                // air in through it and the run diverges.
-                let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
-                u[0] = u[0].max(0.0);
-                equilibrium_one(s, i, u)
-            } else {
-                self.sent(f, n, reach, self.mirror[slip][i], odd)
+                Link::Mirror(k) => self.sent(f, n, reach, k, odd),
             };
         }
         fin
