@@ -94,6 +94,36 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     pub(super) steps: u64,
 }
 
+/// Asks the kernel to back the populations `f` (allocated, not yet touched) with huge pages.
+///
+/// A step streams 19 or 27 arrays at once; on 4 KiB pages every array crosses a page every
+/// few rows, and the TLB misses and prefetch restarts cost about a quarter of the step's
+/// speed (BENCHMARKS.md, "Huge pages"). Linux backs a range with 2 MiB pages on first touch
+/// when asked with `madvise` (transparent huge pages in `madvise` mode, the usual default);
+/// elsewhere, or when the kernel declines, the lattice runs on ordinary pages.
+fn advise_huge_pages(f: &mut Vec<f32>) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        // Below a few huge pages there is nothing to gain.
+        if f.capacity() * std::mem::size_of::<f32>() < 8 << 20 {
+            return;
+        }
+        let start = f.as_mut_ptr() as usize;
+        let end = start + f.capacity() * std::mem::size_of::<f32>();
+        let first = start.div_ceil(PAGE) * PAGE;
+        if end > first {
+            // SAFETY: the range lies inside `f`'s allocation, and MADV_HUGEPAGE changes how
+            // its pages are backed, never their contents; a refusal is harmless.
+            unsafe {
+                libc::madvise(first as *mut libc::c_void, end - first, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = f;
+}
+
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
     pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
@@ -114,6 +144,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 Q * cells * 4 / 1_000_000
             ))
         })?;
+        advise_huge_pages(&mut f);
         let feq = equilibrium(s, 1.0, u0);
         for v in feq.iter() {
             f.extend(std::iter::repeat_n(*v, cells));
