@@ -32,7 +32,7 @@ use super::collide::{equilibrium, Relaxation};
 use super::domain::{Domain, Face};
 pub use super::kernel::Kernel;
 use super::links::Link;
-use super::stencil::VelocitySet;
+use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
 pub(super) const FLUID: u8 = 0;
@@ -54,6 +54,20 @@ impl StepTally {
             self.force[a] += o.force[a];
         }
         self.bounced += o.bounced;
+    }
+
+    /// Counts population `v` that a solid cell bounced back along direction `k` (the
+    /// direction it had been sent along): momentum `2 (v − w_k) c_k` goes to the solid. The
+    /// rest state's share `2 w_k c_k` is left out: it sums to zero over a closed body but
+    /// not over one standing on the floor, where it would add the reference pressure times
+    /// the top area to the lift.
+    #[inline(always)]
+    pub(super) fn bounce<const Q: usize>(&mut self, s: &Stencil<Q>, k: usize, v: f32) {
+        let m = 2.0 * (v as f64 - s.w[k] as f64);
+        for a in 0..3 {
+            self.force[a] += m * s.c[k][a] as f64;
+        }
+        self.bounced += v as f64;
     }
 }
 
@@ -96,21 +110,22 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
 
 /// Asks the kernel to back the populations `f` (allocated, not yet touched) with huge pages.
 ///
-/// A step streams 19 or 27 arrays at once; on 4 KiB pages every array crosses a page every
-/// few rows, and the TLB misses and prefetch restarts cost about a quarter of the step's
-/// speed (BENCHMARKS.md, "Huge pages"). Linux backs a range with 2 MiB pages on first touch
-/// when asked with `madvise` (transparent huge pages in `madvise` mode, the usual default);
-/// elsewhere, or when the kernel declines, the lattice runs on ordinary pages.
+/// A step streams 19 or 27 arrays at once, each crossing a 4 KiB page every few rows; on
+/// 2 MiB pages the 4 M-cell bench box steps 1.35 times faster (BENCHMARKS.md, "Huge
+/// pages"). Linux backs a range with huge pages on first touch when asked with `madvise`
+/// (transparent huge pages in `madvise` mode; `always` does it unasked); elsewhere, or when
+/// the kernel declines, the lattice runs on ordinary pages.
 fn advise_huge_pages(f: &mut Vec<f32>) {
     #[cfg(target_os = "linux")]
     {
         const PAGE: usize = 4096;
+        let bytes = f.capacity() * std::mem::size_of::<f32>();
         // Below a few huge pages there is nothing to gain.
-        if f.capacity() * std::mem::size_of::<f32>() < 8 << 20 {
+        if bytes < 8 << 20 {
             return;
         }
         let start = f.as_mut_ptr() as usize;
-        let end = start + f.capacity() * std::mem::size_of::<f32>();
+        let end = start + bytes;
         let first = start.div_ceil(PAGE) * PAGE;
         if end > first {
             // SAFETY: the range lies inside `f`'s allocation, and MADV_HUGEPAGE changes how

@@ -6,6 +6,7 @@
 // Kernels index several per-direction arrays with one direction index.
 #![allow(clippy::needless_range_loop)]
 
+use super::collide::dot;
 use super::domain::Face;
 use super::lattice::{Core, StepTally, FLUID, SOLID};
 use super::stencil::{Stencil, VelocitySet};
@@ -55,9 +56,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 }
             }
             links[i] = if let Some(u) = wall {
-                let cu =
-                    s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                Link::Wall(6.0 * s.w[i] * cu)
+                Link::Wall(moving_wall(s, i, u))
             } else if inlet {
                 Link::Inlet
             } else if outlet {
@@ -222,18 +221,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                             }
                         }
                     } else {
-                        // Half-way bounce-back on a solid cell; momentum 2 f c_k goes to
-                        // it. The rest state's share 2 w_k c_k is left out: it sums to
-                        // zero over a closed body but not over one standing on the floor,
-                        // where it would add the reference pressure times the top area to
-                        // the lift.
-                        let k = s.opp[i];
-                        let v = self.sent(f, n, reach, k, odd);
-                        let m = 2.0 * (v as f64 - s.w[k] as f64);
-                        for a in 0..3 {
-                            tally.force[a] += m * s.c[k][a] as f64;
-                        }
-                        tally.bounced += v as f64;
+                        // Half-way bounce-back on a solid cell.
+                        let v = self.sent(f, n, reach, s.opp[i], odd);
+                        tally.bounce(s, s.opp[i], v);
                         v
                     }
                 }
@@ -242,9 +232,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     // Velocity bounce-back: a wall moving at the inflow velocity, which
                     // pushes the inflow's mass and momentum in.
                     let u = self.inflow[face_cell];
-                    let cu =
-                        s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2];
-                    self.sent(f, n, reach, s.opp[i], odd) + 6.0 * s.w[i] * cu
+                    self.sent(f, n, reach, s.opp[i], odd) + moving_wall(s, i, u)
                 }
                 Link::Outlet => {
                     // Equilibrium at density 1 with the cell's own last velocity
@@ -294,12 +282,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             } else {
                 let v = unsafe { *f.add(if odd { own } else { from_src }) };
                 fin[i] = v;
-                let k = s.opp[i];
-                let m = 2.0 * (v as f64 - s.w[k] as f64);
-                for a in 0..3 {
-                    tally.force[a] += m * s.c[k][a] as f64;
-                }
-                tally.bounced += v as f64;
+                tally.bounce(s, s.opp[i], v);
             }
         }
         fin
@@ -330,9 +313,16 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 }
 
+/// What a wall moving at `u` adds to the population it bounces back into direction `i`:
+/// `6 w_i c_i·u`.
+#[inline(always)]
+fn moving_wall<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
+    6.0 * s.w[i] * dot(s.c[i], u)
+}
+
 #[inline(always)]
 fn equilibrium_one<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
-    let cu = 3.0 * (s.c[i][0] as f32 * u[0] + s.c[i][1] as f32 * u[1] + s.c[i][2] as f32 * u[2]);
+    let cu = 3.0 * dot(s.c[i], u);
     let usq = 1.5 * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
     s.w[i] * (1.0 + cu + 0.5 * cu * cu - usq)
 }

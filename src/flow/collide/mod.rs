@@ -106,8 +106,9 @@ pub fn equilibrium<const Q: usize>(s: &Stencil<Q>, rho: f32, u: [f32; 3]) -> [f3
     feq
 }
 
+/// `c·u` for a lattice velocity `c`.
 #[inline(always)]
-fn dot(c: [i32; 3], u: [f32; 3]) -> f32 {
+pub(super) fn dot(c: [i32; 3], u: [f32; 3]) -> f32 {
     c[0] as f32 * u[0] + c[1] as f32 * u[1] + c[2] as f32 * u[2]
 }
 
