@@ -325,58 +325,62 @@ impl<const L: usize> Moments<L> {
         each_pair!(Q, K => {
             let c = s.c[K];
             let (fa, fb) = (f.load(K), f.load(K + 1));
-            let plus = lanes::add(fa, fb);
-            let minus = lanes::sub(fa, fb);
-            rho = lanes::add(rho, plus);
+            let plus = lanes::add::<L, FMA>(fa, fb);
+            let minus = lanes::sub::<L, FMA>(fa, fb);
+            rho = lanes::add::<L, FMA>(rho, plus);
             for a in 0..3 {
-                j[a] = lanes::add_scaled(j[a], c[a], minus);
+                j[a] = lanes::add_scaled::<L, FMA>(j[a], c[a], minus);
                 // c_a² is 0 or 1.
-                pi[a] = lanes::add_scaled(pi[a], c[a] * c[a], plus);
+                pi[a] = lanes::add_scaled::<L, FMA>(pi[a], c[a] * c[a], plus);
             }
-            pi[3] = lanes::add_scaled(pi[3], c[0] * c[1], plus);
-            pi[4] = lanes::add_scaled(pi[4], c[0] * c[2], plus);
-            pi[5] = lanes::add_scaled(pi[5], c[1] * c[2], plus);
+            pi[3] = lanes::add_scaled::<L, FMA>(pi[3], c[0] * c[1], plus);
+            pi[4] = lanes::add_scaled::<L, FMA>(pi[4], c[0] * c[2], plus);
+            pi[5] = lanes::add_scaled::<L, FMA>(pi[5], c[1] * c[2], plus);
         });
         // The branches on the force and the subgrid model are the same for every cell.
-        let inv = lanes::div(lanes::splat(1.0), rho);
+        let inv = lanes::div::<L, FMA>(lanes::splat(1.0), rho);
         // ρu = Σ f c + F/2.
         let mut jj = j;
         if let Some(g) = force {
             for a in 0..3 {
-                jj[a] = lanes::add(j[a], lanes::splat(0.5 * g[a]));
+                jj[a] = lanes::add::<L, FMA>(j[a], lanes::splat(0.5 * g[a]));
             }
         }
         let u = [
-            lanes::mul(jj[0], inv),
-            lanes::mul(jj[1], inv),
-            lanes::mul(jj[2], inv),
+            lanes::mul::<L, FMA>(jj[0], inv),
+            lanes::mul::<L, FMA>(jj[1], inv),
+            lanes::mul::<L, FMA>(jj[2], inv),
         ];
         let mut neq = [[0.0f32; L]; 6];
         if with_neq || r.smagorinsky > 0.0 {
-            let third = lanes::mul(rho, lanes::splat(1.0 / 3.0));
+            let third = lanes::mul::<L, FMA>(rho, lanes::splat(1.0 / 3.0));
             for a in 0..3 {
-                neq[a] = lanes::sub(pi[a], lanes::madd::<L, FMA>(jj[a], u[a], third));
+                neq[a] = lanes::sub::<L, FMA>(pi[a], lanes::madd::<L, FMA>(jj[a], u[a], third));
             }
-            neq[3] = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[1], pi[3]);
-            neq[4] = lanes::madd::<L, FMA>(lanes::neg(jj[0]), u[2], pi[4]);
-            neq[5] = lanes::madd::<L, FMA>(lanes::neg(jj[1]), u[2], pi[5]);
+            neq[3] = lanes::madd::<L, FMA>(lanes::neg::<L, FMA>(jj[0]), u[1], pi[3]);
+            neq[4] = lanes::madd::<L, FMA>(lanes::neg::<L, FMA>(jj[0]), u[2], pi[4]);
+            neq[5] = lanes::madd::<L, FMA>(lanes::neg::<L, FMA>(jj[1]), u[2], pi[5]);
         }
         let two_tau = if r.smagorinsky > 0.0 {
             let smag = 18.0 * std::f32::consts::SQRT_2 * r.smagorinsky * r.smagorinsky;
             // |Π⁽ⁿᵉᑫ⁾| from the six independent components of the symmetric tensor.
             let [xx, yy, zz, xy, xz, yz] = neq;
-            let off =
-                lanes::madd::<L, FMA>(xy, xy, lanes::madd::<L, FMA>(xz, xz, lanes::mul(yz, yz)));
-            let off2 = lanes::add(off, off);
+            let off = lanes::madd::<L, FMA>(
+                xy,
+                xy,
+                lanes::madd::<L, FMA>(xz, xz, lanes::mul::<L, FMA>(yz, yz)),
+            );
+            let off2 = lanes::add::<L, FMA>(off, off);
             let q = lanes::madd::<L, FMA>(
                 xx,
                 xx,
                 lanes::madd::<L, FMA>(yy, yy, lanes::madd::<L, FMA>(zz, zz, off2)),
             );
             // 2τ = τ₀ + √(τ₀² + 18 √2 C² |Π| / ρ), from ν₀ + (CΔ)²|S| = c_s²(τ − ½).
-            let x = lanes::mul(lanes::splat(smag), lanes::sqrt(q));
-            let root = lanes::sqrt(lanes::madd::<L, FMA>(x, inv, lanes::splat(r.tau * r.tau)));
-            lanes::add(lanes::splat(r.tau), root)
+            let x = lanes::mul::<L, FMA>(lanes::splat(smag), lanes::sqrt::<L, FMA>(q));
+            let root =
+                lanes::sqrt::<L, FMA>(lanes::madd::<L, FMA>(x, inv, lanes::splat(r.tau * r.tau)));
+            lanes::add::<L, FMA>(lanes::splat(r.tau), root)
         } else {
             lanes::splat(2.0 * r.tau)
         };
@@ -392,7 +396,7 @@ impl<const L: usize> Moments<L> {
 /// `1 − 3/2 u²` of each lane.
 #[inline(always)]
 fn one_minus_kinetic<const L: usize, const FMA: bool>(u: [[f32; L]; 3]) -> [f32; L] {
-    let usq = lanes::madd::<L, FMA>(u[1], u[1], lanes::mul(u[0], u[0]));
+    let usq = lanes::madd::<L, FMA>(u[1], u[1], lanes::mul::<L, FMA>(u[0], u[0]));
     let usq = lanes::madd::<L, FMA>(u[2], u[2], usq);
     lanes::madd::<L, FMA>(lanes::splat(-1.5), usq, lanes::splat(1.0))
 }
@@ -406,7 +410,7 @@ fn dot_const<const L: usize, const FMA: bool>(u: [[f32; L]; 3], g: [f32; 3]) -> 
         lanes::madd::<L, FMA>(
             u[1],
             lanes::splat(g[1]),
-            lanes::mul(u[2], lanes::splat(g[2])),
+            lanes::mul::<L, FMA>(u[2], lanes::splat(g[2])),
         ),
     )
 }

@@ -53,50 +53,57 @@ impl Operator for Regularised {
             two_tau,
             ..
         } = Moments::of::<Q, FMA>(s, f, r, force, true);
-        let hp = lanes::div(lanes::splat(1.0), two_tau);
-        let keep = lanes::sub(lanes::splat(1.0), lanes::add(hp, hp));
-        let trace = lanes::add(lanes::add(neq[0], neq[1]), neq[2]);
-        let third = lanes::mul(trace, lanes::splat(1.0 / 3.0));
+        let hp = lanes::div::<L, FMA>(lanes::splat(1.0), two_tau);
+        let keep = lanes::sub::<L, FMA>(lanes::splat(1.0), lanes::add::<L, FMA>(hp, hp));
+        let trace = lanes::add::<L, FMA>(lanes::add::<L, FMA>(neq[0], neq[1]), neq[2]);
+        let third = lanes::mul::<L, FMA>(trace, lanes::splat(1.0 / 3.0));
         let mut p = neq;
         for a in 0..3 {
-            p[a] = lanes::sub(neq[a], third);
+            p[a] = lanes::sub::<L, FMA>(neq[a], third);
         }
         for v in p.iter_mut() {
-            *v = lanes::mul(keep, *v);
+            *v = lanes::mul::<L, FMA>(keep, *v);
         }
         let mut big_a = [[0.0f32; L]; 6];
         for (k, [a, b]) in MIXED.into_iter().enumerate() {
-            let eq = lanes::mul(lanes::mul(rho, u[a]), lanes::mul(u[a], u[b]));
-            let two_ua = lanes::add(u[a], u[a]);
-            let rec = lanes::madd::<L, FMA>(two_ua, p[P[a][b]], lanes::mul(u[b], p[P[a][a]]));
-            big_a[k] = lanes::add(eq, rec);
+            let eq = lanes::mul::<L, FMA>(
+                lanes::mul::<L, FMA>(rho, u[a]),
+                lanes::mul::<L, FMA>(u[a], u[b]),
+            );
+            let two_ua = lanes::add::<L, FMA>(u[a], u[a]);
+            let rec =
+                lanes::madd::<L, FMA>(two_ua, p[P[a][b]], lanes::mul::<L, FMA>(u[b], p[P[a][a]]));
+            big_a[k] = lanes::add::<L, FMA>(eq, rec);
         }
         // b3[k]: the coefficient of H_ααβ, (α, β) = MIXED[k], in the odd part.
         let mut b3 = [[0.0f32; L]; 6];
         let mut b_xyz = [0.0f32; L];
         if Q == 27 {
             for k in 0..6 {
-                b3[k] = lanes::mul(lanes::splat(13.5), big_a[k]);
+                b3[k] = lanes::mul::<L, FMA>(lanes::splat(13.5), big_a[k]);
             }
-            let eq = lanes::mul(lanes::mul(rho, u[0]), lanes::mul(u[1], u[2]));
+            let eq = lanes::mul::<L, FMA>(
+                lanes::mul::<L, FMA>(rho, u[0]),
+                lanes::mul::<L, FMA>(u[1], u[2]),
+            );
             let rec = lanes::madd::<L, FMA>(
                 u[0],
                 p[5],
-                lanes::madd::<L, FMA>(u[1], p[4], lanes::mul(u[2], p[3])),
+                lanes::madd::<L, FMA>(u[1], p[4], lanes::mul::<L, FMA>(u[2], p[3])),
             );
-            b_xyz = lanes::mul(lanes::splat(27.0), lanes::add(eq, rec));
+            b_xyz = lanes::mul::<L, FMA>(lanes::splat(27.0), lanes::add::<L, FMA>(eq, rec));
         } else {
             for k in (0..6).step_by(2) {
                 let (a1, a2) = (big_a[k], big_a[k + 1]);
                 b3[k] = lanes::madd::<L, FMA>(
                     lanes::splat(18.0),
                     a1,
-                    lanes::mul(lanes::splat(9.0), a2),
+                    lanes::mul::<L, FMA>(lanes::splat(9.0), a2),
                 );
                 b3[k + 1] = lanes::madd::<L, FMA>(
                     lanes::splat(9.0),
                     a1,
-                    lanes::mul(lanes::splat(18.0), a2),
+                    lanes::mul::<L, FMA>(lanes::splat(18.0), a2),
                 );
             }
         }
@@ -105,16 +112,16 @@ impl Operator for Regularised {
         // `PairParts`); they are formed here once per cell, already weighted, so a pair
         // costs two to six additions.
         let g = force.unwrap_or([0.0; 3]);
-        let ke = lanes::sub(lanes::splat(1.0), hp);
-        let mut base = lanes::mul(rho, one_minus_kinetic::<L, FMA>(u));
+        let ke = lanes::sub::<L, FMA>(lanes::splat(1.0), hp);
+        let mut base = lanes::mul::<L, FMA>(rho, one_minus_kinetic::<L, FMA>(u));
         if force.is_some() {
             let ug = dot_const::<L, FMA>(u, g);
-            base = lanes::madd::<L, FMA>(lanes::splat(-3.0), lanes::mul(ke, ug), base);
+            base = lanes::madd::<L, FMA>(lanes::splat(-3.0), lanes::mul::<L, FMA>(ke, ug), base);
         }
         let ru = [
-            lanes::mul(rho, u[0]),
-            lanes::mul(rho, u[1]),
-            lanes::mul(rho, u[2]),
+            lanes::mul::<L, FMA>(rho, u[0]),
+            lanes::mul::<L, FMA>(rho, u[1]),
+            lanes::mul::<L, FMA>(rho, u[2]),
         ];
         // t[α] = ρ u_α² + P_αα (+ 2 (1 − h) u_α g_α): the coefficient of c_α² in the even
         // part, over 9/2.
@@ -122,7 +129,7 @@ impl Operator for Regularised {
         for a in 0..3 {
             t[a] = lanes::madd::<L, FMA>(ru[a], u[a], p[a]);
             if force.is_some() {
-                let kg = lanes::mul(ke, lanes::splat(2.0 * g[a]));
+                let kg = lanes::mul::<L, FMA>(ke, lanes::splat(2.0 * g[a]));
                 t[a] = lanes::madd::<L, FMA>(kg, u[a], t[a]);
             }
         }
@@ -136,7 +143,7 @@ impl Operator for Regularised {
                 let ugs = lanes::madd::<L, FMA>(
                     u[a],
                     lanes::splat(g[b]),
-                    lanes::mul(u[b], lanes::splat(g[a])),
+                    lanes::mul::<L, FMA>(u[b], lanes::splat(g[a])),
                 );
                 x[i - 3] = lanes::madd::<L, FMA>(ke, ugs, x[i - 3]);
             }
@@ -146,24 +153,24 @@ impl Operator for Regularised {
         let mut v = [[0.0f32; L]; 3];
         let mut sum_b = [[0.0f32; L]; 3];
         for (k, [_, b]) in MIXED.into_iter().enumerate() {
-            sum_b[b] = lanes::add(sum_b[b], b3[k]);
+            sum_b[b] = lanes::add::<L, FMA>(sum_b[b], b3[k]);
         }
         for b in 0..3 {
             let r3 = if force.is_some() {
                 lanes::madd::<L, FMA>(lanes::splat(3.0), ru[b], lanes::splat(1.5 * g[b]))
             } else {
-                lanes::mul(lanes::splat(3.0), ru[b])
+                lanes::mul::<L, FMA>(lanes::splat(3.0), ru[b])
             };
             v[b] = lanes::madd::<L, FMA>(lanes::splat(-1.0 / 3.0), sum_b[b], r3);
         }
         let parts = PairParts::<L>::new::<Q, FMA>(s, base, t, x, v, &b3, sum_b, b_xyz);
 
         // c = 0: cc:P = 0 and the third-order polynomials vanish.
-        f.store(0, lanes::mul(lanes::splat(s.w[0]), base));
+        f.store(0, lanes::mul::<L, FMA>(lanes::splat(s.w[0]), base));
         each_pair!(Q, K => {
-            let (e, o) = parts.of(s.c[K]);
-            f.store(K, lanes::add(e, o));
-            f.store(K + 1, lanes::sub(e, o));
+            let (e, o) = parts.of::<FMA>(s.c[K]);
+            f.store(K, lanes::add::<L, FMA>(e, o));
+            f.store(K + 1, lanes::sub::<L, FMA>(e, o));
         });
         (rho, u)
     }
@@ -222,8 +229,8 @@ impl<const L: usize> PairParts<L> {
         // Directions 1 and 7 are a face and an edge in both sets, 19 a corner of D3Q27.
         let (w1, w2) = (s.w[1], s.w[7]);
         let zero = [0.0f32; L];
-        let wbase1 = lanes::mul(lanes::splat(w1), base);
-        let wbase2 = lanes::mul(lanes::splat(w2), base);
+        let wbase1 = lanes::mul::<L, FMA>(lanes::splat(w1), base);
+        let wbase2 = lanes::mul::<L, FMA>(lanes::splat(w2), base);
         let mut p = PairParts {
             face_even: [zero; 3],
             face_odd: [zero; 3],
@@ -238,28 +245,28 @@ impl<const L: usize> PairParts<L> {
         let mut wv2 = [zero; 3];
         for a in 0..3 {
             p.face_even[a] = lanes::madd::<L, FMA>(lanes::splat(4.5 * w1), t[a], wbase1);
-            p.face_odd[a] = lanes::mul(lanes::splat(w1), v[a]);
-            wv2[a] = lanes::mul(lanes::splat(w2), v[a]);
+            p.face_odd[a] = lanes::mul::<L, FMA>(lanes::splat(w1), v[a]);
+            wv2[a] = lanes::mul::<L, FMA>(lanes::splat(w2), v[a]);
         }
         for (i, (a, b)) in PLANES.into_iter().enumerate() {
-            let tt = lanes::add(t[a], t[b]);
+            let tt = lanes::add::<L, FMA>(t[a], t[b]);
             p.edge_even[i] = lanes::madd::<L, FMA>(lanes::splat(4.5 * w2), tt, wbase2);
-            p.edge_cross[i] = lanes::mul(lanes::splat(9.0 * w2), x[i]);
+            p.edge_cross[i] = lanes::mul::<L, FMA>(lanes::splat(9.0 * w2), x[i]);
         }
         for (k, [a, b]) in MIXED.into_iter().enumerate() {
             p.edge_odd[a][b] = lanes::madd::<L, FMA>(lanes::splat(w2), b3[k], wv2[b]);
         }
         if Q == 27 {
             let w3 = s.w[19];
-            let wbase3 = lanes::mul(lanes::splat(w3), base);
-            let tt = lanes::add(lanes::add(t[0], t[1]), t[2]);
+            let wbase3 = lanes::mul::<L, FMA>(lanes::splat(w3), base);
+            let tt = lanes::add::<L, FMA>(lanes::add::<L, FMA>(t[0], t[1]), t[2]);
             p.corner_even = lanes::madd::<L, FMA>(lanes::splat(4.5 * w3), tt, wbase3);
             for i in 0..3 {
-                p.corner_cross[i] = lanes::mul(lanes::splat(9.0 * w3), x[i]);
-                let vb = lanes::add(v[i], sum_b[i]);
-                p.corner_odd[i] = lanes::mul(lanes::splat(w3), vb);
+                p.corner_cross[i] = lanes::mul::<L, FMA>(lanes::splat(9.0 * w3), x[i]);
+                let vb = lanes::add::<L, FMA>(v[i], sum_b[i]);
+                p.corner_odd[i] = lanes::mul::<L, FMA>(lanes::splat(w3), vb);
             }
-            p.corner_xyz = lanes::mul(lanes::splat(w3), b_xyz);
+            p.corner_xyz = lanes::mul::<L, FMA>(lanes::splat(w3), b_xyz);
         }
         p
     }
@@ -267,7 +274,7 @@ impl<const L: usize> PairParts<L> {
     /// `(E, O)` of the direction `c` (a constant once the pair loop is unrolled, so the
     /// class, the axes and every sign fold away).
     #[inline(always)]
-    fn of(&self, c: [i32; 3]) -> ([f32; L], [f32; L]) {
+    fn of<const FMA: bool>(&self, c: [i32; 3]) -> ([f32; L], [f32; L]) {
         let nonzero = c.iter().filter(|v| **v != 0).count();
         match nonzero {
             1 => {
@@ -275,7 +282,7 @@ impl<const L: usize> PairParts<L> {
                 let odd = if c[a] > 0 {
                     self.face_odd[a]
                 } else {
-                    lanes::neg(self.face_odd[a])
+                    lanes::neg::<L, FMA>(self.face_odd[a])
                 };
                 (self.face_even[a], odd)
             }
@@ -283,18 +290,21 @@ impl<const L: usize> PairParts<L> {
                 let a = (0..3).find(|&a| c[a] != 0).unwrap_or(0);
                 let b = (a + 1..3).find(|&b| c[b] != 0).unwrap_or(2);
                 let i = P[a][b] - 3;
-                let even = lanes::add_scaled(self.edge_even[i], c[a] * c[b], self.edge_cross[i]);
-                let odd = signed_sum(c[b], self.edge_odd[a][b], c[a], self.edge_odd[b][a]);
+                let even =
+                    lanes::add_scaled::<L, FMA>(self.edge_even[i], c[a] * c[b], self.edge_cross[i]);
+                let odd =
+                    signed_sum::<L, FMA>(c[b], self.edge_odd[a][b], c[a], self.edge_odd[b][a]);
                 (even, odd)
             }
             _ => {
                 let mut even = self.corner_even;
                 for (i, (a, b)) in PLANES.into_iter().enumerate() {
-                    even = lanes::add_scaled(even, c[a] * c[b], self.corner_cross[i]);
+                    even = lanes::add_scaled::<L, FMA>(even, c[a] * c[b], self.corner_cross[i]);
                 }
-                let mut odd = signed_sum(c[0], self.corner_odd[0], c[1], self.corner_odd[1]);
-                odd = lanes::add_scaled(odd, c[2], self.corner_odd[2]);
-                odd = lanes::add_scaled(odd, c[0] * c[1] * c[2], self.corner_xyz);
+                let mut odd =
+                    signed_sum::<L, FMA>(c[0], self.corner_odd[0], c[1], self.corner_odd[1]);
+                odd = lanes::add_scaled::<L, FMA>(odd, c[2], self.corner_odd[2]);
+                odd = lanes::add_scaled::<L, FMA>(odd, c[0] * c[1] * c[2], self.corner_xyz);
                 (even, odd)
             }
         }
@@ -304,12 +314,17 @@ impl<const L: usize> PairParts<L> {
 /// `sa·a + sb·b` for signs `sa`, `sb` ∈ {−1, 1}: one addition or subtraction (and a
 /// negation when both are −1).
 #[inline(always)]
-fn signed_sum<const L: usize>(sa: i32, a: [f32; L], sb: i32, b: [f32; L]) -> [f32; L] {
+fn signed_sum<const L: usize, const FMA: bool>(
+    sa: i32,
+    a: [f32; L],
+    sb: i32,
+    b: [f32; L],
+) -> [f32; L] {
     match (sa > 0, sb > 0) {
-        (true, true) => lanes::add(a, b),
-        (true, false) => lanes::sub(a, b),
-        (false, true) => lanes::sub(b, a),
-        (false, false) => lanes::neg(lanes::add(a, b)),
+        (true, true) => lanes::add::<L, FMA>(a, b),
+        (true, false) => lanes::sub::<L, FMA>(a, b),
+        (false, true) => lanes::sub::<L, FMA>(b, a),
+        (false, false) => lanes::neg::<L, FMA>(lanes::add::<L, FMA>(a, b)),
     }
 }
 

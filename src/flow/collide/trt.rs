@@ -28,12 +28,15 @@ pub(super) struct Trt;
 /// are quotients by `a·d`. ω⁻ is floored at [`OMEGA_MINUS_FLOOR`] as compare-and-select,
 /// which vectorises; NaN gives the floor, as `f32::max` would.
 #[inline(always)]
-fn half_rates<const L: usize>(a: [f32; L], magic: f32) -> ([f32; L], [f32; L]) {
-    let am1 = lanes::sub(a, lanes::splat(1.0));
-    let d = lanes::add(am1, lanes::splat(4.0 * magic));
-    let r = lanes::div(lanes::splat(1.0), lanes::mul(a, d));
-    let hm = lanes::mul(lanes::mul(am1, a), r);
-    (lanes::mul(d, r), lanes::max_or(hm, 0.5 * OMEGA_MINUS_FLOOR))
+fn half_rates<const L: usize, const FMA: bool>(a: [f32; L], magic: f32) -> ([f32; L], [f32; L]) {
+    let am1 = lanes::sub::<L, FMA>(a, lanes::splat(1.0));
+    let d = lanes::add::<L, FMA>(am1, lanes::splat(4.0 * magic));
+    let r = lanes::div::<L, FMA>(lanes::splat(1.0), lanes::mul::<L, FMA>(a, d));
+    let hm = lanes::mul::<L, FMA>(lanes::mul::<L, FMA>(am1, a), r);
+    (
+        lanes::mul::<L, FMA>(d, r),
+        lanes::max_or::<L, FMA>(hm, 0.5 * OMEGA_MINUS_FLOOR),
+    )
 }
 
 impl Operator for Trt {
@@ -60,33 +63,37 @@ impl Operator for Trt {
             rho, u, two_tau, ..
         } = Moments::of::<Q, FMA>(s, f, r, force, false);
         let g = force.unwrap_or([0.0; 3]);
-        let (hp, hm) = half_rates(two_tau, r.magic);
+        let (hp, hm) = half_rates::<L, FMA>(two_tau, r.magic);
 
         // Per-cell factors of E and O (see above), before the weight.
-        let k1 = lanes::sub(lanes::sub(lanes::splat(1.0), hp), hm);
-        let k2 = lanes::sub(hp, hm);
+        let k1 = lanes::sub::<L, FMA>(lanes::sub::<L, FMA>(lanes::splat(1.0), hp), hm);
+        let k2 = lanes::sub::<L, FMA>(hp, hm);
         // 1 − 3/2 u², the velocity-independent part of every symmetric equilibrium.
         let base = one_minus_kinetic::<L, FMA>(u);
-        let hr = lanes::mul(hp, rho);
-        let mut e0 = lanes::mul(lanes::add(hr, hr), base);
-        let e2 = lanes::mul(lanes::splat(9.0), hr);
-        let o1 = lanes::mul(lanes::splat(6.0), lanes::mul(hm, rho));
+        let hr = lanes::mul::<L, FMA>(hp, rho);
+        let mut e0 = lanes::mul::<L, FMA>(lanes::add::<L, FMA>(hr, hr), base);
+        let e2 = lanes::mul::<L, FMA>(lanes::splat(9.0), hr);
+        let o1 = lanes::mul::<L, FMA>(lanes::splat(6.0), lanes::mul::<L, FMA>(hm, rho));
         let (mut ecg, mut ocg, mut src0) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
         if force.is_some() {
-            let ke = lanes::sub(lanes::splat(1.0), hp);
+            let ke = lanes::sub::<L, FMA>(lanes::splat(1.0), hp);
             let ug = dot_const::<L, FMA>(u, g);
-            src0 = lanes::mul(lanes::splat(-3.0), lanes::mul(ke, ug));
-            e0 = lanes::add(e0, src0);
-            ecg = lanes::mul(lanes::splat(9.0), ke);
-            ocg = lanes::mul(lanes::splat(3.0), lanes::sub(lanes::splat(1.0), hm));
+            src0 = lanes::mul::<L, FMA>(lanes::splat(-3.0), lanes::mul::<L, FMA>(ke, ug));
+            e0 = lanes::add::<L, FMA>(e0, src0);
+            ecg = lanes::mul::<L, FMA>(lanes::splat(9.0), ke);
+            ocg = lanes::mul::<L, FMA>(
+                lanes::splat(3.0),
+                lanes::sub::<L, FMA>(lanes::splat(1.0), hm),
+            );
         }
         // c₀ = 0: f₀' = f₀ − ω⁺ (f₀ − w₀ ρ (1 − 3/2 u²)) + w₀ (the even force term). The
         // rest weight is large, so this direction relaxes its non-equilibrium part: the pair
         // form's sum of large terms would cost it several roundings of 2 w₀.
         let w0 = s.w[0];
         let f0 = f.load(0);
-        let neq0 = lanes::madd::<L, FMA>(lanes::mul(lanes::splat(-w0), rho), base, f0);
-        let mut out0 = lanes::madd::<L, FMA>(lanes::neg(lanes::add(hp, hp)), neq0, f0);
+        let neq0 = lanes::madd::<L, FMA>(lanes::mul::<L, FMA>(lanes::splat(-w0), rho), base, f0);
+        let mut out0 =
+            lanes::madd::<L, FMA>(lanes::neg::<L, FMA>(lanes::add::<L, FMA>(hp, hp)), neq0, f0);
         if force.is_some() {
             out0 = lanes::madd::<L, FMA>(lanes::splat(w0), src0, out0);
         }
@@ -94,25 +101,25 @@ impl Operator for Trt {
         each_pair!(Q, K => {
             let c = s.c[K];
             let w = lanes::splat(s.w[K]);
-            let cu = lanes::c_dot(c, u);
+            let cu = lanes::c_dot::<L, FMA>(c, u);
             let (e, o);
             // The force branch outside the lane loops: one inside keeps them scalar.
             if force.is_some() {
                 let wcg = lanes::splat(s.w[K] * c_dot(c, g));
-                let inner = lanes::madd::<L, FMA>(lanes::mul(w, e2), cu, lanes::mul(wcg, ecg));
-                e = lanes::madd::<L, FMA>(inner, cu, lanes::mul(w, e0));
-                o = lanes::madd::<L, FMA>(lanes::mul(w, o1), cu, lanes::mul(wcg, ocg));
+                let inner = lanes::madd::<L, FMA>(lanes::mul::<L, FMA>(w, e2), cu, lanes::mul::<L, FMA>(wcg, ecg));
+                e = lanes::madd::<L, FMA>(inner, cu, lanes::mul::<L, FMA>(w, e0));
+                o = lanes::madd::<L, FMA>(lanes::mul::<L, FMA>(w, o1), cu, lanes::mul::<L, FMA>(wcg, ocg));
             } else {
                 e = lanes::madd::<L, FMA>(
-                    lanes::mul(lanes::mul(w, e2), cu),
+                    lanes::mul::<L, FMA>(lanes::mul::<L, FMA>(w, e2), cu),
                     cu,
-                    lanes::mul(w, e0),
+                    lanes::mul::<L, FMA>(w, e0),
                 );
-                o = lanes::mul(lanes::mul(w, o1), cu);
+                o = lanes::mul::<L, FMA>(lanes::mul::<L, FMA>(w, o1), cu);
             }
-            let (ep, em) = (lanes::add(e, o), lanes::sub(e, o));
+            let (ep, em) = (lanes::add::<L, FMA>(e, o), lanes::sub::<L, FMA>(e, o));
             let (fa, fb) = (f.load(K), f.load(K + 1));
-            let nk2 = lanes::neg(k2);
+            let nk2 = lanes::neg::<L, FMA>(k2);
             f.store(K, lanes::madd::<L, FMA>(k1, fa, lanes::madd::<L, FMA>(nk2, fb, ep)));
             f.store(K + 1, lanes::madd::<L, FMA>(k1, fb, lanes::madd::<L, FMA>(nk2, fa, em)));
         });
