@@ -11,6 +11,22 @@ use super::domain::Face;
 use super::lattice::{Core, StepTally, FLUID, SOLID};
 use super::stencil::{Stencil, VelocitySet};
 
+/// Runs `body` once per moving direction `I = 1, 2, …` below `Q`, with `I` a constant, so
+/// that the stencil's entries for it fold into the code (as `each_pair!` does for the
+/// collision).
+macro_rules! each_direction {
+    ($q:expr, $i:ident => $body:block) => {
+        each_direction!(@ $q, $i, $body,
+            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26)
+    };
+    (@ $q:expr, $i:ident, $body:block, $($n:literal)*) => {
+        $({
+            const $i: usize = $n;
+            if $i < $q $body
+        })*
+    };
+}
+
 /// Where the population entering a cell along one direction comes from, for every cell of
 /// one edge class: the face rules depend only on the class and the direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,18 +185,17 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
-    /// previous step.
-    #[inline]
-    pub(super) fn sent(
+    /// previous step, on a step of parity `ODD`.
+    #[inline(always)]
+    fn sent<const ODD: bool>(
         &self,
         f: *const f32,
         n: usize,
         reach: &[(isize, u8); Q],
         k: usize,
-        odd: bool,
     ) -> f32 {
         unsafe {
-            if odd {
+            if ODD {
                 *f.add(V::stencil().opp[k] * self.cells + n)
             } else {
                 *f.add(k * self.cells + (n as isize + reach[k].0) as usize)
@@ -197,42 +212,60 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         odd: bool,
         tally: &mut StepTally,
     ) -> [f32; Q] {
+        if odd {
+            self.gather_parity::<true>(f, p, tally)
+        } else {
+            self.gather_parity::<false>(f, p, tally)
+        }
+    }
+
+    /// [`Self::gather`] on a step of parity `ODD`, one statement per direction: with the
+    /// direction and the parity constants, the stencil's entries fold into the code and
+    /// only the face rule of the link and the neighbour's flag are left to branch on.
+    #[inline(always)]
+    fn gather_parity<const ODD: bool>(
+        &self,
+        f: *const f32,
+        p: [usize; 3],
+        tally: &mut StepTally,
+    ) -> [f32; Q] {
         let s = V::stencil();
         let n = self.pidx(p);
         if self.inner(p) {
-            return self.gather_inner(f, n, odd, tally);
+            return self.gather_inner::<ODD>(f, n, tally);
         }
         let class = self.edge_class(p);
         let (reach, links) = (&self.reach[class], &self.links[class]);
         let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
         let mut fin = [0.0f32; Q];
         fin[0] = unsafe { *f.add(n) };
-        for i in 1..Q {
-            fin[i] = match links[i] {
+        each_direction!(Q, I => {
+            let back = s.opp[I];
+            fin[I] = match links[I] {
                 Link::Inside => {
                     // The source p − c_i is the neighbour along opp(i).
-                    let si = (n as isize + reach[s.opp[i]].0) as usize;
+                    let si = (n as isize + reach[back].0) as usize;
                     if self.flag[si] == FLUID {
                         unsafe {
-                            if odd {
-                                *f.add(s.opp[i] * self.cells + si)
+                            if ODD {
+                                *f.add(back * self.cells + si)
                             } else {
-                                *f.add(i * self.cells + n)
+                                *f.add(I * self.cells + n)
                             }
                         }
                     } else {
                         // Half-way bounce-back on a solid cell.
-                        let v = self.sent(f, n, reach, s.opp[i], odd);
-                        tally.bounce(s, s.opp[i], v);
+                        let v = self.sent::<ODD>(f, n, reach, back);
+                        tally.bounce(s, back, v);
                         v
                     }
                 }
-                Link::Wall(push) => self.sent(f, n, reach, s.opp[i], odd) + push,
+                Link::Wall(push) => self.sent::<ODD>(f, n, reach, back) + push,
                 Link::Inlet => {
                     // Velocity bounce-back: a wall moving at the inflow velocity, which
                     // pushes the inflow's mass and momentum in.
                     let u = self.inflow[face_cell];
-                    self.sent(f, n, reach, s.opp[i], odd) + moving_wall(s, i, u)
+                    self.sent::<ODD>(f, n, reach, back) + moving_wall(s, I, u)
                 }
                 Link::Outlet => {
                     // Equilibrium at density 1 with the cell's own last velocity
@@ -242,11 +275,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     // through it and the run diverges.
                     let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
                     u[0] = u[0].max(0.0);
-                    equilibrium_one(s, i, u)
+                    equilibrium_one(s, I, u)
                 }
-                Link::Mirror(k) => self.sent(f, n, reach, k, odd),
+                Link::Mirror(k) => self.sent::<ODD>(f, n, reach, k),
             };
-        }
+        });
         fin
     }
 
@@ -260,31 +293,29 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// [`Self::gather`] for a cell whose neighbours are all inside the box: fluid or solid
     /// cells only, reached by the fixed offsets.
     #[inline(always)]
-    pub(super) fn gather_inner(
+    fn gather_inner<const ODD: bool>(
         &self,
         f: *const f32,
         n: usize,
-        odd: bool,
         tally: &mut StepTally,
     ) -> [f32; Q] {
         let s = V::stencil();
         let cells = self.cells;
         let mut fin = [0.0f32; Q];
         fin[0] = unsafe { *f.add(n) };
-        for i in 1..Q {
-            let si = (n as isize - self.offset[i]) as usize;
+        each_direction!(Q, I => {
+            let si = (n as isize - self.offset[I]) as usize;
             // What arrives along i from a fluid neighbour, and (bounce-back) what this cell
             // sent towards a solid one along opp(i) last step, are the same two slots with
-            // the roles of the parities swapped.
-            let (own, from_src) = (i * cells + n, s.opp[i] * cells + si);
-            if self.flag[si] == FLUID {
-                fin[i] = unsafe { *f.add(if odd { from_src } else { own }) };
-            } else {
-                let v = unsafe { *f.add(if odd { own } else { from_src }) };
-                fin[i] = v;
-                tally.bounce(s, s.opp[i], v);
+            // the roles of the parities swapped: one load from the slot the flag selects.
+            let (own, from_src) = (I * cells + n, s.opp[I] * cells + si);
+            let fluid = self.flag[si] == FLUID;
+            let v = unsafe { *f.add(if fluid == ODD { from_src } else { own }) };
+            fin[I] = v;
+            if !fluid {
+                tally.bounce(s, s.opp[I], v);
             }
-        }
+        });
         fin
     }
 
