@@ -14,7 +14,8 @@ use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
 use super::{print_json, CliError, CliResult};
 use aero::design::{
     self, compare_finer_grid, compare_heldout, design_domain_height, lattice_design_config,
-    DesignConfig, Improvement, Method, Objective, RunSpec, LATTICE_DESIGN_NX,
+    DesignConfig, Improvement, Method, Objective, RunSpec, LATTICE_DESIGN_EVALUATIONS,
+    LATTICE_DESIGN_NX,
 };
 use aero::model::{VoxelModel, PRESETS};
 use aero::tunnel::Solver;
@@ -46,6 +47,10 @@ pub struct CrossRow {
     pub seconds: f64,
 }
 
+/// Lattice evaluations of each lattice run of `--quick`: enough for CMA-ES's first
+/// generations, so that the whole cross-check stays within half an hour on 2 cores.
+const QUICK_LATTICE_EVALUATIONS: u64 = 30;
+
 /// Budgets of the cross-check.
 struct Budgets {
     particle_steps: u64,
@@ -58,9 +63,11 @@ fn budgets(args: &Args) -> Budgets {
         particle_steps: args
             .steps
             .unwrap_or(if args.quick { 16_384 } else { DEFAULT_STEPS }),
-        lattice_evaluations: args
-            .evaluations
-            .unwrap_or(if args.quick { 30 } else { 300 }),
+        lattice_evaluations: args.evaluations.unwrap_or(if args.quick {
+            QUICK_LATTICE_EVALUATIONS
+        } else {
+            LATTICE_DESIGN_EVALUATIONS
+        }),
         lattice_methods: if args.quick {
             vec![Method::Cmaes, Method::Ppo]
         } else {

@@ -48,7 +48,8 @@ pub struct Args {
     /// measured in both (`cross_table.md`). Default: the paper's matrix (particles).
     #[arg(long, value_parser = super::tunnel_args::parse_solver, conflicts_with_all = ["cell", "assemble", "plan"])]
     pub solver: Option<aero::tunnel::Solver>,
-    /// With --solver lattice: tunnel evaluations of each lattice run (default 30 quick, 300).
+    /// With --solver lattice: tunnel evaluations of each lattice run (default 30 with
+    /// --quick, else the lattice design default, 450).
     #[arg(long)]
     pub evaluations: Option<u64>,
     /// Skip re-measuring each particle design in the lattice tunnel (the tables' lattice
