@@ -11,19 +11,12 @@ use super::domain::Face;
 use super::lattice::{Core, StepTally, FLUID, SOLID};
 use super::stencil::{Stencil, VelocitySet};
 
-/// Runs `body` once per moving direction `I = 1, 2, …` below `Q`, with `I` a constant, so
-/// that the stencil's entries for it fold into the code (as `each_pair!` does for the
-/// collision).
+/// Runs `body` once per moving direction `I = 1, 2, …` below `Q`, with `I` a constant
+/// (`unroll_below!`).
 macro_rules! each_direction {
     ($q:expr, $i:ident => $body:block) => {
-        each_direction!(@ $q, $i, $body,
+        unroll_below!($q, $i, $body,
             1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26)
-    };
-    (@ $q:expr, $i:ident, $body:block, $($n:literal)*) => {
-        $({
-            const $i: usize = $n;
-            if $i < $q $body
-        })*
     };
 }
 

@@ -9,6 +9,19 @@
 //! Everything here is in lattice units: one cell is 1 long, one step lasts 1, the rest
 //! density is 1 and the speed of sound is `1/√3`.
 
+/// Runs `body` once for each literal index `$n` below `q`, with `$k` that index as a
+/// constant, so that whatever the body reads of the stencil at `$k` folds into the code
+/// (a runtime loop over the directions would keep them in registers and branch on them).
+/// `each_pair!` (the collision) and `each_direction!` (the boundary gather) pick the indices.
+macro_rules! unroll_below {
+    ($q:expr, $k:ident, $body:block, $($n:literal)*) => {
+        $({
+            const $k: usize = $n;
+            if $k < $q $body
+        })*
+    };
+}
+
 mod bulk;
 pub mod cases;
 mod collide;

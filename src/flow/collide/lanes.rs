@@ -84,6 +84,7 @@ binary!(
     max, _mm256_max_ps, |x, y| if x > y { x } else { y }
 );
 
+/// `v` in every lane.
 #[inline(always)]
 pub fn splat<const L: usize>(v: f32) -> [f32; L] {
     [v; L]

@@ -27,13 +27,7 @@ use super::stencil::{Stencil, VelocitySet};
 /// pairs would leave the compiler a per-lane loop with the velocity in a register.)
 macro_rules! each_pair {
     ($q:expr, $k:ident => $body:block) => {
-        each_pair!(@ $q, $k, $body, 1 3 5 7 9 11 13 15 17 19 21 23 25)
-    };
-    (@ $q:expr, $k:ident, $body:block, $($n:literal)*) => {
-        $({
-            const $k: usize = $n;
-            if $k < $q $body
-        })*
+        unroll_below!($q, $k, $body, 1 3 5 7 9 11 13 15 17 19 21 23 25)
     };
 }
 
