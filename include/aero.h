@@ -458,6 +458,10 @@ typedef struct AeroMetrics {
      * bytes and hosts may compare metrics bytewise.)
      */
     uint64_t converged;
+    /**
+     * Frontal area over the tunnel's cross-section (lattice or particle box).
+     */
+    double blockage_ratio;
 } AeroMetrics;
 
 /**

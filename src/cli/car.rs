@@ -4,12 +4,13 @@ use std::path::PathBuf;
 
 use super::CliError;
 use aero::model::mesh::VoxelizeControl;
-use aero::model::{heightmap, VoxelModel, PRESETS};
+use aero::model::{heightmap, VoxelModel, BODIES, PRESETS};
 
 /// The car of a command: exactly one of `--car`, `--heightmap`, `--mesh`.
 #[derive(clap::Args, Debug, Clone)]
 pub struct CarArgs {
-    /// Built-in car: f1, duesen-bayern or corvette-c8.
+    /// Built-in car: f1, duesen-bayern or corvette-c8; or a simple body: blunt-body, tapered-body,
+    /// streamlined-body.
     #[arg(long, required_unless_present_any = ["heightmap", "mesh"], conflicts_with_all = ["heightmap", "mesh"])]
     pub car: Option<String>,
     /// Height-map PNG (8- or 16-bit grayscale; pixel x height scale = column height).
@@ -57,10 +58,11 @@ impl CarArgs {
             }
         }
         if let Some(name) = &self.car {
-            if !PRESETS.contains(&name.as_str()) {
+            if !PRESETS.contains(&name.as_str()) && !BODIES.contains(&name.as_str()) {
                 return Err(CliError::usage(format!(
-                    "--car: unknown car '{name}'; choose one of {}",
-                    PRESETS.join(", ")
+                    "--car: unknown car '{name}'; choose one of {}, or a body: {}",
+                    PRESETS.join(", "),
+                    BODIES.join(", ")
                 )));
             }
             return VoxelModel::preset(name, nx).map_err(|e| flag_error("--nx", e));

@@ -315,6 +315,7 @@ fn fieldwise(samples: &[Metrics], f: impl Fn(&[f64]) -> f64) -> Metrics {
         lattice_steps: count(|m| m.lattice_steps),
         converged: samples.iter().all(|m| m.converged),
         simulated_time: col(|m| m.simulated_time),
+        blockage_ratio: col(|m| m.blockage_ratio),
     }
 }
 

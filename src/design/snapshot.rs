@@ -144,6 +144,7 @@ impl<'a> Reader<'a> {
             reynolds_number: 0.0,
             lattice_steps: 0,
             converged: true,
+            blockage_ratio: 0.0,
         })
     }
     pub fn best(&mut self, cells: usize, columns: usize) -> Result<Option<BestDesign>> {

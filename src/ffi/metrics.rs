@@ -51,6 +51,8 @@ pub struct AeroMetrics {
     /// bytes and hosts may compare metrics bytewise.)
     #[serde(serialize_with = "as_bool")]
     pub converged: u64,
+    /// Frontal area over the tunnel's cross-section (lattice or particle box).
+    pub blockage_ratio: f64,
 }
 
 fn as_bool<S: serde::Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
@@ -79,6 +81,7 @@ impl From<&Metrics> for AeroMetrics {
             reynolds_number: m.reynolds_number,
             lattice_steps: m.lattice_steps,
             converged: u64::from(m.converged),
+            blockage_ratio: m.blockage_ratio,
         }
     }
 }
@@ -106,6 +109,7 @@ impl From<&AeroMetrics> for Metrics {
             reynolds_number: m.reynolds_number,
             lattice_steps: m.lattice_steps,
             converged: m.converged != 0,
+            blockage_ratio: m.blockage_ratio,
         }
     }
 }
@@ -148,6 +152,7 @@ mod tests {
             reynolds_number: 17.0,
             lattice_steps: 18,
             converged: true,
+            blockage_ratio: 19.0,
         };
         // Serialised field by field in declaration order, so names, order and values must
         // all agree.

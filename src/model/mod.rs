@@ -32,7 +32,7 @@ pub mod obj;
 mod preset;
 mod resample;
 
-pub use preset::{NX_RANGE, PRESETS};
+pub use preset::{BODIES, NX_RANGE, PRESETS};
 
 /// Largest accepted grid side, in columns. Guards against absurd sizes from files or callers.
 pub const MAX_GRID_SIDE: usize = 8192;
@@ -242,7 +242,8 @@ impl VoxelModel {
             .sum()
     }
 
-    /// A built-in procedural car (see [`PRESETS`]) with `nx` columns along its length.
+    /// A built-in procedural car (see [`PRESETS`]) or simple body ([`BODIES`]) with `nx`
+    /// columns along its length.
     ///
     /// The car fills the length with one empty column at each end and each side, its front
     /// (nose) at low x, symmetric across y, heights in whole voxels. The editable mask is every

@@ -11,8 +11,15 @@ use std::ops::RangeInclusive;
 use super::VoxelModel;
 use crate::{Error, Result};
 
-/// Names accepted by [`VoxelModel::preset`].
+/// The built-in cars, accepted by [`VoxelModel::preset`].
 pub const PRESETS: &[&str] = &["f1", "duesen-bayern", "corvette-c8"];
+
+/// Simple bodies of equal length, width and frontal area (6 m × 2 m × 1.5 m boxes) that differ
+/// only in their side profile, also accepted by [`VoxelModel::preset`]: they check that a tunnel
+/// sees shape, and they are the cross-checks' plainest cases. `blunt-body` is the box;
+/// `tapered-body` slopes its last 40 % down to a third of the height (a 23° slant);
+/// `streamlined-body` adds an elliptic nose over the first quarter to that tail.
+pub const BODIES: &[&str] = &["blunt-body", "tapered-body", "streamlined-body"];
 
 /// Accepted `nx` (columns along the car) for presets.
 pub const NX_RANGE: RangeInclusive<usize> = 16..=2048;
@@ -59,6 +66,9 @@ fn spec(name: &str) -> Option<CarSpec> {
             height: 1.23,
             shape: corvette_c8,
         }),
+        "blunt-body" => Some(body_spec(blunt_body)),
+        "tapered-body" => Some(body_spec(tapered_body)),
+        "streamlined-body" => Some(body_spec(streamlined_body)),
         _ => None,
     }
 }
@@ -67,8 +77,9 @@ fn spec(name: &str) -> Option<CarSpec> {
 pub(super) fn build(name: &str, nx: usize) -> Result<VoxelModel> {
     let spec = spec(name).ok_or_else(|| {
         Error::invalid(format!(
-            "unknown car preset {name:?}; valid presets: {}",
-            PRESETS.join(", ")
+            "unknown car preset {name:?}; valid presets: {}, {}",
+            PRESETS.join(", "),
+            BODIES.join(", ")
         ))
     })?;
     if !NX_RANGE.contains(&nx) {
@@ -108,6 +119,45 @@ pub(super) fn build(name: &str, nx: usize) -> Result<VoxelModel> {
     VoxelModel::from_heights(nx, ny, dx, heights)?
         .with_name(name)
         .with_editable(editable)
+}
+
+const BODY_LENGTH: f32 = 6.0;
+const BODY_HEIGHT: f32 = 1.5;
+
+fn body_spec(shape: fn(f32, f32) -> Sample) -> CarSpec {
+    CarSpec {
+        length: BODY_LENGTH,
+        width: 2.0,
+        height: BODY_HEIGHT,
+        shape,
+    }
+}
+
+fn body_sample(profile: f32) -> Sample {
+    Sample {
+        body: BODY_HEIGHT * profile,
+        wheel: 0.0,
+    }
+}
+
+fn blunt_body(_x: f32, _y: f32) -> Sample {
+    body_sample(1.0)
+}
+
+/// Linear taper over the last 40 %, down to a third of the height.
+fn tail_profile(x: f32) -> f32 {
+    1.0 - frac(x, 0.6 * BODY_LENGTH, BODY_LENGTH) * (2.0 / 3.0)
+}
+
+fn tapered_body(x: f32, _y: f32) -> Sample {
+    body_sample(tail_profile(x))
+}
+
+/// Elliptic nose over the first quarter (from a third of the height), then the tapered tail.
+fn streamlined_body(x: f32, _y: f32) -> Sample {
+    let t = 1.0 - frac(x, 0.0, 0.25 * BODY_LENGTH);
+    let nose = (1.0 - t * t).sqrt().max(1.0 / 3.0);
+    body_sample(nose.min(tail_profile(x)))
 }
 
 fn lerp(a: f32, b: f32, t: f32) -> f32 {

@@ -58,6 +58,11 @@ pub struct Metrics {
     /// true for the particle solvers.
     #[serde(default)]
     pub converged: bool,
+    /// Frontal area over the tunnel's cross-section (the lattice's or the particle box's):
+    /// how much the walls crowd the flow. Drag rises with it; below about 2 % the walls'
+    /// effect on drag is small.
+    #[serde(default)]
+    pub blockage_ratio: f64,
 }
 
 impl Metrics {

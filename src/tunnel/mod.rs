@@ -516,6 +516,7 @@ impl Tunnel {
             reynolds_number: g.reynolds,
             lattice_steps: r.steps,
             converged: r.converged,
+            blockage_ratio: frontal_area / (g.n[1] as f64 * g.n[2] as f64 * g.dx * g.dx),
         }
     }
 
@@ -659,6 +660,7 @@ impl Tunnel {
             reynolds_number: 0.0,
             lattice_steps: 0,
             converged: true,
+            blockage_ratio: frontal_area / ((s.max.y - s.min.y) * (s.max.z - s.min.z)),
         }
     }
 }

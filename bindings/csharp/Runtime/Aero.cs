@@ -169,6 +169,8 @@ namespace Aero
         public ulong lattice_steps;
         /// <summary>1 if the lattice drag settled, else 0 (always 1 for the particle solvers).</summary>
         public ulong converged;
+        /// <summary>Frontal area over the tunnel's cross-section (lattice or particle box).</summary>
+        public double blockage_ratio;
     }
 
     /// <summary>

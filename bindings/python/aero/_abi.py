@@ -111,6 +111,7 @@ class AeroMetrics(ctypes.Structure):
         ("reynolds_number", ctypes.c_double),
         ("lattice_steps", ctypes.c_uint64),
         ("converged", ctypes.c_uint64),
+        ("blockage_ratio", ctypes.c_double),
     ]
 
 
