@@ -9,6 +9,7 @@ use std::sync::atomic::Ordering;
 
 use super::train::{interrupt_flag, progress_bar};
 use super::{print_json, CliError, CliResult};
+use aero::design::{plot_column_map, plot_flow_plane, ColumnField};
 use aero::tunnel::{LatticeProgress, Metrics, Solver, Tunnel};
 
 /// Arguments of `aero evaluate`.
@@ -18,12 +19,13 @@ pub struct Args {
     pub car: CarArgs,
     #[command(flatten)]
     pub tunnel: TunnelArgs,
-    /// Write the heat map as a colour PNG: collisions per column (particle solvers) or the
-    /// time-averaged surface pressure coefficient per column (lattice solver).
+    /// Write the heat map as a figure (PNG, seen from above, axes in metres, colour bar):
+    /// collisions per column (particle solvers) or the time-averaged surface pressure
+    /// coefficient per column (lattice solver).
     #[arg(long)]
     pub heatmap: Option<PathBuf>,
-    /// Lattice solver: write the time-averaged speed on the centre plane (side view, car in
-    /// dark gray, 0 to 1.5 times the air speed) as a colour PNG.
+    /// Lattice solver: write the time-averaged speed on the centre plane as a figure (PNG,
+    /// side view, axes in metres, car in grey, 0 to 1.5 times the air speed).
     #[arg(long)]
     pub flow_png: Option<PathBuf>,
     /// Print one JSON object (the Metrics fields plus particles_per_second and, for the
@@ -83,16 +85,27 @@ pub fn run(args: Args) -> CliResult {
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     if let Some(path) = &args.heatmap {
-        aero::model::image::save_heatmap_png(path, model.nx(), model.ny(), tunnel.heatmap())?;
+        let field = ColumnField::of_solver(def.solver);
+        let what = match field {
+            ColumnField::PressureCoefficient => "time-averaged surface Cₚ per column",
+            ColumnField::Collisions => "collisions per column",
+        };
+        plot_column_map(
+            path,
+            &figure_title(&args.car.label(), what, &metrics, lattice),
+            &model,
+            model.heights(),
+            field,
+            tunnel.heatmap(),
+            field.scale(&[tunnel.heatmap()]),
+        )?;
     }
     if let (Some(path), Some(plane)) = (&args.flow_png, tunnel.flow_plane()) {
-        aero::model::image::save_side_view_png(
+        let what = "time-averaged speed on the centre plane";
+        plot_flow_plane(
             path,
-            plane.nx,
-            plane.nz,
-            &plane.speed,
-            &plane.solid,
-            1.5,
+            &figure_title(&args.car.label(), what, &metrics, lattice),
+            plane,
         )?;
     }
     let particles_per_second = metrics.particles_emitted as f64 / seconds.max(1e-9);
@@ -181,4 +194,42 @@ pub fn run(args: Args) -> CliResult {
         println!("flow picture -> {}", path.display());
     }
     Ok(())
+}
+
+/// A figure's title: the car, what is drawn, and the drag (with the lattice's Reynolds number).
+fn figure_title(car: &str, what: &str, m: &Metrics, lattice: bool) -> String {
+    let drag = format!("drag {:.1} ± {:.1} N", m.drag_force, m.drag_force_stderr);
+    if lattice {
+        format!(
+            "{car}: {what}; Re {}, {drag}",
+            scientific(m.reynolds_number)
+        )
+    } else {
+        format!("{car}: {what}; {drag}")
+    }
+}
+
+/// `x` as "1.23 × 10⁷".
+fn scientific(x: f64) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let mut exponent = x.abs().log10().floor() as i32;
+    let mut mantissa = x / 10f64.powi(exponent);
+    // 9.996 would print as 10.00.
+    if (mantissa.abs() * 100.0).round() >= 1000.0 {
+        exponent += 1;
+        mantissa /= 10.0;
+    }
+    const SUPERSCRIPT: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let mut power: String = exponent
+        .unsigned_abs()
+        .to_string()
+        .chars()
+        .map(|d| SUPERSCRIPT[d.to_digit(10).unwrap_or(0) as usize])
+        .collect();
+    if exponent < 0 {
+        power.insert(0, '⁻');
+    }
+    format!("{mantissa:.2} × 10{power}")
 }

@@ -8,6 +8,7 @@
 
 mod config;
 mod env;
+mod field_figures;
 mod figures;
 mod grid;
 mod lattice_check;
@@ -34,6 +35,9 @@ pub use config::{
     MAX_CANDIDATES, MAX_HELDOUT_SEEDS,
 };
 pub use env::{BestDesign, DesignEnv, EpisodeSummary, OBSERVATION_EXTRAS};
+pub use field_figures::{
+    plot_column_map, plot_flow_plane, red_blue, ColumnField, FIELD_PIXELS, FLOW_SPEED_TOP,
+};
 pub use figures::{plot_curves, Series};
 pub use grid::ControlGrid;
 pub use lattice_check::{

@@ -100,33 +100,6 @@ pub fn save_heatmap_png_with(
     write_rgb(path, nx, ny, &colours)
 }
 
-/// Saves a side view of a flow (`[z][x]`, z = 0 at the floor, drawn at the bottom) as a
-/// colour PNG: `values` on viridis from 0 to `top`, `solid` cells dark gray. Used for the
-/// lattice tunnel's centre-plane speed.
-pub fn save_side_view_png(
-    path: &Path,
-    nx: usize,
-    nz: usize,
-    values: &[f32],
-    solid: &[bool],
-    top: f32,
-) -> Result<()> {
-    check_grid(nx, nz, values.len())?;
-    check_grid(nx, nz, solid.len())?;
-    let mut colours = Vec::with_capacity(nx * nz);
-    for z in (0..nz).rev() {
-        for x in 0..nx {
-            let k = z * nx + x;
-            colours.push(if solid[k] {
-                [60, 60, 60]
-            } else {
-                viridis(values[k] / top)
-            });
-        }
-    }
-    write_rgb(path, nx, nz, &colours)
-}
-
 /// Saves a shaded colour picture of the model's heights: viridis by height (0 to the tallest
 /// column), lit from the upper left so steps and slopes show; non-editable columns (the
 /// presets' tyres) dark gray, empty columns light gray.
@@ -207,13 +180,18 @@ fn write_rgb(path: &Path, nx: usize, ny: usize, colours: &[[u8; 3]]) -> Result<(
             pixels.extend_from_slice(&row);
         }
     }
+    save_rgb(path, w, h, &pixels)
+}
+
+/// Writes `w × h` 8-bit RGB pixels (row-major, top row first) as a PNG.
+pub(crate) fn save_rgb(path: &Path, w: usize, h: usize, pixels: &[u8]) -> Result<()> {
     let mut png_bytes = Vec::new();
     let mut encoder = png::Encoder::new(&mut png_bytes, w as u32, h as u32);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let write_err = |e: png::EncodingError| Error::io(path, e);
     let mut writer = encoder.write_header().map_err(write_err)?;
-    writer.write_image_data(&pixels).map_err(write_err)?;
+    writer.write_image_data(pixels).map_err(write_err)?;
     writer.finish().map_err(write_err)?;
     crate::safe_file::write(path, &png_bytes)
 }

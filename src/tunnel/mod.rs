@@ -99,6 +99,9 @@ pub struct FlowPlane {
     pub nz: usize,
     /// Cell edge, m.
     pub cell_size: f64,
+    /// First cell of the car along x (the upstream edge of its first column); the cells
+    /// before it are the upstream margin.
+    pub car_start: usize,
     /// Mean speed over the air speed, `[z][x]` (z = 0 is the floor); 0 in solid cells.
     pub speed: Vec<f32>,
     /// Solid (car) cells, `[z][x]`.
@@ -465,6 +468,7 @@ impl Tunnel {
             nx: g.n[0],
             nz: g.n[2],
             cell_size: g.dx,
+            car_start: g.offset[0],
             speed: r
                 .plane_speed
                 .iter()

@@ -175,3 +175,51 @@ fn config_file_sets_fields_and_flags_override_it() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("partikles"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn lattice_figures_are_written_and_flow_png_needs_the_lattice() {
+    let dir = std::env::temp_dir().join(format!("aero-eval-figures-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (flow, cp) = (dir.join("flow.png"), dir.join("cp.png"));
+    let out = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--nx",
+        "16",
+        "--solver",
+        "lattice",
+        "--lattice-max-steps",
+        "100",
+        "--flow-png",
+        flow.to_str().unwrap(),
+        "--heatmap",
+        cp.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for path in [&flow, &cp] {
+        let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+        let info = decoder.read_info().unwrap();
+        // Figures, not one pixel per cell: the 16-column car spans hundreds of pixels.
+        assert!(
+            info.info().width >= 900,
+            "{}: {:?}",
+            path.display(),
+            info.info()
+        );
+    }
+    let out = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--flow-png",
+        flow.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--solver lattice"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -7,6 +7,7 @@ mod common;
 mod ask_tell;
 mod env;
 mod ffi;
+mod field_figures;
 mod lattice;
 mod ppo;
 mod search;
