@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::DesignConfig;
 use super::env::BestDesign;
+use super::field_figures::{plot_column_map, ColumnField};
 use super::figures::{plot_curves, Series};
 use super::lattice_check::{check_in_lattice, compare_finer_grid, compare_lattice};
 use super::manifest;
@@ -146,7 +147,8 @@ pub struct RunOutcome {
     pub best: BestDesign,
     /// Held-out comparison of original and best design.
     pub comparison: Comparison,
-    /// Collision heat maps of the original and the best design (first held-out seed).
+    /// Heat maps of the original and the best design: collisions per column (first held-out
+    /// seed) or, with the lattice, the surface pressure coefficient per column.
     pub heatmap_before: Vec<f32>,
     /// See `heatmap_before`.
     pub heatmap_after: Vec<f32>,
@@ -468,8 +470,9 @@ pub fn write_report_files(dir: &Path, outcome: &RunOutcome) -> Result<()> {
 }
 
 /// Writes the design files of `outcome` to `dir`: `best_heights.png` (16-bit height map),
-/// `best_model.obj`, `heatmap_before.png` / `heatmap_after.png`, `heights_before.png` /
-/// `heights_after.png` and `side_view.png` (silhouettes of both).
+/// `best_model.obj`, `heatmap_before.png` / `heatmap_after.png` (collisions or, in the
+/// lattice, the surface pressure coefficient per column, on one colour scale),
+/// `heights_before.png` / `heights_after.png` and `side_view.png` (silhouettes of both).
 pub fn write_design_files(dir: &Path, model: &VoxelModel, outcome: &RunOutcome) -> Result<()> {
     use crate::model::{heightmap, image, obj};
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -483,18 +486,37 @@ pub fn write_design_files(dir: &Path, model: &VoxelModel, outcome: &RunOutcome) 
     .with_editable(model.editable().to_vec())?;
     heightmap::save_png(&best, &dir.join("best_heights.png"))?;
     obj::save_obj(&best, &dir.join("best_model.obj"))?;
-    image::save_heatmap_png(
-        &dir.join("heatmap_before.png"),
-        model.nx(),
-        model.ny(),
-        &outcome.heatmap_before,
-    )?;
-    image::save_heatmap_png(
-        &dir.join("heatmap_after.png"),
-        model.nx(),
-        model.ny(),
-        &outcome.heatmap_after,
-    )?;
+    let field = if outcome.report.solver == Solver::Lattice.name() {
+        ColumnField::PressureCoefficient
+    } else {
+        ColumnField::Collisions
+    };
+    // One colour scale for both, so the two can be compared.
+    let scale = field.scale(&[&outcome.heatmap_before, &outcome.heatmap_after]);
+    for (name, which, heights, values) in [
+        (
+            "heatmap_before.png",
+            "original",
+            model.heights(),
+            &outcome.heatmap_before,
+        ),
+        (
+            "heatmap_after.png",
+            "optimised",
+            best.heights(),
+            &outcome.heatmap_after,
+        ),
+    ] {
+        plot_column_map(
+            &dir.join(name),
+            &format!("{} ({which}): {}", model.name(), field.label()),
+            model,
+            heights,
+            field,
+            values,
+            scale,
+        )?;
+    }
     image::save_heights_png(model, &dir.join("heights_before.png"))?;
     image::save_heights_png(&best, &dir.join("heights_after.png"))?;
     super::figures::plot_side_view(
