@@ -27,6 +27,10 @@ pub struct Args {
     /// Sphere radius, cells (default 4).
     #[arg(long)]
     pub radius: Option<usize>,
+    /// Sphere: width of the box across the stream, sphere diameters (default 4; the box is
+    /// twice as long as wide).
+    #[arg(long = "box")]
+    pub box_diameters: Option<f64>,
     /// Resolution, cells: channel width (poiseuille, default 16), wavelength (shear-wave,
     /// default 32) or cylinder diameter (cylinder, default 10).
     #[arg(long)]
@@ -71,6 +75,9 @@ pub fn run(args: Args) -> CliResult {
     if args.radius.is_some() {
         applies("--radius", &["sphere"])?;
     }
+    if args.box_diameters.is_some() {
+        applies("--box", &["sphere"])?;
+    }
     if args.cells.is_some() {
         applies("--cells", &["poiseuille", "shear-wave", "cylinder"])?;
     }
@@ -83,6 +90,7 @@ pub fn run(args: Args) -> CliResult {
     let options = CaseOptions {
         reynolds: args.re,
         radius: args.radius,
+        box_diameters: args.box_diameters,
         cells: args.cells,
         velocities: args.velocity_set,
         collision: args.collision,

@@ -43,6 +43,10 @@ pub struct CaseOptions {
     pub reynolds: Option<f64>,
     /// Sphere radius, cells.
     pub radius: Option<usize>,
+    /// Sphere: width of the square box across the stream, in sphere diameters (the box is
+    /// twice as long as it is wide). Schiller–Naumann holds for an unbounded stream, and slip
+    /// walls four diameters apart still add several per cent of drag.
+    pub box_diameters: Option<f64>,
     /// Resolution: channel width (poiseuille), wavelength (shear-wave) or cylinder diameter
     /// (cylinder), cells.
     pub cells: Option<usize>,
@@ -217,10 +221,22 @@ fn sphere(o: &CaseOptions) -> Result<Validation> {
         )));
     }
     let r = check_range("--radius", o.radius.unwrap_or(4), 2, 64)?;
+    let width = o.box_diameters.unwrap_or(4.0);
+    if !(width.is_finite() && (2.0..=16.0).contains(&width)) {
+        return Err(Error::invalid(format!(
+            "--box must be within 2..16 sphere diameters, got {width}"
+        )));
+    }
     let u = 0.05f64;
     let nu = u * 2.0 * r as f64 / re;
-    let n = [16 * r, 8 * r, 8 * r];
-    let centre = [5.0 * r as f64, 4.0 * r as f64, 4.0 * r as f64];
+    let side = (2.0 * width * r as f64).round() as usize;
+    let n = [2 * side, side, side];
+    // As far upstream as the box is wide over 1.6, the rest of the length for the wake.
+    let centre = [
+        5.0 / 16.0 * n[0] as f64,
+        0.5 * side as f64,
+        0.5 * side as f64,
+    ];
     let mut d = Domain::periodic(n);
     d.faces = [
         Face::Inlet,
