@@ -1024,7 +1024,9 @@ AeroStatus aero_model_heights(const struct AeroModel *m, float *out, size_t len)
 
 /**
  * Releases a model. NULL is a no-op. Tunnels made from it keep working (they copy what
- * they need). Must not race with other calls that use the same model.
+ * they need). Calls using the model on other threads are waited for; a call that starts
+ * after the free, and a second free, find the handle gone (`AERO_ERROR_INVALID_ARGUMENT`;
+ * nothing for a free) unless its address was given to a new model meanwhile.
  *
  * @param m the model (NULL or from an `aero_model_*` constructor); invalid afterwards.
  */
@@ -1066,7 +1068,7 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  *         mismatch, bad height; the tunnel is unchanged), `AERO_ERROR_BUSY` (another call
  *         runs on `t`; nothing changed).
  *
- * @pre `t` must be NULL or a live tunnel; `heights` NULL or point to `len` readable floats.
+ * @pre `heights` must be NULL or point to `len` readable floats.
  */
 AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, size_t len);
 
@@ -1080,8 +1082,6 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  * @param height tallest car height the domain must hold, m, finite and >= 0.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
  *         finite or negative; the tunnel is unchanged), `AERO_ERROR_BUSY`.
- *
- * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
 
@@ -1096,8 +1096,6 @@ AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
  *         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build),
  *         `AERO_ERROR_BUSY` (another call runs on `t`). The worker threads are the
  *         library's own.
- *
- * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_run(struct AeroTunnel *t);
 
@@ -1110,8 +1108,6 @@ AeroStatus aero_tunnel_run(struct AeroTunnel *t);
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
  *         `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`), `AERO_ERROR_UNSUPPORTED`,
  *         `AERO_ERROR_BUSY`.
- *
- * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
 
@@ -1120,8 +1116,6 @@ AeroStatus aero_tunnel_step(struct AeroTunnel *t, uint32_t steps);
  *
  * @param t the tunnel.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY`.
- *
- * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_reset(struct AeroTunnel *t);
 
@@ -1172,11 +1166,12 @@ AeroStatus aero_tunnel_heatmap(const struct AeroTunnel *t, float *out, size_t le
 
 /**
  * Releases a tunnel and everything it holds. NULL is a no-op. A call running on the tunnel
- * on another thread is cancelled (as by `aero_tunnel_cancel`) and waited for.
+ * on another thread is cancelled (as by `aero_tunnel_cancel`) and waited for. A call that
+ * starts after the free, and a second free, find the handle gone
+ * (`AERO_ERROR_INVALID_ARGUMENT`; nothing for a free) unless its address was given to a new
+ * tunnel meanwhile.
  *
  * @param t the tunnel (NULL or from `aero_tunnel_new`); invalid afterwards.
- *
- * @pre `t` is NULL or a live tunnel, not freed before.
  */
 void aero_tunnel_free(struct AeroTunnel *t);
 
@@ -1665,8 +1660,7 @@ AeroStatus aero_search_new(const struct AeroSearchDef *def,
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
  *         written), `AERO_ERROR_BUSY` (another call runs on `s`; nothing written).
  *
- * @pre `s` must be NULL or a live search; `heights_out` NULL or valid for writing
- *      `capacity` floats.
+ * @pre `heights_out` must be NULL or valid for writing `capacity` floats.
  */
 AeroStatus aero_search_ask(struct AeroSearch *s,
                            float *heights_out,
@@ -1685,8 +1679,6 @@ AeroStatus aero_search_ask(struct AeroSearch *s,
  * @param out receives the batch's measuring settings (untouched on failure).
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (the search is
  *         finished: there is no batch), `AERO_ERROR_BUSY` (another call runs on `s`).
- *
- * @pre `s` must be NULL or a live search.
  */
 AeroStatus aero_search_batch(struct AeroSearch *s, struct AeroSearchBatch *out);
 
@@ -1701,8 +1693,7 @@ AeroStatus aero_search_batch(struct AeroSearch *s, struct AeroSearchBatch *out);
  *         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite),
  *         `AERO_ERROR_BUSY` (another call runs on `s`; nothing changed).
  *
- * @pre `s` must be NULL or a live search; `metrics` NULL or point to `count` readable
- *      `AeroMetrics`.
+ * @pre `metrics` must be NULL or point to `count` readable `AeroMetrics`.
  */
 AeroStatus aero_search_tell(struct AeroSearch *s, const struct AeroMetrics *metrics, size_t count);
 
@@ -1713,8 +1704,6 @@ AeroStatus aero_search_tell(struct AeroSearch *s, const struct AeroMetrics *metr
  * @param out receives the progress.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUSY` (another call runs on
  *         `s`).
- *
- * @pre `s` must be NULL or a live search.
  */
 AeroStatus aero_search_progress(struct AeroSearch *s, struct AeroSearchProgress *out);
 
@@ -1770,12 +1759,12 @@ AeroStatus aero_search_load(const struct AeroSearchDef *def,
 
 /**
  * Releases a search; NULL is a no-op. A call running on the search on another thread is
- * waited for.
+ * waited for. A call that starts after the free, and a second free, find the handle gone
+ * (`AERO_ERROR_INVALID_ARGUMENT`; nothing for a free) unless its address was given to a new
+ * search meanwhile.
  *
  * @param s the search (NULL or from `aero_search_new` / `aero_search_load`); invalid
  *          afterwards.
- *
- * @pre `s` is NULL or a live search, not freed before.
  */
 void aero_search_free(struct AeroSearch *s);
 

@@ -1,35 +1,10 @@
 //! `aero_tunnel_cancel`: stopping a tunnel's evaluation from another thread.
 //!
-//! The cancel flags live in a registry keyed by handle address rather than inside the
-//! handle, so a cancelling thread never touches the tunnel a running call has borrowed
-//! exclusively (and a stale or foreign pointer is recognised instead of dereferenced).
+//! The cancel flag sits beside the tunnel's guarded state, so a cancelling thread never
+//! touches the state a running call has borrowed exclusively, and the handle is looked up
+//! among the live ones first (a stale or foreign pointer is recognised, not dereferenced).
 
-use std::collections::HashMap;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
-
-use super::{call, AeroStatus, AeroTunnel, Failure};
-
-fn registry() -> &'static Mutex<HashMap<usize, Arc<AtomicBool>>> {
-    static FLAGS: OnceLock<Mutex<HashMap<usize, Arc<AtomicBool>>>> = OnceLock::new();
-    FLAGS.get_or_init(Default::default)
-}
-
-fn lock() -> std::sync::MutexGuard<'static, HashMap<usize, Arc<AtomicBool>>> {
-    // A panic while holding the lock cannot leave the map inconsistent (single inserts and
-    // removes), so a poisoned lock is still usable.
-    registry().lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// Records the cancel flag of the tunnel behind `handle` (called by `aero_tunnel_new`).
-pub(crate) fn register(handle: *const AeroTunnel, flag: Arc<AtomicBool>) {
-    lock().insert(handle as usize, flag);
-}
-
-/// Forgets the tunnel behind `handle` (called by `aero_tunnel_free`).
-pub(crate) fn unregister(handle: *const AeroTunnel) {
-    lock().remove(&(handle as usize));
-}
+use super::{call, AeroStatus, AeroTunnel};
 
 /// Asks the tunnel's running `aero_tunnel_run` or `aero_tunnel_step` to stop; it then
 /// returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver) or
@@ -42,16 +17,5 @@ pub(crate) fn unregister(handle: *const AeroTunnel) {
 ///         a live tunnel handle).
 #[no_mangle]
 pub extern "C" fn aero_tunnel_cancel(t: *const AeroTunnel) -> AeroStatus {
-    call("aero_tunnel_cancel", || {
-        if t.is_null() {
-            return Err(Failure::null("t"));
-        }
-        match lock().get(&(t as usize)) {
-            Some(flag) => {
-                flag.store(true, Ordering::SeqCst);
-                Ok(())
-            }
-            None => Err(Failure::invalid("`t` is not a live AeroTunnel handle")),
-        }
-    })
+    call("aero_tunnel_cancel", || AeroTunnel::cancel(t))
 }

@@ -10,6 +10,7 @@ use crate::design::{DesignConfig, DesignEnv, EnvConfig, Objective};
 use crate::rl::Env;
 
 use super::in_use::{handle_ref, Guarded};
+use super::model::with_model;
 use super::{
     call, call_value, input_slice, into_handle, required, write_buffer, AeroMetrics, AeroModel,
     AeroStatus, AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
@@ -155,16 +156,17 @@ pub struct AeroEnv {
 /// Threads: safe from any thread; one model may serve environments on several threads.
 #[no_mangle]
 pub extern "C" fn aero_env_new(
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     def: Option<&AeroEnvDef>,
     out: Option<&mut *mut AeroEnv>,
 ) -> AeroStatus {
     call("aero_env_new", || {
-        let model = &required(m, "m")?.model;
         let def = *required(def, "def")?;
         let out = required(out, "out")?;
-        let config = def.to_design_config()?;
-        let env = DesignEnv::new(model, &config, def.seed_salt)?;
+        let env = with_model(m, "m", |model| {
+            let config = def.to_design_config()?;
+            Ok(DesignEnv::new(model, &config, def.seed_salt)?)
+        })?;
         into_handle(
             out,
             AeroEnv {

@@ -8,6 +8,7 @@
 use std::cell::UnsafeCell;
 use std::sync::{Condvar, Mutex, MutexGuard};
 
+use super::live::{self, LiveHandle};
 use super::{Failure, AERO_ERROR_BUSY};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -242,26 +243,36 @@ impl<T> Guarded<T> {
 
     /// Runs `body` with the state for reading (`AERO_ERROR_BUSY` while another call runs).
     pub fn read<R>(&self, body: impl FnOnce(&T) -> R) -> Result<R, Failure> {
-        let _reading = self.in_use.read(self.what)?;
-        // SAFETY: the read hold excludes every other access until it is dropped.
-        Ok(body(unsafe { &*self.state.get() }))
+        Ok(self.hold_read()?.run(body))
     }
 
     /// Runs `body` with the state for changing (`AERO_ERROR_BUSY` while another call runs).
     pub fn change<R>(&self, body: impl FnOnce(&mut T) -> R) -> Result<R, Failure> {
-        let changing = self.in_use.change(self.what)?;
-        // SAFETY: the change hold excludes every other access until it is released.
-        let result = body(unsafe { &mut *self.state.get() });
-        // No callback runs inside, so no free can have been deferred to this call.
-        changing.finish();
-        Ok(result)
+        Ok(self.hold_change()?.run(body))
+    }
+
+    /// Takes the state for one reading call, run later with [`ReadHold::run`].
+    pub fn hold_read(&self) -> Result<ReadHold<'_, T>, Failure> {
+        Ok(ReadHold {
+            _reading: self.in_use.read(self.what)?,
+            state: &self.state,
+        })
+    }
+
+    /// Takes the state for one changing call, run later with [`ChangeHold::run`].
+    pub fn hold_change(&self) -> Result<ChangeHold<'_, T>, Failure> {
+        Ok(ChangeHold {
+            changing: self.in_use.change(self.what)?,
+            state: &self.state,
+        })
     }
 
     /// Frees the boxed handle `handle` (NULL: nothing) whose guarded state `guard` returns,
     /// after waiting for a call running on another thread to return.
     ///
     /// # Safety
-    /// `handle` must be NULL or come from `Box::into_raw` and not be used after this call.
+    /// `handle` must be NULL or come from `Box::into_raw`, be out of the live registry (so no
+    /// new call can reach it), and not be used after this call.
     pub unsafe fn free<H>(handle: *mut H, guard: fn(&H) -> &Self) {
         // SAFETY: NULL or live (caller).
         let Some(live) = (unsafe { handle.as_ref() }) else {
@@ -270,6 +281,103 @@ impl<T> Guarded<T> {
         guard(live).in_use.wait_idle();
         // SAFETY: no call is inside and the caller gives up the pointer.
         drop(unsafe { Box::from_raw(handle) });
+    }
+}
+
+/// A reading call's hold on a [`Guarded`] state.
+pub(crate) struct ReadHold<'a, T> {
+    _reading: Reading<'a>,
+    state: &'a UnsafeCell<T>,
+}
+
+impl<T> ReadHold<'_, T> {
+    /// Runs `body` with the state, then releases it.
+    pub fn run<R>(self, body: impl FnOnce(&T) -> R) -> R {
+        // SAFETY: the read hold excludes every change until it is dropped.
+        body(unsafe { &*self.state.get() })
+    }
+}
+
+/// A changing call's hold on a [`Guarded`] state.
+pub(crate) struct ChangeHold<'a, T> {
+    changing: Changing<'a>,
+    state: &'a UnsafeCell<T>,
+}
+
+impl<T> ChangeHold<'_, T> {
+    /// Runs `body` with the state, then releases it.
+    pub fn run<R>(self, body: impl FnOnce(&mut T) -> R) -> R {
+        // SAFETY: the change hold excludes every other access until it is released.
+        let result = body(unsafe { &mut *self.state.get() });
+        // No callback runs inside, so no free can have been deferred to this call.
+        self.changing.finish();
+        result
+    }
+}
+
+/// Runs `body` changing the guarded state `guard` of the live handle `handle` (named `name`):
+/// `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` for a handle that is not live,
+/// `AERO_ERROR_BUSY` while another call runs on it.
+pub(crate) fn change_live<H: LiveHandle, T: 'static, R>(
+    handle: *const H,
+    name: &str,
+    guard: fn(&H) -> &Guarded<T>,
+    body: impl FnOnce(&mut T) -> R,
+) -> Result<R, Failure> {
+    Ok(live::enter(handle, name, |h| guard(h).hold_change())?.run(body))
+}
+
+/// [`change_live`] for a reading call.
+pub(crate) fn read_live<H: LiveHandle, T: 'static, R>(
+    handle: *const H,
+    name: &str,
+    guard: fn(&H) -> &Guarded<T>,
+    body: impl FnOnce(&T) -> R,
+) -> Result<R, Failure> {
+    Ok(live::enter(handle, name, |h| guard(h).hold_read())?.run(body))
+}
+
+/// The users of a handle that any number of calls may read at once (a model): a free waits
+/// until the calls inside have returned.
+#[derive(Debug, Default)]
+pub(crate) struct Users {
+    count: Mutex<usize>,
+    left: Condvar,
+}
+
+impl Users {
+    fn lock(&self) -> MutexGuard<'_, usize> {
+        // Every update is a single assignment, so a poisoned lock still holds a valid count.
+        self.count.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Counts one more call inside until the hold is dropped.
+    pub fn hold(&self) -> UserHold<'_> {
+        *self.lock() += 1;
+        UserHold { users: self }
+    }
+
+    /// Waits until no call is inside.
+    pub fn wait_idle(&self) {
+        let mut count = self.lock();
+        while *count > 0 {
+            count = self.left.wait(count).unwrap_or_else(|p| p.into_inner());
+        }
+    }
+}
+
+/// One call's hold on a shared handle; released on drop (also when unwinding).
+pub(crate) struct UserHold<'a> {
+    users: &'a Users,
+}
+
+impl Drop for UserHold<'_> {
+    fn drop(&mut self) {
+        let mut count = self.users.lock();
+        *count -= 1;
+        if *count == 0 {
+            self.users.left.notify_all();
+        }
     }
 }
 

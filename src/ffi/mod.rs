@@ -50,6 +50,7 @@ mod args;
 mod boundary;
 mod in_use;
 mod limits;
+mod live;
 
 // Voxel car models and the wind tunnel.
 mod model;

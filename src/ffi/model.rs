@@ -10,6 +10,8 @@ use std::ffi::{c_char, c_void};
 use crate::model::mesh::{voxelize_triangles_controlled, MeshOptions};
 use crate::model::{VoxelModel, MAX_GRID_SIDE};
 
+use super::in_use::Users;
+use super::live::{self, LiveHandle};
 use super::voxelizing::{with_progress, AeroVoxelizeProgressFn};
 use super::{
     c_path, c_str, call, call_value, input_slice, into_handle, required, write_buffer, AeroStatus,
@@ -19,7 +21,9 @@ use super::{
 /// A voxel car (height map). Immutable once built: one model may be used by many tunnels
 /// on many threads at the same time. Release it with `aero_model_free`.
 pub struct AeroModel {
-    pub(crate) model: VoxelModel,
+    model: VoxelModel,
+    /// The calls inside, which a free waits for.
+    users: Users,
 }
 
 impl AeroModel {
@@ -27,6 +31,34 @@ impl AeroModel {
     pub fn model(&self) -> &VoxelModel {
         &self.model
     }
+}
+
+impl LiveHandle for AeroModel {
+    const NAME: &'static str = "AeroModel";
+}
+
+/// Stores the new model handle in `*out` and records it as live.
+fn model_handle(out: &mut *mut AeroModel, model: VoxelModel) {
+    into_handle(
+        out,
+        AeroModel {
+            model,
+            users: Users::default(),
+        },
+    );
+    live::register(*out);
+}
+
+/// Runs `body` with the model behind the live handle `m` (named `name`), which a free waits
+/// for: `AERO_ERROR_NULL_POINTER`, or `AERO_ERROR_INVALID_ARGUMENT` when `m` is not a live
+/// model (freed, or not one).
+pub(crate) fn with_model<R>(
+    m: *const AeroModel,
+    name: &str,
+    body: impl FnOnce(&VoxelModel) -> Result<R, Failure>,
+) -> Result<R, Failure> {
+    let (model, _hold) = live::enter(m, name, |h| Ok((&h.model, h.users.hold())))?;
+    body(model)
 }
 
 /// Grid side from C: 1..=MAX_GRID_SIDE columns.
@@ -63,7 +95,7 @@ pub unsafe extern "C" fn aero_model_preset(
         // SAFETY: the caller passes a NUL-terminated string (header contract).
         let name = unsafe { c_str(name, "name") }?;
         let model = VoxelModel::preset(name, nx as usize)?;
-        into_handle(out, AeroModel { model });
+        model_handle(out, model);
         Ok(())
     })
 }
@@ -161,7 +193,7 @@ unsafe fn load(
                 VoxelModel::load_controlled(&path, voxel_size, control)
             })
         }?;
-        into_handle(out, AeroModel { model });
+        model_handle(out, model);
         Ok(())
     })
 }
@@ -281,7 +313,7 @@ unsafe fn from_mesh(
                 voxelize_triangles_controlled(vertices, indices, &options, control)
             })
         }?;
-        into_handle(out, AeroModel { model });
+        model_handle(out, model);
         Ok(())
     })
 }
@@ -309,10 +341,12 @@ pub unsafe extern "C" fn aero_model_from_heights(
     call("aero_model_from_heights", || {
         let out = required(out, "out")?;
         let (nx, ny) = (grid_side(nx, "nx")?, grid_side(ny, "ny")?);
+        // Before the buffer is read: a short buffer behind a huge grid must not be touched.
+        crate::model::check_grid(nx, ny)?;
         // SAFETY: the caller passes nx * ny readable floats (header contract).
         let heights = unsafe { input_slice(heights, nx * ny, "heights") }?;
         let model = VoxelModel::from_heights(nx, ny, voxel_size, heights.to_vec())?;
-        into_handle(out, AeroModel { model });
+        model_handle(out, model);
         Ok(())
     })
 }
@@ -327,18 +361,19 @@ pub unsafe extern "C" fn aero_model_from_heights(
 ///         Thread-safe.
 #[no_mangle]
 pub extern "C" fn aero_model_dims(
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     nx: Option<&mut u32>,
     ny: Option<&mut u32>,
     voxel_size: Option<&mut f32>,
 ) -> AeroStatus {
     call("aero_model_dims", || {
-        let model = &required(m, "m")?.model;
-        let (nx, ny) = (required(nx, "nx")?, required(ny, "ny")?);
-        let voxel_size = required(voxel_size, "voxel_size")?;
-        // Grid sides are at most MAX_GRID_SIDE, so they fit in u32.
-        (*nx, *ny, *voxel_size) = (model.nx() as u32, model.ny() as u32, model.voxel_size());
-        Ok(())
+        with_model(m, "m", |model| {
+            let (nx, ny) = (required(nx, "nx")?, required(ny, "ny")?);
+            let voxel_size = required(voxel_size, "voxel_size")?;
+            // Grid sides are at most MAX_GRID_SIDE, so they fit in u32.
+            (*nx, *ny, *voxel_size) = (model.nx() as u32, model.ny() as u32, model.voxel_size());
+            Ok(())
+        })
     })
 }
 
@@ -353,22 +388,34 @@ pub extern "C" fn aero_model_dims(
 /// @pre `out` must be NULL or point to `len` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_model_heights(
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     out: *mut f32,
     len: usize,
 ) -> AeroStatus {
     call("aero_model_heights", || {
-        let model = &required(m, "m")?.model;
-        // SAFETY: the caller passes `len` writable floats (header contract).
-        unsafe { write_buffer(out, len, "out", model.heights()) }
+        with_model(m, "m", |model| {
+            // SAFETY: the caller passes `len` writable floats (header contract).
+            unsafe { write_buffer(out, len, "out", model.heights()) }
+        })
     })
 }
 
 /// Releases a model. NULL is a no-op. Tunnels made from it keep working (they copy what
-/// they need). Must not race with other calls that use the same model.
+/// they need). Calls using the model on other threads are waited for; a call that starts
+/// after the free, and a second free, find the handle gone (`AERO_ERROR_INVALID_ARGUMENT`;
+/// nothing for a free) unless its address was given to a new model meanwhile.
 ///
 /// @param m the model (NULL or from an `aero_model_*` constructor); invalid afterwards.
 #[no_mangle]
-pub extern "C" fn aero_model_free(m: Option<Box<AeroModel>>) {
-    call_value((), || drop(m))
+#[allow(clippy::not_unsafe_ptr_arg_deref)] // dereferenced only once the registry vouches for it
+pub extern "C" fn aero_model_free(m: *mut AeroModel) {
+    call_value((), || {
+        if !live::unregister(m) {
+            return;
+        }
+        // SAFETY: it was live, so it is boxed; no new call can reach it once unregistered.
+        unsafe { &*m }.users.wait_idle();
+        // SAFETY: as above, and the calls that were inside have returned.
+        drop(unsafe { Box::from_raw(m) });
+    })
 }

@@ -12,7 +12,9 @@ use std::os::raw::c_char;
 use crate::design::{Search, SearchMethod};
 use crate::tunnel::Metrics;
 
-use super::in_use::{handle_ref, Guarded};
+use super::in_use::{change_live, read_live, Guarded};
+use super::live::{self, LiveHandle};
+use super::model::with_model;
 use super::{
     c_path, call, call_value, input_slice, into_handle, required, write_buffer, AeroEnvDef,
     AeroMetrics, AeroModel, AeroStatus, AeroTunnelDef, Failure, AERO_ERROR_UNINITIALIZED,
@@ -151,6 +153,27 @@ pub struct AeroSearch {
     search: Guarded<Search>,
 }
 
+impl LiveHandle for AeroSearch {
+    const NAME: &'static str = "AeroSearch";
+}
+
+impl AeroSearch {
+    fn guard(&self) -> &Guarded<Search> {
+        &self.search
+    }
+
+    /// Stores the new search handle in `*out` and records it as live.
+    fn into_handle(out: &mut *mut AeroSearch, search: Search) {
+        into_handle(
+            out,
+            AeroSearch {
+                search: Guarded::new("search", search),
+            },
+        );
+        live::register(*out);
+    }
+}
+
 /// Creates a search.
 ///
 /// @param def from `aero_search_def_default()`; copied.
@@ -162,21 +185,22 @@ pub struct AeroSearch {
 #[no_mangle]
 pub extern "C" fn aero_search_new(
     def: Option<&AeroSearchDef>,
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     out: Option<&mut *mut AeroSearch>,
 ) -> AeroStatus {
     call("aero_search_new", || {
         let def = *required(def, "def")?;
-        let model = &required(m, "m")?.model;
-        let out = required(out, "out")?;
-        let (config, method) = def.parts()?;
-        let search = Search::new(model, &config, method, def.evaluations, def.seed)?;
-        into_handle(
-            out,
-            AeroSearch {
-                search: Guarded::new("search", search),
-            },
-        );
+        let search = with_model(m, "m", |model| {
+            let (config, method) = def.parts()?;
+            Ok(Search::new(
+                model,
+                &config,
+                method,
+                def.evaluations,
+                def.seed,
+            )?)
+        })?;
+        AeroSearch::into_handle(required(out, "out")?, search);
         Ok(())
     })
 }
@@ -194,8 +218,7 @@ pub extern "C" fn aero_search_new(
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUFFER_TOO_SMALL` (nothing
 ///         written), `AERO_ERROR_BUSY` (another call runs on `s`; nothing written).
 ///
-/// @pre `s` must be NULL or a live search; `heights_out` NULL or valid for writing
-///      `capacity` floats.
+/// @pre `heights_out` must be NULL or valid for writing `capacity` floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_ask(
     s: *mut AeroSearch,
@@ -204,10 +227,8 @@ pub unsafe extern "C" fn aero_search_ask(
     count_out: Option<&mut u32>,
 ) -> AeroStatus {
     call("aero_search_ask", || {
-        // SAFETY: NULL or live (header contract).
-        let search = &unsafe { handle_ref(s, "s") }?.search;
         let count_out = required(count_out, "count_out")?;
-        search.change(|search| -> Result<(), Failure> {
+        change_live(s, "s", AeroSearch::guard, |search| -> Result<(), Failure> {
             let Some(batch) = search.ask()? else {
                 *count_out = 0;
                 return Ok(());
@@ -235,18 +256,14 @@ pub unsafe extern "C" fn aero_search_ask(
 /// @param out receives the batch's measuring settings (untouched on failure).
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (the search is
 ///         finished: there is no batch), `AERO_ERROR_BUSY` (another call runs on `s`).
-///
-/// @pre `s` must be NULL or a live search.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_batch(
     s: *mut AeroSearch,
     out: Option<&mut AeroSearchBatch>,
 ) -> AeroStatus {
     call("aero_search_batch", || {
-        // SAFETY: NULL or live (header contract).
-        let search = &unsafe { handle_ref(s, "s") }?.search;
         let out = required(out, "out")?;
-        *out = search.change(|search| {
+        *out = change_live(s, "s", AeroSearch::guard, |search| {
             let domain_height = search.domain_height();
             let batch = search
                 .ask()?
@@ -273,8 +290,7 @@ pub unsafe extern "C" fn aero_search_batch(
 ///         asked, wrong count), `AERO_ERROR_NUMERICAL` (a design's score is not finite),
 ///         `AERO_ERROR_BUSY` (another call runs on `s`; nothing changed).
 ///
-/// @pre `s` must be NULL or a live search; `metrics` NULL or point to `count` readable
-///      `AeroMetrics`.
+/// @pre `metrics` must be NULL or point to `count` readable `AeroMetrics`.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_tell(
     s: *mut AeroSearch,
@@ -282,12 +298,12 @@ pub unsafe extern "C" fn aero_search_tell(
     count: usize,
 ) -> AeroStatus {
     call("aero_search_tell", || {
-        // SAFETY: NULL or live (header contract).
-        let search = &unsafe { handle_ref(s, "s") }?.search;
         // SAFETY: `count` readable metrics (header contract).
         let metrics = unsafe { input_slice(metrics, count, "metrics") }?;
         let metrics: Vec<Metrics> = metrics.iter().map(Metrics::from).collect();
-        Ok(search.change(|search| search.tell(&metrics))??)
+        Ok(change_live(s, "s", AeroSearch::guard, |search| {
+            search.tell(&metrics)
+        })??)
     })
 }
 
@@ -297,19 +313,15 @@ pub unsafe extern "C" fn aero_search_tell(
 /// @param out receives the progress.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_BUSY` (another call runs on
 ///         `s`).
-///
-/// @pre `s` must be NULL or a live search.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_progress(
     s: *mut AeroSearch,
     out: Option<&mut AeroSearchProgress>,
 ) -> AeroStatus {
     call("aero_search_progress", || {
-        // SAFETY: NULL or live (header contract).
-        let search = &unsafe { handle_ref(s, "s") }?.search;
         let out = required(out, "out")?;
         // Whether the search is finished may take its next ask, so this is a change.
-        *out = search.change(|search| {
+        *out = change_live(s, "s", AeroSearch::guard, |search| {
             let finished = search.is_done()?;
             Ok::<_, crate::Error>(AeroSearchProgress {
                 evaluations: search.result().evaluations,
@@ -336,15 +348,14 @@ pub unsafe extern "C" fn aero_search_progress(
 /// @pre `heights_out` must be NULL or valid for writing `len` floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_best(
-    s: Option<&AeroSearch>,
+    s: *const AeroSearch,
     heights_out: *mut f32,
     len: usize,
     out: Option<&mut AeroSearchBest>,
 ) -> AeroStatus {
     call("aero_search_best", || {
-        let search = &required(s, "s")?.search;
         let out = required(out, "out")?;
-        search.read(|search| -> Result<(), Failure> {
+        read_live(s, "s", AeroSearch::guard, |search| -> Result<(), Failure> {
             let best = search
                 .result()
                 .best
@@ -376,15 +387,13 @@ pub unsafe extern "C" fn aero_search_best(
 ///
 /// @pre `path` must be NULL or a NUL-terminated string.
 #[no_mangle]
-pub unsafe extern "C" fn aero_search_save(
-    s: Option<&AeroSearch>,
-    path: *const c_char,
-) -> AeroStatus {
+pub unsafe extern "C" fn aero_search_save(s: *const AeroSearch, path: *const c_char) -> AeroStatus {
     call("aero_search_save", || {
-        let search = &required(s, "s")?.search;
         // SAFETY: forwarded contract.
         let path = unsafe { c_path(path, "path") }?;
-        Ok(search.read(|search| search.save(&path))??)
+        Ok(read_live(s, "s", AeroSearch::guard, |search| {
+            search.save(&path)
+        })??)
     })
 }
 
@@ -402,39 +411,46 @@ pub unsafe extern "C" fn aero_search_save(
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_load(
     def: Option<&AeroSearchDef>,
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     path: *const c_char,
     out: Option<&mut *mut AeroSearch>,
 ) -> AeroStatus {
     call("aero_search_load", || {
         let def = *required(def, "def")?;
-        let model = &required(m, "m")?.model;
         // SAFETY: forwarded contract.
         let path = unsafe { c_path(path, "path") }?;
         let out = required(out, "out")?;
-        let (config, method) = def.parts()?;
-        let search = Search::load(model, &config, method, def.evaluations, def.seed, &path)?;
-        into_handle(
-            out,
-            AeroSearch {
-                search: Guarded::new("search", search),
-            },
-        );
+        let search = with_model(m, "m", |model| {
+            let (config, method) = def.parts()?;
+            Ok(Search::load(
+                model,
+                &config,
+                method,
+                def.evaluations,
+                def.seed,
+                &path,
+            )?)
+        })?;
+        AeroSearch::into_handle(out, search);
         Ok(())
     })
 }
 
 /// Releases a search; NULL is a no-op. A call running on the search on another thread is
-/// waited for.
+/// waited for. A call that starts after the free, and a second free, find the handle gone
+/// (`AERO_ERROR_INVALID_ARGUMENT`; nothing for a free) unless its address was given to a new
+/// search meanwhile.
 ///
 /// @param s the search (NULL or from `aero_search_new` / `aero_search_load`); invalid
 ///          afterwards.
-///
-/// @pre `s` is NULL or a live search, not freed before.
 #[no_mangle]
 pub unsafe extern "C" fn aero_search_free(s: *mut AeroSearch) {
-    // SAFETY: NULL or live, given up by the caller (header contract).
-    call_value((), || unsafe { Guarded::free(s, |h| &h.search) });
+    call_value((), || {
+        if live::unregister(s) {
+            // SAFETY: it was live, so it is boxed; no new call can reach it once unregistered.
+            unsafe { Guarded::free(s, AeroSearch::guard) }
+        }
+    });
 }
 
 #[cfg(test)]

@@ -15,6 +15,7 @@ use crate::design::{trainer_preset, DesignConfig, DesignTrainer};
 use crate::rl::{Activation, Schedule, TrainerConfig};
 
 use super::in_use::InUse;
+use super::model::with_model;
 use super::{
     c_path, c_str, call, call_value, into_handle, required, write_buffer, AeroEnvDef, AeroMetrics,
     AeroModel, AeroPolicy, AeroStatus, Failure, AERO_ERROR_CANCELLED, AERO_ERROR_UNINITIALIZED,
@@ -335,20 +336,27 @@ unsafe fn trainer_ref<'a>(t: *const AeroTrainer) -> Result<&'a AeroTrainer, Fail
 ///         `AERO_ERROR_INVALID_ARGUMENT`, `AERO_ERROR_NUMERICAL` (the first evaluation).
 #[no_mangle]
 pub extern "C" fn aero_trainer_new(
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     env_def: Option<&AeroEnvDef>,
     def: Option<&AeroTrainerDef>,
     out: Option<&mut *mut AeroTrainer>,
 ) -> AeroStatus {
     call("aero_trainer_new", || {
-        let model = &required(m, "m")?.model;
         let env_def = *required(env_def, "env_def")?;
         let def = *required(def, "def")?;
         let out = required(out, "out")?;
-        let design: DesignConfig = env_def.to_design_config()?;
-        let (config, envs) = def.to_config()?;
-        let trainer =
-            DesignTrainer::new(model, &design, config, envs, env_def.seed_salt, def.seed)?;
+        let trainer = with_model(m, "m", |model| {
+            let design: DesignConfig = env_def.to_design_config()?;
+            let (config, envs) = def.to_config()?;
+            Ok(DesignTrainer::new(
+                model,
+                &design,
+                config,
+                envs,
+                env_def.seed_salt,
+                def.seed,
+            )?)
+        })?;
         into_handle(
             out,
             AeroTrainer {

@@ -10,7 +10,9 @@ use std::sync::Arc;
 
 use crate::tunnel::Tunnel;
 
-use super::in_use::{handle_ref, Guarded};
+use super::in_use::{change_live, read_live, Guarded};
+use super::live::{self, LiveHandle};
+use super::model::with_model;
 use super::{
     call, call_value, input_slice, into_handle, required, write_buffer, AeroMetrics, AeroModel,
     AeroStatus, AeroTunnelDef, Failure,
@@ -28,6 +30,24 @@ pub struct AeroTunnel {
     cancel: Arc<AtomicBool>,
 }
 
+impl LiveHandle for AeroTunnel {
+    const NAME: &'static str = "AeroTunnel";
+}
+
+impl AeroTunnel {
+    fn guard(&self) -> &Guarded<Tunnel> {
+        &self.tunnel
+    }
+
+    /// Asks the running (or next) evaluation of the live tunnel `t` to stop.
+    pub(crate) fn cancel(t: *const AeroTunnel) -> Result<(), Failure> {
+        live::enter(t, "t", |h| {
+            h.cancel.store(true, Ordering::SeqCst);
+            Ok(())
+        })
+    }
+}
+
 /// Creates a tunnel around a model.
 ///
 /// @param m   the car; only read, and not needed after this call (the tunnel copies the
@@ -40,24 +60,25 @@ pub struct AeroTunnel {
 ///         or NaN; the message names the field and its range). Thread-safe.
 #[no_mangle]
 pub extern "C" fn aero_tunnel_new(
-    m: Option<&AeroModel>,
+    m: *const AeroModel,
     def: Option<&AeroTunnelDef>,
     out: Option<&mut *mut AeroTunnel>,
 ) -> AeroStatus {
     call("aero_tunnel_new", || {
-        let model = &required(m, "m")?.model;
-        let def = required(def, "def")?.to_tunnel_def()?;
+        let tunnel = with_model(m, "m", |model| {
+            let def = required(def, "def")?.to_tunnel_def()?;
+            Ok(Tunnel::new(model, &def)?)
+        })?;
         let out = required(out, "out")?;
-        let tunnel = Tunnel::new(model, &def)?;
         let cancel = tunnel.cancel_flag();
         into_handle(
             out,
             AeroTunnel {
                 tunnel: Guarded::new("tunnel", tunnel),
-                cancel: cancel.clone(),
+                cancel,
             },
         );
-        super::cancel::register(*out, cancel);
+        live::register(*out);
         Ok(())
     })
 }
@@ -74,7 +95,7 @@ pub extern "C" fn aero_tunnel_new(
 ///         mismatch, bad height; the tunnel is unchanged), `AERO_ERROR_BUSY` (another call
 ///         runs on `t`; nothing changed).
 ///
-/// @pre `t` must be NULL or a live tunnel; `heights` NULL or point to `len` readable floats.
+/// @pre `heights` must be NULL or point to `len` readable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_set_heights(
     t: *mut AeroTunnel,
@@ -82,11 +103,11 @@ pub unsafe extern "C" fn aero_tunnel_set_heights(
     len: usize,
 ) -> AeroStatus {
     call("aero_tunnel_set_heights", || {
-        // SAFETY: NULL or live (header contract).
-        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
         // SAFETY: the caller passes `len` readable floats (header contract).
         let heights = unsafe { input_slice(heights, len, "heights") }?;
-        Ok(tunnel.change(|tunnel| tunnel.set_heights(heights))??)
+        Ok(change_live(t, "t", AeroTunnel::guard, |tunnel| {
+            tunnel.set_heights(heights)
+        })??)
     })
 }
 
@@ -99,14 +120,12 @@ pub unsafe extern "C" fn aero_tunnel_set_heights(
 /// @param height tallest car height the domain must hold, m, finite and >= 0.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
 ///         finite or negative; the tunnel is unchanged), `AERO_ERROR_BUSY`.
-///
-/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_reserve_height(t: *mut AeroTunnel, height: f64) -> AeroStatus {
     call("aero_tunnel_reserve_height", || {
-        // SAFETY: NULL or live (header contract).
-        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
-        Ok(tunnel.change(|tunnel| tunnel.reserve_height(height))??)
+        Ok(change_live(t, "t", AeroTunnel::guard, |tunnel| {
+            tunnel.reserve_height(height)
+        })??)
     })
 }
 
@@ -120,14 +139,10 @@ pub unsafe extern "C" fn aero_tunnel_reserve_height(t: *mut AeroTunnel, height: 
 ///         `AERO_ERROR_UNSUPPORTED` (a solver not available in this build),
 ///         `AERO_ERROR_BUSY` (another call runs on `t`). The worker threads are the
 ///         library's own.
-///
-/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_run(t: *mut AeroTunnel) -> AeroStatus {
     call("aero_tunnel_run", || {
-        // SAFETY: NULL or live (header contract).
-        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
-        tunnel.change(|tunnel| tunnel.run().map(|_| ()))??;
+        change_live(t, "t", AeroTunnel::guard, |tunnel| tunnel.run().map(|_| ()))??;
         Ok(())
     })
 }
@@ -140,14 +155,12 @@ pub unsafe extern "C" fn aero_tunnel_run(t: *mut AeroTunnel) -> AeroStatus {
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_NUMERICAL`,
 ///         `AERO_ERROR_CANCELLED` (`aero_tunnel_cancel`), `AERO_ERROR_UNSUPPORTED`,
 ///         `AERO_ERROR_BUSY`.
-///
-/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_step(t: *mut AeroTunnel, steps: u32) -> AeroStatus {
     call("aero_tunnel_step", || {
-        // SAFETY: NULL or live (header contract).
-        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
-        Ok(tunnel.change(|tunnel| tunnel.step(steps))??)
+        Ok(change_live(t, "t", AeroTunnel::guard, |tunnel| {
+            tunnel.step(steps)
+        })??)
     })
 }
 
@@ -155,14 +168,10 @@ pub unsafe extern "C" fn aero_tunnel_step(t: *mut AeroTunnel, steps: u32) -> Aer
 ///
 /// @param t the tunnel.
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY`.
-///
-/// @pre `t` must be NULL or a live tunnel.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_reset(t: *mut AeroTunnel) -> AeroStatus {
     call("aero_tunnel_reset", || {
-        // SAFETY: NULL or live (header contract).
-        let tunnel = &unsafe { handle_ref(t, "t") }?.tunnel;
-        tunnel.change(|tunnel| tunnel.reset())?;
+        change_live(t, "t", AeroTunnel::guard, |tunnel| tunnel.reset())?;
         Ok(())
     })
 }
@@ -175,14 +184,12 @@ pub unsafe extern "C" fn aero_tunnel_reset(t: *mut AeroTunnel) -> AeroStatus {
 /// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` or `AERO_ERROR_BUSY` (another call runs on
 ///         `t`); nothing written on failure.
 #[no_mangle]
-pub extern "C" fn aero_metrics(
-    t: Option<&AeroTunnel>,
-    out: Option<&mut AeroMetrics>,
-) -> AeroStatus {
+pub extern "C" fn aero_metrics(t: *const AeroTunnel, out: Option<&mut AeroMetrics>) -> AeroStatus {
     call("aero_metrics", || {
-        let tunnel = &required(t, "t")?.tunnel;
         let out = required(out, "out")?;
-        *out = tunnel.read(|tunnel| AeroMetrics::from(tunnel.metrics()))?;
+        *out = read_live(t, "t", AeroTunnel::guard, |tunnel| {
+            AeroMetrics::from(tunnel.metrics())
+        })?;
         Ok(())
     })
 }
@@ -202,15 +209,14 @@ pub extern "C" fn aero_metrics(
 /// @pre `xyz` must be NULL or point to `capacity` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_particles(
-    t: Option<&AeroTunnel>,
+    t: *const AeroTunnel,
     xyz: *mut f32,
     capacity: usize,
     count: Option<&mut usize>,
 ) -> AeroStatus {
     call("aero_tunnel_particles", || {
-        let tunnel = &required(t, "t")?.tunnel;
         let count = required(count, "count")?;
-        tunnel.read(|tunnel| -> Result<(), Failure> {
+        read_live(t, "t", AeroTunnel::guard, |tunnel| -> Result<(), Failure> {
             let particles = tunnel.particles();
             if !xyz.is_null() {
                 let flat = particles.as_flattened();
@@ -235,13 +241,12 @@ pub unsafe extern "C" fn aero_tunnel_particles(
 /// @pre `out` must be NULL or point to `len` writable floats.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_heatmap(
-    t: Option<&AeroTunnel>,
+    t: *const AeroTunnel,
     out: *mut f32,
     len: usize,
 ) -> AeroStatus {
     call("aero_tunnel_heatmap", || {
-        let tunnel = &required(t, "t")?.tunnel;
-        tunnel.read(|tunnel| {
+        read_live(t, "t", AeroTunnel::guard, |tunnel| {
             // SAFETY: the caller passes `len` writable floats (header contract).
             unsafe { write_buffer(out, len, "out", tunnel.heatmap()) }
         })?
@@ -249,22 +254,23 @@ pub unsafe extern "C" fn aero_tunnel_heatmap(
 }
 
 /// Releases a tunnel and everything it holds. NULL is a no-op. A call running on the tunnel
-/// on another thread is cancelled (as by `aero_tunnel_cancel`) and waited for.
+/// on another thread is cancelled (as by `aero_tunnel_cancel`) and waited for. A call that
+/// starts after the free, and a second free, find the handle gone
+/// (`AERO_ERROR_INVALID_ARGUMENT`; nothing for a free) unless its address was given to a new
+/// tunnel meanwhile.
 ///
 /// @param t the tunnel (NULL or from `aero_tunnel_new`); invalid afterwards.
-///
-/// @pre `t` is NULL or a live tunnel, not freed before.
 #[no_mangle]
 pub unsafe extern "C" fn aero_tunnel_free(t: *mut AeroTunnel) {
     call_value((), || {
-        // SAFETY: NULL or live (header contract).
-        let Some(live) = (unsafe { t.as_ref() }) else {
+        if !live::unregister(t) {
             return;
-        };
-        super::cancel::unregister(t);
+        }
+        // SAFETY: it was live, so it is boxed; no new call can reach it once unregistered.
+        let handle = unsafe { &*t };
         // Nobody can read the result of a run the tunnel is freed under.
-        live.cancel.store(true, Ordering::SeqCst);
-        // SAFETY: NULL or live, given up by the caller (header contract).
-        unsafe { Guarded::free(t, |h| &h.tunnel) }
+        handle.cancel.store(true, Ordering::SeqCst);
+        // SAFETY: boxed, unregistered, given up by the caller.
+        unsafe { Guarded::free(t, AeroTunnel::guard) }
     })
 }

@@ -90,28 +90,23 @@ fn boundary_call_ns(model: &VoxelModel, def: &TunnelDef) -> f64 {
         )
     };
     assert_eq!(status, ffi::AERO_OK);
-    // SAFETY: aero_model_from_heights returned a valid handle.
-    let c_model = unsafe { &*c_model };
     assert_eq!(
-        ffi::aero_tunnel_new(Some(c_model), Some(&from_c), Some(&mut handle)),
+        ffi::aero_tunnel_new(c_model, Some(&from_c), Some(&mut handle)),
         ffi::AERO_OK
     );
     // SAFETY: aero_tunnel_new returned a valid handle, used by this thread only.
     assert_eq!(unsafe { ffi::aero_tunnel_run(handle) }, ffi::AERO_OK);
-    // SAFETY: as above; only read from here on.
-    let tunnel = unsafe { &*handle };
+    let tunnel = handle.cast_const();
     let mut out = ffi::AeroMetrics::default();
     let start = Instant::now();
     for _ in 0..CALLS {
-        black_box(ffi::aero_metrics(Some(black_box(tunnel)), Some(&mut out)));
+        black_box(ffi::aero_metrics(black_box(tunnel), Some(&mut out)));
     }
     let ns = start.elapsed().as_secs_f64() * 1e9 / CALLS as f64;
     // SAFETY: both handles came from Box::into_raw in the library and are not used again.
     unsafe {
         ffi::aero_tunnel_free(handle);
-        ffi::aero_model_free(Some(Box::from_raw(
-            c_model as *const _ as *mut ffi::AeroModel,
-        )));
+        ffi::aero_model_free(c_model);
     }
     ns
 }

@@ -43,18 +43,18 @@ fn env_resets_steps_and_checks_its_arguments() {
         let mut bad = small_env_def();
         bad.internal_cookie = 0;
         assert_eq!(
-            aero_env_new(m.as_ref(), Some(&bad), Some(&mut e)),
+            aero_env_new(m, Some(&bad), Some(&mut e)),
             AERO_ERROR_UNINITIALIZED
         );
         assert!(e.is_null());
         let mut bad = small_env_def();
         bad.max_step = f32::NAN;
         assert_eq!(
-            aero_env_new(m.as_ref(), Some(&bad), Some(&mut e)),
+            aero_env_new(m, Some(&bad), Some(&mut e)),
             AERO_ERROR_INVALID_ARGUMENT
         );
         let def = small_env_def();
-        assert_eq!(aero_env_new(m.as_ref(), Some(&def), Some(&mut e)), AERO_OK);
+        assert_eq!(aero_env_new(m, Some(&def), Some(&mut e)), AERO_OK);
         let (mut obs_n, mut act_n) = (0u32, 0u32);
         assert_eq!(
             aero_env_sizes(e.as_ref(), Some(&mut obs_n), Some(&mut act_n)),
@@ -102,11 +102,11 @@ fn env_resets_steps_and_checks_its_arguments() {
             AERO_ERROR_INVALID_ARGUMENT
         );
         let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
-        aero_model_dims(m.as_ref(), Some(&mut nx), Some(&mut ny), Some(&mut dx));
+        aero_model_dims(m, Some(&mut nx), Some(&mut ny), Some(&mut dx));
         let n = (nx * ny) as usize;
         let mut heights = vec![0.0f32; n];
         let mut original = vec![0.0f32; n];
-        aero_model_heights(m.as_ref(), original.as_mut_ptr(), n);
+        aero_model_heights(m, original.as_mut_ptr(), n);
         assert_eq!(
             aero_env_heights(e.as_ref(), heights.as_mut_ptr(), n - 1),
             AERO_ERROR_BUFFER_TOO_SMALL
@@ -129,7 +129,7 @@ fn env_resets_steps_and_checks_its_arguments() {
         assert_ne!(current.drag_force, before.drag_force, "the design changed");
         aero_env_free(e);
         aero_env_free(std::ptr::null_mut());
-        aero_model_free(Box::from_raw(m).into());
+        aero_model_free(m);
     }
 }
 
@@ -166,11 +166,11 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
         let mut bad = def;
         bad.internal_cookie = 1;
         assert_eq!(
-            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&bad), Some(&mut t)),
+            aero_trainer_new(m, Some(&env_def), Some(&bad), Some(&mut t)),
             AERO_ERROR_UNINITIALIZED
         );
         assert_eq!(
-            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
+            aero_trainer_new(m, Some(&env_def), Some(&def), Some(&mut t)),
             AERO_OK
         );
         let mut calls = 0u32;
@@ -200,7 +200,7 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
         );
         assert_eq!((o, a), (13, 8));
         let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
-        aero_model_dims(m.as_ref(), Some(&mut nx), Some(&mut ny), Some(&mut dx));
+        aero_model_dims(m, Some(&mut nx), Some(&mut ny), Some(&mut dx));
         let mut best = vec![-1.0f32; (nx * ny) as usize];
         assert_eq!(
             aero_trainer_best_heights(t.as_ref(), best.as_mut_ptr(), best.len()),
@@ -209,7 +209,7 @@ fn trainer_trains_stops_on_request_and_checkpoints() {
         assert!(best.iter().all(|&h| h >= 0.0));
         aero_policy_free(policy);
         aero_trainer_free(t);
-        aero_model_free(Box::from_raw(m).into());
+        aero_model_free(m);
     }
 }
 
@@ -267,7 +267,7 @@ fn trainer_presets_and_enum_fields_are_checked() {
                 bad.epsilon_schedule = 9;
             }
             assert_eq!(
-                aero_trainer_new(m.as_ref(), Some(&env_def), Some(&bad), Some(&mut t)),
+                aero_trainer_new(m, Some(&env_def), Some(&bad), Some(&mut t)),
                 AERO_ERROR_INVALID_ARGUMENT
             );
             assert!(last_error().contains(field), "{field}");
@@ -277,11 +277,11 @@ fn trainer_presets_and_enum_fields_are_checked() {
         def.buffer_size = 16;
         def.batch_size = 8;
         assert_eq!(
-            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
+            aero_trainer_new(m, Some(&env_def), Some(&def), Some(&mut t)),
             AERO_OK
         );
         aero_trainer_free(t);
-        aero_model_free(Box::from_raw(m).into());
+        aero_model_free(m);
     }
 }
 
@@ -307,13 +307,13 @@ fn c_trainer_with_memory_trains_like_the_design_trainer() {
         (def.time_horizon, def.envs, def.seed) = (4, 2, 3);
         let mut t = ptr::null_mut();
         assert_eq!(
-            aero_trainer_new(m.as_ref(), Some(&env_def), Some(&def), Some(&mut t)),
+            aero_trainer_new(m, Some(&env_def), Some(&def), Some(&mut t)),
             AERO_OK
         );
         assert_eq!(aero_trainer_train(t, 48, None, ptr::null_mut()), AERO_OK);
         let mut best = vec![0.0f32; 32 * 16];
         let (mut nx, mut ny, mut dx) = (0u32, 0u32, 0f32);
-        aero_model_dims(m.as_ref(), Some(&mut nx), Some(&mut ny), Some(&mut dx));
+        aero_model_dims(m, Some(&mut nx), Some(&mut ny), Some(&mut dx));
         best.resize((nx * ny) as usize, 0.0);
         assert_eq!(
             aero_trainer_best_heights(t.as_ref(), best.as_mut_ptr(), best.len()),
@@ -358,6 +358,6 @@ fn c_trainer_with_memory_trains_like_the_design_trainer() {
         assert!(aero::rl::Policy::load(&c_policy).unwrap() == trainer.policy());
         aero_policy_free(policy);
         aero_trainer_free(t);
-        aero_model_free(Box::from_raw(m).into());
+        aero_model_free(m);
     }
 }

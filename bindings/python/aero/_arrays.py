@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import numbers
 from typing import Any
 
 import numpy as np
@@ -70,3 +71,15 @@ def check_uint(value: Any, name: str, bits: int = 32) -> int:
     if not 0 <= v < (1 << bits):
         raise InvalidArgumentError(f"{name} must be within 0..2^{bits}-1, got {v}", 1)
     return v
+
+
+def is_number(value: Any) -> bool:
+    """Whether `value` is a real number (Python or numpy scalar), booleans excepted."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def check_real(value: Any, name: str) -> float:
+    """`value` (a Python or numpy real scalar) as a float, else a TypeError naming `name`."""
+    if not is_number(value):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    return float(value)

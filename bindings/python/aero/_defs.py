@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import ctypes
 import math
+import numbers
 from types import ModuleType
 from typing import Any
 
+from ._arrays import check_real, is_number
 from .errors import InvalidArgumentError
 
 #: Names accepted for enum-valued fields, mapped to the header's constants by prefix.
@@ -72,17 +74,17 @@ def apply(struct: ctypes.Structure, fields: dict[str, Any], abi: ModuleType) -> 
                 continue
             raise TypeError(f"{name} must be a dict of {ctype.__name__} fields")
         if ctype in _RANGES:
-            if isinstance(value, bool) or not isinstance(value, int):
-                if not (isinstance(value, float) and value.is_integer()):
-                    raise TypeError(f"{name} must be an integer, got {value!r}")
-                value = int(value)
+            # Python and numpy integers, and floats that hold an integer.
+            if not is_number(value) or not (
+                isinstance(value, numbers.Integral) or float(value).is_integer()
+            ):
+                raise TypeError(f"{name} must be an integer, got {value!r}")
+            value = int(value)
             lo, hi = _RANGES[ctype]
             if not lo <= value < hi:
                 raise InvalidArgumentError(f"{name} = {value} is out of range {lo}..{hi - 1}", 1)
         elif ctype in (ctypes.c_float, ctypes.c_double):
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise TypeError(f"{name} must be a number, got {value!r}")
-            value = float(value)
+            value = check_real(value, name)
             if ctype is ctypes.c_float and math.isfinite(value) and abs(value) > 3.4e38:
                 raise InvalidArgumentError(f"{name} = {value} does not fit a float", 1)
         elif ctype is ctypes.c_bool:

@@ -18,8 +18,10 @@ class Handle:
 
     A closed handle raises `aero.ClosedError` on use instead of passing NULL to the library.
     The library runs one call at a time per env, trainer, policy, tunnel or search (a second
-    call from another thread fails with `aero.BusyError`); calls made through `_call` hold the handle's lock, so Python threads sharing a handle
-    take turns instead. Models are read-only and may be shared.
+    call from another thread fails with `aero.BusyError`); calls made through `_call` hold
+    the handle's lock, so Python threads sharing a handle take turns instead. Models are
+    read-only and may be shared; their calls take the lock too, so that a `close()` waits
+    for them and a later call raises `ClosedError`.
     """
 
     _free_fn = ""  # name of the `aero_*_free` function
@@ -37,6 +39,11 @@ class Handle:
         without it two threads could be inside the library on one handle)."""
         with self._lock:
             _lib.call(name, self, *args)
+
+    def in_use(self) -> threading.RLock:
+        """This handle's lock, for a call that passes the handle to another handle's
+        constructor (`Tunnel(model)`): a `close()` on another thread then waits for it."""
+        return self._lock
 
     @property
     def _as_parameter_(self) -> ctypes.c_void_p:

@@ -14,7 +14,7 @@ import threading
 from typing import Any
 
 from . import _abi
-from .errors import AeroError, UnsupportedError, for_status
+from .errors import AeroError, InvalidArgumentError, UnsupportedError, for_status
 
 _NAMES = {
     "linux": ("libaero.so",),
@@ -121,9 +121,22 @@ def _unwrap(arg: Any) -> Any:
     return arg.ptr if hasattr(arg, "_free_fn") else arg
 
 
+def _no_nul(name: str, args: tuple[Any, ...]) -> None:
+    # C reads a string up to its first NUL, so "f1\0x" would pass as "f1".
+    for position, arg in enumerate(args):
+        if isinstance(arg, bytes) and b"\0" in arg:
+            raise InvalidArgumentError(
+                f"{name}: string argument {position + 1} contains a NUL character at "
+                f"offset {arg.index(0)}",
+                1,
+            )
+
+
 def call(name: str, *args: Any) -> None:
-    """Calls a status-returning function and raises on failure."""
+    """Calls a status-returning function and raises on failure; a string argument with a
+    NUL character is refused before the call."""
     fn = library().fn(name)
+    _no_nul(name, args)
     check(fn(*[_unwrap(a) for a in args]))
 
 

@@ -80,7 +80,8 @@ class Env(Handle):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         d = env_def(objective, tunnel, **fields)
         out = new_handle_slot()
-        _lib.call("aero_env_new", model, ctypes.byref(d), ctypes.byref(out))
+        with model.in_use():
+            _lib.call("aero_env_new", model, ctypes.byref(d), ctypes.byref(out))
         super().__init__(out)
         self.model = model
         self.definition = _defs.as_dict(d)

@@ -154,7 +154,7 @@ class Model(Handle):
     def heights(self) -> npt.NDArray[np.float32]:
         """Column heights, m, as a new float32 array `[ny][nx]`."""
         out = np.empty(self.shape, dtype=np.float32)
-        _lib.call("aero_model_heights", self, fptr(out), out.size)
+        self._call("aero_model_heights", fptr(out), out.size)
         return out
 
     def __repr__(self) -> str:

@@ -135,13 +135,14 @@ class Search(Handle):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         d = search_def(method, evaluations, seed, objective, tunnel, **env_fields)
         out = new_handle_slot()
-        if checkpoint is None:
-            _lib.call("aero_search_new", ctypes.byref(d), model, ctypes.byref(out))
-        else:
-            _lib.call(
-                "aero_search_load", ctypes.byref(d), model, os.fsencode(checkpoint),
-                ctypes.byref(out),
-            )
+        with model.in_use():
+            if checkpoint is None:
+                _lib.call("aero_search_new", ctypes.byref(d), model, ctypes.byref(out))
+            else:
+                _lib.call(
+                    "aero_search_load", ctypes.byref(d), model, os.fsencode(checkpoint),
+                    ctypes.byref(out),
+                )
         super().__init__(out)
         self._lock = threading.RLock()
         self.model = model

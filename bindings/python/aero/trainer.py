@@ -71,7 +71,8 @@ class Trainer(Handle):
             _lib.call("aero_trainer_def_preset", preset.encode(), steps, ctypes.byref(d))
         _defs.apply(d, fields, _abi)
         out = new_handle_slot()
-        _lib.call("aero_trainer_new", model, ctypes.byref(e), ctypes.byref(d), ctypes.byref(out))
+        with model.in_use():
+            _lib.call("aero_trainer_new", model, ctypes.byref(e), ctypes.byref(d), ctypes.byref(out))
         super().__init__(out)
         self.model = model
         self.definition = _defs.as_dict(d)

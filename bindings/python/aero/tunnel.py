@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _abi, _defs, _lib
-from ._arrays import as_float32, check_uint, fptr
+from ._arrays import as_float32, check_real, check_uint, fptr
 from ._handle import Handle, new_handle_slot
 from .metrics import Metrics
 from .model import Model
@@ -40,7 +40,8 @@ class Tunnel(Handle):
             raise TypeError(f"model must be an aero.Model, got {type(model).__name__}")
         d = tunnel_def(**fields)
         out = new_handle_slot()
-        _lib.call("aero_tunnel_new", model, ctypes.byref(d), ctypes.byref(out))
+        with model.in_use():
+            _lib.call("aero_tunnel_new", model, ctypes.byref(d), ctypes.byref(out))
         super().__init__(out)
         self.model = model
         self.definition = _defs.as_dict(d)
@@ -96,9 +97,17 @@ class Tunnel(Handle):
     def reserve_height(self, height: float) -> None:
         """Sizes the domain for cars up to `height` m tall, so that designs up to that height
         are measured with the same inlet (kinetic energy and collision count depend on it)."""
-        if isinstance(height, bool) or not isinstance(height, (int, float)):
-            raise TypeError(f"height must be a number, got {height!r}")
-        self._call("aero_tunnel_reserve_height", float(height))
+        self._call("aero_tunnel_reserve_height", check_real(height, "height"))
+
+    def close(self) -> None:
+        """Cancels a `run()` or `step()` in progress on another thread (it raises
+        `aero.CancelledError`), waits for it to return, then frees the tunnel."""
+        p = self.__dict__.get("_ptr")
+        if p is not None:
+            # Without the lock, which the running call holds; a handle that another thread
+            # has just freed is refused by the library, not touched.
+            _lib.raw("aero_tunnel_cancel")(p)
+        super().close()
 
     def __repr__(self) -> str:
         state = "closed" if self.closed else f"{self._shape[1]}x{self._shape[0]}"

@@ -32,6 +32,15 @@ def test_unknown_preset_is_invalid_argument():
     assert aero.last_error() == str(info.value)
 
 
+@requires("aero_model_preset", "aero_model_load")
+def test_strings_with_a_nul_character_are_refused(scratch):
+    # C would read "f1\0x" as "f1".
+    with pytest.raises(aero.InvalidArgumentError, match="NUL character at offset 2"):
+        aero.Model.preset("f1\0x", 32)
+    with pytest.raises(aero.InvalidArgumentError, match="NUL"):
+        aero.Model.load(str(scratch / "car.png") + "\0.obj")
+
+
 @requires("aero_model_load")
 def test_missing_file_is_io_error(scratch):
     with pytest.raises(aero.AeroIOError) as info:

@@ -122,3 +122,62 @@ def test_close_while_another_thread_acts_is_safe():
     policy.close()  # waits for the act in progress (the handle's lock), then frees
     t.join()
     assert policy.closed and outcome and outcome[0] >= 1
+
+
+@requires("aero_model_from_heights", "aero_model_heights", "aero_tunnel_new")
+def test_close_of_a_model_while_other_threads_use_it_is_safe():
+    heights = np.zeros((2048, 2048), dtype=np.float32)
+    heights[1024, 1024] = 0.1
+    model = aero.Model.from_heights(heights, 0.01)
+    small = aero.Model.from_heights(heights[:64, :64] + 0.05, 0.01)
+    started, outcomes = threading.Barrier(3), []
+
+    def read(k):
+        calls = 0
+        try:
+            while True:
+                if k == 0:
+                    model.heights()
+                else:
+                    aero.Tunnel(model, particles=16, bursts=1).close()
+                calls += 1
+                if calls == 1:
+                    started.wait(timeout=60)
+        except aero.ClosedError:
+            outcomes.append(calls)
+
+    threads = [threading.Thread(target=read, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    started.wait(timeout=60)
+    model.close()  # waits for the calls in flight; the next ones raise ClosedError
+    for t in threads:
+        t.join()
+    assert len(outcomes) == 2
+    assert all(calls >= 1 for calls in outcomes)
+    assert small.heights().shape == (64, 64)
+    small.close()
+
+
+@requires("aero_tunnel_run", "aero_tunnel_cancel")
+def test_close_of_a_tunnel_cancels_its_run():
+    import time
+
+    tunnel = aero.Tunnel(aero.Model.from_heights(np.full((8, 16), 0.05, np.float32), 0.01),
+                         particles=aero._abi.AERO_MAX_PARTICLES, bursts=64)
+    outcome = []
+
+    def run():
+        try:
+            tunnel.run()  # minutes unless cancelled
+        except (aero.CancelledError, aero.ClosedError) as e:
+            outcome.append(type(e))
+
+    t = threading.Thread(target=run)
+    t.start()
+    time.sleep(0.05)
+    start = time.monotonic()
+    tunnel.close()
+    t.join()
+    assert time.monotonic() - start < 10, "close waited for the whole run"
+    assert tunnel.closed and outcome and outcome[0] in (aero.CancelledError, aero.ClosedError)

@@ -101,6 +101,14 @@ def test_reserved_height_keeps_one_inlet(f1):
             tunnel.reserve_height(float("nan"))
         with pytest.raises(TypeError):
             tunnel.reserve_height("tall")
+        with pytest.raises(TypeError):
+            tunnel.reserve_height(np.bool_(True))
+        # numpy scalars are numbers like any other.
+        tunnel.reserve_height(np.float32(raised.max()))
+        assert tunnel.run() == after
+    with aero.Tunnel(f1, particles=np.int64(2048), bursts=np.uint32(2), seed=3,
+                     margin_side=np.float32(1.0)) as tunnel:
+        assert tunnel.definition["particles"] == 2048
 
 
 def test_model_from_heights_round_trip():

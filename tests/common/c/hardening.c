@@ -3,7 +3,9 @@
  * calls on a trainer from its own progress callback (including freeing it there), calls on
  * an environment, a policy, a tunnel or a search from a second thread while the first one's
  * call runs, a tunnel run cancelled from another thread, a voxelisation stopped by its
- * progress callback (asked from the callback's own count or by another thread), sizes that used to abort on allocation, non-finite
+ * progress callback (asked from the callback's own count or by another thread), a model
+ * freed while another thread reads it, calls on and second frees of freed model, tunnel and
+ * search handles, sizes that used to abort on allocation or overread the caller's buffer, non-finite
  * heights, and writes to a device node. Every check prints one line; the last line counts
  * the failures. Meant to run plain, under AddressSanitizer+UBSan and under valgrind.
  *
@@ -630,6 +632,122 @@ static void voxelize_cancellation(const char *scratch) {
            AERO_ERROR_INVALID_ARGUMENT);
 }
 
+/* ---- freed handles: a free waits for the calls inside, later calls and frees are refused ---- */
+
+struct model_reader {
+    const AeroModel *model;
+    float *heights;
+    size_t len;
+    pthread_mutex_t lock;
+    int started;
+    long calls;
+    AeroStatus last;
+    int unexpected;
+};
+
+static void *read_model_until_gone(void *arg) {
+    struct model_reader *r = (struct model_reader *)arg;
+    long i;
+    for (i = 0; i < 1000000; i++) { /* bounded: the free comes after the first call */
+        AeroStatus status = aero_model_heights(r->model, r->heights, r->len);
+        r->last = status;
+        r->calls++;
+        if (status != AERO_OK) {
+            if (status != AERO_ERROR_INVALID_ARGUMENT) r->unexpected = 1;
+            break;
+        }
+        pthread_mutex_lock(&r->lock);
+        r->started = 1;
+        pthread_mutex_unlock(&r->lock);
+    }
+    return NULL;
+}
+
+static void freed_handles(const AeroModel *model) {
+    enum { SIDE = 1024 };
+    struct model_reader r;
+    pthread_t thread;
+    AeroModel *big = NULL, *spare = NULL;
+    AeroTunnelDef def = aero_tunnel_def_default();
+    AeroTunnel *tunnel = NULL;
+    AeroSearchDef search_def = aero_search_def_default();
+    AeroSearch *search = NULL;
+    AeroMetrics metrics;
+    uint32_t nx = 0, ny = 0, count = 0;
+    float voxel = 0.0f;
+    float *grid = (float *)calloc((size_t)SIDE * SIDE, sizeof(float));
+    int started = 0;
+
+    memset(&r, 0, sizeof r);
+    r.heights = (float *)malloc((size_t)SIDE * SIDE * sizeof(float));
+    r.len = (size_t)SIDE * SIDE;
+    if (grid == NULL || r.heights == NULL) {
+        free(grid);
+        free(r.heights);
+        return;
+    }
+    grid[SIDE * SIDE / 2 + SIDE / 2] = 0.1f;
+    expect("a 1024 x 1024 model", aero_model_from_heights(grid, SIDE, SIDE, 0.01f, &big), AERO_OK);
+    free(grid);
+    if (big == NULL) {
+        free(r.heights);
+        return;
+    }
+    r.model = big;
+    r.last = AERO_ERROR_PANIC;
+    pthread_mutex_init(&r.lock, NULL);
+    if (pthread_create(&thread, NULL, read_model_until_gone, &r) != 0) {
+        aero_model_free(big);
+        free(r.heights);
+        return;
+    }
+    while (!started) { /* until the reader's first call has returned */
+        struct timespec pause = {0, 1000 * 1000};
+        nanosleep(&pause, NULL);
+        pthread_mutex_lock(&r.lock);
+        started = r.started;
+        pthread_mutex_unlock(&r.lock);
+    }
+    aero_model_free(big); /* waits for the read in flight; the next one is refused */
+    pthread_join(thread, NULL);
+    expect("aero_model_heights after another thread's aero_model_free", r.last,
+           AERO_ERROR_INVALID_ARGUMENT);
+    expect("... and every call before it succeeded", r.unexpected ? AERO_ERROR_PANIC : AERO_OK,
+           AERO_OK);
+    pthread_mutex_destroy(&r.lock);
+    free(r.heights);
+    expect("aero_model_dims of a freed model", aero_model_dims(big, &nx, &ny, &voxel),
+           AERO_ERROR_INVALID_ARGUMENT);
+    aero_model_free(big); /* a second free does nothing */
+    expect("aero_tunnel_new with a freed model", aero_tunnel_new(big, &def, &tunnel),
+           AERO_ERROR_INVALID_ARGUMENT);
+
+    expect("spare model", aero_model_preset("f1", 16, &spare), AERO_OK);
+    def.particles = 256;
+    def.bursts = 1;
+    expect("tunnel to free", aero_tunnel_new(model, &def, &tunnel), AERO_OK);
+    expect("a model passed as a tunnel", aero_tunnel_run((AeroTunnel *)(void *)spare),
+           AERO_ERROR_INVALID_ARGUMENT);
+    aero_model_free(spare);
+    aero_tunnel_free(tunnel);
+    aero_tunnel_free(tunnel);
+    expect("aero_tunnel_run of a freed tunnel", aero_tunnel_run(tunnel),
+           AERO_ERROR_INVALID_ARGUMENT);
+    expect("aero_metrics of a freed tunnel", aero_metrics(tunnel, &metrics),
+           AERO_ERROR_INVALID_ARGUMENT);
+    expect("aero_tunnel_cancel of a freed tunnel", aero_tunnel_cancel(tunnel),
+           AERO_ERROR_INVALID_ARGUMENT);
+
+    search_def.evaluations = 8;
+    search_def.env.grid_x = 4;
+    search_def.env.grid_y = 2;
+    expect("search to free", aero_search_new(&search_def, model, &search), AERO_OK);
+    aero_search_free(search);
+    aero_search_free(search);
+    expect("aero_search_ask of a freed search", aero_search_ask(search, NULL, 0, &count),
+           AERO_ERROR_INVALID_ARGUMENT);
+}
+
 /* ---- sizes and values that used to abort or return nonsense ---- */
 
 static void limits(const AeroModel *model) {
@@ -639,6 +757,14 @@ static void limits(const AeroModel *model) {
     uint32_t nx = 0, ny = 0;
     float voxel = 0.0f;
 
+    {
+        /* 8192 x 8192 passes the per-side limit but not the column limit: refused before
+         * the (short) buffer is read. */
+        AeroModel *huge = NULL;
+        expect("aero_model_from_heights 8192 x 8192 from a short buffer",
+               aero_model_from_heights(heights, 8192, 8192, 0.01f, &huge),
+               AERO_ERROR_INVALID_ARGUMENT);
+    }
     def.particles = 1;
     def.bursts = UINT32_MAX; /* used to abort in aero_tunnel_run (343 GB) */
     expect("bursts = UINT32_MAX", aero_tunnel_new(model, &def, &tunnel), AERO_ERROR_INVALID_ARGUMENT);
@@ -699,6 +825,7 @@ int main(int argc, char **argv) {
     tunnel_and_search_one_call_at_a_time(model);
     cancellation(model);
     voxelize_cancellation(argv[1]);
+    freed_handles(model);
     limits(model);
     writers(model);
     aero_model_free(model);
