@@ -41,6 +41,7 @@ pub mod flow;
 pub mod memory;
 pub mod model;
 pub mod onnx;
+pub mod read_file;
 pub mod rl;
 pub mod rng;
 pub mod safe_file;

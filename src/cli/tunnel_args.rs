@@ -102,7 +102,7 @@ const DESIGN_TABLES: [&str; 4] = ["env", "objective", "heldout", "ppo"];
 /// (a top-level key that would be silently ignored) is an error.
 pub fn load_tunnel_config(path: &Path) -> Result<TunnelDef, CliError> {
     let text =
-        std::fs::read_to_string(path).map_err(|e| CliError::from(aero::Error::io(path, e)))?;
+        aero::read_file::read_text(path, aero::read_file::MAX_CONFIG_BYTES, "configuration")?;
     let value: toml::Table = text
         .parse()
         .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;

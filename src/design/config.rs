@@ -296,7 +296,8 @@ impl DesignConfig {
     /// line's choice, which then also overrides the file's) is the lattice, and the usual
     /// defaults otherwise.
     pub fn load_for(path: &Path, solver: Option<crate::tunnel::Solver>) -> Result<DesignConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text =
+            crate::read_file::read_text(path, crate::read_file::MAX_CONFIG_BYTES, "configuration")?;
         // A bad key or value is the user's input, like a bad flag (exit code 2 in the CLI).
         let bad = |e: &dyn std::fmt::Display| Error::invalid(format!("{}: {e}", path.display()));
         let mut file: toml::Table = toml::from_str(&text).map_err(|e| bad(&e))?;

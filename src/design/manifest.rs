@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Error, Result};
+use crate::{read_file, Error, Result};
 
 const MANIFEST: &str = "manifest.json";
 const FORMAT: &str = "aero.checkpoint-manifest";
@@ -109,8 +109,10 @@ impl Loaded {
 /// Reads the manifest of `dir` and every part it names, checking sizes and checksums.
 pub fn load(dir: &Path) -> Result<Loaded> {
     let path = dir.join(MANIFEST);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| Error::io(&path, format!("no checkpoint to resume from ({e})")))?;
+    if !path.exists() {
+        return Err(Error::io(&path, "no checkpoint to resume from"));
+    }
+    let text = read_file::read_text(&path, read_file::MAX_CONFIG_BYTES, "checkpoint manifest")?;
     let manifest: Manifest =
         serde_json::from_str(&text).map_err(|e| Error::format(&path, e.to_string()))?;
     if manifest.format != FORMAT || manifest.version != VERSION {
@@ -131,7 +133,19 @@ pub fn load(dir: &Path) -> Result<Loaded> {
             ));
         }
         let file = dir.join(&part.file);
-        let bytes = std::fs::read(&file).map_err(|e| Error::io(&file, e))?;
+        // The manifest's size bounds the read, before anything is allocated.
+        if part.bytes > read_file::MAX_STATE_BYTES {
+            return Err(Error::format(
+                &path,
+                format!(
+                    "part {:?} claims {} bytes, more than the limit of {}",
+                    part.file,
+                    part.bytes,
+                    read_file::MAX_STATE_BYTES
+                ),
+            ));
+        }
+        let bytes = read_file::read(&file, part.bytes, "checkpoint part")?;
         if bytes.len() as u64 != part.bytes || crc32(&bytes) != part.crc32 {
             return Err(Error::format(
                 &file,

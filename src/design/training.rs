@@ -148,7 +148,7 @@ impl DesignTrainer {
 
     /// [`Self::load_checkpoint_bytes`] from the file at `path`.
     pub fn load_checkpoint(&mut self, path: &Path) -> Result<()> {
-        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+        let bytes = crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "checkpoint")?;
         self.load_checkpoint_bytes(path, bytes)
     }
 }

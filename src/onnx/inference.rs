@@ -198,7 +198,7 @@ impl InferencePolicy {
     /// `$ORT_DYLIB_PATH` unless [`super::runtime::init`] was called), by extension or, for
     /// other names, by content.
     pub fn load(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "policy file")?;
         match file_kind(path, &bytes) {
             FileKind::Safetensors => Self::native(Policy::load(path)?),
             FileKind::Onnx => Self::from_onnx(bytes, &path.display().to_string()),

@@ -122,7 +122,7 @@ impl<E: Env> Trainer<E> {
     /// it had not stopped); the others start fresh episodes. On error the trainer is
     /// unchanged, except when an environment rejects its saved state.
     pub fn load_checkpoint(&mut self, path: &Path) -> crate::Result<()> {
-        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+        let bytes = crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "checkpoint")?;
         self.load_checkpoint_bytes(path, bytes)
     }
 

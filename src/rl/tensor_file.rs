@@ -110,7 +110,7 @@ pub(crate) struct TensorReader {
 impl TensorReader {
     /// Read and validate `path`.
     pub fn open(path: &Path) -> crate::Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+        let bytes = crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "policy file")?;
         Self::from_bytes(path, bytes)
     }
 

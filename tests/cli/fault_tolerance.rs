@@ -233,6 +233,36 @@ fn flipped_bytes_in_policy_and_checkpoint_files_are_errors() {
             .to_string()
     };
     assert!(reader_err.contains("checksum mismatch"), "{reader_err}");
+
+    // A part that became a device is refused before it is read.
+    std::fs::remove_file(&ckpt).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &ckpt).unwrap();
+    let o = aero(&resume);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("not a regular file"), "{err}");
+}
+
+#[test]
+fn devices_given_as_input_files_are_refused() {
+    let dir = scratch("fault_devices");
+    let zero = dir.join("zero.toml");
+    let _ = std::fs::remove_file(&zero);
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let zero = zero.to_str().unwrap();
+    let out = dir.join("out");
+    let train = aero(&train_args(zero, out.to_str().unwrap()));
+    let export = aero(&["export-onnx", zero, dir.join("p.onnx").to_str().unwrap()]);
+    let evaluate = aero(&["evaluate", "--car", "f1", "--nx", "16", "--config", zero]);
+    for (what, o) in [
+        ("train", train),
+        ("export-onnx", export),
+        ("evaluate", evaluate),
+    ] {
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{what}");
+        assert!(err.contains("not a regular file"), "{what}: {err}");
+    }
 }
 
 /// Mounts a small tmpfs at `dir`; false when this machine does not allow it.

@@ -158,7 +158,8 @@ impl Search {
         seed: u64,
         path: &Path,
     ) -> Result<Search> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes =
+            crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "search state")?;
         restore_from(model, config, method, budget, seed, &bytes, path)
     }
 }

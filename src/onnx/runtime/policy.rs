@@ -62,7 +62,7 @@ impl OnnxPolicy {
     /// Load the model at `path`. ONNX Runtime is loaded first if needed
     /// ([`init`](super::init) with no path: `$ORT_DYLIB_PATH`).
     pub fn load(path: &Path) -> crate::Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "ONNX model")?;
         Self::from_bytes(&bytes, &path.display().to_string())
     }
 

@@ -6,7 +6,7 @@
  * progress callback (asked from the callback's own count or by another thread), a model
  * freed while another thread reads it, calls on and second frees of freed model, tunnel and
  * search handles, sizes that used to abort on allocation or overread the caller's buffer, non-finite
- * heights, and writes to a device node. Every check prints one line; the last line counts
+ * heights, and writes to and reads from a device node. Every check prints one line; the last line counts
  * the failures. Meant to run plain, under AddressSanitizer+UBSan and under valgrind.
  *
  *   hardening SCRATCH_DIR
@@ -809,6 +809,15 @@ static void writers(const AeroModel *model) {
            aero_trainer_save_checkpoint(trainer, "/dev/null"), AERO_ERROR_IO);
     aero_policy_free(policy);
     aero_trainer_free(trainer);
+    {
+        /* Readers refuse devices before reading (once asked for 32 GiB). */
+        AeroSearchDef def = aero_search_def_default();
+        AeroSearch *search = NULL;
+        expect("aero_search_load from /dev/zero", aero_search_load(&def, model, "/dev/zero", &search),
+               AERO_ERROR_IO);
+        expect("aero_policy_load from /dev/zero", aero_policy_load("/dev/zero", &policy),
+               AERO_ERROR_IO);
+    }
 }
 
 int main(int argc, char **argv) {
