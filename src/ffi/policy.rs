@@ -67,6 +67,8 @@ impl PolicyState {
     /// Deterministic actions into the handle's own buffer (`action_len` floats).
     fn compute(&mut self, observations: &[f32], action_len: usize) -> Result<&[f32], Failure> {
         self.check_action_len(observations, action_len)?;
+        let grow = action_len.saturating_sub(self.actions.len());
+        crate::memory::reserve(&mut self.actions, grow, "the actions")?;
         self.actions.resize(action_len, 0.0);
         self.policy.act(observations, &mut self.actions)?;
         Ok(&self.actions)
@@ -446,5 +448,26 @@ mod tests {
         assert_eq!(out, [9.0; 4]);
         act(&p, &[0.0; 6], &mut out).unwrap();
         act(&p, &[0.0; 3], &mut out[..2]).unwrap();
+    }
+
+    #[test]
+    fn a_batch_too_large_for_memory_is_out_of_memory() {
+        // 2^22 rows through a layer of 2^18 units: 4 TiB of layer buffers.
+        let policy = Policy::init(
+            1,
+            ActionSpace::Continuous(1),
+            &[1 << 18],
+            crate::rl::Activation::Tanh,
+            1,
+        )
+        .unwrap();
+        let p = AeroPolicy::from_policy(policy).unwrap();
+        let rows = 1 << 22;
+        let obs = vec![0.0f32; rows];
+        let mut out = vec![0.0f32; rows];
+        let e = act(&p, &obs, &mut out).unwrap_err();
+        assert_eq!(e.status, super::super::AERO_ERROR_OUT_OF_MEMORY, "{e:?}");
+        assert!(e.message.contains("4194304 rows"), "{}", e.message);
+        act(&p, &obs[..2], &mut out[..2]).unwrap();
     }
 }

@@ -151,7 +151,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let stride = [1, p[0], p[0] * p[1]];
         let mut f = Vec::new();
         f.try_reserve_exact(Q * cells).map_err(|_| {
-            Error::invalid(format!(
+            Error::OutOfMemory(format!(
                 "cannot allocate a lattice of {} x {} x {} cells ({} MB)",
                 n[0],
                 n[1],

@@ -93,6 +93,8 @@ impl NativePolicy {
         }
         let (obs_size, act_size) = (p.observation_size, p.action_space.len());
         let rows = observations.len() / obs_size;
+        let grow = observations.len().saturating_sub(self.normalised.len());
+        crate::memory::reserve(&mut self.normalised, grow, "the normalised observations")?;
         self.normalised.resize(observations.len(), 0.0);
         for (obs, x) in observations
             .chunks_exact(obs_size)
@@ -106,7 +108,9 @@ impl NativePolicy {
             &self.head
         } else {
             if self.cache.capacity() < rows {
-                self.cache = p.actor.cache(rows);
+                // Free the old buffers first: the new ones may only just fit.
+                self.cache = p.actor.cache(1);
+                self.cache = p.actor.try_cache(rows)?;
             }
             p.actor.forward(&self.normalised, rows, &mut self.cache);
             self.cache.output()

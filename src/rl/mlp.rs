@@ -386,6 +386,38 @@ impl Mlp {
         }
     }
 
+    /// [`Self::cache`] for a caller-sized batch: `OutOfMemory`, with the bytes asked for,
+    /// instead of an abort when `capacity` rows do not fit.
+    pub fn try_cache(&self, capacity: usize) -> crate::Result<MlpCache> {
+        let capacity = capacity.max(1);
+        let floats: usize = self.layers.iter().map(|l| l.outputs).sum();
+        let bytes = floats
+            .checked_mul(capacity)
+            .and_then(|f| f.checked_mul(3 * std::mem::size_of::<f32>()));
+        let per_layer = || -> crate::Result<Vec<Vec<f32>>> {
+            self.layers
+                .iter()
+                .map(|l| {
+                    let len = capacity.saturating_mul(l.outputs);
+                    crate::memory::zeroed_vec(len, "the policy's batch buffers").map_err(|_| {
+                        crate::Error::OutOfMemory(format!(
+                            "a batch of {capacity} rows needs {} bytes of layer buffers",
+                            bytes.map_or_else(|| "more than 2^64".to_string(), |b| b.to_string())
+                        ))
+                    })
+                })
+                .collect()
+        };
+        Ok(MlpCache {
+            capacity,
+            rows: 0,
+            pre: per_layer()?,
+            post: per_layer()?,
+            delta: per_layer()?,
+            wt: self.transposed_weights(),
+        })
+    }
+
     /// A cache for batched passes of up to `capacity` rows.
     pub fn cache(&self, capacity: usize) -> MlpCache {
         let capacity = capacity.max(1);

@@ -175,3 +175,20 @@ fn config_file_sets_fields_and_flags_override_it() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("partikles"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_lattice_too_large_for_memory_is_out_of_memory_not_a_bad_flag() {
+    // 1.3 GB of populations under a 400 MB address-space limit.
+    let o = std::process::Command::new("sh")
+        .args([
+            "-c",
+            "ulimit -v 400000 && exec \"$0\" evaluate --car f1 --nx 64 --solver lattice \
+             --lattice-cells-per-voxel 4",
+            env!("CARGO_BIN_EXE_aero"),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("out of memory") && err.contains("MB"), "{err}");
+}
