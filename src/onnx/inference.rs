@@ -93,6 +93,8 @@ impl NativePolicy {
         }
         let (obs_size, act_size) = (p.observation_size, p.action_space.len());
         let rows = observations.len() / obs_size;
+        let grow = observations.len().saturating_sub(self.normalised.len());
+        crate::memory::reserve(&mut self.normalised, grow, "the normalised observations")?;
         self.normalised.resize(observations.len(), 0.0);
         for (obs, x) in observations
             .chunks_exact(obs_size)
@@ -106,7 +108,9 @@ impl NativePolicy {
             &self.head
         } else {
             if self.cache.capacity() < rows {
-                self.cache = p.actor.cache(rows);
+                // Free the old buffers first: the new ones may only just fit.
+                self.cache = p.actor.cache(1);
+                self.cache = p.actor.try_cache(rows)?;
             }
             p.actor.forward(&self.normalised, rows, &mut self.cache);
             self.cache.output()
@@ -198,7 +202,7 @@ impl InferencePolicy {
     /// `$ORT_DYLIB_PATH` unless [`super::runtime::init`] was called), by extension or, for
     /// other names, by content.
     pub fn load(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::read_file::read(path, crate::read_file::MAX_STATE_BYTES, "policy file")?;
         match file_kind(path, &bytes) {
             FileKind::Safetensors => Self::native(Policy::load(path)?),
             FileKind::Onnx => Self::from_onnx(bytes, &path.display().to_string()),
