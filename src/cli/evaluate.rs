@@ -26,6 +26,11 @@ pub struct Args {
     /// dark gray, 0 to 1.5 times the air speed) as a colour PNG.
     #[arg(long)]
     pub flow_png: Option<PathBuf>,
+    /// Lattice solver: after the run, write the lattice as JSON (cells, cell edge, solid
+    /// cells, each face's rule, the air, the times and the forces; SI units) for running
+    /// another solver on the same cells (scripts/foam_crosscheck.py).
+    #[arg(long)]
+    pub lattice_case: Option<PathBuf>,
     /// Print one JSON object (the Metrics fields plus particles_per_second and, for the
     /// lattice solver, cells_per_second).
     #[arg(long)]
@@ -56,6 +61,19 @@ pub fn run(args: Args) -> CliResult {
         return Err(CliError::usage(
             "--flow-png: the flow picture needs --solver lattice",
         ));
+    }
+    if let Some(path) = &args.lattice_case {
+        if def.solver != Solver::Lattice {
+            return Err(CliError::usage(
+                "--lattice-case: the lattice case needs --solver lattice",
+            ));
+        }
+        let inputs: Vec<&std::path::Path> = [&args.car.heightmap, &args.car.mesh]
+            .into_iter()
+            .flatten()
+            .map(|p| p.as_path())
+            .collect();
+        aero::safe_file::check_distinct(path, &inputs)?;
     }
     // A lattice of a 256-column car has tens of millions of cells; 64 columns evaluate in
     // seconds (the lattice design loop uses 32).
@@ -94,6 +112,11 @@ pub fn run(args: Args) -> CliResult {
             &plane.solid,
             1.5,
         )?;
+    }
+    if let Some(path) = &args.lattice_case {
+        let layout = tunnel.lattice_layout()?;
+        let text = serde_json::to_vec_pretty(&layout).expect("a lattice layout serialises");
+        aero::safe_file::write(path, &text)?;
     }
     let particles_per_second = metrics.particles_emitted as f64 / seconds.max(1e-9);
     let cells_per_second = lattice.then(|| tunnel.cell_updates() as f64 / seconds.max(1e-9));
@@ -179,6 +202,9 @@ pub fn run(args: Args) -> CliResult {
     }
     if let Some(path) = &args.flow_png {
         println!("flow picture -> {}", path.display());
+    }
+    if let Some(path) = &args.lattice_case {
+        println!("lattice case -> {}", path.display());
     }
     Ok(())
 }

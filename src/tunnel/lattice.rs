@@ -153,7 +153,7 @@ impl Geometry {
         (i < self.columns[0] && j < self.columns[1]).then_some(j * self.columns[0] + i)
     }
 
-    fn domain(&self, solid: Vec<bool>) -> Domain {
+    pub(super) fn domain(&self, solid: Vec<bool>) -> Domain {
         let mut d = Domain::periodic(self.n);
         d.solid = solid;
         // Under yaw the cross-wind must cross the tunnel: free-slip sides would turn it back

@@ -13,6 +13,7 @@ mod collide;
 mod def;
 mod flight;
 mod lattice;
+mod layout;
 mod metrics;
 mod scene;
 mod smooth;
@@ -27,6 +28,7 @@ pub use def::{
     MAX_PARTICLE_FLIGHTS, MAX_RADIUS_VOXELS, MAX_THREADS, MPH,
 };
 pub use lattice::{LatticeProgress, AIR_VISCOSITY, MIN_MARGINS};
+pub use layout::{FaceRule, Faces, LatticeLayout};
 pub use metrics::Metrics;
 
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
@@ -69,6 +71,8 @@ pub struct Tunnel {
     lattice: Option<lattice::LatticeTunnel>,
     flow_plane: Option<FlowPlane>,
     last_cell_updates: u64,
+    /// Lattice steps the last lattice run's averages cover.
+    last_window_steps: u64,
 }
 
 /// A snapshot of a lattice tunnel's flow ([`Tunnel::flow_state`]); cheap to clone (shared).
@@ -158,6 +162,7 @@ impl Tunnel {
             lattice: None,
             flow_plane: None,
             last_cell_updates: 0,
+            last_window_steps: 0,
             cancel: Arc::new(AtomicBool::new(false)),
         };
         tunnel.reset();
@@ -456,6 +461,7 @@ impl Tunnel {
         }?;
         let lt = self.lattice.as_ref().expect("built above");
         self.last_cell_updates = lt.cells() * r.steps;
+        self.last_window_steps = r.window_steps;
         let metrics = self.assemble_lattice(lt, &r);
         metrics.check_finite()?;
         self.metrics = metrics;

@@ -175,3 +175,61 @@ fn config_file_sets_fields_and_flags_override_it() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("partikles"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn lattice_case_describes_the_lattice_that_ran() {
+    let dir = crate::common::scratch("eval-lattice-case");
+    let case = dir.join("lattice.json");
+    let out = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--nx",
+        "16",
+        "--solver",
+        "lattice",
+        "--lattice-cells-per-voxel",
+        "2",
+        "--lattice-max-steps",
+        "200",
+        "--lattice-case",
+        case.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let metrics: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let lattice: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&case).unwrap()).unwrap();
+    let cells: Vec<usize> = serde_json::from_value(lattice["cells"].clone()).unwrap();
+    let columns: Vec<Vec<usize>> = serde_json::from_value(lattice["solid_height"].clone()).unwrap();
+    assert_eq!(columns.len(), cells[1]);
+    assert!(columns.iter().all(|row| row.len() == cells[0]));
+    // Every voxel of the model is 2 x 2 x 2 solid cells.
+    let solid: usize = columns.iter().flatten().sum();
+    let voxels = metrics["heightmap_sum"].as_f64().unwrap();
+    assert_eq!(solid as f64, 8.0 * voxels, "{lattice}");
+    assert_eq!(lattice["solid_cells"].as_u64(), Some(solid as u64));
+    assert_eq!(lattice["cells_per_voxel"].as_u64(), Some(2));
+    assert_eq!(lattice["drag_force"], metrics["drag_force"]);
+    assert_eq!(lattice["simulated_time"], metrics["simulated_time"]);
+    assert_eq!(lattice["faces"]["x_min"]["rule"], "inlet");
+    assert_eq!(lattice["faces"]["x_max"]["rule"], "outlet");
+    assert_eq!(lattice["faces"]["z_min"]["rule"], "wall");
+    let averaged = lattice["averaging_time"].as_f64().unwrap();
+    assert!(averaged > 0.0 && averaged <= lattice["simulated_time"].as_f64().unwrap());
+    let dx = lattice["dx"].as_f64().unwrap();
+    assert!((dx - 0.5 * lattice["reference_length"].as_f64().unwrap() / 16.0).abs() < 1e-6);
+    let particles = aero(&[
+        "evaluate",
+        "--car",
+        "f1",
+        "--lattice-case",
+        case.to_str().unwrap(),
+    ]);
+    assert_eq!(particles.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&particles.stderr).contains("--lattice-case"));
+}
