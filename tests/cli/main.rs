@@ -6,6 +6,7 @@ mod common;
 
 mod evaluate;
 mod fault_tolerance;
+mod foam_crosscheck;
 mod interrupt;
 mod reproduce;
 mod train;
