@@ -68,6 +68,8 @@ FOAM_BASHRC = "/usr/share/openfoam/etc/bashrc"
 SMAGORINSKY_CE = 1.048
 MAX_COURANT = 0.5
 FIRST_COURANT = 0.2
+# Column width of a --box, m.
+BOX_VOXEL_SIZE = 0.1
 # Flags the script sets itself and so refuses after `--`.
 OWN_FLAGS = ("--solver", "--lattice-case", "--json", "--car", "--heightmap", "--mesh", "--nx")
 FACES = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
@@ -106,8 +108,7 @@ def parse_args(argv):
     p.add_argument(
         "--voxel-size",
         type=float,
-        default=0.1,
-        help="column width of --box, m (default 0.1)",
+        help=f"column width of --box, m (default {BOX_VOXEL_SIZE})",
     )
     p.add_argument("--nx", type=int, help="columns along a built-in car (aero evaluate --nx)")
     p.add_argument(
@@ -138,6 +139,9 @@ def parse_args(argv):
         help="OpenFOAM processes (decomposePar + mpirun) (default 1)",
     )
     args = p.parse_args(own)
+    if args.voxel_size is not None and args.box is None:
+        p.error("--voxel-size: only for --box (give aero's own --voxel-size after --)")
+    args.voxel_size = BOX_VOXEL_SIZE if args.voxel_size is None else args.voxel_size
     if not (math.isfinite(args.voxel_size) and 0.001 <= args.voxel_size <= 10):
         p.error(f"--voxel-size: must be within 0.001..10 m, got {args.voxel_size}")
     if args.nx is not None and args.car is None:
