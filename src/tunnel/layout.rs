@@ -36,6 +36,15 @@ pub struct Faces {
     pub z_max: FaceRule,
 }
 
+/// Clear space around the car, m.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Margins {
+    pub margin_upstream: f64,
+    pub margin_downstream: f64,
+    pub margin_side: f64,
+    pub margin_top: f64,
+}
+
 /// A lattice tunnel's cells, boundaries, air and last result in physical units
 /// ([`Tunnel::lattice_layout`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -57,6 +66,14 @@ pub struct LatticeLayout {
     pub solid_cells: usize,
     /// The box's faces.
     pub faces: Faces,
+    /// Clear space the box leaves around the car, m, under the names of the [`TunnelDef`]
+    /// fields that set it (`top` is above the tallest car the domain is sized for), so a
+    /// domain study can scale them.
+    ///
+    /// [`TunnelDef`]: crate::tunnel::TunnelDef
+    pub margins: Margins,
+    /// Frontal area over the box's cross-section.
+    pub blockage_ratio: f64,
     /// Velocity of the oncoming air, m/s.
     pub inflow_velocity: [f64; 3],
     /// Air density, kg/m³.
@@ -122,6 +139,15 @@ impl Tunnel {
         let time_step = g.u_lat * g.dx / self.def.air_speed();
         let ran = self.lattice.is_some() && self.metrics.lattice_steps > 0;
         let m = &self.metrics;
+        let car_cells = [g.columns[0] * g.per_voxel, g.columns[1] * g.per_voxel];
+        let margins = Margins {
+            margin_upstream: g.offset[0] as f64 * g.dx,
+            margin_downstream: (g.n[0] - g.offset[0] - car_cells[0]) as f64 * g.dx,
+            margin_side: g.offset[1] as f64 * g.dx,
+            margin_top: (g.n[2] as f64 * g.dx - self.scene.domain_height).max(0.0),
+        };
+        let blockage_ratio =
+            self.scene.body.frontal_area() / (g.n[1] as f64 * g.n[2] as f64 * g.dx * g.dx);
         Ok(LatticeLayout {
             cells: g.n,
             dx: g.dx,
@@ -138,6 +164,8 @@ impl Tunnel {
                 z_min,
                 z_max,
             },
+            margins,
+            blockage_ratio,
             inflow_velocity: si(g.inflow),
             air_density: decimal(self.def.air_density),
             kinematic_viscosity: self.def.air_speed() * reference_length / g.reynolds,
