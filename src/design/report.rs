@@ -178,6 +178,15 @@ impl Report {
                 self.heldout_seeds
             );
         }
+        if self.solver == "lattice" {
+            let _ = writeln!(
+                s,
+                "Tunnel: Reynolds number {:.3e} on the car's length, blockage {:.1} % (the \
+                 original's frontal area over the tunnel's cross-section).\n",
+                self.original.reynolds_number,
+                100.0 * self.original.blockage_ratio
+            );
+        }
         let _ = writeln!(s, "| metric | original | optimised | change % |");
         let _ = writeln!(s, "|---|---|---|---|");
         let rows: [(&str, f64, f64, f64, f64, f64, f64); 4] = [
