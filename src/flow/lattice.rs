@@ -10,7 +10,8 @@
 //!
 //! **Boundaries.** The box carries a one-cell ghost shell. A population that would come from a
 //! solid cell or a ghost is computed from what the cell itself sent out one step before
-//! (half-way bounce-back, moving-wall bounce-back, specular reflection) or from an equilibrium
+//! (half-way bounce-back, moving-wall bounce-back), from what the cell the reflected path
+//! starts at sent (specular reflection on slip faces) or from an equilibrium
 //! (inlet, outlet). Cells that touch anything but fluid (after wrap-around on periodic
 //! axes), and the cells of the two x faces, take that general path; all others take a
 //! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). Both paths live in `links.rs`; the row
@@ -566,6 +567,57 @@ mod tests {
                 .zip(&gathered.f)
                 .all(|(a, b)| a.to_bits() == b.to_bits()));
         }
+    }
+
+    /// Total mass of the fluid cells, from their moments.
+    fn mass<const Q: usize, V: VelocitySet<Q>>(c: &Core<Q, V>) -> f64 {
+        let [nx, ny, nz] = c.n;
+        let cells =
+            (0..nz).flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, z))));
+        cells
+            .filter_map(|(x, y, z)| c.moments(x, y, z))
+            .map(|(rho, _)| rho as f64)
+            .sum()
+    }
+
+    /// Relative change of the mass of a box closed by slip faces on every side over 40 steps
+    /// of a flow that varies from cell to cell.
+    fn slip_box_mass_drift<const Q: usize, V: VelocitySet<Q>>() -> f64 {
+        let mut d = Domain::periodic([7, 6, 5]);
+        d.faces = [Face::Slip; 6];
+        let relax = Relaxation::for_viscosity(0.02, 0.0);
+        let mut c = Core::<Q, V>::new(&d, relax, [0.0; 3]).unwrap();
+        c.set_equilibrium(&|x, y, z| {
+            let (x, y, z) = (x as f32, y as f32, z as f32);
+            [
+                0.05 * (x + 2.0 * y).sin(),
+                0.04 * (y * z + x).cos(),
+                0.03 * (x * z - y).sin(),
+            ]
+        });
+        // The first step reads the faces' ghosts, which hold the state before
+        // `set_equilibrium`; the count starts after it.
+        c.step();
+        c.step();
+        let before = mass(&c);
+        for _ in 0..40 {
+            c.step();
+        }
+        (mass(&c) - before).abs() / before
+    }
+
+    /// Every population that leaves through a slip face comes back through it exactly once,
+    /// at the edges and corners where two or three faces meet too, so a closed box keeps its
+    /// mass to float rounding. (Reflected from the cell itself, an edge cell handed one
+    /// population to three links and two to none.)
+    #[test]
+    fn a_box_closed_by_slip_faces_keeps_its_mass() {
+        let q19 = slip_box_mass_drift::<19, SetQ19>();
+        let q27 = slip_box_mass_drift::<27, super::super::stencil::SetQ27>();
+        assert!(
+            q19 < 1e-6 && q27 < 1e-6,
+            "mass drift D3Q19 {q19:e}, D3Q27 {q27:e}"
+        );
     }
 
     fn kernels() -> Vec<Kernel> {

@@ -33,8 +33,28 @@ pub(super) enum Link {
     Inlet,
     /// The outlet's equilibrium at the cell's last velocity.
     Outlet,
-    /// Specular reflection on slip faces: what the cell sent along this direction.
-    Mirror(usize),
+    /// Specular reflection on slip faces ([`Mirror`]).
+    Mirror(Mirror),
+}
+
+/// A population that reaches its cell off one or more slip faces: what the fluid cell
+/// `from` cells away sent along `k` (the direction mirrored in those faces' normals) the
+/// step before. That cell is the cell itself only when every axis of the direction leaves
+/// through a slip face; otherwise it is the neighbour along the axes that stay inside, the
+/// exact path of a half-way reflection. Reflecting from the cell itself there would be
+/// simpler, but at an edge of two slip faces it hands one population to three links and
+/// two to none: mass and momentum appear from nothing where the side meets the top, which
+/// D3Q27's corner directions, carrying momentum along the stream, turn into a runaway
+/// backflow. When that neighbour is solid, the population bounces back from it instead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Mirror {
+    /// The direction sent along, before the reflection.
+    k: usize,
+    /// Index offset from the cell to the sender.
+    from: isize,
+    /// Index offset from the cell to the ghost that holds the sender's population after
+    /// an odd step (the sender's neighbour along `k`).
+    ghost: isize,
 }
 
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
@@ -71,10 +91,34 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             } else if outlet {
                 Link::Outlet
             } else {
-                Link::Mirror(self.mirror[slip][i])
+                Link::Mirror(self.mirror_of(class, i, slip))
             };
         }
         links
+    }
+
+    /// The reflection that brings direction `i` into the cells of edge class `class` off
+    /// the slip faces of the axes in mask `slip` ([`Mirror`]).
+    fn mirror_of(&self, class: usize, i: usize, slip: usize) -> Mirror {
+        let s = V::stencil();
+        let p = self.class_cell(class).expect("a class with cells");
+        let k = self.mirror[slip][i];
+        // Along the reflected axes the population returns to the layer it left from.
+        let mut along = s.c[i];
+        for (a, v) in along.iter_mut().enumerate() {
+            if slip & (1 << a) != 0 {
+                *v = 0;
+            }
+        }
+        let (from, out) = self.neighbour(p, along, -1);
+        debug_assert_eq!(out, 0, "the sender lies inside the box");
+        let (ghost, _) = self.neighbour(from, s.c[k], 1);
+        let at = self.pidx(p) as isize;
+        Mirror {
+            k,
+            from: self.pidx(from) as isize - at,
+            ghost: self.pidx(ghost) as isize - at,
+        }
     }
 
     pub(super) fn set_flags(&mut self, solid: &[bool]) {
@@ -153,9 +197,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         class
     }
 
-    /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
-    /// box has).
-    pub(super) fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
+    /// A cell of edge class `class` (padded coordinates), if the box has one.
+    fn class_cell(&self, class: usize) -> Option<[usize; 3]> {
         let mut p = [0usize; 3];
         for a in 0..3 {
             let n = self.n[a];
@@ -164,10 +207,19 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 1 if n >= 2 => 1,
                 2 if n >= 2 => n,
                 3 if n == 1 => 1,
-                _ => return [(0, 0); Q],
+                _ => return None,
             };
         }
         debug_assert_eq!(self.edge_class(p), class);
+        Some(p)
+    }
+
+    /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
+    /// box has).
+    pub(super) fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
+        let Some(p) = self.class_cell(class) else {
+            return [(0, 0); Q];
+        };
         let from = self.pidx(p) as isize;
         let mut r = [(0, 0); Q];
         for k in 0..Q {
@@ -270,7 +322,25 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     u[0] = u[0].max(0.0);
                     equilibrium_one(s, I, u)
                 }
-                Link::Mirror(k) => self.sent::<ODD>(f, n, reach, k),
+                Link::Mirror(m) => {
+                    let from = (n as isize + m.from) as usize;
+                    if self.flag[from] == FLUID {
+                        unsafe {
+                            if ODD {
+                                *f.add(s.opp[m.k] * self.cells + from)
+                            } else {
+                                *f.add(m.k * self.cells + (n as isize + m.ghost) as usize)
+                            }
+                        }
+                    } else {
+                        // Nothing comes off the face from a solid cell: the population
+                        // this cell sent towards it bounces back from it, as if the solid
+                        // were in the way.
+                        let v = self.sent::<ODD>(f, n, reach, back);
+                        tally.bounce(s, back, v);
+                        v
+                    }
+                }
             };
         });
         fin

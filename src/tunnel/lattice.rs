@@ -532,7 +532,7 @@ mod tests {
     }
 
     /// Velocities of the fluid cells with `x` in `xs`.
-    fn velocities(g: &Geometry, lattice: &Lattice, xs: std::ops::Range<usize>) -> Vec<[f32; 3]> {
+    fn velocities_at(g: &Geometry, lattice: &Lattice, xs: std::ops::Range<usize>) -> Vec<[f32; 3]> {
         let mut out = Vec::new();
         for z in 0..g.n[2] {
             for y in 0..g.n[1] {
@@ -569,7 +569,7 @@ mod tests {
         let far = g.inflow[1] as f64;
         assert!((far - 0.1 * 10f64.to_radians().sin()).abs() < 1e-7);
         for x in [g.n[0] / 4, g.n[0] / 2, 3 * g.n[0] / 4] {
-            let u = velocities(&g, &lattice, x..x + 1);
+            let u = velocities_at(&g, &lattice, x..x + 1);
             let v = u.iter().map(|u| u[1] as f64).sum::<f64>() / u.len() as f64;
             assert!(
                 (v - far).abs() < 0.02 * far,
@@ -578,19 +578,25 @@ mod tests {
         }
     }
 
-    /// A uniform stream through the empty tunnel stays uniform: inlet, outlet, sides, top
-    /// and rolling road add nothing to it.
+    /// A uniform stream through the empty tunnel stays uniform with either velocity set:
+    /// inlet, outlet, sides, top and rolling road add nothing to it.
     #[test]
     fn an_empty_tunnel_keeps_its_stream_uniform() {
-        let (g, lattice) = empty_tunnel(&stable(0.0), 3.0);
-        let worst = velocities(&g, &lattice, 0..g.n[0])
-            .iter()
-            .map(|u| deviation2(&g, u).sqrt())
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 1e-4 * g.u_lat,
-            "largest deviation {worst} cells/step"
-        );
+        for velocities in [flow::Velocities::D3Q19, flow::Velocities::D3Q27] {
+            let def = TunnelDef {
+                lattice_velocity_set: velocities,
+                ..stable(0.0)
+            };
+            let (g, lattice) = empty_tunnel(&def, 3.0);
+            let worst = velocities_at(&g, &lattice, 0..g.n[0])
+                .iter()
+                .map(|u| deviation2(&g, u).sqrt())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-4 * g.u_lat,
+                "{velocities:?}: largest deviation {worst} cells/step"
+            );
+        }
     }
 
     /// At the defaults (the car's Reynolds number, ν ≈ 2e-7 cells²/step, lattice speed 0.1)
@@ -603,7 +609,7 @@ mod tests {
             ..TunnelDef::default()
         };
         let (g, lattice) = empty_tunnel(&def, 5.0);
-        let u = velocities(&g, &lattice, 1..g.n[0] - 1);
+        let u = velocities_at(&g, &lattice, 1..g.n[0] - 1);
         let rms = (u.iter().map(|u| deviation2(&g, u)).sum::<f64>() / u.len() as f64).sqrt();
         assert!(rms < 0.01 * g.u_lat, "rms deviation {rms} cells/step");
     }
@@ -633,7 +639,7 @@ mod tests {
                 ..TunnelDef::default()
             };
             let (g, lattice) = empty_tunnel(&def, 10.0);
-            let u = velocities(&g, &lattice, 1..g.n[0] - 1);
+            let u = velocities_at(&g, &lattice, 1..g.n[0] - 1);
             let ms = u.iter().map(|u| deviation2(&g, u)).sum::<f64>() / u.len() as f64;
             println!(
                 "lattice_reynolds {lattice_reynolds} (0: the car's), lattice_speed \

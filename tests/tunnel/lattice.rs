@@ -3,6 +3,7 @@
 //! tunnel cannot see. Plus the lattice
 //! tunnel's bookkeeping: warm starts, determinism across thread counts, clear errors.
 
+use aero::flow::Velocities;
 use aero::model::VoxelModel;
 use aero::tunnel::{Solver, Tunnel, TunnelDef};
 
@@ -212,4 +213,43 @@ fn an_unstable_lattice_setting_is_refused_with_the_fields_named() {
     };
     let err = Tunnel::new(&blunt(), &def).err().unwrap().to_string();
     assert!(err.contains("lattice_speed"), "{err}");
+}
+
+/// D3Q27 in the tunnel at the car's own Reynolds number: a small car converges, with its
+/// drag of the order of D3Q19's. (With the cell itself as the source of every slip-face
+/// reflection, the edges of the sides and the top made mass, and this run diverged within
+/// 257 steps.) On a car three cells tall the two sets' regularised walls differ by half:
+/// the gap is the resolution's, not the tunnel's faces' (a sphere in `aero validate` at Re
+/// 100, in slip walls: 7.5 % at radius 4, 2.5 % at radius 8; the F1: 31 % at 32 columns,
+/// 19 % at 64).
+#[test]
+fn d3q27_converges_in_the_tunnel_on_a_small_car() {
+    let (nx, ny) = (14, 6);
+    let mut heights = vec![0.0; nx * ny];
+    for j in 1..ny - 1 {
+        for i in 1..nx - 1 {
+            heights[j * nx + i] = if i < 4 { 2.0 } else { 3.0 } * VOXEL;
+        }
+    }
+    let car = VoxelModel::from_heights(nx, ny, VOXEL, heights).unwrap();
+    let run = |velocities| {
+        let def = TunnelDef {
+            solver: Solver::Lattice,
+            lattice_tolerance: 0.01,
+            lattice_max_steps: 3000,
+            lattice_velocity_set: velocities,
+            ..TunnelDef::default()
+        };
+        *Tunnel::new(&car, &def).unwrap().run().unwrap()
+    };
+    let (q19, q27) = (run(Velocities::D3Q19), run(Velocities::D3Q27));
+    eprintln!(
+        "drag D3Q19 {:.2} N ({} steps), D3Q27 {:.2} N ({} steps)",
+        q19.drag_force, q19.lattice_steps, q27.drag_force, q27.lattice_steps
+    );
+    assert!(q19.converged && q27.converged, "{q19:?} {q27:?}");
+    assert!(
+        (q27.drag_force - q19.drag_force).abs() < 0.6 * q19.drag_force,
+        "D3Q27 {q27:?} vs D3Q19 {q19:?}"
+    );
 }
