@@ -1057,14 +1057,17 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * Replaces the tunnel's column heights (a design edit) and resets the stepped simulation.
  * The domain (inlet, parcel mass) keeps its size while the car fits under it, so successive
  * designs compare at the same inlet; a taller car enlarges it (see
- * `aero_tunnel_reserve_height`).
+ * `aero_tunnel_reserve_height`). With the lattice solver a car that fits keeps the flow
+ * (the next run starts from it); a taller car enlarges the lattice too, and the next run
+ * starts from rest in it: no column is ever cut to the domain.
  *
  * @param t       the tunnel.
  * @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
  * @param len     must equal `nx * ny` of the model the tunnel was made from.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
- *         mismatch, bad height; the tunnel is unchanged), `AERO_ERROR_BUSY` (another call
- *         runs on `t`; nothing changed).
+ *         mismatch, bad height, or with the lattice solver a car whose lattice would pass
+ *         the cell limit, the message naming its height; the tunnel is unchanged),
+ *         `AERO_ERROR_BUSY` (another call runs on `t`; nothing changed).
  *
  * @pre `t` must be NULL or a live tunnel; `heights` NULL or point to `len` readable floats.
  */
@@ -1079,7 +1082,8 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  * @param t      the tunnel.
  * @param height tallest car height the domain must hold, m, finite and >= 0.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
- *         finite or negative; the tunnel is unchanged), `AERO_ERROR_BUSY`.
+ *         finite or negative, or with the lattice solver a lattice that would pass the cell
+ *         limit; the tunnel is unchanged), `AERO_ERROR_BUSY`.
  *
  * @pre `t` must be NULL or a live tunnel.
  */

@@ -121,15 +121,22 @@ impl Geometry {
         })
     }
 
-    /// Solid mask `[z][y][x]` of the car with `heights` (m, `[ny][nx]`, rounded to voxels).
-    pub fn mask(&self, heights: &[f32], voxel_size: f32) -> Vec<bool> {
+    /// Solid mask `[z][y][x]` of the car with `heights` (m, `[ny][nx]`, rounded to voxels);
+    /// a column taller than the lattice is an error, never cut to it.
+    pub fn mask(&self, heights: &[f32], voxel_size: f32) -> Result<Vec<bool>> {
         let [nx, ny, nz] = self.n;
         let k = self.per_voxel;
         let mut solid = vec![false; nx * ny * nz];
         for j in 0..self.columns[1] {
             for i in 0..self.columns[0] {
                 let h = round_to_voxels(heights[j * self.columns[0] + i], voxel_size);
-                let top = ((h / voxel_size).round() as usize * k).min(nz);
+                let top = (h / voxel_size).round() as usize * k;
+                if top > nz {
+                    return Err(Error::invalid(format!(
+                        "a column {h} m tall does not fit the lattice, {} m tall",
+                        nz as f64 * self.dx
+                    )));
+                }
                 for z in 0..top {
                     for y in self.offset[1] + j * k..self.offset[1] + (j + 1) * k {
                         let row = nx * (y + ny * z);
@@ -140,7 +147,7 @@ impl Geometry {
                 }
             }
         }
-        solid
+        Ok(solid)
     }
 
     /// The car's column at cell `(x, y)`, if any.
@@ -241,7 +248,7 @@ impl LatticeTunnel {
         heights: &[f32],
         voxel_size: f32,
     ) -> Result<Self> {
-        let solid = geometry.mask(heights, voxel_size);
+        let solid = geometry.mask(heights, voxel_size)?;
         let relax = Relaxation::for_viscosity(geometry.nu as f32, def.lattice_smagorinsky);
         let domain = geometry.domain(solid);
         let lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, geometry.inflow)?;
@@ -289,7 +296,7 @@ impl LatticeTunnel {
 
     /// Replaces the car's heights, keeping the flow; returns the cells that changed.
     pub fn set_heights(&mut self, heights: &[f32], voxel_size: f32) -> Result<usize> {
-        let solid = self.geometry.mask(heights, voxel_size);
+        let solid = self.geometry.mask(heights, voxel_size)?;
         let changed = self.lattice.set_solid(&solid)?;
         if changed > 0 {
             self.probes = self.find_probes(&solid);
@@ -522,7 +529,7 @@ mod tests {
     fn empty_tunnel(def: &TunnelDef, flow_throughs: f64) -> (Geometry, Lattice) {
         let (nx, ny, voxel) = (16, 6, 0.25);
         let g = Geometry::new(def, nx, ny, voxel, 1.0).unwrap();
-        let domain = g.domain(g.mask(&vec![0.0; nx * ny], voxel));
+        let domain = g.domain(g.mask(&vec![0.0; nx * ny], voxel).unwrap());
         let relax = Relaxation::for_viscosity(g.nu as f32, def.lattice_smagorinsky);
         let mut lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, g.inflow).unwrap();
         for _ in 0..(flow_throughs * g.n[0] as f64 / g.u_lat) as usize {

@@ -214,37 +214,69 @@ impl Tunnel {
     /// up to that height is measured with the same inlet and parcel mass — the kinetic energy
     /// and collision count of designs of different heights are then comparable. Resets the
     /// stepped simulation.
+    ///
+    /// With the lattice solver a taller domain is a taller lattice, built cold by the next
+    /// run; one over the lattice's cell limit is refused here, naming the height, and the
+    /// tunnel is unchanged.
     pub fn reserve_height(&mut self, height: f64) -> Result<()> {
         check_domain_height(height)?;
-        self.rebuild_scene(height.max(self.scene.domain_height));
+        let scene = self.scene_for(&self.heights, height.max(self.scene.domain_height))?;
+        self.install_scene(scene);
         Ok(())
     }
 
-    /// Rebuilds the scene from the current heights in a domain sized for `domain_height` m and
-    /// resets the stepped simulation.
-    fn rebuild_scene(&mut self, domain_height: f64) {
-        if domain_height != self.scene.domain_height {
-            // A taller domain is another lattice: the next lattice run starts cold.
-            self.lattice = None;
-        }
-        self.scene = Scene::new(
+    /// The scene of a car with column `heights` in a domain sized for at least
+    /// `domain_height` m, checked to fit the lattice when the lattice solver runs.
+    fn scene_for(&self, heights: &[f32], domain_height: f64) -> Result<Scene> {
+        let scene = Scene::new(
             &self.def,
             self.nx,
             self.ny,
             self.voxel_size,
-            &self.heights,
+            heights,
             domain_height,
         );
+        if self.def.solver == Solver::Lattice && scene.domain_height > self.scene.domain_height {
+            let g = lattice::Geometry::new(
+                &self.def,
+                self.nx,
+                self.ny,
+                self.voxel_size,
+                scene.domain_height,
+            );
+            if let Err(e) = g {
+                return Err(Error::invalid(format!(
+                    "a lattice domain for cars {} m tall does not fit: {e}",
+                    scene.domain_height
+                )));
+            }
+        }
+        Ok(scene)
+    }
+
+    /// Replaces the scene and resets the stepped simulation. A domain of another height is
+    /// another lattice: the next lattice run builds it and starts cold.
+    fn install_scene(&mut self, scene: Scene) {
+        if scene.domain_height != self.scene.domain_height {
+            self.lattice = None;
+        }
+        self.scene = scene;
         self.reset();
     }
 
     /// Replace the column heights (m, `[ny][nx]`); resets the stepped simulation. The domain
     /// keeps its size while the car fits under it (so successive designs share the inlet and
     /// parcel mass) and grows for a taller car.
+    ///
+    /// With the lattice solver a car that fits keeps the flow (the next run starts warm); a
+    /// taller one gets a taller lattice, built cold by the next run, so no column is ever
+    /// cut to the domain. A domain over the lattice's cell limit is refused, naming the
+    /// height, and the tunnel is unchanged.
     pub fn set_heights(&mut self, heights: &[f32]) -> Result<()> {
         crate::model::check_heights(heights, self.nx, self.ny)?;
+        let scene = self.scene_for(heights, self.scene.domain_height)?;
         self.heights.copy_from_slice(heights);
-        self.rebuild_scene(self.scene.domain_height);
+        self.install_scene(scene);
         // The lattice keeps its flow and re-flags only the cells that changed (warm start).
         if let Some(lt) = &mut self.lattice {
             lt.set_heights(&self.heights, self.voxel_size)?;

@@ -253,3 +253,44 @@ fn d3q27_converges_in_the_tunnel_on_a_small_car() {
         "D3Q27 {q27:?} vs D3Q19 {q19:?}"
     );
 }
+
+/// A design taller than the lattice's domain gets a taller lattice, built cold: it is
+/// measured as a fresh tunnel measures it, to the bit, and its frontal area and drag
+/// describe the same car. A domain over the cell limit is refused, naming the height.
+#[test]
+fn a_design_taller_than_the_lattice_rebuilds_it() {
+    let car = blunt();
+    let def = TunnelDef {
+        lattice_max_steps: 64,
+        ..laminar_def(0)
+    };
+    let mut tunnel = Tunnel::new(&car, &def).unwrap();
+    tunnel.run().unwrap();
+    let mut heights = car.heights().to_vec();
+    heights[(NY / 2) * (NX + 2) + NX / 2] = 5.0;
+    tunnel.set_heights(&heights).unwrap();
+    assert_eq!(tunnel.domain_height(), 5.0);
+    let edited = *tunnel.run().unwrap();
+    let tall = VoxelModel::from_heights(NX + 2, NY + 2, VOXEL, heights.clone()).unwrap();
+    let fresh = *Tunnel::new(&tall, &def).unwrap().run().unwrap();
+    assert_eq!(
+        serde_json::to_string(&edited).unwrap(),
+        serde_json::to_string(&fresh).unwrap()
+    );
+    let plane = tunnel.flow_plane().unwrap();
+    assert!(
+        plane.nz as f64 * plane.cell_size > 5.0,
+        "{} cells tall",
+        plane.nz
+    );
+
+    let fine = TunnelDef {
+        lattice_cells_per_voxel: 8,
+        ..def
+    };
+    let mut tunnel = Tunnel::new(&car, &fine).unwrap();
+    heights[0] = 999.0;
+    let err = tunnel.set_heights(&heights).unwrap_err().to_string();
+    assert!(err.contains("999 m") && err.contains("limit"), "{err}");
+    assert_eq!(tunnel.heights(), car.heights());
+}
