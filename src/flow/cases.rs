@@ -81,6 +81,14 @@ fn check_range(name: &str, v: usize, lo: usize, hi: usize) -> Result<usize> {
     }
 }
 
+/// `e` with the flag whose value caused it in front of its message.
+fn for_flag(flag: &str, e: Error) -> Error {
+    match e {
+        Error::InvalidArgument(m) => Error::invalid(format!("{flag}: {m}")),
+        e => e,
+    }
+}
+
 fn cell_count(n: [usize; 3]) -> u64 {
     (n[0] * n[1] * n[2]) as u64
 }
@@ -220,6 +228,8 @@ fn sphere(o: &CaseOptions) -> Result<Validation> {
     let u = 0.05f64;
     let nu = u * 2.0 * r as f64 / re;
     let n = [16 * r, 8 * r, 8 * r];
+    super::check_size(n, o.velocities.count())
+        .map_err(|e| for_flag(&format!("--radius {r}"), e))?;
     let centre = [5.0 * r as f64, 4.0 * r as f64, 4.0 * r as f64];
     let mut d = Domain::periodic(n);
     d.faces = [
@@ -281,6 +291,8 @@ fn cylinder(o: &CaseOptions) -> Result<Validation> {
     let dx = 0.1 / dcells as f64;
     let cells = |m: f64| (m / dx).round() as usize;
     let n = [cells(2.5), cells(0.41), cells(0.41)];
+    super::check_size(n, o.velocities.count())
+        .map_err(|e| for_flag(&format!("--cells {dcells}"), e))?;
     let h = n[1] as f64;
     let u_max = 0.1f64;
     let u_mean = 4.0 / 9.0 * u_max;

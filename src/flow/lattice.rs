@@ -143,7 +143,7 @@ fn advise_huge_pages(f: &mut Vec<f32>) {
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
     pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
-        domain.validate()?;
+        domain.validate(Q)?;
         check_relaxation(&relax)?;
         let s = V::stencil();
         let n = domain.n;

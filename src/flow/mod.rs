@@ -34,7 +34,7 @@ mod stencil;
 
 pub use collide::{Collision, Relaxation};
 pub use converge::Monitor;
-pub use domain::{Domain, Face, MAX_CELLS};
+pub use domain::{check_size, Domain, Face, MAX_CELLS};
 pub use lattice::{Core, Kernel, StepTally};
 pub use stencil::{SetQ19, SetQ27, Stencil, VelocitySet, CS2, D3Q19, D3Q27};
 
@@ -51,6 +51,16 @@ pub enum Velocities {
     D3Q19,
     /// 27 velocities: better isotropy at high Reynolds number, 40 % more memory traffic.
     D3Q27,
+}
+
+impl Velocities {
+    /// Number of velocities, 19 or 27.
+    pub fn count(self) -> usize {
+        match self {
+            Velocities::D3Q19 => 19,
+            Velocities::D3Q27 => 27,
+        }
+    }
 }
 
 /// A lattice of either velocity set, with one interface.

@@ -71,6 +71,11 @@ fn bad_values_exit_2_naming_the_flag() {
             vec!["--case", "poiseuille", "--threads", "100000"],
             "--threads",
         ),
+        // 20 GB of lattice: refused before anything is allocated, saying what it needs.
+        (
+            vec!["--case", "sphere", "--radius", "64"],
+            "--radius 64: a lattice of 1024 x 512 x 512 cells (D3Q19) needs 21.1 GB",
+        ),
     ] {
         let mut full = vec!["validate"];
         full.extend(args.iter());
