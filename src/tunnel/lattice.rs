@@ -184,6 +184,19 @@ impl Geometry {
     }
 }
 
+/// What to change when the flow leaves the physical range, for the settings `def` and the
+/// Reynolds number `reynolds` the lattice ran at.
+fn divergence_hint(def: &TunnelDef, reynolds: f64) -> String {
+    let re = if def.lattice_reynolds > 0.0 {
+        format!("lower lattice_reynolds (now {reynolds})")
+    } else {
+        format!(
+            "set lattice_reynolds below the car's own {reynolds:.3e} (0, the default, runs at it)"
+        )
+    };
+    format!("lower lattice_speed, raise lattice_smagorinsky or {re}")
+}
+
 /// How far a run has come, for progress bars.
 #[derive(Debug, Clone, Copy)]
 pub struct LatticeProgress {
@@ -358,7 +371,8 @@ impl LatticeTunnel {
         let (mut current, mut recent) = (self.empty_window(), Vec::<Window>::new());
         let mut steps = 0u64;
         let mut converged = false;
-        let hint = "lower lattice_speed, raise lattice_smagorinsky or lower lattice_reynolds";
+        let hint = divergence_hint(def, g.reynolds);
+        let hint = hint.as_str();
         while steps < max_steps {
             for _ in 0..2 {
                 let t = self.lattice.step();
@@ -536,6 +550,24 @@ mod tests {
             lattice.step();
         }
         (g, lattice)
+    }
+
+    /// The hint of a diverged run names what can change: lattice_reynolds can be lowered
+    /// only once set; at the default 0 it is set below the car's own.
+    #[test]
+    fn the_divergence_hint_fits_the_reynolds_setting() {
+        let set = TunnelDef {
+            lattice_reynolds: 2000.0,
+            ..TunnelDef::default()
+        };
+        let hint = divergence_hint(&set, 2000.0);
+        assert!(hint.contains("lower lattice_reynolds (now 2000)"), "{hint}");
+        let hint = divergence_hint(&TunnelDef::default(), 1.05e7);
+        assert!(
+            hint.contains("set lattice_reynolds below the car's own 1.050e7")
+                && !hint.contains("lower lattice_reynolds"),
+            "{hint}"
+        );
     }
 
     /// Velocities of the fluid cells with `x` in `xs`.
