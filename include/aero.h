@@ -1107,7 +1107,9 @@ AeroStatus aero_tunnel_run(struct AeroTunnel *t);
 
 /**
  * Advances the time-stepped simulation by `steps` time steps, for hosts that draw the
- * particles every frame (`aero_tunnel_particles`). Metrics and heat map accumulate.
+ * particles every frame (`aero_tunnel_particles`). Metrics and heat map accumulate. With
+ * the lattice solver, advances the flow by exactly `steps` lattice steps, and the metrics
+ * cover those steps.
  *
  * @param t     the tunnel.
  * @param steps number of time steps (0 does nothing).
@@ -1186,8 +1188,9 @@ void aero_tunnel_free(struct AeroTunnel *t);
 
 /**
  * Asks the tunnel's running `aero_tunnel_run` or `aero_tunnel_step` to stop; it then
- * returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver) or
- * one time step (stepped solvers), with the metrics and heat map reset. When no call is
+ * returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver),
+ * one time step (collisional solver) or at the end of the lattice step in progress
+ * (lattice solver; its flow is kept for the next run), with the metrics and heat map reset. When no call is
  * running, the next one stops at once. Safe to call from any thread, also while another
  * thread is inside a call on the same tunnel (the only such exception).
  *

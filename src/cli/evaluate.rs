@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use super::car::CarArgs;
 use super::tunnel_args::TunnelArgs;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::train::{interrupt_flag, progress_bar};
 use super::{print_json, CliError, CliResult};
@@ -79,7 +79,23 @@ pub fn run(args: Args) -> CliResult {
         ));
         !stop.load(Ordering::SeqCst)
     };
-    let metrics = *tunnel.run_with_progress(&mut progress)?;
+    // Ctrl-C reaches the run through the tunnel's cancel flag, which a lattice looks at
+    // before every step (the progress callback comes only every 64 steps).
+    let (cancel, done) = (tunnel.cancel_flag(), AtomicBool::new(false));
+    let metrics = std::thread::scope(|s| {
+        s.spawn(|| {
+            while !done.load(Ordering::SeqCst) {
+                if stop.load(Ordering::SeqCst) {
+                    cancel.store(true, Ordering::SeqCst);
+                    break;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        });
+        let metrics = tunnel.run_with_progress(&mut progress).copied();
+        done.store(true, Ordering::SeqCst);
+        metrics
+    })?;
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     if let Some(path) = &args.heatmap {

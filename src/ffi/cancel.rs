@@ -32,8 +32,9 @@ pub(crate) fn unregister(handle: *const AeroTunnel) {
 }
 
 /// Asks the tunnel's running `aero_tunnel_run` or `aero_tunnel_step` to stop; it then
-/// returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver) or
-/// one time step (stepped solvers), with the metrics and heat map reset. When no call is
+/// returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver),
+/// one time step (collisional solver) or at the end of the lattice step in progress
+/// (lattice solver; its flow is kept for the next run), with the metrics and heat map reset. When no call is
 /// running, the next one stops at once. Safe to call from any thread, also while another
 /// thread is inside a call on the same tunnel (the only such exception).
 ///

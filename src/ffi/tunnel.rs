@@ -137,7 +137,9 @@ pub unsafe extern "C" fn aero_tunnel_run(t: *mut AeroTunnel) -> AeroStatus {
 }
 
 /// Advances the time-stepped simulation by `steps` time steps, for hosts that draw the
-/// particles every frame (`aero_tunnel_particles`). Metrics and heat map accumulate.
+/// particles every frame (`aero_tunnel_particles`). Metrics and heat map accumulate. With
+/// the lattice solver, advances the flow by exactly `steps` lattice steps, and the metrics
+/// cover those steps.
 ///
 /// @param t     the tunnel.
 /// @param steps number of time steps (0 does nothing).

@@ -343,19 +343,18 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// Replaces the solid mask (interior `[z][y][x]`), keeping the flow: cells that turn fluid
-    /// start at the equilibrium of their fluid neighbours' mean density and velocity, and
-    /// their neighbours receive what the vanished wall would have returned. Must be called
-    /// after an even number of steps. Returns the number of cells that changed.
+    /// start at the equilibrium of their fluid neighbours' mean density and velocity. After
+    /// any number of steps: after an even number each cell holds what arrived (streamed), and
+    /// the neighbours of a new fluid cell also receive what the vanished wall would have
+    /// returned; after an odd number each cell holds what it sends next (collided), which a
+    /// new fluid cell sends at its equilibrium and a new solid cell's neighbours bounce back
+    /// from their own slots. Returns the number of cells that changed.
     pub fn set_solid(&mut self, solid: &[bool]) -> Result<usize> {
         let [nx, ny, nz] = self.n;
         if solid.len() != nx * ny * nz {
             return Err(Error::invalid("solid mask size does not match the lattice"));
         }
-        if self.steps % 2 == 1 {
-            return Err(Error::invalid(
-                "the solid mask can only change after an even step",
-            ));
-        }
+        let collided = self.steps % 2 == 1;
         let s = V::stencil();
         let mut opened = Vec::new();
         let mut changed = 0;
@@ -382,7 +381,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 let (q, out) = self.neighbour(p, s.c[k], 1);
                 let qi = self.pidx(q);
                 if out == 0 && self.flag[qi] == FLUID {
-                    let fin = self.gather(self.f.as_ptr(), q, false, &mut StepTally::default());
+                    let fin = if collided {
+                        std::array::from_fn(|i| self.f[s.opp[i] * self.cells + qi])
+                    } else {
+                        self.gather(self.f.as_ptr(), q, false, &mut StepTally::default())
+                    };
                     let (r, j) = super::collide::moments(s, &fin);
                     rho += r;
                     for a in 0..3 {
@@ -398,13 +401,15 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 (1.0, [0.0; 3])
             });
         }
-        for &p in &opened {
-            let n = self.pidx(p);
-            for i in 1..Q {
-                let (q, out) = self.neighbour(p, s.c[i], 1);
-                let qi = self.pidx(q);
-                if out == 0 && self.flag[qi] == FLUID {
-                    self.f[i * self.cells + qi] = self.f[s.opp[i] * self.cells + n];
+        if !collided {
+            for &p in &opened {
+                let n = self.pidx(p);
+                for i in 1..Q {
+                    let (q, out) = self.neighbour(p, s.c[i], 1);
+                    let qi = self.pidx(q);
+                    if out == 0 && self.flag[qi] == FLUID {
+                        self.f[i * self.cells + qi] = self.f[s.opp[i] * self.cells + n];
+                    }
                 }
             }
         }
@@ -425,6 +430,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             let feq = equilibrium(s, rho, u);
             let n = self.pidx(p);
             for i in 0..Q {
+                if collided {
+                    // What the new cell sends along i, read by its neighbours next step.
+                    self.f[s.opp[i] * self.cells + n] = feq[i];
+                    continue;
+                }
                 self.f[i * self.cells + n] = feq[i];
                 let (t, _) = self.neighbour(p, s.c[i], 1);
                 let ti = self.pidx(t);
@@ -618,6 +628,41 @@ mod tests {
             q19 < 1e-6 && q27 < 1e-6,
             "mass drift D3Q19 {q19:e}, D3Q27 {q27:e}"
         );
+    }
+
+    /// After an odd number of steps the mask can change too: a uniform stream in a periodic
+    /// box stays uniform when a block turns solid and back to fluid there, since the
+    /// reopened cells send their neighbours' equilibrium, which is the stream's. (After an
+    /// even number the neighbours first receive what the vanished wall would have returned.)
+    #[test]
+    fn a_block_closed_and_reopened_after_an_odd_step_leaves_a_uniform_stream_alone() {
+        let n = [12, 8, 6];
+        let u0 = [0.05, 0.01, -0.02];
+        let mut block = vec![false; n[0] * n[1] * n[2]];
+        for (x, y, z) in [(4, 3, 2), (5, 3, 2), (5, 4, 2), (5, 4, 3)] {
+            block[x + n[0] * (y + n[1] * z)] = true;
+        }
+        let open = vec![false; block.len()];
+        for before in [1, 3] {
+            let d = Domain::periodic(n);
+            let relax = Relaxation::for_viscosity(0.01, 0.16);
+            let mut c = Core::<19, SetQ19>::new(&d, relax, u0).unwrap();
+            for _ in 0..before {
+                c.step();
+            }
+            assert_eq!(c.set_solid(&block).unwrap(), 4);
+            assert_eq!(c.set_solid(&open).unwrap(), 4);
+            for _ in 0..3 {
+                c.step();
+            }
+            for (x, y, z) in [(5, 4, 2), (6, 4, 2), (0, 0, 0)] {
+                let (rho, u) = c.moments(x, y, z).unwrap();
+                assert!((rho - 1.0).abs() < 1e-5, "{before} steps: density {rho}");
+                for a in 0..3 {
+                    assert!((u[a] - u0[a]).abs() < 1e-5, "{before} steps: {u:?}");
+                }
+            }
+        }
     }
 
     fn kernels() -> Vec<Kernel> {

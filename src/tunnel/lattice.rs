@@ -18,6 +18,8 @@
 //! the [`TunnelDef`], each widened to at least [`MIN_MARGINS`] times the car's size, which
 //! keeps blockage and outlet reflections small.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally};
 use crate::model::round_to_voxels;
 use crate::{Error, Result};
@@ -333,12 +335,15 @@ impl LatticeTunnel {
         self.lattice.bytes_per_cell()
     }
 
-    /// Runs until the drag's running mean settles (or the step cap), from the current flow.
+    /// Runs until the drag's running mean settles (or `max_steps`), from the current flow.
+    /// `cancel` is looked at before every step: once it is set, the run stops with
+    /// [`Error::Cancelled`] at the end of the step in progress.
     pub fn run(
         &mut self,
         def: &TunnelDef,
         max_steps: u64,
         cold_settle: bool,
+        cancel: &AtomicBool,
         progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
     ) -> Result<LatticeResult> {
         let g = &self.geometry;
@@ -374,22 +379,28 @@ impl LatticeTunnel {
         let hint = divergence_hint(def, g.reynolds);
         let hint = hint.as_str();
         while steps < max_steps {
-            for _ in 0..2 {
-                let t = self.lattice.step();
-                steps += 1;
-                if steps > settle {
-                    mon.push(t.force[0]);
-                    current.tallies.push(t);
-                }
-                if steps % 2 == 1 {
-                    if steps > settle && steps % SAMPLE_EVERY == 1 {
-                        self.sample(&mut current);
-                    }
-                    if steps % HEALTH_EVERY == 1 {
-                        flow::check_health(&self.lattice, hint)?;
-                    }
-                }
+            // One relaxed load per step, against steps of microseconds or more.
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Cancelled(format!(
+                    "the lattice run was cancelled after {steps} steps"
+                )));
             }
+            let t = self.lattice.step();
+            steps += 1;
+            if steps > settle {
+                mon.push(t.force[0]);
+                current.tallies.push(t);
+            }
+            if steps % 2 == 1 {
+                if steps > settle && steps % SAMPLE_EVERY == 1 {
+                    self.sample(&mut current);
+                }
+                if steps % HEALTH_EVERY == 1 {
+                    flow::check_health(&self.lattice, hint)?;
+                }
+                continue;
+            }
+            // Windows, progress and convergence on whole step pairs.
             if current.tallies.len() >= window {
                 recent.push(std::mem::replace(&mut current, self.empty_window()));
                 if recent.len() > AVERAGED {

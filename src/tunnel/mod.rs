@@ -165,7 +165,9 @@ impl Tunnel {
     }
 
     /// The tunnel's cancel flag. Setting it (from any thread) stops the `run` or `step` in
-    /// progress, or the next one when none is running, with [`Error::Cancelled`]; the call it
+    /// progress, or the next one when none is running, with [`Error::Cancelled`]: within
+    /// about a thousand particle flights (free solver), one time step (collisional) or at the
+    /// end of the lattice step in progress (lattice; the flow so far is kept). The call it
     /// stops clears it. A cancelled evaluation leaves the metrics and heat map reset.
     pub fn cancel_flag(&self) -> Arc<AtomicBool> {
         self.cancel.clone()
@@ -388,12 +390,13 @@ impl Tunnel {
     /// other; once all have left, further steps change nothing. Metrics and the heat map
     /// cover what has happened so far.
     ///
-    /// With the lattice solver, advances the flow by `steps` lattice steps (rounded up to an
-    /// even number) from where it is, and the metrics cover those steps.
+    /// With the lattice solver, advances the flow by exactly `steps` lattice steps from where
+    /// it is (0 does nothing), and the metrics cover those steps.
     pub fn step(&mut self, steps: u32) -> Result<()> {
         if self.def.solver == Solver::Lattice {
-            let n = (steps as u64).div_ceil(2) * 2;
-            self.run_lattice(n.max(2), false, &mut |_| true)?;
+            if steps > 0 {
+                self.run_lattice(steps as u64, false, &mut |_| true)?;
+            }
             return Ok(());
         }
         let bursts = self.def.bursts as usize;
@@ -477,15 +480,22 @@ impl Tunnel {
                 self.voxel_size,
             )?);
         }
-        let (def, pool, cancel) = (&self.def, &self.pool, self.cancel.clone());
+        let (def, pool, cancel) = (&self.def, &self.pool, &*self.cancel);
         let lt = self.lattice.as_mut().expect("built above");
-        // The cancel flag is honoured at the same points as the host's progress callback.
-        let mut watch = |p: &LatticeProgress| !cancel.swap(false, Ordering::SeqCst) && progress(p);
-        let mut work = || lt.run(def, max_steps, cold_settle, &mut watch);
+        let mut work = || lt.run(def, max_steps, cold_settle, cancel, progress);
         let r = match pool {
             Some(pool) => pool.install(work),
             None => work(),
-        }?;
+        };
+        let r = match r {
+            Err(Error::Cancelled(e)) => {
+                // The flag has done its work: the next call runs.
+                self.cancel.store(false, Ordering::SeqCst);
+                self.reset();
+                return Err(Error::Cancelled(e));
+            }
+            r => r?,
+        };
         let lt = self.lattice.as_ref().expect("built above");
         self.last_cell_updates = lt.cells() * r.steps;
         let metrics = self.assemble_lattice(lt, &r);
@@ -690,7 +700,8 @@ impl Tunnel {
             simulated_time,
             reynolds_number: 0.0,
             lattice_steps: 0,
-            converged: true,
+            // Particle runs always finish; a lattice has converged only after a run says so.
+            converged: self.def.solver != Solver::Lattice,
         }
     }
 }

@@ -294,3 +294,55 @@ fn a_design_taller_than_the_lattice_rebuilds_it() {
     assert!(err.contains("999 m") && err.contains("limit"), "{err}");
     assert_eq!(tunnel.heights(), car.heights());
 }
+
+/// `step(n)` runs exactly `n` lattice steps, odd counts too (a design edit after them still
+/// applies), and a lattice has not converged before a run says so.
+#[test]
+fn a_lattice_steps_exactly_as_asked_and_has_not_converged_before_a_run() {
+    let car = blunt();
+    let mut tunnel = Tunnel::new(&car, &laminar_def(0)).unwrap();
+    assert!(!tunnel.metrics().converged);
+    tunnel.step(3).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 3);
+    assert!(!tunnel.metrics().converged);
+    let mut heights = car.heights().to_vec();
+    heights[(NY / 2) * (NX + 2) + NX / 2] -= VOXEL;
+    tunnel.set_heights(&heights).unwrap();
+    assert!(!tunnel.metrics().converged);
+    tunnel.step(1).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 1);
+    assert!(tunnel.metrics().drag_force.is_finite());
+    tunnel.step(0).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 1);
+}
+
+/// A cancel from another thread stops a lattice at the end of the step in progress: on a
+/// lattice whose 64 steps take seconds, the run returns after a few steps, not at the next
+/// multiple of 64, and the tunnel runs again afterwards.
+#[test]
+fn a_cancel_stops_the_lattice_within_a_step() {
+    let def = TunnelDef {
+        lattice_cells_per_voxel: 4,
+        ..laminar_def(0)
+    };
+    let mut tunnel = Tunnel::new(&blunt(), &def).unwrap();
+    // Builds the lattice (1.6 M cells) before the clock starts.
+    tunnel.step(2).unwrap();
+    let flag = tunnel.cancel_flag();
+    let err = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
+        tunnel.step(10_000).unwrap_err()
+    });
+    let message = err.to_string();
+    assert!(matches!(err, aero::Error::Cancelled(_)), "{message}");
+    let steps: u64 = message
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no step count in {message:?}"));
+    assert!(steps < 64, "{message}");
+    tunnel.step(2).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 2);
+}
