@@ -1063,14 +1063,17 @@ AeroStatus aero_tunnel_new(const struct AeroModel *m,
  * Replaces the tunnel's column heights (a design edit) and resets the stepped simulation.
  * The domain (inlet, parcel mass) keeps its size while the car fits under it, so successive
  * designs compare at the same inlet; a taller car enlarges it (see
- * `aero_tunnel_reserve_height`).
+ * `aero_tunnel_reserve_height`). With the lattice solver a car that fits keeps the flow
+ * (the next run starts from it); a taller car enlarges the lattice too, and the next run
+ * starts from rest in it: no column is ever cut to the domain.
  *
  * @param t       the tunnel.
  * @param heights `len` floats, m, row-major `[ny][nx]`, finite and >= 0; copied.
  * @param len     must equal `nx * ny` of the model the tunnel was made from.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (length
- *         mismatch, bad height; the tunnel is unchanged), `AERO_ERROR_BUSY` (another call
- *         runs on `t`; nothing changed).
+ *         mismatch, bad height, or with the lattice solver a car whose lattice would pass
+ *         the cell limit, the message naming its height; the tunnel is unchanged),
+ *         `AERO_ERROR_BUSY` (another call runs on `t`; nothing changed).
  *
  * @pre `heights` must be NULL or point to `len` readable floats.
  */
@@ -1085,7 +1088,10 @@ AeroStatus aero_tunnel_set_heights(struct AeroTunnel *t, const float *heights, s
  * @param t      the tunnel.
  * @param height tallest car height the domain must hold, m, finite and >= 0.
  * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER`, `AERO_ERROR_INVALID_ARGUMENT` (`height` not
- *         finite or negative; the tunnel is unchanged), `AERO_ERROR_BUSY`.
+ *         finite or negative, or with the lattice solver a lattice that would pass the cell
+ *         limit; the tunnel is unchanged), `AERO_ERROR_BUSY`.
+ *
+ * @pre `t` must be NULL or a live tunnel.
  */
 AeroStatus aero_tunnel_reserve_height(struct AeroTunnel *t, double height);
 
@@ -1105,7 +1111,9 @@ AeroStatus aero_tunnel_run(struct AeroTunnel *t);
 
 /**
  * Advances the time-stepped simulation by `steps` time steps, for hosts that draw the
- * particles every frame (`aero_tunnel_particles`). Metrics and heat map accumulate.
+ * particles every frame (`aero_tunnel_particles`). Metrics and heat map accumulate. With
+ * the lattice solver, advances the flow by exactly `steps` lattice steps, and the metrics
+ * cover those steps.
  *
  * @param t     the tunnel.
  * @param steps number of time steps (0 does nothing).
@@ -1181,8 +1189,9 @@ void aero_tunnel_free(struct AeroTunnel *t);
 
 /**
  * Asks the tunnel's running `aero_tunnel_run` or `aero_tunnel_step` to stop; it then
- * returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver) or
- * one time step (stepped solvers), with the metrics and heat map reset. When no call is
+ * returns `AERO_ERROR_CANCELLED` within about a thousand particle flights (free solver),
+ * one time step (collisional solver) or at the end of the lattice step in progress
+ * (lattice solver; its flow is kept for the next run), with the metrics and heat map reset. When no call is
  * running, the next one stops at once. Safe to call from any thread, also while another
  * thread is inside a call on the same tunnel (the only such exception).
  *

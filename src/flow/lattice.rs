@@ -10,7 +10,8 @@
 //!
 //! **Boundaries.** The box carries a one-cell ghost shell. A population that would come from a
 //! solid cell or a ghost is computed from what the cell itself sent out one step before
-//! (half-way bounce-back, moving-wall bounce-back, specular reflection) or from an equilibrium
+//! (half-way bounce-back, moving-wall bounce-back), from what the cell the reflected path
+//! starts at sent (specular reflection on slip faces) or from an equilibrium
 //! (inlet, outlet). Cells that touch anything but fluid (after wrap-around on periodic
 //! axes), and the cells of the two x faces, take that general path; all others take a
 //! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). Both paths live in `links.rs`; the row
@@ -142,7 +143,7 @@ fn advise_huge_pages(f: &mut Vec<f32>) {
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
     pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
-        domain.validate()?;
+        domain.validate(Q)?;
         check_relaxation(&relax)?;
         let s = V::stencil();
         let n = domain.n;
@@ -342,19 +343,18 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// Replaces the solid mask (interior `[z][y][x]`), keeping the flow: cells that turn fluid
-    /// start at the equilibrium of their fluid neighbours' mean density and velocity, and
-    /// their neighbours receive what the vanished wall would have returned. Must be called
-    /// after an even number of steps. Returns the number of cells that changed.
+    /// start at the equilibrium of their fluid neighbours' mean density and velocity. After
+    /// any number of steps: after an even number each cell holds what arrived (streamed), and
+    /// the neighbours of a new fluid cell also receive what the vanished wall would have
+    /// returned; after an odd number each cell holds what it sends next (collided), which a
+    /// new fluid cell sends at its equilibrium and a new solid cell's neighbours bounce back
+    /// from their own slots. Returns the number of cells that changed.
     pub fn set_solid(&mut self, solid: &[bool]) -> Result<usize> {
         let [nx, ny, nz] = self.n;
         if solid.len() != nx * ny * nz {
             return Err(Error::invalid("solid mask size does not match the lattice"));
         }
-        if self.steps % 2 == 1 {
-            return Err(Error::invalid(
-                "the solid mask can only change after an even step",
-            ));
-        }
+        let collided = self.steps % 2 == 1;
         let s = V::stencil();
         let mut opened = Vec::new();
         let mut changed = 0;
@@ -381,7 +381,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 let (q, out) = self.neighbour(p, s.c[k], 1);
                 let qi = self.pidx(q);
                 if out == 0 && self.flag[qi] == FLUID {
-                    let fin = self.gather(self.f.as_ptr(), q, false, &mut StepTally::default());
+                    let fin = if collided {
+                        std::array::from_fn(|i| self.f[s.opp[i] * self.cells + qi])
+                    } else {
+                        self.gather(self.f.as_ptr(), q, false, &mut StepTally::default())
+                    };
                     let (r, j) = super::collide::moments(s, &fin);
                     rho += r;
                     for a in 0..3 {
@@ -397,13 +401,15 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 (1.0, [0.0; 3])
             });
         }
-        for &p in &opened {
-            let n = self.pidx(p);
-            for i in 1..Q {
-                let (q, out) = self.neighbour(p, s.c[i], 1);
-                let qi = self.pidx(q);
-                if out == 0 && self.flag[qi] == FLUID {
-                    self.f[i * self.cells + qi] = self.f[s.opp[i] * self.cells + n];
+        if !collided {
+            for &p in &opened {
+                let n = self.pidx(p);
+                for i in 1..Q {
+                    let (q, out) = self.neighbour(p, s.c[i], 1);
+                    let qi = self.pidx(q);
+                    if out == 0 && self.flag[qi] == FLUID {
+                        self.f[i * self.cells + qi] = self.f[s.opp[i] * self.cells + n];
+                    }
                 }
             }
         }
@@ -424,6 +430,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             let feq = equilibrium(s, rho, u);
             let n = self.pidx(p);
             for i in 0..Q {
+                if collided {
+                    // What the new cell sends along i, read by its neighbours next step.
+                    self.f[s.opp[i] * self.cells + n] = feq[i];
+                    continue;
+                }
                 self.f[i * self.cells + n] = feq[i];
                 let (t, _) = self.neighbour(p, s.c[i], 1);
                 let ti = self.pidx(t);
@@ -565,6 +576,92 @@ mod tests {
                 .iter()
                 .zip(&gathered.f)
                 .all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+    }
+
+    /// Total mass of the fluid cells, from their moments.
+    fn mass<const Q: usize, V: VelocitySet<Q>>(c: &Core<Q, V>) -> f64 {
+        let [nx, ny, nz] = c.n;
+        let cells =
+            (0..nz).flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, z))));
+        cells
+            .filter_map(|(x, y, z)| c.moments(x, y, z))
+            .map(|(rho, _)| rho as f64)
+            .sum()
+    }
+
+    /// Relative change of the mass of a box closed by slip faces on every side over 40 steps
+    /// of a flow that varies from cell to cell.
+    fn slip_box_mass_drift<const Q: usize, V: VelocitySet<Q>>() -> f64 {
+        let mut d = Domain::periodic([7, 6, 5]);
+        d.faces = [Face::Slip; 6];
+        let relax = Relaxation::for_viscosity(0.02, 0.0);
+        let mut c = Core::<Q, V>::new(&d, relax, [0.0; 3]).unwrap();
+        c.set_equilibrium(&|x, y, z| {
+            let (x, y, z) = (x as f32, y as f32, z as f32);
+            [
+                0.05 * (x + 2.0 * y).sin(),
+                0.04 * (y * z + x).cos(),
+                0.03 * (x * z - y).sin(),
+            ]
+        });
+        // The first step reads the faces' ghosts, which hold the state before
+        // `set_equilibrium`; the count starts after it.
+        c.step();
+        c.step();
+        let before = mass(&c);
+        for _ in 0..40 {
+            c.step();
+        }
+        (mass(&c) - before).abs() / before
+    }
+
+    /// Every population that leaves through a slip face comes back through it exactly once,
+    /// at the edges and corners where two or three faces meet too, so a closed box keeps its
+    /// mass to float rounding. (Reflected from the cell itself, an edge cell handed one
+    /// population to three links and two to none.)
+    #[test]
+    fn a_box_closed_by_slip_faces_keeps_its_mass() {
+        let q19 = slip_box_mass_drift::<19, SetQ19>();
+        let q27 = slip_box_mass_drift::<27, super::super::stencil::SetQ27>();
+        assert!(
+            q19 < 1e-6 && q27 < 1e-6,
+            "mass drift D3Q19 {q19:e}, D3Q27 {q27:e}"
+        );
+    }
+
+    /// After an odd number of steps the mask can change too: a uniform stream in a periodic
+    /// box stays uniform when a block turns solid and back to fluid there, since the
+    /// reopened cells send their neighbours' equilibrium, which is the stream's. (After an
+    /// even number the neighbours first receive what the vanished wall would have returned.)
+    #[test]
+    fn a_block_closed_and_reopened_after_an_odd_step_leaves_a_uniform_stream_alone() {
+        let n = [12, 8, 6];
+        let u0 = [0.05, 0.01, -0.02];
+        let mut block = vec![false; n[0] * n[1] * n[2]];
+        for (x, y, z) in [(4, 3, 2), (5, 3, 2), (5, 4, 2), (5, 4, 3)] {
+            block[x + n[0] * (y + n[1] * z)] = true;
+        }
+        let open = vec![false; block.len()];
+        for before in [1, 3] {
+            let d = Domain::periodic(n);
+            let relax = Relaxation::for_viscosity(0.01, 0.16);
+            let mut c = Core::<19, SetQ19>::new(&d, relax, u0).unwrap();
+            for _ in 0..before {
+                c.step();
+            }
+            assert_eq!(c.set_solid(&block).unwrap(), 4);
+            assert_eq!(c.set_solid(&open).unwrap(), 4);
+            for _ in 0..3 {
+                c.step();
+            }
+            for (x, y, z) in [(5, 4, 2), (6, 4, 2), (0, 0, 0)] {
+                let (rho, u) = c.moments(x, y, z).unwrap();
+                assert!((rho - 1.0).abs() < 1e-5, "{before} steps: density {rho}");
+                for a in 0..3 {
+                    assert!((u[a] - u0[a]).abs() < 1e-5, "{before} steps: {u:?}");
+                }
+            }
         }
     }
 

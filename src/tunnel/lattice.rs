@@ -18,6 +18,8 @@
 //! the [`TunnelDef`], each widened to at least [`MIN_MARGINS`] times the car's size, which
 //! keeps blockage and outlet reflections small.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally};
 use crate::model::round_to_voxels;
 use crate::{Error, Result};
@@ -121,15 +123,22 @@ impl Geometry {
         })
     }
 
-    /// Solid mask `[z][y][x]` of the car with `heights` (m, `[ny][nx]`, rounded to voxels).
-    pub fn mask(&self, heights: &[f32], voxel_size: f32) -> Vec<bool> {
+    /// Solid mask `[z][y][x]` of the car with `heights` (m, `[ny][nx]`, rounded to voxels);
+    /// a column taller than the lattice is an error, never cut to it.
+    pub fn mask(&self, heights: &[f32], voxel_size: f32) -> Result<Vec<bool>> {
         let [nx, ny, nz] = self.n;
         let k = self.per_voxel;
         let mut solid = vec![false; nx * ny * nz];
         for j in 0..self.columns[1] {
             for i in 0..self.columns[0] {
                 let h = round_to_voxels(heights[j * self.columns[0] + i], voxel_size);
-                let top = ((h / voxel_size).round() as usize * k).min(nz);
+                let top = (h / voxel_size).round() as usize * k;
+                if top > nz {
+                    return Err(Error::invalid(format!(
+                        "a column {h} m tall does not fit the lattice, {} m tall",
+                        nz as f64 * self.dx
+                    )));
+                }
                 for z in 0..top {
                     for y in self.offset[1] + j * k..self.offset[1] + (j + 1) * k {
                         let row = nx * (y + ny * z);
@@ -140,7 +149,7 @@ impl Geometry {
                 }
             }
         }
-        solid
+        Ok(solid)
     }
 
     /// The car's column at cell `(x, y)`, if any.
@@ -175,6 +184,19 @@ impl Geometry {
         d.set_uniform_inflow(self.inflow);
         d
     }
+}
+
+/// What to change when the flow leaves the physical range, for the settings `def` and the
+/// Reynolds number `reynolds` the lattice ran at.
+fn divergence_hint(def: &TunnelDef, reynolds: f64) -> String {
+    let re = if def.lattice_reynolds > 0.0 {
+        format!("lower lattice_reynolds (now {reynolds})")
+    } else {
+        format!(
+            "set lattice_reynolds below the car's own {reynolds:.3e} (0, the default, runs at it)"
+        )
+    };
+    format!("lower lattice_speed, raise lattice_smagorinsky or {re}")
 }
 
 /// How far a run has come, for progress bars.
@@ -241,7 +263,7 @@ impl LatticeTunnel {
         heights: &[f32],
         voxel_size: f32,
     ) -> Result<Self> {
-        let solid = geometry.mask(heights, voxel_size);
+        let solid = geometry.mask(heights, voxel_size)?;
         let relax = Relaxation::for_viscosity(geometry.nu as f32, def.lattice_smagorinsky);
         let domain = geometry.domain(solid);
         let lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, geometry.inflow)?;
@@ -289,7 +311,7 @@ impl LatticeTunnel {
 
     /// Replaces the car's heights, keeping the flow; returns the cells that changed.
     pub fn set_heights(&mut self, heights: &[f32], voxel_size: f32) -> Result<usize> {
-        let solid = self.geometry.mask(heights, voxel_size);
+        let solid = self.geometry.mask(heights, voxel_size)?;
         let changed = self.lattice.set_solid(&solid)?;
         if changed > 0 {
             self.probes = self.find_probes(&solid);
@@ -313,12 +335,15 @@ impl LatticeTunnel {
         self.lattice.bytes_per_cell()
     }
 
-    /// Runs until the drag's running mean settles (or the step cap), from the current flow.
+    /// Runs until the drag's running mean settles (or `max_steps`), from the current flow.
+    /// `cancel` is looked at before every step: once it is set, the run stops with
+    /// [`Error::Cancelled`] at the end of the step in progress.
     pub fn run(
         &mut self,
         def: &TunnelDef,
         max_steps: u64,
         cold_settle: bool,
+        cancel: &AtomicBool,
         progress: &mut (dyn FnMut(&LatticeProgress) -> bool + Send),
     ) -> Result<LatticeResult> {
         let g = &self.geometry;
@@ -351,24 +376,31 @@ impl LatticeTunnel {
         let (mut current, mut recent) = (self.empty_window(), Vec::<Window>::new());
         let mut steps = 0u64;
         let mut converged = false;
-        let hint = "lower lattice_speed, raise lattice_smagorinsky or lower lattice_reynolds";
+        let hint = divergence_hint(def, g.reynolds);
+        let hint = hint.as_str();
         while steps < max_steps {
-            for _ in 0..2 {
-                let t = self.lattice.step();
-                steps += 1;
-                if steps > settle {
-                    mon.push(t.force[0]);
-                    current.tallies.push(t);
-                }
-                if steps % 2 == 1 {
-                    if steps > settle && steps % SAMPLE_EVERY == 1 {
-                        self.sample(&mut current);
-                    }
-                    if steps % HEALTH_EVERY == 1 {
-                        flow::check_health(&self.lattice, hint)?;
-                    }
-                }
+            // One relaxed load per step, against steps of microseconds or more.
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Cancelled(format!(
+                    "the lattice run was cancelled after {steps} steps"
+                )));
             }
+            let t = self.lattice.step();
+            steps += 1;
+            if steps > settle {
+                mon.push(t.force[0]);
+                current.tallies.push(t);
+            }
+            if steps % 2 == 1 {
+                if steps > settle && steps % SAMPLE_EVERY == 1 {
+                    self.sample(&mut current);
+                }
+                if steps % HEALTH_EVERY == 1 {
+                    flow::check_health(&self.lattice, hint)?;
+                }
+                continue;
+            }
+            // Windows, progress and convergence on whole step pairs.
             if current.tallies.len() >= window {
                 recent.push(std::mem::replace(&mut current, self.empty_window()));
                 if recent.len() > AVERAGED {
@@ -522,7 +554,7 @@ mod tests {
     fn empty_tunnel(def: &TunnelDef, flow_throughs: f64) -> (Geometry, Lattice) {
         let (nx, ny, voxel) = (16, 6, 0.25);
         let g = Geometry::new(def, nx, ny, voxel, 1.0).unwrap();
-        let domain = g.domain(g.mask(&vec![0.0; nx * ny], voxel));
+        let domain = g.domain(g.mask(&vec![0.0; nx * ny], voxel).unwrap());
         let relax = Relaxation::for_viscosity(g.nu as f32, def.lattice_smagorinsky);
         let mut lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, g.inflow).unwrap();
         for _ in 0..(flow_throughs * g.n[0] as f64 / g.u_lat) as usize {
@@ -531,8 +563,26 @@ mod tests {
         (g, lattice)
     }
 
+    /// The hint of a diverged run names what can change: lattice_reynolds can be lowered
+    /// only once set; at the default 0 it is set below the car's own.
+    #[test]
+    fn the_divergence_hint_fits_the_reynolds_setting() {
+        let set = TunnelDef {
+            lattice_reynolds: 2000.0,
+            ..TunnelDef::default()
+        };
+        let hint = divergence_hint(&set, 2000.0);
+        assert!(hint.contains("lower lattice_reynolds (now 2000)"), "{hint}");
+        let hint = divergence_hint(&TunnelDef::default(), 1.05e7);
+        assert!(
+            hint.contains("set lattice_reynolds below the car's own 1.050e7")
+                && !hint.contains("lower lattice_reynolds"),
+            "{hint}"
+        );
+    }
+
     /// Velocities of the fluid cells with `x` in `xs`.
-    fn velocities(g: &Geometry, lattice: &Lattice, xs: std::ops::Range<usize>) -> Vec<[f32; 3]> {
+    fn velocities_at(g: &Geometry, lattice: &Lattice, xs: std::ops::Range<usize>) -> Vec<[f32; 3]> {
         let mut out = Vec::new();
         for z in 0..g.n[2] {
             for y in 0..g.n[1] {
@@ -569,7 +619,7 @@ mod tests {
         let far = g.inflow[1] as f64;
         assert!((far - 0.1 * 10f64.to_radians().sin()).abs() < 1e-7);
         for x in [g.n[0] / 4, g.n[0] / 2, 3 * g.n[0] / 4] {
-            let u = velocities(&g, &lattice, x..x + 1);
+            let u = velocities_at(&g, &lattice, x..x + 1);
             let v = u.iter().map(|u| u[1] as f64).sum::<f64>() / u.len() as f64;
             assert!(
                 (v - far).abs() < 0.02 * far,
@@ -578,19 +628,25 @@ mod tests {
         }
     }
 
-    /// A uniform stream through the empty tunnel stays uniform: inlet, outlet, sides, top
-    /// and rolling road add nothing to it.
+    /// A uniform stream through the empty tunnel stays uniform with either velocity set:
+    /// inlet, outlet, sides, top and rolling road add nothing to it.
     #[test]
     fn an_empty_tunnel_keeps_its_stream_uniform() {
-        let (g, lattice) = empty_tunnel(&stable(0.0), 3.0);
-        let worst = velocities(&g, &lattice, 0..g.n[0])
-            .iter()
-            .map(|u| deviation2(&g, u).sqrt())
-            .fold(0.0, f64::max);
-        assert!(
-            worst < 1e-4 * g.u_lat,
-            "largest deviation {worst} cells/step"
-        );
+        for velocities in [flow::Velocities::D3Q19, flow::Velocities::D3Q27] {
+            let def = TunnelDef {
+                lattice_velocity_set: velocities,
+                ..stable(0.0)
+            };
+            let (g, lattice) = empty_tunnel(&def, 3.0);
+            let worst = velocities_at(&g, &lattice, 0..g.n[0])
+                .iter()
+                .map(|u| deviation2(&g, u).sqrt())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-4 * g.u_lat,
+                "{velocities:?}: largest deviation {worst} cells/step"
+            );
+        }
     }
 
     /// At the defaults (the car's Reynolds number, ν ≈ 2e-7 cells²/step, lattice speed 0.1)
@@ -603,7 +659,7 @@ mod tests {
             ..TunnelDef::default()
         };
         let (g, lattice) = empty_tunnel(&def, 5.0);
-        let u = velocities(&g, &lattice, 1..g.n[0] - 1);
+        let u = velocities_at(&g, &lattice, 1..g.n[0] - 1);
         let rms = (u.iter().map(|u| deviation2(&g, u)).sum::<f64>() / u.len() as f64).sqrt();
         assert!(rms < 0.01 * g.u_lat, "rms deviation {rms} cells/step");
     }
@@ -633,7 +689,7 @@ mod tests {
                 ..TunnelDef::default()
             };
             let (g, lattice) = empty_tunnel(&def, 10.0);
-            let u = velocities(&g, &lattice, 1..g.n[0] - 1);
+            let u = velocities_at(&g, &lattice, 1..g.n[0] - 1);
             let ms = u.iter().map(|u| deviation2(&g, u)).sum::<f64>() / u.len() as f64;
             println!(
                 "lattice_reynolds {lattice_reynolds} (0: the car's), lattice_speed \

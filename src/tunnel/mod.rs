@@ -173,7 +173,9 @@ impl Tunnel {
     }
 
     /// The tunnel's cancel flag. Setting it (from any thread) stops the `run` or `step` in
-    /// progress, or the next one when none is running, with [`Error::Cancelled`]; the call it
+    /// progress, or the next one when none is running, with [`Error::Cancelled`]: within
+    /// about a thousand particle flights (free solver), one time step (collisional) or at the
+    /// end of the lattice step in progress (lattice; the flow so far is kept). The call it
     /// stops clears it. A cancelled evaluation leaves the metrics and heat map reset.
     pub fn cancel_flag(&self) -> Arc<AtomicBool> {
         self.cancel.clone()
@@ -222,37 +224,69 @@ impl Tunnel {
     /// up to that height is measured with the same inlet and parcel mass — the kinetic energy
     /// and collision count of designs of different heights are then comparable. Resets the
     /// stepped simulation.
+    ///
+    /// With the lattice solver a taller domain is a taller lattice, built cold by the next
+    /// run; one over the lattice's cell limit is refused here, naming the height, and the
+    /// tunnel is unchanged.
     pub fn reserve_height(&mut self, height: f64) -> Result<()> {
         check_domain_height(height)?;
-        self.rebuild_scene(height.max(self.scene.domain_height));
+        let scene = self.scene_for(&self.heights, height.max(self.scene.domain_height))?;
+        self.install_scene(scene);
         Ok(())
     }
 
-    /// Rebuilds the scene from the current heights in a domain sized for `domain_height` m and
-    /// resets the stepped simulation.
-    fn rebuild_scene(&mut self, domain_height: f64) {
-        if domain_height != self.scene.domain_height {
-            // A taller domain is another lattice: the next lattice run starts cold.
-            self.lattice = None;
-        }
-        self.scene = Scene::new(
+    /// The scene of a car with column `heights` in a domain sized for at least
+    /// `domain_height` m, checked to fit the lattice when the lattice solver runs.
+    fn scene_for(&self, heights: &[f32], domain_height: f64) -> Result<Scene> {
+        let scene = Scene::new(
             &self.def,
             self.nx,
             self.ny,
             self.voxel_size,
-            &self.heights,
+            heights,
             domain_height,
         );
+        if self.def.solver == Solver::Lattice && scene.domain_height > self.scene.domain_height {
+            let g = lattice::Geometry::new(
+                &self.def,
+                self.nx,
+                self.ny,
+                self.voxel_size,
+                scene.domain_height,
+            );
+            if let Err(e) = g {
+                return Err(Error::invalid(format!(
+                    "a lattice domain for cars {} m tall does not fit: {e}",
+                    scene.domain_height
+                )));
+            }
+        }
+        Ok(scene)
+    }
+
+    /// Replaces the scene and resets the stepped simulation. A domain of another height is
+    /// another lattice: the next lattice run builds it and starts cold.
+    fn install_scene(&mut self, scene: Scene) {
+        if scene.domain_height != self.scene.domain_height {
+            self.lattice = None;
+        }
+        self.scene = scene;
         self.reset();
     }
 
     /// Replace the column heights (m, `[ny][nx]`); resets the stepped simulation. The domain
     /// keeps its size while the car fits under it (so successive designs share the inlet and
     /// parcel mass) and grows for a taller car.
+    ///
+    /// With the lattice solver a car that fits keeps the flow (the next run starts warm); a
+    /// taller one gets a taller lattice, built cold by the next run, so no column is ever
+    /// cut to the domain. A domain over the lattice's cell limit is refused, naming the
+    /// height, and the tunnel is unchanged.
     pub fn set_heights(&mut self, heights: &[f32]) -> Result<()> {
         crate::model::check_heights(heights, self.nx, self.ny)?;
+        let scene = self.scene_for(heights, self.scene.domain_height)?;
         self.heights.copy_from_slice(heights);
-        self.rebuild_scene(self.scene.domain_height);
+        self.install_scene(scene);
         // The lattice keeps its flow and re-flags only the cells that changed (warm start).
         if let Some(lt) = &mut self.lattice {
             lt.set_heights(&self.heights, self.voxel_size)?;
@@ -364,12 +398,13 @@ impl Tunnel {
     /// other; once all have left, further steps change nothing. Metrics and the heat map
     /// cover what has happened so far.
     ///
-    /// With the lattice solver, advances the flow by `steps` lattice steps (rounded up to an
-    /// even number) from where it is, and the metrics cover those steps.
+    /// With the lattice solver, advances the flow by exactly `steps` lattice steps from where
+    /// it is (0 does nothing), and the metrics cover those steps.
     pub fn step(&mut self, steps: u32) -> Result<()> {
         if self.def.solver == Solver::Lattice {
-            let n = (steps as u64).div_ceil(2) * 2;
-            self.run_lattice(n.max(2), false, &mut |_| true)?;
+            if steps > 0 {
+                self.run_lattice(steps as u64, false, &mut |_| true)?;
+            }
             return Ok(());
         }
         let bursts = self.def.bursts as usize;
@@ -453,15 +488,22 @@ impl Tunnel {
                 self.voxel_size,
             )?);
         }
-        let (def, pool, cancel) = (&self.def, &self.pool, self.cancel.clone());
+        let (def, pool, cancel) = (&self.def, &self.pool, &*self.cancel);
         let lt = self.lattice.as_mut().expect("built above");
-        // The cancel flag is honoured at the same points as the host's progress callback.
-        let mut watch = |p: &LatticeProgress| !cancel.swap(false, Ordering::SeqCst) && progress(p);
-        let mut work = || lt.run(def, max_steps, cold_settle, &mut watch);
+        let mut work = || lt.run(def, max_steps, cold_settle, cancel, progress);
         let r = match pool {
             Some(pool) => pool.install(work),
             None => work(),
-        }?;
+        };
+        let r = match r {
+            Err(Error::Cancelled(e)) => {
+                // The flag has done its work: the next call runs.
+                self.cancel.store(false, Ordering::SeqCst);
+                self.reset();
+                return Err(Error::Cancelled(e));
+            }
+            r => r?,
+        };
         let lt = self.lattice.as_ref().expect("built above");
         self.last_cell_updates = lt.cells() * r.steps;
         self.last_window_steps = r.window_steps;
@@ -669,7 +711,8 @@ impl Tunnel {
             simulated_time,
             reynolds_number: 0.0,
             lattice_steps: 0,
-            converged: true,
+            // Particle runs always finish; a lattice has converged only after a run says so.
+            converged: self.def.solver != Solver::Lattice,
             blockage_ratio: frontal_area / ((s.max.y - s.min.y) * (s.max.z - s.min.z)),
         }
     }

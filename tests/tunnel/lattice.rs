@@ -3,6 +3,7 @@
 //! tunnel cannot see. Plus the lattice
 //! tunnel's bookkeeping: warm starts, determinism across thread counts, clear errors.
 
+use aero::flow::Velocities;
 use aero::model::VoxelModel;
 use aero::tunnel::{Solver, Tunnel, TunnelDef};
 
@@ -212,4 +213,136 @@ fn an_unstable_lattice_setting_is_refused_with_the_fields_named() {
     };
     let err = Tunnel::new(&blunt(), &def).err().unwrap().to_string();
     assert!(err.contains("lattice_speed"), "{err}");
+}
+
+/// D3Q27 in the tunnel at the car's own Reynolds number: a small car converges, with its
+/// drag of the order of D3Q19's. (With the cell itself as the source of every slip-face
+/// reflection, the edges of the sides and the top made mass, and this run diverged within
+/// 257 steps.) On a car three cells tall the two sets' regularised walls differ by half:
+/// the gap is the resolution's, not the tunnel's faces' (a sphere in `aero validate` at Re
+/// 100, in slip walls: 7.5 % at radius 4, 2.5 % at radius 8; the F1: 31 % at 32 columns,
+/// 19 % at 64).
+#[test]
+fn d3q27_converges_in_the_tunnel_on_a_small_car() {
+    let (nx, ny) = (14, 6);
+    let mut heights = vec![0.0; nx * ny];
+    for j in 1..ny - 1 {
+        for i in 1..nx - 1 {
+            heights[j * nx + i] = if i < 4 { 2.0 } else { 3.0 } * VOXEL;
+        }
+    }
+    let car = VoxelModel::from_heights(nx, ny, VOXEL, heights).unwrap();
+    let run = |velocities| {
+        let def = TunnelDef {
+            solver: Solver::Lattice,
+            lattice_tolerance: 0.01,
+            lattice_max_steps: 3000,
+            lattice_velocity_set: velocities,
+            ..TunnelDef::default()
+        };
+        *Tunnel::new(&car, &def).unwrap().run().unwrap()
+    };
+    let (q19, q27) = (run(Velocities::D3Q19), run(Velocities::D3Q27));
+    eprintln!(
+        "drag D3Q19 {:.2} N ({} steps), D3Q27 {:.2} N ({} steps)",
+        q19.drag_force, q19.lattice_steps, q27.drag_force, q27.lattice_steps
+    );
+    assert!(q19.converged && q27.converged, "{q19:?} {q27:?}");
+    assert!(
+        (q27.drag_force - q19.drag_force).abs() < 0.6 * q19.drag_force,
+        "D3Q27 {q27:?} vs D3Q19 {q19:?}"
+    );
+}
+
+/// A design taller than the lattice's domain gets a taller lattice, built cold: it is
+/// measured as a fresh tunnel measures it, to the bit, and its frontal area and drag
+/// describe the same car. A domain over the cell limit is refused, naming the height.
+#[test]
+fn a_design_taller_than_the_lattice_rebuilds_it() {
+    let car = blunt();
+    let def = TunnelDef {
+        lattice_max_steps: 64,
+        ..laminar_def(0)
+    };
+    let mut tunnel = Tunnel::new(&car, &def).unwrap();
+    tunnel.run().unwrap();
+    let mut heights = car.heights().to_vec();
+    heights[(NY / 2) * (NX + 2) + NX / 2] = 5.0;
+    tunnel.set_heights(&heights).unwrap();
+    assert_eq!(tunnel.domain_height(), 5.0);
+    let edited = *tunnel.run().unwrap();
+    let tall = VoxelModel::from_heights(NX + 2, NY + 2, VOXEL, heights.clone()).unwrap();
+    let fresh = *Tunnel::new(&tall, &def).unwrap().run().unwrap();
+    assert_eq!(
+        serde_json::to_string(&edited).unwrap(),
+        serde_json::to_string(&fresh).unwrap()
+    );
+    let plane = tunnel.flow_plane().unwrap();
+    assert!(
+        plane.nz as f64 * plane.cell_size > 5.0,
+        "{} cells tall",
+        plane.nz
+    );
+
+    let fine = TunnelDef {
+        lattice_cells_per_voxel: 8,
+        ..def
+    };
+    let mut tunnel = Tunnel::new(&car, &fine).unwrap();
+    heights[0] = 999.0;
+    let err = tunnel.set_heights(&heights).unwrap_err().to_string();
+    assert!(err.contains("999 m") && err.contains("limit"), "{err}");
+    assert_eq!(tunnel.heights(), car.heights());
+}
+
+/// `step(n)` runs exactly `n` lattice steps, odd counts too (a design edit after them still
+/// applies), and a lattice has not converged before a run says so.
+#[test]
+fn a_lattice_steps_exactly_as_asked_and_has_not_converged_before_a_run() {
+    let car = blunt();
+    let mut tunnel = Tunnel::new(&car, &laminar_def(0)).unwrap();
+    assert!(!tunnel.metrics().converged);
+    tunnel.step(3).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 3);
+    assert!(!tunnel.metrics().converged);
+    let mut heights = car.heights().to_vec();
+    heights[(NY / 2) * (NX + 2) + NX / 2] -= VOXEL;
+    tunnel.set_heights(&heights).unwrap();
+    assert!(!tunnel.metrics().converged);
+    tunnel.step(1).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 1);
+    assert!(tunnel.metrics().drag_force.is_finite());
+    tunnel.step(0).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 1);
+}
+
+/// A cancel from another thread stops a lattice at the end of the step in progress: on a
+/// lattice whose 64 steps take seconds, the run returns after a few steps, not at the next
+/// multiple of 64, and the tunnel runs again afterwards.
+#[test]
+fn a_cancel_stops_the_lattice_within_a_step() {
+    let def = TunnelDef {
+        lattice_cells_per_voxel: 4,
+        ..laminar_def(0)
+    };
+    let mut tunnel = Tunnel::new(&blunt(), &def).unwrap();
+    // Builds the lattice (1.6 M cells) before the clock starts.
+    tunnel.step(2).unwrap();
+    let flag = tunnel.cancel_flag();
+    let err = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
+        tunnel.step(10_000).unwrap_err()
+    });
+    let message = err.to_string();
+    assert!(matches!(err, aero::Error::Cancelled(_)), "{message}");
+    let steps: u64 = message
+        .split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("no step count in {message:?}"));
+    assert!(steps < 64, "{message}");
+    tunnel.step(2).unwrap();
+    assert_eq!(tunnel.metrics().lattice_steps, 2);
 }
