@@ -120,7 +120,7 @@ impl Tunnel {
             Some(lt) => lt.geometry.clone(),
             None => self.lattice_geometry()?,
         };
-        let domain = g.domain(g.mask(&self.heights, self.voxel_size));
+        let domain = g.domain(g.mask(&self.heights, self.voxel_size)?);
         let to_si = self.def.air_speed() / g.u_lat;
         let si = |u: [f32; 3]| u.map(|c| c as f64 * to_si);
         let face = |f: Face| match f {
