@@ -11,8 +11,9 @@ use super::tensor_file::{TensorReader, TensorWriter};
 
 /// Value of the `format` metadata entry of a policy file.
 pub const POLICY_FORMAT: &str = "aero.policy";
-/// Version of the policy file layout.
-pub const POLICY_FORMAT_VERSION: u32 = 1;
+/// Version of the policy file layout: 2 requires the content checksum (version 1 files,
+/// written before checksums existed, still load without one).
+pub const POLICY_FORMAT_VERSION: u32 = 2;
 /// Continuous actions are clamped to `[-ACTION_CLIP, ACTION_CLIP]` and divided by it.
 pub const ACTION_CLIP: f32 = 3.0;
 
@@ -450,10 +451,19 @@ impl Policy {
             ));
         }
         let version: u32 = r.meta_parse("format_version")?;
-        if version != POLICY_FORMAT_VERSION {
+        if !(1..=POLICY_FORMAT_VERSION).contains(&version) {
             return Err(crate::Error::format(
                 path,
                 format!("policy format version {version} is not supported"),
+            ));
+        }
+        // Without this a damaged file could pass by losing its checksum entry.
+        if version >= 2 && !r.has_checksum() {
+            return Err(crate::Error::format(
+                path,
+                format!(
+                    "policy format version {version} has no checksum entry: the file is damaged"
+                ),
             ));
         }
         let observation_size: usize = r.meta_parse("observation_size")?;

@@ -163,6 +163,14 @@ impl TensorReader {
             .ok_or_else(|| self.err(format!("metadata entry {key:?} is missing")))
     }
 
+    /// Whether the file carries a content checksum (it was verified on open).
+    pub fn has_checksum(&self) -> bool {
+        self.metadata
+            .metadata()
+            .as_ref()
+            .is_some_and(|m| m.contains_key(CHECKSUM_KEY))
+    }
+
     /// Metadata value parsed with `FromStr`.
     pub fn meta_parse<T: std::str::FromStr>(&self, key: &str) -> crate::Result<T> {
         let text = self.meta(key)?;

@@ -137,3 +137,24 @@ fn corrupt_and_truncated_files_are_format_errors() {
         Err(Error::Io { .. })
     ));
 }
+
+#[test]
+fn a_policy_that_lost_its_checksum_entry_is_refused() {
+    let path = temp_path("checksummed.safetensors");
+    continuous_policy().save(&path).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let header = std::str::from_utf8(&bytes[8..8 + header_len]).unwrap();
+    // Rename the entry in place (same length), then flip a weight's byte.
+    let at = header.find("\"checksum\"").expect("a checksum entry");
+    let mut damaged = bytes.clone();
+    damaged[8 + at + 1..8 + at + 9].copy_from_slice(b"checksun");
+    damaged[8 + header_len] ^= 0x01;
+    let bad = temp_path("no-checksum.safetensors");
+    std::fs::write(&bad, &damaged).unwrap();
+    let err = Policy::load(&bad).unwrap_err();
+    assert!(
+        matches!(err, Error::Format { .. }) && err.to_string().contains("checksum"),
+        "{err}"
+    );
+}
