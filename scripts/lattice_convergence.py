@@ -9,7 +9,8 @@ voxel (the car's voxels stay the same: only the flow is resolved more finely), t
 `D(h) = D_inf + C h^p` with h = 1/cells through the three finest runs (Richardson
 extrapolation with a non-uniform refinement ratio) and reports the extrapolated drag, the
 observed order p and each run's distance from D_inf. When the three finest runs do not change
-monotonically there is no asymptotic range and no extrapolation is reported.
+monotonically, or fit an order below 1 (the staircase wall's), they are not in the
+asymptotic range and no extrapolation is reported.
 
 `domain` runs each car with every margin (upstream, downstream, sides, top) multiplied by each
 scale, starting from the margins the tunnel chose itself (read back from `--lattice-case`),
@@ -29,6 +30,10 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+# An observed order below the staircase wall's first order means the runs are not in the
+# asymptotic range yet, and an extrapolation from them means nothing.
+MIN_ORDER = 1.0
 
 DEFAULT_CARS = "f1,duesen-bayern,corvette-c8,blunt-body,tapered-body,streamlined-body"
 
@@ -123,7 +128,9 @@ def grid_study(args, store: Store) -> str:
         drags = [r["drag_force"] for r in runs]
         fit = richardson([1.0 / k for k in cells[-3:]], drags[-3:]) if len(cells) >= 3 else None
         cellsfmt = " | ".join(f"{r['drag_force']:.0f} ± {r['drag_force_stderr']:.0f}" for r in runs)
-        if fit:
+        if fit and fit[1] < MIN_ORDER:
+            rows.append(f"| {car} | {cellsfmt} | not yet asymptotic | {fit[1]:.2f} | – |")
+        elif fit:
             d_inf, p = fit
             rows.append(f"| {car} | {cellsfmt} | {d_inf:.0f} | {p:.2f} | "
                         f"{100 * (drags[-1] / d_inf - 1):+.1f} % |")
