@@ -213,8 +213,8 @@ impl OnnxPolicy {
         }
         if let Some(memory) = &mut self.memory {
             if memory.batch != batch {
+                memory.state = crate::memory::zeroed_vec(batch * memory.size, "recurrent state")?;
                 memory.batch = batch;
-                memory.state = vec![0.0; batch * memory.size];
             }
         }
         let inputs = self.inputs(observations, batch)?;
@@ -290,7 +290,7 @@ impl OnnxPolicy {
         };
         let mut offset = 0;
         for (name, width) in &self.observation_inputs {
-            let mut data = Vec::with_capacity(batch * width);
+            let mut data = crate::memory::with_capacity(batch * width, "ONNX observation batch")?;
             for row in observations.chunks_exact(self.observation_size) {
                 data.extend_from_slice(&row[offset..offset + width]);
             }
@@ -299,16 +299,19 @@ impl OnnxPolicy {
             inputs.push((Cow::Owned(name.clone()), tensor.into()));
         }
         if let Some((name, width)) = &self.masks {
-            let tensor = Tensor::from_array(([batch, *width], vec![1.0f32; batch * width]))
-                .map_err(tensor_error)?;
+            let mut ones = crate::memory::zeroed_vec(batch * width, "ONNX action masks")?;
+            ones.fill(1.0f32);
+            let tensor = Tensor::from_array(([batch, *width], ones)).map_err(tensor_error)?;
             inputs.push((Cow::Owned(name.clone()), tensor.into()));
         }
         if let Some(memory) = &self.memory {
-            let state = if memory.state.len() == batch * memory.size {
-                memory.state.clone()
+            let mut state =
+                crate::memory::with_capacity(batch * memory.size, "ONNX recurrent state")?;
+            if memory.state.len() == batch * memory.size {
+                state.extend_from_slice(&memory.state);
             } else {
-                vec![0.0; batch * memory.size]
-            };
+                state.resize(batch * memory.size, 0.0);
+            }
             let tensor =
                 Tensor::from_array(([batch, 1, memory.size], state)).map_err(tensor_error)?;
             inputs.push((Cow::Borrowed(RECURRENT_IN), tensor.into()));
