@@ -16,7 +16,7 @@ use super::measure::{
     compare_heldout_until, design_domain_height, heldout_seed, Comparison, Probe,
 };
 use super::report::{curves_csv_rows, Report, CURVES_HEADER};
-use super::search::{cmaes_search_from, random_search, CurvePoint, SearchResult, CMAES_SIGMA};
+use super::search::{drive_search, CurvePoint, Search, SearchMethod, SearchResult, CMAES_SIGMA};
 use super::select::select;
 use crate::model::VoxelModel;
 use crate::tunnel::Solver;
@@ -169,15 +169,19 @@ struct BaselineCheckpoint {
     result: SearchResult,
 }
 
-/// Role of the baseline's one checkpoint part (see [`super::manifest`]).
+/// Role of the baseline's run part: the JSON above (see [`super::manifest`]).
 const SEARCH_PART: &str = "search";
+
+/// Role of the baseline's search state: the metrics told so far ([`Search::state_bytes`]),
+/// which a resume replays so that it continues exactly where the run stood.
+const TOLD_PART: &str = "told";
 
 /// How often a running optimisation writes its checkpoint.
 pub(super) const CHECKPOINT_PERIOD: Duration = Duration::from_secs(30);
 
 /// Writes the search state as a checkpoint unit (manifest with checksums, renamed last); its
 /// update counter is the evaluations used.
-fn save_baseline(spec: &RunSpec, seconds: f64, result: &SearchResult) -> Result<()> {
+fn save_baseline(spec: &RunSpec, seconds: f64, search: &Search) -> Result<()> {
     if let Some(dir) = &spec.checkpoint_dir {
         let state = BaselineCheckpoint {
             method: spec.method,
@@ -185,19 +189,59 @@ fn save_baseline(spec: &RunSpec, seconds: f64, result: &SearchResult) -> Result<
             seed: spec.seed,
             budget: spec.budget(),
             seconds,
-            result: result.clone(),
+            result: search.result().clone(),
         };
         let text = serde_json::to_string(&state).map_err(|e| Error::invalid(e.to_string()))?;
+        let told = search.state_bytes()?;
         manifest::save(
             dir,
-            result.evaluations,
-            &[(SEARCH_PART, "json", text.as_bytes())],
+            search.result().evaluations,
+            &[
+                (SEARCH_PART, "json", text.as_bytes()),
+                (TOLD_PART, "bin", &told),
+            ],
         )?;
     }
     Ok(())
 }
 
-fn load_baseline(spec: &RunSpec) -> Result<Option<(f64, SearchResult)>> {
+/// The search `fresh` (a new search, or one continuing `fresh`'s result) of `spec`.
+fn new_search(
+    model: &VoxelModel,
+    spec: &RunSpec,
+    fresh: Option<SearchResult>,
+    sigma: f64,
+) -> Result<Search> {
+    let method = match spec.method {
+        Method::Cmaes => SearchMethod::Cmaes,
+        Method::Random => SearchMethod::Random,
+        Method::Ppo | Method::MultiFidelity => {
+            return Err(Error::invalid(format!(
+                "{} is not a baseline method",
+                spec.method.name()
+            )))
+        }
+    };
+    Search::continuing(
+        model,
+        &spec.config,
+        method,
+        spec.budget(),
+        spec.seed,
+        fresh,
+        sigma,
+    )
+}
+
+/// The search of `spec` as its checkpoint left it, with the seconds it had run, or `None`
+/// when the run does not resume. A checkpoint without the told metrics (written by earlier
+/// versions) continues from its saved result, which is not exact for CMA-ES.
+fn load_baseline(
+    model: &VoxelModel,
+    spec: &RunSpec,
+    fresh: Option<SearchResult>,
+    sigma: f64,
+) -> Result<Option<(f64, Search)>> {
     if !spec.resume {
         return Ok(None);
     }
@@ -238,11 +282,29 @@ fn load_baseline(spec: &RunSpec) -> Result<Option<(f64, SearchResult)>> {
             spec.seed
         )));
     }
-    Ok(Some((state.seconds, state.result)))
+    let search = if loaded.parts.contains_key(TOLD_PART) {
+        let (path, told) = loaded.part(dir, TOLD_PART)?;
+        let search = new_search(model, spec, fresh, sigma)?.replay_state(told, path)?;
+        let replayed = search.result().evaluations;
+        if replayed != state.result.evaluations {
+            return Err(Error::format(
+                path,
+                format!(
+                    "the told metrics replay to {replayed} evaluations, the saved result has {}",
+                    state.result.evaluations
+                ),
+            ));
+        }
+        search
+    } else {
+        new_search(model, spec, Some(state.result), sigma)?
+    };
+    Ok(Some((state.seconds, search)))
 }
 
 /// Runs a baseline (CMA-ES or random search). A stop request from the observer saves a
-/// checkpoint and returns `Err(Cancelled)`.
+/// checkpoint and returns `Err(Cancelled)`. A fresh run checkpoints once right after setup,
+/// so a run killed at any point can resume.
 /// `fresh` is where a run that has no checkpoint starts (`None`: from the original), and
 /// `sigma` the CMA-ES step size.
 pub(super) fn run_baseline(
@@ -253,23 +315,28 @@ pub(super) fn run_baseline(
     observer: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<(SearchResult, f64)> {
     let budget = spec.budget();
-    let (previous_seconds, start) = match load_baseline(spec)? {
-        Some((s, r)) => (s, Some(r)),
-        None => (0.0, fresh),
+    let (previous_seconds, mut search) = match load_baseline(model, spec, fresh.clone(), sigma)? {
+        Some(loaded) => loaded,
+        None => {
+            let search = new_search(model, spec, fresh, sigma)?;
+            save_baseline(spec, 0.0, &search)?;
+            (0.0, search)
+        }
     };
     let started = Instant::now();
     let mut last_save = Instant::now();
     let mut save_error = None;
     // A partial result is saved every CHECKPOINT_PERIOD so that a killed run loses little.
-    let mut on_result = |r: &SearchResult| {
+    let mut on_batch = |s: &Search| {
         if last_save.elapsed() >= CHECKPOINT_PERIOD {
             last_save = Instant::now();
             let seconds = previous_seconds + started.elapsed().as_secs_f64();
-            if let Err(e) = save_baseline(spec, seconds, r) {
+            if let Err(e) = save_baseline(spec, seconds, s) {
                 save_error = Some(e);
                 return false;
             }
         }
+        let r = s.result();
         let point = *r.curve.last().expect("a curve point per batch");
         observer(&Progress {
             done: point.step,
@@ -278,25 +345,15 @@ pub(super) fn run_baseline(
             best: r.best.as_ref().map(|b| b.ratios),
         })
     };
-    let (config, seed) = (&spec.config, spec.seed);
-    let result = match spec.method {
-        Method::Cmaes => {
-            cmaes_search_from(model, config, budget, seed, start, sigma, &mut on_result)?
-        }
-        Method::Random => random_search(model, config, budget, seed, start, &mut on_result)?,
-        Method::Ppo | Method::MultiFidelity => {
-            return Err(Error::invalid(format!(
-                "{} is not a baseline method",
-                spec.method.name()
-            )))
-        }
-    };
+    let completed = drive_search(&mut search, &mut on_batch)?;
     if let Some(e) = save_error {
         return Err(e);
     }
     let seconds = previous_seconds + started.elapsed().as_secs_f64();
-    save_baseline(spec, seconds, &result)?;
-    if !result.completed {
+    save_baseline(spec, seconds, &search)?;
+    let mut result = search.into_result();
+    result.completed = completed;
+    if !completed {
         return Err(Error::Cancelled(format!(
             "{} stopped after {} of {budget} evaluations; checkpoint saved, continue with --resume",
             spec.method.name(),

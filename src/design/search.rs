@@ -125,6 +125,18 @@ fn drive(
     mut search: Search,
     progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
+    let completed = drive_search(&mut search, &mut |s| progress(s.result()))?;
+    let mut result = search.into_result();
+    result.completed = completed;
+    Ok(result)
+}
+
+/// Measures and tells `search`'s batches with the built-in measurement until its budget is
+/// spent (true) or `progress`, called after each batch, returns false (false).
+pub(crate) fn drive_search(
+    search: &mut Search,
+    progress: &mut dyn FnMut(&Search) -> bool,
+) -> Result<bool> {
     let template = Probe::new(
         search.model(),
         &search.config().tunnel,
@@ -133,13 +145,11 @@ fn drive(
     while let Some(batch) = search.ask()? {
         let metrics = measure_batch(&template, batch)?;
         search.tell(&metrics)?;
-        if !progress(search.result()) {
-            let mut result = search.into_result();
-            result.completed = false;
-            return Ok(result);
+        if !progress(search) {
+            return Ok(false);
         }
     }
-    Ok(search.into_result())
+    Ok(true)
 }
 
 fn curve_point(step: u64, scored: &[&Scored], best: &Option<BestDesign>) -> CurvePoint {
@@ -207,9 +217,9 @@ pub const CMAES_STALL: u64 = 25;
 /// trades speed for a more global search (Auger & Hansen 2005). Each generation shares one tunnel seed; `progress` is called
 /// after each generation as in [`random_search`].
 ///
-/// `start` continues an interrupted run: its best design, curve and evaluation count are kept
-/// and the search restarts from the best design (the distribution itself is not saved, so a
-/// resumed run is not identical to an uninterrupted one).
+/// `start` continues from an earlier result: its best design, curve and evaluation count are
+/// kept and the search restarts from the best design (a result does not hold the
+/// distribution; an exact resume replays a [`Search`] checkpoint instead).
 pub fn cmaes_search(
     model: &VoxelModel,
     config: &DesignConfig,

@@ -129,6 +129,58 @@ fn sigterm_then_resume_equals_an_uninterrupted_run() {
     interrupted_run_resumes_to_the_same_report("fault_sigterm", "-TERM");
 }
 
+/// CMA-ES and random search checkpoint right after setup, as PPO does (they used to write
+/// their first checkpoint after 30 s, so a run killed sooner could not resume); SIGKILL then
+/// and `--resume` end with the uninterrupted run's report.
+#[test]
+fn baselines_killed_right_after_setup_resume_to_the_same_report() {
+    for method in ["cmaes", "random"] {
+        let dir = scratch(&format!("fault_setup_{method}"));
+        let config = config(&dir);
+        let config = config.to_str().unwrap();
+        let reference_out = dir.join("reference");
+        let out = dir.join("interrupted");
+        let args = |out: &Path| {
+            let mut args: Vec<String> = train_args(config, out.to_str().unwrap())
+                .into_iter()
+                .map(String::from)
+                .collect();
+            let steps = args.iter().position(|a| a == "--steps").unwrap();
+            args.splice(steps..steps + 2, ["--evaluations".into(), "1000".into()]);
+            args.extend(["--method", method].map(String::from));
+            args
+        };
+        let run = |args: &[String]| aero(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        let o = run(&args(&reference_out));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_aero"))
+            .args(args(&out))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let started = Instant::now();
+        let manifest = out.join("checkpoint/manifest.json");
+        while !manifest.exists() && started.elapsed() < Duration::from_secs(60) {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let text = std::fs::read_to_string(&manifest).expect("a checkpoint");
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let first: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(first["update"], 0, "{method}: first checkpoint {text}");
+        let mut resume = args(&out);
+        resume.push("--resume".into());
+        let o = run(&resume);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            report_without_times(&out),
+            report_without_times(&reference_out),
+            "{method}"
+        );
+    }
+}
+
 #[test]
 fn a_fresh_run_refuses_to_replace_one_and_a_mixed_checkpoint_is_refused() {
     let dir = scratch("fault_refuse");

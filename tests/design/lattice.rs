@@ -110,6 +110,28 @@ fn cmaes_on_the_lattice_reports_the_training_and_the_finer_grid() {
         assert!(json.get(key).is_some(), "report.json lacks {key}");
     }
     assert!(r.to_markdown().contains("1.5 times finer"));
+
+    // Stopped after two generations and resumed, the run ends where the whole one did: the
+    // distribution is replayed and the original's reference run made again, uncounted.
+    let dir = scratch("lattice-cmaes-resume");
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut stopped_spec = RunSpec {
+        checkpoint_dir: Some(dir),
+        ..spec
+    };
+    let mut calls = 0;
+    let stopped = design::run_baseline_design(&model, &stopped_spec, &mut |_| {
+        calls += 1;
+        calls < 2
+    });
+    assert!(matches!(stopped, Err(aero::Error::Cancelled(_))));
+    stopped_spec.resume = true;
+    let resumed = design::run_baseline_design(&model, &stopped_spec, &mut |_| true).unwrap();
+    assert_eq!(resumed.curve, outcome.curve);
+    assert_eq!(resumed.best, outcome.best);
+    let q = &resumed.report;
+    assert_eq!(q.tunnel_evaluations, r.tunnel_evaluations);
+    assert_eq!(q.improvement_pct_finer_grid, r.improvement_pct_finer_grid);
 }
 
 #[test]

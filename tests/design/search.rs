@@ -102,50 +102,59 @@ fn heldout_comparison_is_paired_and_honest() {
 }
 
 /// A stopped baseline run checkpoints as one unit (manifest with checksums): a flipped byte in
-/// it is refused, and the intact checkpoint resumes (random search: to the uninterrupted run's
-/// exact result; CMA-ES restarts its distribution from the best design).
+/// it is refused, and the intact checkpoint resumes to the uninterrupted run's exact result,
+/// for random search and CMA-ES (its distribution replayed, not restarted), whichever batch
+/// the run stopped after.
 #[test]
 fn baseline_checkpoint_is_checked_and_resumes() {
     use aero::design::{run_baseline_design, Method, RunSpec};
     let model = small_car(24);
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("baseline_checkpoint");
-    let _ = std::fs::remove_dir_all(&dir);
-    let mut spec = RunSpec::new(Method::Random, 64, 4, quick_config());
-    spec.evaluations = Some(60);
-    let whole = run_baseline_design(&model, &spec, &mut |_| true).unwrap();
-    spec.checkpoint_dir = Some(dir.clone());
-    let mut calls = 0;
-    let stopped = run_baseline_design(&model, &spec, &mut |_| {
-        calls += 1;
-        calls < 2
-    });
-    assert!(matches!(stopped, Err(aero::Error::Cancelled(_))));
-    assert!(aero::design::manifest::exists(&dir));
-    let part = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .find(|p| {
-            p.file_name()
-                .unwrap()
-                .to_string_lossy()
-                .starts_with("search-")
-        })
-        .expect("a search part beside the manifest");
-    let intact = std::fs::read(&part).unwrap();
-    let mut flipped = intact.clone();
-    flipped[intact.len() / 2] ^= 0x20;
-    std::fs::write(&part, &flipped).unwrap();
-    spec.resume = true;
-    let Err(refused) = run_baseline_design(&model, &spec, &mut |_| true) else {
-        panic!("a corrupted checkpoint was accepted");
-    };
-    assert!(refused.to_string().contains("damaged"), "{refused}");
-    std::fs::write(&part, &intact).unwrap();
-    let resumed = run_baseline_design(&model, &spec, &mut |_| true).unwrap();
-    assert_eq!(resumed.best, whole.best);
-    assert_eq!(resumed.curve, whole.curve);
-    assert_eq!(
-        resumed.report.tunnel_evaluations,
-        whole.report.tunnel_evaluations
-    );
+    for method in [Method::Random, Method::Cmaes] {
+        let mut spec = RunSpec::new(method, 64, 4, quick_config());
+        spec.evaluations = Some(60);
+        let whole = run_baseline_design(&model, &spec, &mut |_| true).unwrap();
+        for stop_after in [1, 3] {
+            let _ = std::fs::remove_dir_all(&dir);
+            spec.checkpoint_dir = Some(dir.clone());
+            spec.resume = false;
+            let mut calls = 0;
+            let stopped = run_baseline_design(&model, &spec, &mut |_| {
+                calls += 1;
+                calls < stop_after
+            });
+            assert!(matches!(stopped, Err(aero::Error::Cancelled(_))));
+            assert!(aero::design::manifest::exists(&dir));
+            spec.resume = true;
+            if method == Method::Random && stop_after == 1 {
+                let part = std::fs::read_dir(&dir)
+                    .unwrap()
+                    .map(|e| e.unwrap().path())
+                    .find(|p| {
+                        p.file_name()
+                            .unwrap()
+                            .to_string_lossy()
+                            .starts_with("search-")
+                    })
+                    .expect("a search part beside the manifest");
+                let intact = std::fs::read(&part).unwrap();
+                let mut flipped = intact.clone();
+                flipped[intact.len() / 2] ^= 0x20;
+                std::fs::write(&part, &flipped).unwrap();
+                let Err(refused) = run_baseline_design(&model, &spec, &mut |_| true) else {
+                    panic!("a corrupted checkpoint was accepted");
+                };
+                assert!(refused.to_string().contains("damaged"), "{refused}");
+                std::fs::write(&part, &intact).unwrap();
+            }
+            let resumed = run_baseline_design(&model, &spec, &mut |_| true).unwrap();
+            let at = format!("{method:?} stopped after {stop_after} batches");
+            assert_eq!(resumed.best, whole.best, "{at}");
+            assert_eq!(resumed.curve, whole.curve, "{at}");
+            assert_eq!(
+                resumed.report.tunnel_evaluations, whole.report.tunnel_evaluations,
+                "{at}"
+            );
+        }
+    }
 }

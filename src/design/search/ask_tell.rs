@@ -192,8 +192,9 @@ pub struct Search {
     pending: Option<Batch>,
     /// Metrics told for each batch, in order (what a checkpoint stores).
     told: Vec<Vec<Metrics>>,
-    /// True when the search continues an earlier result (such a search is not saved).
-    continued: bool,
+    /// CRC-32 of the earlier result the search continues, as JSON (`None`: a fresh search).
+    /// Only the run drivers checkpoint such a search; it is part of its identity.
+    start_crc: Option<u32>,
     done: bool,
 }
 
@@ -230,6 +231,12 @@ impl Search {
         }
         let grid = ControlGrid::new(model, config.env.grid_x, config.env.grid_y)?;
         let continued = start.is_some();
+        let start_crc = match &start {
+            Some(r) => Some(crc32fast::hash(
+                &serde_json::to_vec(r).map_err(|e| Error::invalid(format!("search start: {e}")))?,
+            )),
+            None => None,
+        };
         let result = resume_from(start);
         let state = match method {
             SearchMethod::Random => State::Random,
@@ -259,7 +266,7 @@ impl Search {
             state,
             pending: None,
             told: Vec::new(),
-            continued,
+            start_crc,
             done: false,
         })
     }
@@ -334,9 +341,9 @@ impl Search {
         self.sigma
     }
 
-    /// True when the search continues an earlier result.
-    pub(super) fn is_continued(&self) -> bool {
-        self.continued
+    /// CRC-32 of the earlier result the search continues (`None`: a fresh search).
+    pub(super) fn start_crc(&self) -> Option<u32> {
+        self.start_crc
     }
 
     /// Evaluations the original costs in the next batch: one per batch in the particle

@@ -39,16 +39,21 @@ struct Identity<'a> {
     voxel_size_bits: u32,
     /// CRC-32 of the column heights' bits.
     heights_crc: u32,
+    /// CRC-32 of the earlier result a continued search started from (absent for a fresh
+    /// search, so its identity reads as before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    start_crc: Option<u32>,
 }
 
-fn identity(search: &Search, sigma: f64) -> Result<String> {
+fn identity(search: &Search) -> Result<String> {
     identity_of(
         search.model(),
         search.config(),
         search.method(),
         search.budget(),
         search.seed(),
-        sigma,
+        search.sigma(),
+        search.start_crc(),
     )
 }
 
@@ -59,6 +64,7 @@ fn identity_of(
     budget: u64,
     seed: u64,
     sigma: f64,
+    start_crc: Option<u32>,
 ) -> Result<String> {
     let mut crc = crc32fast::Hasher::new();
     for h in model.heights() {
@@ -74,6 +80,7 @@ fn identity_of(
         ny: model.ny(),
         voxel_size_bits: model.voxel_size().to_bits(),
         heights_crc: crc.finalize(),
+        start_crc,
     };
     serde_json::to_string(&id).map_err(|e| Error::invalid(format!("search identity: {e}")))
 }
@@ -100,12 +107,18 @@ fn corrupt(source: &Path, what: &str) -> Error {
 impl Search {
     /// The search as checkpoint bytes ([`Self::restore`] reads them).
     pub fn checkpoint(&self) -> Result<Vec<u8>> {
-        if self.is_continued() {
+        if self.start_crc().is_some() {
             return Err(Error::invalid(
                 "a search continued from an earlier result has no checkpoint of its own",
             ));
         }
-        let id = identity(self, self.sigma())?;
+        self.state_bytes()
+    }
+
+    /// The checkpoint bytes of any search, a continued one too (its start is part of its
+    /// identity, so only [`Self::replay_state`] on the same continued search reads them).
+    pub(crate) fn state_bytes(&self) -> Result<Vec<u8>> {
+        let id = identity(self)?;
         let mut w = Writer::default();
         w.0.extend_from_slice(MAGIC);
         w.u64(VERSION);
@@ -173,7 +186,24 @@ fn restore_from(
     bytes: &[u8],
     source: &Path,
 ) -> Result<Search> {
-    let mut search = Search::new(model, config, method, budget, seed)?;
+    Search::new(model, config, method, budget, seed)?.replay_state(bytes, source)
+}
+
+impl Search {
+    /// This fresh search (or continued one, as it was made) after the batches of checkpoint
+    /// `bytes` read from `source`, which must come from the same search.
+    pub(crate) fn replay_state(mut self, bytes: &[u8], source: &Path) -> Result<Search> {
+        if self.batches() > 0 {
+            return Err(Error::invalid(
+                "a checkpoint replays into a search that has told nothing yet",
+            ));
+        }
+        replay_into(&mut self, bytes, source)?;
+        Ok(self)
+    }
+}
+
+fn replay_into(search: &mut Search, bytes: &[u8], source: &Path) -> Result<()> {
     if bytes.len() < MAGIC.len() + 16 || &bytes[..MAGIC.len()] != MAGIC {
         return Err(corrupt(source, "not an aero search checkpoint"));
     }
@@ -195,7 +225,7 @@ fn restore_from(
     }
     let id_len = r.u64()? as usize;
     let id_bytes = r.take(id_len)?;
-    let expected = identity(&search, search.sigma())?;
+    let expected = identity(search)?;
     if id_bytes != expected.as_bytes() {
         return Err(Error::invalid(
             "the checkpoint belongs to another search (different car, design settings, \
@@ -223,5 +253,5 @@ fn restore_from(
         search.tell(&metrics)?;
     }
     r.finish()?;
-    Ok(search)
+    Ok(())
 }
