@@ -147,9 +147,10 @@ pub fn run(args: Args) -> CliResult {
             report.height
         );
         println!(
-            "{} triangles ({} degenerate, skipped) in {:.3} s -> {}",
+            "{} triangles ({} degenerate and {} duplicates, skipped) in {:.3} s -> {}",
             report.triangles,
             report.degenerate_triangles,
+            report.duplicate_triangles,
             report.seconds,
             args.out.display()
         );

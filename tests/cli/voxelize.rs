@@ -91,6 +91,7 @@ fn voxelize_writes_a_self_describing_height_map_and_json() {
         keys,
         [
             "degenerate_triangles",
+            "duplicate_triangles",
             "height",
             "length",
             "nx",

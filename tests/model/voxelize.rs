@@ -394,8 +394,39 @@ fn imperfect_meshes_still_voxelise() {
     mesh.indices.push([a, a + 1, a + 2]);
     let (model, report) = voxelize(&mesh, &options(32)).unwrap();
     assert_eq!(report.degenerate_triangles, 2);
+    // The copied vertex makes [dup, 5, 7] the top triangle [5, 4, 7] again.
+    assert_eq!(report.duplicate_triangles, 1);
     assert_eq!(report.triangles, 13);
     assert_eq!(model.heights(), clean.heights());
+}
+
+/// Copies of one triangle, by index or with copied vertices, are dropped before the BVH is
+/// built: a mesh of 2,000,000 copies used to take gigabytes and minutes, every ray visiting
+/// every copy under one shared box.
+#[test]
+fn copies_of_one_triangle_are_dropped_before_the_bvh() {
+    let clean = box_mesh([0.0, 0.0, 0.0], [4.0, 2.0, 1.0]);
+    let (expected, _) = voxelize(&clean, &options(32)).unwrap();
+    let mut mesh = clean.clone();
+    let top = mesh.indices[2];
+    let copies = 25_000;
+    for k in 0..copies {
+        if k % 2 == 0 {
+            mesh.indices.push(top);
+        } else {
+            // The same triangle through fresh vertices, in another winding.
+            let at = mesh.vertices.len() as u32;
+            for v in [top[2], top[1], top[0]] {
+                mesh.vertices.push(mesh.vertices[v as usize]);
+            }
+            mesh.indices.push([at, at + 1, at + 2]);
+        }
+    }
+    let (model, report) = voxelize(&mesh, &options(32)).unwrap();
+    assert_eq!(report.triangles, 12 + copies);
+    assert_eq!(report.duplicate_triangles, copies);
+    assert_eq!(report.degenerate_triangles, 0);
+    assert_eq!(model.heights(), expected.heights());
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! Ray-cast voxelisation: one vertical ray per column (or per sub-column) from above.
 
+use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -33,6 +34,9 @@ pub struct VoxelizeReport {
     pub triangles: usize,
     /// Triangles dropped as degenerate (repeated vertex or zero area).
     pub degenerate_triangles: usize,
+    /// Triangles dropped as exact copies of an earlier one (the same three vertex positions,
+    /// in any order or winding).
+    pub duplicate_triangles: usize,
     /// Wall-clock time of the voxelisation, s.
     pub seconds: f64,
 }
@@ -188,6 +192,9 @@ pub fn voxelize_triangles_controlled(
             indices.len()
         )));
     }
+    let kept = good.len();
+    let good = distinct_triangles(&points, good);
+    let duplicate = kept - good.len();
 
     // The grid: length over nx − 2·margin columns (or a given column width), centred in x and y.
     let margin = options.margin;
@@ -285,6 +292,7 @@ pub fn voxelize_triangles_controlled(
         height: extent[2],
         triangles: indices.len(),
         degenerate_triangles: degenerate,
+        duplicate_triangles: duplicate,
         seconds: start.elapsed().as_secs_f64(),
     };
     Ok((model, report))
@@ -448,6 +456,22 @@ fn is_degenerate(points: &[[f32; 3]], t: &[u32; 3], area_floor: f64) -> bool {
         u[0] * v[1] - u[1] * v[0],
     ];
     (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() <= area_floor
+}
+
+/// `triangles` without exact copies (the same three vertex positions in any order), the
+/// first of each kept. A copy changes no ray's first hit, but a million copies share one BVH
+/// box that every ray through it visits one by one, and fill every slab they touch.
+fn distinct_triangles(points: &[[f32; 3]], triangles: Vec<[u32; 3]>) -> Vec<[u32; 3]> {
+    let mut seen = HashSet::new();
+    triangles
+        .into_iter()
+        .filter(|t| {
+            // `+ 0.0` makes −0 and +0 one position.
+            let mut key = t.map(|k| points[k as usize].map(|c| (c + 0.0).to_bits()));
+            key.sort_unstable();
+            seen.insert(key)
+        })
+        .collect()
 }
 
 /// Height of the first surface below `(x, y)` seen from `z = ray_z`, m, or `None` on a miss.
