@@ -260,8 +260,6 @@ pub fn run(args: Args) -> CliResult {
             evaluations.unwrap_or(0)
         )));
     }
-    check_fresh_out_dir(&args.out, args.resume, args.force)?;
-    prepare_out_dir(&args.out)?;
     let spec = RunSpec {
         method,
         steps,
@@ -273,6 +271,23 @@ pub fn run(args: Args) -> CliResult {
         evaluations,
         lattice_check: !args.no_lattice_check,
     };
+    if spec.method != Method::Ppo {
+        let smallest = design::smallest_baseline_budget(&model, &spec)?;
+        if spec.budget() < smallest {
+            let flag = match evaluations {
+                Some(n) => format!("--evaluations {n}"),
+                None => format!("--steps {steps} ({} evaluations)", spec.budget()),
+            };
+            return Err(CliError::usage(format!(
+                "{flag} is too small for {}: its first batch needs {smallest} tunnel \
+                 evaluations (the original and {} designs); give --evaluations {smallest} or more",
+                method.name(),
+                smallest - 1
+            )));
+        }
+    }
+    check_fresh_out_dir(&args.out, args.resume, args.force)?;
+    prepare_out_dir(&args.out)?;
     let outcome = optimise(&model, &spec, model.name()).map_err(|e| match e {
         Error::Cancelled(m) => CliError {
             message: format!("interrupted: {m}"),

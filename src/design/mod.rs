@@ -54,8 +54,8 @@ pub use ppo::{design_trainer, run_ppo_design};
 pub use preset::{trainer_preset, PpoSettings, MAX_ENVS, PPO_PRESETS};
 pub use report::{Report, CURVES_HEADER};
 pub use run::{
-    run_baseline_design, write_design_files, write_policy_files, write_report_files, Method,
-    Progress, RunOutcome, RunSpec, METHODS,
+    run_baseline_design, smallest_baseline_budget, write_design_files, write_policy_files,
+    write_report_files, Method, Progress, RunOutcome, RunSpec, METHODS,
 };
 pub use search::{
     cmaes_search, cmaes_search_from, random_search, Batch, CurvePoint, Search, SearchMethod,

@@ -233,6 +233,26 @@ fn new_search(
     )
 }
 
+/// Smallest budget (tunnel evaluations) in which a fresh baseline run of `spec` (or the
+/// particle stage of a multi-fidelity run) measures any design: the original and one
+/// CMA-ES generation, or one random candidate. A smaller budget would run nothing.
+pub fn smallest_baseline_budget(model: &VoxelModel, spec: &RunSpec) -> Result<u64> {
+    let method = match spec.method {
+        Method::MultiFidelity => Method::Cmaes,
+        m => m,
+    };
+    new_search(
+        model,
+        &RunSpec {
+            method,
+            ..spec.clone()
+        },
+        None,
+        CMAES_SIGMA,
+    )?
+    .smallest_budget()
+}
+
 /// The search of `spec` as its checkpoint left it, with the seconds it had run, or `None`
 /// when the run does not resume. A checkpoint without the told metrics (written by earlier
 /// versions) continues from its saved result, which is not exact for CMA-ES.
@@ -315,6 +335,17 @@ pub(super) fn run_baseline(
     observer: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<(SearchResult, f64)> {
     let budget = spec.budget();
+    if fresh.is_none() {
+        let smallest = new_search(model, spec, None, sigma)?.smallest_budget()?;
+        if budget < smallest {
+            return Err(Error::invalid(format!(
+                "a budget of {budget} tunnel evaluations runs no {} batch: the smallest that \
+                 runs is {smallest} (the original and {} designs)",
+                spec.method.name(),
+                smallest - 1
+            )));
+        }
+    }
     let (previous_seconds, mut search) = match load_baseline(model, spec, fresh.clone(), sigma)? {
         Some(loaded) => loaded,
         None => {

@@ -21,7 +21,8 @@ fn tiny_flags(dir: &Path) -> Vec<String> {
         "--config",
         config.to_str().unwrap(),
         "--steps",
-        "8",
+        // 15 evaluations: the original and a CMA-ES generation of 10 for 8 cells fit.
+        "12",
         "--nx",
         "32",
         "--no-lattice-check",
@@ -141,7 +142,7 @@ fn cells_run_apart_and_assembled_give_the_whole_commands_tables() {
     let o = run(&["reproduce", "--assemble", "--out", parts_s], &other);
     assert!(!o.status.success());
     assert!(
-        stderr(&o).contains("--steps 8 instead of 16"),
+        stderr(&o).contains("--steps 12 instead of 16"),
         "{}",
         stderr(&o)
     );

@@ -150,4 +150,20 @@ fn bad_input_gives_clear_messages() {
     let o = aero(&["train", "--out", out]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--car"), "{}", stderr(&o));
+    // A budget below CMA-ES's first generation used to run 0 evaluations and exit 0.
+    for args in [
+        &["--solver", "lattice", "--evaluations", "8"][..],
+        &["--method", "cmaes", "--steps", "3"][..],
+    ] {
+        let mut full = vec!["train", "--car", "f1", "--out", out];
+        full.extend_from_slice(args);
+        let o = aero(&full);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let flag = format!("{} {}", args[2], args[3]);
+        let err = stderr(&o);
+        assert!(
+            err.contains(&flag) && err.contains("or more"),
+            "{args:?}: {err}"
+        );
+    }
 }

@@ -65,6 +65,19 @@ fn cmaes_uses_its_budget_repeats_and_stops_on_request() {
     .unwrap();
     assert!(!stopped.completed);
     assert_eq!(stopped.curve.len(), 2);
+    // A run whose budget holds no generation is refused, naming the smallest that runs
+    // (8 cells: the original and 4 + ⌊3 ln 8⌋ = 10 candidates).
+    use aero::design::{run_baseline_design, smallest_baseline_budget, Method, RunSpec};
+    let mut spec = RunSpec::new(Method::Cmaes, 8, 4, config);
+    spec.evaluations = Some(10);
+    assert_eq!(smallest_baseline_budget(&model, &spec).unwrap(), 11);
+    let Err(err) = run_baseline_design(&model, &spec, &mut |_| true) else {
+        panic!("a run of no generation was accepted");
+    };
+    assert!(
+        err.to_string().contains("smallest that runs is 11"),
+        "{err}"
+    );
 }
 
 #[test]

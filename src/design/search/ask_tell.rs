@@ -271,6 +271,16 @@ impl Search {
         })
     }
 
+    /// Smallest budget (tunnel evaluations) in which this search, fresh, measures any design:
+    /// the original and one batch (CMA-ES: a whole generation; random search: one candidate).
+    pub fn smallest_budget(&self) -> Result<u64> {
+        let batch = match &self.state {
+            State::Random => 1,
+            State::Cmaes(restart) => restart.replay(self.seed, self.sigma)?.lambda as u64,
+        };
+        Ok(1 + batch)
+    }
+
     /// The method.
     pub fn method(&self) -> SearchMethod {
         self.method
