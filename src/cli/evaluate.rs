@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use super::car::CarArgs;
-use super::tunnel_args::TunnelArgs;
+use super::tunnel_args::{tunnel_error, TunnelArgs};
 use std::sync::atomic::Ordering;
 
 use super::train::{interrupt_flag, progress_bar};
@@ -86,7 +86,7 @@ pub fn run(args: Args) -> CliResult {
         } else {
             super::car::DEFAULT_NX
         })?;
-    let mut tunnel = Tunnel::new(&model, &def)?;
+    let mut tunnel = Tunnel::new(&model, &def).map_err(tunnel_error)?;
     let start = Instant::now();
     let lattice = def.solver == Solver::Lattice;
     let bar = progress_bar(def.lattice_max_steps as u64, "lattice");
@@ -99,7 +99,9 @@ pub fn run(args: Args) -> CliResult {
         ));
         !stop.load(Ordering::SeqCst)
     };
-    let metrics = *tunnel.run_with_progress(&mut progress)?;
+    let metrics = *tunnel
+        .run_with_progress(&mut progress)
+        .map_err(tunnel_error)?;
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     if let Some(path) = &args.heatmap {

@@ -206,19 +206,39 @@ impl TunnelArgs {
         def.validate().map_err(|err| {
             let text = err.to_string();
             let text = text.trim_start_matches("invalid argument: ");
-            let flag = FIELD_FLAGS
-                .iter()
-                .find(|(field, _)| text.starts_with(field))
-                .map(|(_, flag)| *flag)
-                .unwrap_or("--config");
+            let flag = flag_of(text).unwrap_or("--config");
             CliError::usage(format!("{flag}: {text}"))
         })?;
         Ok(def)
     }
 }
 
-/// `TunnelDef` field → the flag that sets it (for error messages).
-const FIELD_FLAGS: [(&str, &str); 18] = [
+/// The flag(s) setting the `TunnelDef` field an error message starts with.
+fn flag_of(text: &str) -> Option<&'static str> {
+    FIELD_FLAGS
+        .iter()
+        .find(|(field, _)| text.starts_with(field))
+        .map(|(_, flag)| *flag)
+}
+
+/// `err` from making or running a tunnel, naming the flag(s) at fault when it is about a
+/// tunnel field: settings valid alone can fail together on a given car (a lattice viscosity
+/// too small for the car's length in cells).
+pub fn tunnel_error(err: aero::Error) -> CliError {
+    if let aero::Error::InvalidArgument(text) = &err {
+        if let Some(flag) = flag_of(text) {
+            return CliError::usage(format!("{flag}: {text}"));
+        }
+    }
+    CliError::from(err)
+}
+
+/// `TunnelDef` field → the flag that sets it (for error messages); the first match counts.
+const FIELD_FLAGS: [(&str, &str); 19] = [
+    (
+        "lattice_reynolds and lattice_speed",
+        "--lattice-reynolds, --lattice-speed",
+    ),
     ("lattice_cells_per_voxel", "--lattice-cells-per-voxel"),
     ("lattice_speed", "--lattice-speed"),
     ("lattice_reynolds", "--lattice-reynolds"),

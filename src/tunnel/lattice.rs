@@ -108,6 +108,23 @@ impl Geometry {
         } else {
             def.air_speed() * length / (AIR_VISCOSITY / def.air_density as f64)
         };
+        let nu = u_lat * length_cells / reynolds;
+        // τ = 3ν + ½ in f32: a viscosity below its resolution leaves no viscosity at all.
+        let tau = Relaxation::for_viscosity(nu as f32, def.lattice_smagorinsky).tau;
+        if !(tau.is_finite() && tau > 0.5) {
+            let re = if def.lattice_reynolds > 0.0 {
+                format!("{reynolds:e}")
+            } else {
+                format!("0 (the car's own, {reynolds:.3e})")
+            };
+            return Err(Error::invalid(format!(
+                "lattice_reynolds and lattice_speed ({re} and {} cells/step) give a \
+                 lattice viscosity of {nu:.2e} cells²/step over the car's {length_cells} cells, too \
+                 small to resolve (relaxation time {tau}, must be above 1/2): lower \
+                 lattice_reynolds, or raise lattice_speed or lattice_cells_per_voxel",
+                def.lattice_speed
+            )));
+        }
         Ok(Geometry {
             n,
             per_voxel,
@@ -116,7 +133,7 @@ impl Geometry {
             dx,
             u_lat,
             inflow: [(u_lat * yaw.cos()) as f32, (u_lat * yaw.sin()) as f32, 0.0],
-            nu: u_lat * length_cells / reynolds,
+            nu,
             reynolds,
         })
     }

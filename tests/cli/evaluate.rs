@@ -121,6 +121,22 @@ fn bad_values_exit_2_naming_the_flag() {
         (vec!["--car", "f1", "--particles", "0"], "--particles"),
         (vec!["--car", "bus"], "--car"),
         (vec!["--car", "f1", "--nx", "3"], "--nx"),
+        // Valid alone, together too little viscosity for the car's 16 cells: once named no flag.
+        (
+            vec![
+                "--car",
+                "f1",
+                "--nx",
+                "16",
+                "--solver",
+                "lattice",
+                "--lattice-speed",
+                "0.2",
+                "--lattice-reynolds",
+                "5e8",
+            ],
+            "--lattice-reynolds, --lattice-speed:",
+        ),
         (vec!["--heightmap", "/nonexistent/car.png"], "car.png"),
         (
             vec!["--car", "f1", "--config", "/nonexistent/x.toml"],
