@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use super::car::CarArgs;
-use super::tunnel_args::TunnelArgs;
+use super::tunnel_args::{tunnel_error, TunnelArgs};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::train::{interrupt_flag, progress_bar};
@@ -86,7 +86,7 @@ pub fn run(args: Args) -> CliResult {
         } else {
             super::car::DEFAULT_NX
         })?;
-    let mut tunnel = Tunnel::new(&model, &def)?;
+    let mut tunnel = Tunnel::new(&model, &def).map_err(tunnel_error)?;
     let start = Instant::now();
     let lattice = def.solver == Solver::Lattice;
     let bar = progress_bar(def.lattice_max_steps as u64, "lattice");
@@ -112,7 +112,10 @@ pub fn run(args: Args) -> CliResult {
                 std::thread::sleep(std::time::Duration::from_millis(20));
             }
         });
-        let metrics = tunnel.run_with_progress(&mut progress).copied();
+        let metrics = tunnel
+            .run_with_progress(&mut progress)
+            .copied()
+            .map_err(tunnel_error);
         done.store(true, Ordering::SeqCst);
         metrics
     })?;
