@@ -145,19 +145,30 @@ pub fn load(dir: &Path) -> Result<Loaded> {
                 ),
             ));
         }
-        let bytes = read_file::read(&file, part.bytes, "checkpoint part")?;
-        if bytes.len() as u64 != part.bytes || crc32(&bytes) != part.crc32 {
-            return Err(Error::format(
+        // A regular file of another size is a part of another update, not one too large to read.
+        let on_disk = std::fs::metadata(&file)
+            .ok()
+            .filter(|m| m.is_file())
+            .map(|m| m.len());
+        let mismatch = |found: String| {
+            Error::format(
                 &file,
                 format!(
-                    "does not match the manifest of update {} ({} bytes, CRC-32 {}; the manifest says {} bytes, {}): the checkpoint is damaged or mixed from different updates",
-                    manifest.update,
-                    bytes.len(),
-                    crc32(&bytes),
-                    part.bytes,
-                    part.crc32
+                    "does not match the manifest of update {} ({found}; the manifest says {} bytes, {}): the checkpoint is damaged or mixed from different updates",
+                    manifest.update, part.bytes, part.crc32
                 ),
-            ));
+            )
+        };
+        if let Some(n) = on_disk.filter(|&n| n != part.bytes) {
+            return Err(mismatch(format!("{n} bytes")));
+        }
+        let bytes = read_file::read(&file, part.bytes, "checkpoint part")?;
+        if bytes.len() as u64 != part.bytes || crc32(&bytes) != part.crc32 {
+            return Err(mismatch(format!(
+                "{} bytes, CRC-32 {}",
+                bytes.len(),
+                crc32(&bytes)
+            )));
         }
         parts.insert(part.role.clone(), (file, bytes));
     }
