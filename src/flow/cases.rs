@@ -239,8 +239,13 @@ fn sphere(o: &CaseOptions) -> Result<Validation> {
     let nu = u * 2.0 * r as f64 / re;
     let side = (2.0 * width * r as f64).round() as usize;
     let n = [2 * side, side, side];
-    super::check_size(n, o.velocities.count())
-        .map_err(|e| for_flag(&format!("--radius {r} --box {width}"), e))?;
+    super::check_size(n, o.velocities.count()).map_err(|e| {
+        let flags = match o.box_diameters {
+            Some(w) => format!("--radius {r} --box {w}"),
+            None => format!("--radius {r}"),
+        };
+        for_flag(&flags, e)
+    })?;
     // As far upstream as the box is wide over 1.6, the rest of the length for the wake.
     let centre = [
         5.0 / 16.0 * n[0] as f64,

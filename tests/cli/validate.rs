@@ -63,6 +63,12 @@ fn bad_values_exit_2_naming_the_flag() {
         ),
         (vec!["--case", "poiseuille", "--re", "10"], "--re"),
         (vec!["--case", "sphere", "--cells", "8"], "--cells"),
+        (vec!["--case", "sphere", "--box", "1"], "--box"),
+        (vec!["--case", "cylinder", "--box", "8"], "--box"),
+        (
+            vec!["--case", "sphere", "--radius", "32", "--box", "16"],
+            "--radius 32 --box 16: a lattice of",
+        ),
         (
             vec!["--case", "poiseuille", "--velocity-set", "d2q9"],
             "--velocity-set",
