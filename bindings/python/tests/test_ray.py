@@ -229,7 +229,7 @@ TINY_CONFIG = (
     "[heldout]\nseeds = 3\nbursts = 1\n"
     "[ppo]\nenvs = 2\n"
 )
-TINY_FLAGS = ["--steps", "8", "--nx", "32", "--no-lattice-check"]
+TINY_FLAGS = ["--steps", "12", "--nx", "32", "--no-lattice-check"]
 TABLES = [f"table_{t}.{e}" for t in ("drag", "ke", "vcc") for e in ("md", "csv")]
 
 
