@@ -294,3 +294,14 @@ pub fn stdout(out: &Output) -> String {
 pub fn c_test_source(file: &str) -> PathBuf {
     repo_root().join("tests/common/c").join(file)
 }
+
+/// Width, height and RGB bytes of an 8-bit RGB PNG (the figures and heat maps aero writes).
+pub fn read_rgb_png(path: &Path) -> (usize, usize, Vec<u8>) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(frame.color_type, png::ColorType::Rgb);
+    buf.truncate(frame.buffer_size());
+    (frame.width as usize, frame.height as usize, buf)
+}

@@ -1,6 +1,5 @@
 //! The labelled field figures: the centre-plane flow and the per-column maps from above.
 
-use std::fs::File;
 use std::path::PathBuf;
 
 use aero::design::{plot_column_map, plot_flow_plane, red_blue, ColumnField, FIELD_PIXELS};
@@ -15,15 +14,9 @@ fn temp(name: &str) -> PathBuf {
 }
 
 /// Width, height and RGB pixels of an 8-bit RGB PNG.
-fn read_rgb(path: &PathBuf) -> (usize, usize, Vec<[u8; 3]>) {
-    let decoder = png::Decoder::new(File::open(path).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(frame.color_type, png::ColorType::Rgb);
-    buf.truncate(frame.buffer_size());
-    let pixels = buf.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
-    (frame.width as usize, frame.height as usize, pixels)
+fn read_rgb(path: &std::path::Path) -> (usize, usize, Vec<[u8; 3]>) {
+    let (w, h, bytes) = crate::common::read_rgb_png(path);
+    (w, h, bytes.chunks(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
 /// A 40 x 12 centre plane: a 16 x 4 car from cell 10, speed rising with height.

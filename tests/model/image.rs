@@ -1,6 +1,6 @@
 //! Colour pictures: heat maps and shaded height pictures.
 
-use std::fs::File;
+use crate::common::read_rgb_png as read_rgb;
 use std::path::PathBuf;
 
 use aero::model::image::{
@@ -12,17 +12,6 @@ fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("aero-model-image-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
-}
-
-/// Width, height and RGB bytes of an 8-bit RGB PNG.
-fn read_rgb(path: &PathBuf) -> (usize, usize, Vec<u8>) {
-    let decoder = png::Decoder::new(File::open(path).unwrap());
-    let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    let frame = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(frame.color_type, png::ColorType::Rgb);
-    buf.truncate(frame.buffer_size());
-    (frame.width as usize, frame.height as usize, buf)
 }
 
 #[test]
