@@ -265,7 +265,7 @@ def test_reproduce_on_the_cluster_writes_what_aero_reproduce_writes(cluster, rep
     out = scratch / "ray"
     log = Log()
     rows = aero.ray.reproduce(
-        out, quick=False, steps=8, nx=32, config=config, lattice_check=False,
+        out, quick=False, steps=12, nx=32, config=config, lattice_check=False,
         address=cluster["address"], progress=log, timeout=BATCH_TIMEOUT,
     )
     expected = json.loads((local / "results.json").read_text())
