@@ -509,10 +509,13 @@ static void cancellation(const AeroModel *model) {
 /* ---- stopping a voxelisation ---- */
 
 /* What the progress callback sees and how it answers: stop at its `stop_at`-th call (0:
- * never), or once another thread has set `flag`. */
+ * never), or once another thread has set `flag`. With `hold_first`, the first call waits
+ * (at most 10 s) for the other thread's flag, so the work cannot finish before the flag is
+ * up however fast the machine is. */
 struct voxelizing {
     pthread_mutex_t lock;
-    int calls, stop_at, flag, stopped;
+    pthread_cond_t raised;
+    int calls, stop_at, flag, stopped, hold_first;
     uint64_t done, total;
 };
 
@@ -523,6 +526,13 @@ static int32_t voxelize_progress(uint64_t done, uint64_t total, void *user) {
     v->calls++;
     v->done = done;
     v->total = total;
+    if (v->hold_first && v->calls == 1) {
+        struct timespec until;
+        clock_gettime(CLOCK_REALTIME, &until);
+        until.tv_sec += 10;
+        while (!v->flag && pthread_cond_timedwait(&v->raised, &v->lock, &until) == 0) {
+        }
+    }
     stop = v->flag || (v->stop_at > 0 && v->calls >= v->stop_at);
     if (stop) v->stopped = 1;
     pthread_mutex_unlock(&v->lock);
@@ -535,6 +545,7 @@ static void *raise_flag_soon(void *arg) {
     nanosleep(&pause, NULL);
     pthread_mutex_lock(&v->lock);
     v->flag = 1;
+    pthread_cond_broadcast(&v->raised);
     pthread_mutex_unlock(&v->lock);
     return NULL;
 }
@@ -572,6 +583,8 @@ static void voxelize_cancellation(const char *scratch) {
 
     memset(&v, 0, sizeof v);
     pthread_mutex_init(&v.lock, NULL);
+    pthread_cond_init(&v.raised, NULL);
+    v.hold_first = 1;
     if (pthread_create(&thread, NULL, raise_flag_soon, &v) == 0) {
         expect("aero_model_from_mesh_with_progress stopped from another thread",
                aero_model_from_mesh_with_progress(wedge_vertices, 4, wedge_triangles, 2, 8192,
