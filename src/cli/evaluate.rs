@@ -48,6 +48,10 @@ struct Output {
     cells_per_second: Option<f64>,
 }
 
+/// Cells along the car from which the presets' lattice drag is within about 5 % of its
+/// grid-extrapolated value (BENCHMARKS "Grid and domain": the F1 at 32 columns × 4 cells).
+const CONVERGED_CELLS_ALONG: usize = 128;
+
 /// Runs `aero evaluate`.
 pub fn run(args: Args) -> CliResult {
     let def = args.tunnel.to_def()?;
@@ -191,6 +195,19 @@ pub fn run(args: Args) -> CliResult {
             },
             cells_per_second.unwrap_or(0.0),
             seconds
+        );
+        let cells_along = model.nx() * def.lattice_cells_per_voxel as usize;
+        println!(
+            "  car {cells_along} cells long, blockage {:.1} %{}",
+            100.0 * metrics.blockage_ratio,
+            if cells_along < CONVERGED_CELLS_ALONG {
+                format!(
+                    ": the drag is not grid-converged below about {CONVERGED_CELLS_ALONG} cells \
+                     (raise --lattice-cells-per-voxel; BENCHMARKS \"Grid and domain\")"
+                )
+            } else {
+                String::new()
+            }
         );
     } else {
         println!(
