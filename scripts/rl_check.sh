@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Quality runs of the in-library PPO on the reference environments (results go to
-# BENCHMARKS.md). CartPole-v1: 5 seeds x 100k steps, target mean return of the last 100
-# training episodes >= 475 on at least 4. Pendulum-v1: 3 seeds x 500k steps, target >= -300
+# BENCHMARKS.md). CartPole-v1: 20 seeds x 100k steps, target mean return of the last 100
+# training episodes >= 475 on every seed. Pendulum-v1: 3 seeds x 500k steps, target >= -300
 # on at least 2. Each environment uses its own preset (`--preset cartpole|pendulum`).
 #
 #   scripts/rl_check.sh [cartpole|pendulum|all]     (default: all)
@@ -28,7 +28,7 @@ run() { # env steps seeds... ; prints one line per seed and the pass count
 }
 
 case "$which" in
-    cartpole|all) run cartpole 100000 475 1 2 3 4 5 ;;
+    cartpole|all) run cartpole 100000 475 $(seq 1 20) ;;
 esac
 case "$which" in
     pendulum|all) run pendulum 500000 -300 1 2 3 ;;

@@ -131,14 +131,16 @@ impl TrainerConfig {
     /// A named preset:
     /// - `paper`: Table I of the paper: `Default` with its memory (`use_recurrent`, memory
     ///   256 = an LSTM of 128 units, sequences of 64 steps).
-    /// - `cartpole`: CartPole-v1 (after rl-baselines3-zoo's tuned PPO, with a smaller net) —
-    ///   buffer 256 (8 envs × 32 steps), minibatch 256, 20 epochs, 2 × 32 tanh, lr 1e-3
-    ///   linear, ε 0.2 linear, γ 0.98, λ 0.8, no entropy bonus, no value clipping, no
+    /// - `cartpole`: CartPole-v1 (after rl-baselines3-zoo's tuned PPO, with GAE's usual λ) —
+    ///   buffer 256 (8 envs × 32 steps), minibatch 256, 20 epochs, 2 × 64 tanh, lr 1e-3
+    ///   linear, ε 0.2 linear, γ 0.98, λ 0.95, no entropy bonus, no value clipping, no
     ///   observation normalisation, gradient-norm clip 0.5, rewards × 0.1. Unscaled, the
     ///   critic's targets reach 1/(1 − γ) = 50 and its gradients share the one clipped norm
-    ///   with the actor's; seed 1 then stalls near 270 (BENCHMARKS.md).
+    ///   with the actor's; seed 1 then stalls near 270. The zoo's λ 0.8 with 2 × 32 units
+    ///   reached 475 on 16 of seeds 1–20 and 13 of seeds 21–40; this, on 20 and 19
+    ///   (BENCHMARKS.md).
     /// - `cartpole-lstm`: CartPole without velocities (`cartpole-novel`) — `cartpole` with
-    ///   memory: a 1 × 64 tanh encoder, an LSTM of 64 units (memory 128), sequences of 32
+    ///   memory and λ 0.8: a 1 × 64 tanh encoder, an LSTM of 64 units (memory 128), sequences of 32
     ///   steps, observation normalisation, lr 3e-4 linear (1e-3 swings late in training),
     ///   γ 0.99 with rewards × 0.05. Without velocities the cart drifts, and a drift ends the
     ///   episode at the track's edge a few seconds later: γ 0.98 (a horizon of 50 steps, 1 s)
@@ -164,11 +166,11 @@ impl TrainerConfig {
                 beta_schedule: Schedule::Constant,
                 epsilon: 0.2,
                 epsilon_schedule: Schedule::Linear,
-                lambd: 0.8,
+                lambd: 0.95,
                 gamma: 0.98,
                 num_epoch: 20,
                 num_layers: 2,
-                hidden_units: 32,
+                hidden_units: 64,
                 activation: super::Activation::Tanh,
                 time_horizon: 32,
                 max_steps: 100_000,
@@ -181,6 +183,7 @@ impl TrainerConfig {
             "cartpole-lstm" => Ok(TrainerConfig {
                 num_layers: 1,
                 hidden_units: 64,
+                lambd: 0.8,
                 normalize: true,
                 memory_size: 128,
                 sequence_length: 32,
