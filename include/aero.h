@@ -250,6 +250,11 @@ typedef uint32_t AeroSolver;
 typedef uint32_t AeroVelocities;
 
 /**
+ * Collision operator of the lattice solver, one of the `AERO_COLLISION_*` values.
+ */
+typedef uint32_t AeroCollision;
+
+/**
  * Configuration of a wind-tunnel evaluation. Get one from `aero_tunnel_def_default()`,
  * then change the fields you need; every value is checked by `aero_tunnel_new`.
  */
@@ -368,6 +373,10 @@ typedef struct AeroTunnelDef {
      * Lattice solver: `AERO_VELOCITIES_D3Q19` (default) or `AERO_VELOCITIES_D3Q27`.
      */
     AeroVelocities lattice_velocity_set;
+    /**
+     * Lattice solver: `AERO_COLLISION_REGULARISED` (default) or `AERO_COLLISION_TRT`.
+     */
+    AeroCollision lattice_collision;
     /**
      * Set by `aero_tunnel_def_default()`; do not change.
      */
@@ -792,6 +801,17 @@ typedef struct AeroSearchBest {
  * 27 velocities: better isotropy, 40 % more memory traffic.
  */
 #define AERO_VELOCITIES_D3Q27 1
+
+/**
+ * Recursive regularised (default): quiet at the car's real Reynolds number.
+ */
+#define AERO_COLLISION_REGULARISED 0
+
+/**
+ * Two relaxation times: walls exactly half-way at any viscosity; needs a finite
+ * `lattice_reynolds` (a fast low-viscosity stream goes unstable).
+ */
+#define AERO_COLLISION_TRT 1
 
 /**
  * `swish(x) = x · sigmoid(x)` (ML-Agents' default, the paper's).

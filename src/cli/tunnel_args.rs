@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use super::CliError;
-use aero::flow::Velocities;
+use aero::flow::{Collision, Velocities};
 use aero::tunnel::{Solver, Surface, TunnelDef};
 
 /// Tunnel settings; each flag overrides the same field of `--config`.
@@ -59,6 +59,10 @@ pub struct TunnelArgs {
     /// Lattice solver: velocity set, d3q19 or d3q27.
     #[arg(long, value_parser = parse_velocities)]
     pub velocity_set: Option<Velocities>,
+    /// Lattice solver: collision operator, regularised (default) or trt (exact half-way
+    /// walls; needs a finite --lattice-reynolds).
+    #[arg(long, value_parser = parse_collision)]
+    pub collision: Option<Collision>,
     /// Seed of the particle streams.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -81,6 +85,14 @@ fn parse_surface(text: &str) -> Result<Surface, String> {
 /// Parses `--solver` for clap.
 pub(crate) fn parse_solver(text: &str) -> Result<Solver, String> {
     Solver::from_name(text).map_err(|e| e.to_string())
+}
+
+/// Parses `--collision` for clap.
+pub(crate) fn parse_collision(text: &str) -> Result<Collision, String> {
+    Collision::from_name(text).map_err(|e| match e {
+        aero::Error::InvalidArgument(m) => m,
+        other => other.to_string(),
+    })
 }
 
 /// Parses `--velocity-set` for clap.
@@ -199,6 +211,9 @@ impl TunnelArgs {
         }
         if let Some(v) = self.lattice_max_steps {
             def.lattice_max_steps = v;
+        }
+        if let Some(c) = self.collision {
+            def.lattice_collision = c;
         }
         if let Some(v) = self.velocity_set {
             def.lattice_velocity_set = v;

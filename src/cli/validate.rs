@@ -4,16 +4,8 @@ use aero::flow::cases::{self, CaseOptions, CASES};
 use aero::flow::{Collision, Velocities};
 use aero::tunnel::MAX_THREADS;
 
-use super::tunnel_args::parse_velocities;
+use super::tunnel_args::{parse_collision, parse_velocities};
 use super::{print_json, CliError, CliResult};
-
-/// Parses `--collision` for clap.
-fn parse_collision(text: &str) -> Result<Collision, String> {
-    [Collision::Regularised, Collision::Trt]
-        .into_iter()
-        .find(|c| c.name() == text)
-        .ok_or_else(|| format!("'{text}' is not a collision; use regularised or trt"))
-}
 
 /// Arguments of `aero validate`.
 #[derive(clap::Args, Debug)]

@@ -1,6 +1,6 @@
 //! `AeroTunnelDef`: the C mirror of [`TunnelDef`], with a validity cookie (Box2D style).
 
-use crate::flow::Velocities;
+use crate::flow::{Collision, Velocities};
 use crate::tunnel::{Solver, Surface, TunnelDef};
 
 use super::status::{Failure, AERO_ERROR_UNINITIALIZED};
@@ -28,6 +28,14 @@ pub type AeroVelocities = u32;
 pub const AERO_VELOCITIES_D3Q19: AeroVelocities = 0;
 /// 27 velocities: better isotropy, 40 % more memory traffic.
 pub const AERO_VELOCITIES_D3Q27: AeroVelocities = 1;
+
+/// Collision operator of the lattice solver, one of the `AERO_COLLISION_*` values.
+pub type AeroCollision = u32;
+/// Recursive regularised (default): quiet at the car's real Reynolds number.
+pub const AERO_COLLISION_REGULARISED: AeroCollision = 0;
+/// Two relaxation times: walls exactly half-way at any viscosity; needs a finite
+/// `lattice_reynolds` (a fast low-viscosity stream goes unstable).
+pub const AERO_COLLISION_TRT: AeroCollision = 1;
 
 /// Marks a def made by `aero_tunnel_def_default()`; a zeroed or stack-garbage struct is then
 /// rejected with `AERO_ERROR_UNINITIALIZED` instead of being used.
@@ -98,6 +106,8 @@ pub struct AeroTunnelDef {
     pub lattice_max_steps: u32,
     /// Lattice solver: `AERO_VELOCITIES_D3Q19` (default) or `AERO_VELOCITIES_D3Q27`.
     pub lattice_velocity_set: AeroVelocities,
+    /// Lattice solver: `AERO_COLLISION_REGULARISED` (default) or `AERO_COLLISION_TRT`.
+    pub lattice_collision: AeroCollision,
     /// Set by `aero_tunnel_def_default()`; do not change.
     pub internal_cookie: u32,
 }
@@ -141,6 +151,10 @@ impl From<&TunnelDef> for AeroTunnelDef {
             lattice_velocity_set: match def.lattice_velocity_set {
                 Velocities::D3Q19 => AERO_VELOCITIES_D3Q19,
                 Velocities::D3Q27 => AERO_VELOCITIES_D3Q27,
+            },
+            lattice_collision: match def.lattice_collision {
+                Collision::Regularised => AERO_COLLISION_REGULARISED,
+                Collision::Trt => AERO_COLLISION_TRT,
             },
             internal_cookie: TUNNEL_DEF_COOKIE,
         }
@@ -186,6 +200,15 @@ impl AeroTunnelDef {
                 )))
             }
         };
+        let lattice_collision = match self.lattice_collision {
+            AERO_COLLISION_REGULARISED => Collision::Regularised,
+            AERO_COLLISION_TRT => Collision::Trt,
+            other => {
+                return Err(Failure::invalid(format!(
+                    "lattice_collision {other} is not AERO_COLLISION_REGULARISED (0) or AERO_COLLISION_TRT (1)"
+                )))
+            }
+        };
         // A garbage value must be an error, not an attempt to start billions of threads.
         if self.threads > crate::tunnel::MAX_THREADS {
             return Err(Failure::invalid(format!(
@@ -222,6 +245,7 @@ impl AeroTunnelDef {
             lattice_window: self.lattice_window,
             lattice_max_steps: self.lattice_max_steps,
             lattice_velocity_set,
+            lattice_collision,
         };
         def.validate()?;
         Ok(def)

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::flow::Velocities;
+use crate::flow::{Collision, Velocities};
 use crate::{Error, Result};
 
 /// One mile per hour in m/s.
@@ -150,6 +150,11 @@ pub struct TunnelDef {
     pub lattice_max_steps: u32,
     /// Lattice solver: velocity set, `d3q19` or `d3q27`. Default `d3q19`.
     pub lattice_velocity_set: Velocities,
+    /// Lattice solver: collision operator, `regularised` (quiet at the car's real Reynolds
+    /// number) or `trt` (walls exactly half-way between cells at any viscosity, but a fast
+    /// stream at low viscosity goes unstable: use it with a finite `lattice_reynolds`).
+    /// Default `regularised`.
+    pub lattice_collision: Collision,
 }
 
 impl Default for TunnelDef {
@@ -182,6 +187,7 @@ impl Default for TunnelDef {
             lattice_window: 0,
             lattice_max_steps: 20_000,
             lattice_velocity_set: Velocities::D3Q19,
+            lattice_collision: Collision::Regularised,
         }
     }
 }

@@ -281,7 +281,8 @@ impl LatticeTunnel {
         voxel_size: f32,
     ) -> Result<Self> {
         let solid = geometry.mask(heights, voxel_size)?;
-        let relax = Relaxation::for_viscosity(geometry.nu as f32, def.lattice_smagorinsky);
+        let relax = Relaxation::for_viscosity(geometry.nu as f32, def.lattice_smagorinsky)
+            .with(def.lattice_collision);
         let domain = geometry.domain(solid);
         let lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, geometry.inflow)?;
         let plane_y = geometry.n[1] / 2;
@@ -572,7 +573,8 @@ mod tests {
         let (nx, ny, voxel) = (16, 6, 0.25);
         let g = Geometry::new(def, nx, ny, voxel, 1.0).unwrap();
         let domain = g.domain(g.mask(&vec![0.0; nx * ny], voxel).unwrap());
-        let relax = Relaxation::for_viscosity(g.nu as f32, def.lattice_smagorinsky);
+        let relax = Relaxation::for_viscosity(g.nu as f32, def.lattice_smagorinsky)
+            .with(def.lattice_collision);
         let mut lattice = Lattice::new(def.lattice_velocity_set, &domain, relax, g.inflow).unwrap();
         for _ in 0..(flow_throughs * g.n[0] as f64 / g.u_lat) as usize {
             lattice.step();

@@ -3,6 +3,7 @@
 //! tunnel cannot see. Plus the lattice
 //! tunnel's bookkeeping: warm starts, determinism across thread counts, clear errors.
 
+use aero::flow::Collision;
 use aero::flow::Velocities;
 use aero::model::VoxelModel;
 use aero::tunnel::{Solver, Tunnel, TunnelDef};
@@ -192,6 +193,34 @@ fn lattice_results_do_not_depend_on_the_thread_count() {
         serde_json::to_string(&two).unwrap()
     );
     assert!(one.drag_force.is_finite() && one.reynolds_number == 1000.0);
+}
+
+#[test]
+fn the_collision_is_a_tunnel_setting_and_trt_reaches_the_lattice() {
+    let model = blunt();
+    let run = |collision| {
+        let def = TunnelDef {
+            lattice_max_steps: 400,
+            lattice_reynolds: 200.0,
+            lattice_collision: collision,
+            ..laminar_def(0)
+        };
+        *Tunnel::new(&model, &def).unwrap().run().unwrap()
+    };
+    assert_eq!(
+        TunnelDef::default().lattice_collision,
+        Collision::Regularised
+    );
+    let (regularised, trt) = (run(Collision::Regularised), run(Collision::Trt));
+    assert!(regularised.drag_force.is_finite() && trt.drag_force.is_finite());
+    // The two operators place the walls differently, so the same flow gives another drag;
+    // the same operator twice gives the same bits.
+    assert_ne!(regularised.drag_force, trt.drag_force);
+    assert_eq!(trt.drag_force, run(Collision::Trt).drag_force);
+    // And from TOML, as `--config` and `[tunnel]` take it.
+    let def: TunnelDef =
+        toml::from_str("solver = \"lattice\"\nlattice_collision = \"trt\"\n").unwrap();
+    assert_eq!(def.lattice_collision, Collision::Trt);
 }
 
 #[test]

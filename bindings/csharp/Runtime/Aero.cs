@@ -56,6 +56,13 @@ namespace Aero
         D3Q27 = 1,
     }
 
+    /// <summary>Collision operator of the lattice solver (AERO_COLLISION_*).</summary>
+    public enum Collision : uint
+    {
+        Regularised = 0,
+        Trt = 1,
+    }
+
     /// <summary>Hidden-layer activation of the policy networks (AERO_ACTIVATION_*).</summary>
     public enum Activation : uint
     {
@@ -132,6 +139,8 @@ namespace Aero
         public uint lattice_window;
         public uint lattice_max_steps;
         public uint lattice_velocity_set;
+        /// <summary>Collision operator (AERO_COLLISION_*); TRT needs a finite lattice_reynolds.</summary>
+        public uint lattice_collision;
         public uint internal_cookie;
 
         /// <summary>The library's defaults (aero_tunnel_def_default()).</summary>

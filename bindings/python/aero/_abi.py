@@ -42,6 +42,8 @@ AERO_SOLVER_COLLISIONAL = 1
 AERO_SOLVER_LATTICE = 2
 AERO_VELOCITIES_D3Q19 = 0
 AERO_VELOCITIES_D3Q27 = 1
+AERO_COLLISION_REGULARISED = 0
+AERO_COLLISION_TRT = 1
 AERO_ACTIVATION_SWISH = 0
 AERO_ACTIVATION_TANH = 1
 AERO_SCHEDULE_LINEAR = 0
@@ -84,6 +86,7 @@ class AeroTunnelDef(ctypes.Structure):
         ("lattice_window", ctypes.c_uint32),
         ("lattice_max_steps", ctypes.c_uint32),
         ("lattice_velocity_set", ctypes.c_uint32),
+        ("lattice_collision", ctypes.c_uint32),
         ("internal_cookie", ctypes.c_uint32),
     ]
 

@@ -16,6 +16,7 @@ ENUM_PREFIX = {
     "surface": "AERO_SURFACE_",
     "solver": "AERO_SOLVER_",
     "lattice_velocity_set": "AERO_VELOCITIES_",
+    "lattice_collision": "AERO_COLLISION_",
     "objective": "AERO_OBJECTIVE_",
     "activation": "AERO_ACTIVATION_",
     "learning_rate_schedule": "AERO_SCHEDULE_",

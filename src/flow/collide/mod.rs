@@ -36,7 +36,8 @@ mod regularised;
 mod trt;
 
 /// Which collision operator the lattice runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Collision {
     /// Two relaxation times with Λ = 3/16: bounce-back walls sit exactly half-way for any
     /// viscosity, but the stream is linearly unstable as ν → 0 at lattice speed 0.1.
@@ -54,6 +55,18 @@ impl Collision {
             Collision::Trt => "trt",
             Collision::Regularised => "regularised",
         }
+    }
+
+    /// The operator called `name` (`regularised` or `trt`).
+    pub fn from_name(name: &str) -> crate::Result<Collision> {
+        [Collision::Regularised, Collision::Trt]
+            .into_iter()
+            .find(|c| c.name() == name)
+            .ok_or_else(|| {
+                crate::Error::invalid(format!(
+                    "'{name}' is not a collision; use regularised or trt"
+                ))
+            })
     }
 }
 
