@@ -184,8 +184,12 @@ def main() -> None:
     parser.add_argument("--scales", default="1,2,4", help="domain: margin scales (default 1,2,4)")
     parser.add_argument("--aero", default="target/release/aero", help="the aero CLI")
     parser.add_argument("--out", default="out/lattice-convergence", help="folder for the runs and tables")
-    parser.add_argument("extra", nargs="*", help="further `aero evaluate` flags, after --")
-    args = parser.parse_args()
+    parser.epilog = "Arguments after -- go to every `aero evaluate` unchanged."
+    # argparse cannot take a trailing `-- flags...` after a positional, so split it off first.
+    argv = sys.argv[1:]
+    cut = argv.index("--") if "--" in argv else len(argv)
+    args = parser.parse_args(argv[:cut])
+    args.extra = argv[cut + 1 :]
     if args.cells is None:
         args.cells = "1,2,3,4" if args.study == "grid" else "1"
     if args.nx < 16:
