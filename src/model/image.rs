@@ -143,6 +143,109 @@ pub fn save_heights_png(model: &VoxelModel, path: &Path) -> Result<()> {
     write_rgb(path, nx, ny, &colours)
 }
 
+/// Saves a side view of the model as a PNG: the car seen from its side at `j = 0`, each
+/// voxel of each column a square block, flow from left to right. A pixel shows the nearest
+/// column that reaches it, coloured by height (viridis) and darker the deeper across the car
+/// it lies, so the near side's outline and the centre's roof both show; tyres (non-editable
+/// columns) dark gray, the floor a gray line, the sky white.
+pub fn save_side_png(model: &VoxelModel, path: &Path) -> Result<()> {
+    save_side_sheet_png(std::slice::from_ref(model), 1, path)
+}
+
+/// Saves the side views of several models (see [`save_side_png`]) as one contact sheet,
+/// `columns` views per row in the given order, each view at the same scale (whole pixels per
+/// voxel) and with a thin margin. Errors on no models or `columns` = 0.
+pub fn save_side_sheet_png(models: &[VoxelModel], columns: usize, path: &Path) -> Result<()> {
+    if models.is_empty() || columns == 0 {
+        return Err(Error::invalid(format!(
+            "a contact sheet needs at least one model and one column, got {} and {columns}",
+            models.len()
+        )));
+    }
+    let views: Vec<SideView> = models.iter().map(side_view).collect();
+    let cell_w = views.iter().map(|v| v.width).max().unwrap_or(1);
+    let cell_h = views.iter().map(|v| v.height).max().unwrap_or(1);
+    let columns = columns.min(views.len());
+    let rows = views.len().div_ceil(columns);
+    // One view alone is scaled like the other pictures; a sheet's views to about 256 pixels.
+    let scale = if views.len() == 1 {
+        upscale_factor(cell_w, cell_h)
+    } else {
+        256usize.div_ceil(cell_w).clamp(1, MAX_UPSCALE)
+    };
+    let pad = if views.len() == 1 {
+        0
+    } else {
+        2 * scale.max(2)
+    };
+    let (cw, ch) = (cell_w * scale + 2 * pad, cell_h * scale + 2 * pad);
+    let (w, h) = (columns * cw, rows * ch);
+    if w > 4 * MAX_GRID_SIDE || h > 4 * MAX_GRID_SIDE {
+        return Err(Error::invalid(format!(
+            "contact sheet of {} views would be {w} x {h} pixels",
+            views.len()
+        )));
+    }
+    let mut pixels = vec![255u8; w * h * 3];
+    for (n, view) in views.iter().enumerate() {
+        // Views stand on the cell's floor, left-aligned.
+        let x0 = (n % columns) * cw + pad;
+        let y0 = (n / columns) * ch + pad + (cell_h - view.height) * scale;
+        for (k, colour) in view.colours.iter().enumerate() {
+            let (px, py) = (x0 + (k % view.width) * scale, y0 + (k / view.width) * scale);
+            for dy in 0..scale {
+                let row = ((py + dy) * w + px) * 3;
+                for dx in 0..scale {
+                    pixels[row + dx * 3..row + dx * 3 + 3].copy_from_slice(colour);
+                }
+            }
+        }
+    }
+    save_rgb(path, w, h, &pixels)
+}
+
+/// A side view at one pixel per voxel, top row first.
+struct SideView {
+    width: usize,
+    height: usize,
+    colours: Vec<[u8; 3]>,
+}
+
+fn side_view(model: &VoxelModel) -> SideView {
+    let (nx, ny, dx) = (model.nx(), model.ny(), model.voxel_size());
+    let voxels: Vec<usize> = model
+        .heights()
+        .iter()
+        .map(|&h| (h / dx).round().max(0.0) as usize)
+        .collect();
+    let top = voxels.iter().copied().max().unwrap_or(0);
+    // One row of sky above the roof and the floor line below.
+    let height = top + 2;
+    let mut colours = vec![[255u8; 3]; nx * height];
+    for i in 0..nx {
+        colours[(height - 1) * nx + i] = [120, 120, 120];
+        for level in 0..top {
+            let Some(j) = (0..ny).find(|&j| voxels[j * nx + i] > level) else {
+                continue;
+            };
+            let depth = (j as f32 / (0.5 * ny as f32)).min(1.0);
+            let shade = 1.0 - 0.55 * depth;
+            let base = if model.editable()[j * nx + i] {
+                viridis((level as f32 + 0.5) / top.max(1) as f32)
+            } else {
+                [70, 70, 74]
+            };
+            let row = height - 2 - level;
+            colours[row * nx + i] = base.map(|c| (c as f32 * shade).round() as u8);
+        }
+    }
+    SideView {
+        width: nx,
+        height,
+        colours,
+    }
+}
+
 fn check_grid(nx: usize, ny: usize, len: usize) -> Result<()> {
     if nx == 0 || ny == 0 || nx > MAX_GRID_SIDE || ny > MAX_GRID_SIDE {
         return Err(Error::invalid(format!(

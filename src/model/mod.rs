@@ -4,9 +4,11 @@
 //! and rises from the floor `z = 0` to its height. Heights are stored row-major `[ny][nx]` in
 //! metres. A model is read-only once built and may be shared between threads.
 //!
-//! Sources: the built-in presets ([`VoxelModel::preset`], [`PRESETS`]), height-map PNGs
+//! Sources: the built-in presets ([`VoxelModel::preset`], [`PRESETS`]), the procedural family
+//! of cars to learn from ([`family`], [`VoxelModel::generate`]), height-map PNGs
 //! ([`heightmap`]), OBJ/STL meshes ([`mesh`]) or any of these by file ([`VoxelModel::load`]).
-//! Outputs: height-map PNGs, OBJ meshes ([`obj`]) and colour pictures ([`image`]).
+//! Outputs: height-map PNGs, OBJ meshes ([`obj`]) and colour pictures ([`image`]: top and
+//! side views).
 //!
 //! ```
 //! use aero::model::{heightmap, VoxelModel};
@@ -25,6 +27,7 @@ use std::path::Path;
 
 use crate::{Error, Result};
 
+pub mod family;
 pub mod heightmap;
 pub mod image;
 pub mod mesh;

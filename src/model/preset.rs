@@ -29,9 +29,11 @@ const MARGIN: usize = 1;
 
 /// Heights at one plan-view point, m (0 = nothing there).
 #[derive(Clone, Copy, Default)]
-struct Sample {
-    body: f32,
-    wheel: f32,
+pub(super) struct Sample {
+    /// Top of the bodywork, m.
+    pub(super) body: f32,
+    /// Top of a tyre, m (such columns are not editable where the tyre is the taller).
+    pub(super) wheel: f32,
 }
 
 /// Overall size and shape function of a car.
@@ -82,20 +84,43 @@ pub(super) fn build(name: &str, nx: usize) -> Result<VoxelModel> {
             BODIES.join(", ")
         ))
     })?;
-    if !NX_RANGE.contains(&nx) {
-        return Err(Error::invalid(format!(
-            "nx = {nx} is outside {}..={} for car presets",
+    check_nx(nx, "car presets")?;
+    voxelise(name, nx, spec.length, spec.width, spec.height, &spec.shape)
+}
+
+/// Checks `nx` against [`NX_RANGE`]; `what` names the cars in the message.
+pub(super) fn check_nx(nx: usize, what: &str) -> Result<()> {
+    if NX_RANGE.contains(&nx) {
+        Ok(())
+    } else {
+        Err(Error::invalid(format!(
+            "nx = {nx} is outside {}..={} for {what}",
             NX_RANGE.start(),
             NX_RANGE.end()
-        )));
+        )))
     }
+}
+
+/// Samples a plan-view shape function (`(x from the nose, |y| from the centre line)` in
+/// metres → heights) at the column centres of an `nx`-column grid: the car `length` m long
+/// fills all but the margins, `width` m across, heights rounded to whole voxels (at least one
+/// where anything is present, at most `height` m). `nx` must be within [`NX_RANGE`].
+pub(super) fn voxelise(
+    name: &str,
+    nx: usize,
+    length: f32,
+    width: f32,
+    height: f32,
+    shape: &dyn Fn(f32, f32) -> Sample,
+) -> Result<VoxelModel> {
+    check_nx(nx, "cars")?;
     let inner_x = nx - 2 * MARGIN;
-    let dx = spec.length / inner_x as f32;
-    let inner_y = ((spec.width / dx).round() as usize).max(1);
+    let dx = length / inner_x as f32;
+    let inner_y = ((width / dx).round() as usize).max(1);
     let ny = inner_y + 2 * MARGIN;
     // Column centres map onto the design width exactly, whatever the rounding of `inner_y`.
-    let y_scale = spec.width / (inner_y as f32 * dx);
-    let max_voxels = (spec.height / dx).round().max(1.0);
+    let y_scale = width / (inner_y as f32 * dx);
+    let max_voxels = (height / dx).round().max(1.0);
 
     let mut heights = vec![0.0f32; nx * ny];
     let mut editable = vec![false; nx * ny];
@@ -104,8 +129,8 @@ pub(super) fn build(name: &str, nx: usize) -> Result<VoxelModel> {
         let y = yc.abs() * y_scale;
         for i in MARGIN..MARGIN + inner_x {
             let x = ((i - MARGIN) as f32 + 0.5) * dx;
-            let s = (spec.shape)(x, y);
-            let h = s.body.max(s.wheel).min(spec.height);
+            let s = shape(x, y);
+            let h = s.body.max(s.wheel).min(height);
             if h <= 0.0 {
                 continue;
             }
@@ -160,24 +185,24 @@ fn streamlined_body(x: f32, _y: f32) -> Sample {
     body_sample(nose.min(tail_profile(x)))
 }
 
-fn lerp(a: f32, b: f32, t: f32) -> f32 {
+pub(super) fn lerp(a: f32, b: f32, t: f32) -> f32 {
     a + (b - a) * t.clamp(0.0, 1.0)
 }
 
 /// Smooth 0 → 1 ramp over `t` in [0, 1].
-fn ease(t: f32) -> f32 {
+pub(super) fn ease(t: f32) -> f32 {
     let t = t.clamp(0.0, 1.0);
     t * t * (3.0 - 2.0 * t)
 }
 
 /// Fraction of the way from `a` to `b`.
-fn frac(x: f32, a: f32, b: f32) -> f32 {
+pub(super) fn frac(x: f32, a: f32, b: f32) -> f32 {
     ((x - a) / (b - a)).clamp(0.0, 1.0)
 }
 
 /// Top of a tyre standing on the floor, seen from above: centre `xc`, radius `r`, occupying
 /// `y_in..=y_out` across the car.
-fn wheel(x: f32, y: f32, xc: f32, r: f32, y_in: f32, y_out: f32) -> f32 {
+pub(super) fn wheel(x: f32, y: f32, xc: f32, r: f32, y_in: f32, y_out: f32) -> f32 {
     let dx = x - xc;
     if y < y_in || y > y_out || dx.abs() > r {
         return 0.0;
@@ -186,7 +211,7 @@ fn wheel(x: f32, y: f32, xc: f32, r: f32, y_in: f32, y_out: f32) -> f32 {
 }
 
 /// A fender crown over a wheel at `xc`: `base` far from it, `crown` above it.
-fn fender(x: f32, xc: f32, half_len: f32, base: f32, crown: f32) -> f32 {
+pub(super) fn fender(x: f32, xc: f32, half_len: f32, base: f32, crown: f32) -> f32 {
     let t = ((x - xc) / half_len).abs();
     if t >= 1.0 {
         base

@@ -1,4 +1,4 @@
-//! Colour pictures: heat maps and shaded height pictures.
+//! Colour pictures: heat maps, shaded height pictures and side views.
 
 use crate::common::read_rgb_png as read_rgb;
 use std::path::PathBuf;
@@ -89,4 +89,50 @@ fn log_scale_lifts_the_faint_tail() {
     assert_eq!(px(&b, 2), viridis(11.0f32.ln() / 1001.0f32.ln()));
     assert_eq!(px(&b, 0), viridis(0.0));
     assert_eq!(px(&b, 3), viridis(1.0));
+}
+
+#[test]
+fn side_views_show_the_silhouette_and_sheets_tile_them() {
+    use aero::model::image::{save_side_png, save_side_sheet_png};
+    // A 4 x 3 car: a step from 1 to 3 voxels along it, and a fixed (tyre) column.
+    let dx = 0.5;
+    let heights = vec![
+        0.5, 0.5, 1.5, 1.5, //
+        0.5, 0.0, 1.5, 0.0, //
+        0.0, 0.0, 0.0, 1.0,
+    ];
+    let mut editable: Vec<bool> = heights.iter().map(|&h| h > 0.0).collect();
+    editable[11] = false;
+    let model = VoxelModel::from_heights(4, 3, dx, heights)
+        .unwrap()
+        .with_editable(editable)
+        .unwrap();
+    let path = temp("side.png");
+    save_side_png(&model, &path).unwrap();
+    let (w, h, px) = read_rgb(&path);
+    // 3 voxels tall, one row of sky and the floor line: 5 rows of s pixels.
+    let s = upscale_factor(4, 5);
+    assert_eq!((w, h), (4 * s, 5 * s));
+    let at = |i: usize, row: usize| {
+        let k = ((row * s) * w + i * s) * 3;
+        [px[k], px[k + 1], px[k + 2]]
+    };
+    let white = [255, 255, 255];
+    assert!((0..4).all(|i| at(i, 0) == white), "sky above the roof");
+    assert!((0..4).all(|i| at(i, 4) == [120, 120, 120]), "floor line");
+    // Columns 0 and 1 are one voxel tall, columns 2 and 3 three.
+    assert!(at(0, 3) != white && at(0, 2) == white && at(1, 2) == white);
+    assert!(at(2, 1) != white && at(3, 1) != white);
+    // Nearest-column colours: the near row's height colour at full shade.
+    assert_eq!(at(0, 3), viridis(0.5 / 3.0));
+    // Column 3 is seen at its near row (3 voxels); nothing fixed shows in front of it.
+    assert_eq!(at(3, 1), viridis(2.5 / 3.0));
+
+    let sheet = temp("sheet.png");
+    let cars = [model.clone(), model.clone(), model];
+    save_side_sheet_png(&cars, 2, &sheet).unwrap();
+    let (sw, sh, _) = read_rgb(&sheet);
+    assert!(sw > w && sh > h, "{sw} x {sh}");
+    assert!(save_side_sheet_png(&[], 2, &sheet).is_err());
+    assert!(save_side_sheet_png(&cars, 0, &sheet).is_err());
 }
