@@ -1,8 +1,9 @@
-//! Where a command's car comes from: a preset, a height-map PNG or a mesh.
+//! Where a command's car comes from: a preset, a generated car, a height-map PNG or a mesh.
 
 use std::path::PathBuf;
 
 use super::CliError;
+use aero::model::family::{self, Family, Kind};
 use aero::model::mesh::VoxelizeControl;
 use aero::model::{heightmap, VoxelModel, BODIES, PRESETS};
 
@@ -10,7 +11,8 @@ use aero::model::{heightmap, VoxelModel, BODIES, PRESETS};
 #[derive(clap::Args, Debug, Clone)]
 pub struct CarArgs {
     /// Built-in car: f1, duesen-bayern or corvette-c8; or a simple body: blunt-body, tapered-body,
-    /// streamlined-body.
+    /// streamlined-body; or a generated car, KIND:SEED (e.g. hatchback:17) or generated:SEED
+    /// for any kind (see 'aero car --list-kinds').
     #[arg(long, required_unless_present_any = ["heightmap", "mesh"], conflicts_with_all = ["heightmap", "mesh"])]
     pub car: Option<String>,
     /// Height-map PNG (8- or 16-bit grayscale; pixel x height scale = column height).
@@ -58,11 +60,15 @@ impl CarArgs {
             }
         }
         if let Some(name) = &self.car {
+            if let Some((kind, seed)) = name.rsplit_once(':') {
+                return generated(kind, seed, nx);
+            }
             if !PRESETS.contains(&name.as_str()) && !BODIES.contains(&name.as_str()) {
                 return Err(CliError::usage(format!(
-                    "--car: unknown car '{name}'; choose one of {}, or a body: {}",
+                    "--car: unknown car '{name}'; choose one of {}, a body: {}, or a generated car KIND:SEED (kinds: generated, {})",
                     PRESETS.join(", "),
-                    BODIES.join(", ")
+                    BODIES.join(", "),
+                    family::kind_names().join(", ")
                 )));
             }
             return VoxelModel::preset(name, nx).map_err(|e| flag_error("--nx", e));
@@ -103,6 +109,29 @@ impl CarArgs {
             .map(|p| p.display().to_string())
             .unwrap_or_default()
     }
+}
+
+/// The generated car `kind:seed` (`generated` for any kind) with `nx` columns.
+fn generated(kind: &str, seed: &str, nx: usize) -> Result<VoxelModel, CliError> {
+    let seed: u64 = seed.parse().map_err(|_| {
+        CliError::usage(format!(
+            "--car: the seed of {kind}:{seed} must be a whole number from 0 to {}",
+            u64::MAX
+        ))
+    })?;
+    let family = if kind == "generated" {
+        Family::all()
+    } else {
+        let kind = Kind::from_name(kind).map_err(|_| {
+            CliError::usage(format!(
+                "--car: unknown kind of car {kind:?} in {kind}:{seed}; kinds: generated (any), {}",
+                family::kind_names().join(", ")
+            ))
+        })?;
+        Family::of(&[kind]).map_err(|e| flag_error("--car", e))?
+    };
+    let params = family.sample(seed).map_err(|e| flag_error("--car", e))?;
+    params.build(nx).map_err(|e| flag_error("--nx", e))
 }
 
 /// An invalid-argument error re-worded to name `flag`; other errors pass through.

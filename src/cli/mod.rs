@@ -8,6 +8,7 @@ pub mod car;
 mod crosscheck;
 mod evaluate;
 mod export_onnx;
+mod generate;
 mod reproduce;
 mod rl_check;
 mod train;
@@ -35,6 +36,8 @@ enum Command {
     ExportOnnx(export_onnx::Args),
     /// Turn an OBJ/STL mesh into a height-map PNG.
     Voxelize(voxelize::Args),
+    /// Generate a car from the procedural family: height map, side and top views.
+    Car(generate::Args),
     /// Train PPO on a reference environment (CartPole, Pendulum) as a check.
     RlCheck(rl_check::Args),
     /// Check the lattice solver against a closed form or a published benchmark.
@@ -105,6 +108,7 @@ pub fn main() -> ExitCode {
         Command::Reproduce(args) => reproduce::run(args),
         Command::ExportOnnx(args) => export_onnx::run(args),
         Command::Voxelize(args) => voxelize::run(args),
+        Command::Car(args) => generate::run(args),
         Command::RlCheck(args) => rl_check::run(args),
         Command::Validate(args) => validate::run(args),
     };

@@ -1,9 +1,10 @@
-//! The `aero` command line: evaluate, voxelize, train, validate, reproduce (cells and
+//! The `aero` command line: car, evaluate, voxelize, train, validate, reproduce (cells and
 //! assembly) and the fault tolerance of a run (signals, full disks, damaged checkpoints).
 
 #[path = "../common/mod.rs"]
 mod common;
 
+mod car;
 mod evaluate;
 mod fault_tolerance;
 mod foam_crosscheck;
