@@ -36,9 +36,12 @@ pub struct Args {
     /// Write a contact sheet of the side views of the first --count cars of --split.
     #[arg(long, value_name = "FILE")]
     pub sheet: Option<PathBuf>,
-    /// Cars on the contact sheet.
+    /// Cars on the contact sheet (with --per-kind: of each kind).
     #[arg(long, default_value_t = 8, requires = "sheet")]
     pub count: usize,
+    /// One row of the contact sheet per kind: each kind's first --count seeds of --split.
+    #[arg(long, requires = "sheet")]
+    pub per_kind: bool,
     /// Seeds of the contact sheet: training or held-out.
     #[arg(long, default_value = "training", requires = "sheet")]
     pub split: String,
@@ -176,13 +179,25 @@ fn contact_sheet(args: &Args, family: &Family, path: &Path) -> CliResult {
             )))
         }
     };
-    let mut models = Vec::with_capacity(args.count);
-    for seed in split.seeds().take(args.count) {
-        let model = VoxelModel::generate(seed, family, args.nx)
-            .map_err(|e| super::car::flag_error("--nx", e))?;
-        models.push(model);
+    let rows = if args.per_kind {
+        family
+            .kinds()
+            .iter()
+            .map(|&k| family.restrict(&[k]))
+            .collect::<aero::Result<Vec<Family>>>()?
+    } else {
+        vec![family.clone()]
+    };
+    let mut models = Vec::with_capacity(args.count * rows.len());
+    for row in &rows {
+        for seed in split.seeds().take(args.count) {
+            let model = VoxelModel::generate(seed, row, args.nx)
+                .map_err(|e| super::car::flag_error("--nx", e))?;
+            models.push(model);
+        }
     }
-    image::save_side_sheet_png(&models, 2, path)?;
+    let columns = if args.per_kind { args.count } else { 2 };
+    image::save_side_sheet_png(&models, columns, path)?;
     let names: Vec<&str> = models.iter().map(|m| m.name()).collect();
     if args.json {
         return print_json(&serde_json::json!({

@@ -98,6 +98,24 @@ fn generate_writes_the_height_map_and_its_views_and_prints_the_parameters() {
     assert!(ok, "{stderr}");
     assert!(stdout.contains("-9,") && stdout.contains("-39"), "{stdout}");
     assert!(std::fs::metadata(&sheet).unwrap().len() > 200);
+    // One row per kind of the family, each from the kind's own first seeds.
+    let (ok, stdout, stderr) = run(&[
+        "car",
+        "--sheet",
+        sheet.to_str().unwrap(),
+        "--per-kind",
+        "--count",
+        "2",
+        "--kind",
+        "van,racer",
+        "--nx",
+        "32",
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(
+        stdout.contains("van-0, van-1, racer-0, racer-1 "),
+        "{stdout}"
+    );
 }
 
 #[test]

@@ -93,7 +93,7 @@ fn parameters_stay_within_their_ranges_and_the_car_has_their_size() {
             assert!(m.heights().iter().all(|&h| h >= 0.0 && h.is_finite()));
         }
     }
-    // A narrowed family keeps to its narrower range.
+    // A narrowed family keeps to its narrower range, also restricted to one of its kinds.
     let narrow = Family::of(&[Kind::Saloon, Kind::Van])
         .unwrap()
         .narrow(Param::Length, 4.6, 4.8)
@@ -107,7 +107,10 @@ fn parameters_stay_within_their_ranges_and_the_car_has_their_size() {
         let ride = p.get(Param::RideHeight).unwrap();
         let (lo, hi) = p.kind().range(Param::RideHeight).unwrap();
         assert!((0.15f32.max(lo)..=0.2f32.min(hi)).contains(&ride));
+        let alone = narrow.restrict(&[p.kind()]).unwrap().sample(seed).unwrap();
+        assert_eq!(alone, p);
     }
+    assert!(narrow.restrict(&[Kind::Racer]).is_err());
 }
 
 /// A kind told from the height map alone, by features a person would use.

@@ -277,6 +277,22 @@ impl Family {
         Ok(self)
     }
 
+    /// The family of `kinds` alone, keeping its limits: for a seed of one of those kinds it
+    /// gives the same car as this family does. Errors on an empty list or a kind this family
+    /// does not have.
+    pub fn restrict(&self, kinds: &[Kind]) -> Result<Family> {
+        if let Some(k) = kinds.iter().find(|k| !self.kinds.contains(k)) {
+            return Err(Error::invalid(format!(
+                "{} is not a kind of this family ({})",
+                k.name(),
+                self.kind_list()
+            )));
+        }
+        let mut family = Family::of(kinds)?;
+        family.limits = self.limits;
+        Ok(family)
+    }
+
     /// The kinds a seed may give, in the order of its pick.
     pub fn kinds(&self) -> &[Kind] {
         &self.kinds
