@@ -899,6 +899,30 @@ const char *aero_last_error(void);
 AeroStatus aero_model_preset(const char *name, uint32_t nx, struct AeroModel **out);
 
 /**
+ * Builds a car of the procedural family of cars to learn from (`aero car --list-kinds`
+ * lists the kinds and their parameters' ranges); the same seed always gives the same car.
+ *
+ * @param seed the car's seed. Seeds with `seed % 10 == 9` are held out, all others are for
+ *             training, so the two never share a car; no seed gives a built-in preset.
+ * @param kind NUL-terminated UTF-8 kind name, `"racer"`, `"hatchback"`, `"saloon"`,
+ *             `"estate"`, `"van"`, `"sports-car"` or `"pickup"`; or NULL for whichever kind
+ *             the seed picks (a seed that picks a kind gives the same car as that kind).
+ * @param nx   columns along the car, 16..2048 (one empty column at each end and side; the
+ *             voxel size follows from the car's length).
+ * @param out  receives the new model on success (untouched on failure), named after its
+ *             kind and seed (`"van-42"`); free it with `aero_model_free`.
+ * @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (`out`), `AERO_ERROR_INVALID_ARGUMENT`
+ *         (unknown kind, listing the kinds; non-UTF-8 kind; nx out of range).
+ *         Thread-safe.
+ *
+ * @pre `kind` must be NULL or a NUL-terminated string.
+ */
+AeroStatus aero_model_generate(uint64_t seed,
+                               const char *kind,
+                               uint32_t nx,
+                               struct AeroModel **out);
+
+/**
  * Loads a model from a file, chosen by extension: a `.png` height map (8- or 16-bit
  * grayscale; pixel value x height scale = column height) or an `.obj` / `.stl` mesh
  * (x = car length, y = width, z = up, metres), voxelised from above. Not cancellable: see

@@ -7,6 +7,7 @@
 
 use std::ffi::{c_char, c_void};
 
+use crate::model::family::{Family, Kind};
 use crate::model::mesh::{voxelize_triangles_controlled, MeshOptions};
 use crate::model::{VoxelModel, MAX_GRID_SIDE};
 
@@ -95,6 +96,45 @@ pub unsafe extern "C" fn aero_model_preset(
         // SAFETY: the caller passes a NUL-terminated string (header contract).
         let name = unsafe { c_str(name, "name") }?;
         let model = VoxelModel::preset(name, nx as usize)?;
+        model_handle(out, model);
+        Ok(())
+    })
+}
+
+/// Builds a car of the procedural family of cars to learn from (`aero car --list-kinds`
+/// lists the kinds and their parameters' ranges); the same seed always gives the same car.
+///
+/// @param seed the car's seed. Seeds with `seed % 10 == 9` are held out, all others are for
+///             training, so the two never share a car; no seed gives a built-in preset.
+/// @param kind NUL-terminated UTF-8 kind name, `"racer"`, `"hatchback"`, `"saloon"`,
+///             `"estate"`, `"van"`, `"sports-car"` or `"pickup"`; or NULL for whichever kind
+///             the seed picks (a seed that picks a kind gives the same car as that kind).
+/// @param nx   columns along the car, 16..2048 (one empty column at each end and side; the
+///             voxel size follows from the car's length).
+/// @param out  receives the new model on success (untouched on failure), named after its
+///             kind and seed (`"van-42"`); free it with `aero_model_free`.
+/// @return `AERO_OK`, `AERO_ERROR_NULL_POINTER` (`out`), `AERO_ERROR_INVALID_ARGUMENT`
+///         (unknown kind, listing the kinds; non-UTF-8 kind; nx out of range).
+///         Thread-safe.
+///
+/// @pre `kind` must be NULL or a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn aero_model_generate(
+    seed: u64,
+    kind: *const c_char,
+    nx: u32,
+    out: Option<&mut *mut AeroModel>,
+) -> AeroStatus {
+    call("aero_model_generate", || {
+        let out = required(out, "out")?;
+        let family = if kind.is_null() {
+            Family::all()
+        } else {
+            // SAFETY: a non-NULL `kind` is NUL-terminated (header contract).
+            let name = unsafe { c_str(kind, "kind") }?;
+            Family::of(&[Kind::from_name(name)?])?
+        };
+        let model = VoxelModel::generate(seed, &family, nx as usize)?;
         model_handle(out, model);
         Ok(())
     })

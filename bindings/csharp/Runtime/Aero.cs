@@ -364,6 +364,9 @@ namespace Aero
         public static extern uint aero_model_preset(byte[] name, uint nx, out ModelHandle model);
 
         [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
+        public static extern uint aero_model_generate(ulong seed, byte[] kind, uint nx, out ModelHandle model);
+
+        [DllImport(Lib, CallingConvention = CallingConvention.Cdecl)]
         public static extern uint aero_model_from_heights(
             float[] heights, uint nx, uint ny, float voxel_size, out ModelHandle model);
 
@@ -1052,6 +1055,17 @@ namespace Aero
             Native.RequireVersion();
             ModelHandle h;
             AeroException.Check(Native.aero_model_preset(Native.Utf8(name), checked((uint)nx), out h));
+            return new Model(h);
+        }
+
+        /// <summary>A car of the procedural family from its seed: kind "racer", "hatchback",
+        /// "saloon", "estate", "van", "sports-car", "pickup", or null for the kind the seed
+        /// picks. Seeds with seed % 10 == 9 are held out, the others are for training.</summary>
+        public static Model Generate(ulong seed, string kind = null, int nx = 64)
+        {
+            Native.RequireVersion();
+            ModelHandle h;
+            AeroException.Check(Native.aero_model_generate(seed, Native.Utf8(kind), checked((uint)nx), out h));
             return new Model(h);
         }
 

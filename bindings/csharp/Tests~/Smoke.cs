@@ -92,6 +92,18 @@ public static class Smoke
         def.bursts = 2;
         def.seed = 7;
 
+        if (Has("aero_model_generate"))
+        {
+            using (Model van = Model.Generate(17, "van", 32))
+            using (Model any = Model.Generate(17))
+            {
+                Check(van.Nx == 32 && van.Ny > 2 && van.VoxelSize > 0, "generated van " + van.Nx + "x" + van.Ny);
+                Check(any.Nx == 64, "generated car of any kind at the default nx");
+            }
+            Check(StatusOf(() => Model.Generate(17, "boat", 32).Dispose()) == AeroStatus.InvalidArgument,
+                "unknown kind -> InvalidArgument");
+        }
+
         if (Has("aero_model_preset"))
         {
             using (Model preset = Model.Preset("f1", 32))

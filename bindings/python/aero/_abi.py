@@ -229,6 +229,7 @@ FUNCTIONS = {
     "aero_version_string": (ctypes.c_char_p, (), ()),
     "aero_last_error": (ctypes.c_char_p, (), ()),
     "aero_model_preset": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_uint32, ctypes.POINTER(ctypes.c_void_p)), ('name', 'nx', 'out')),
+    "aero_model_generate": (ctypes.c_uint32, (ctypes.c_uint64, ctypes.c_char_p, ctypes.c_uint32, ctypes.POINTER(ctypes.c_void_p)), ('seed', 'kind', 'nx', 'out')),
     "aero_model_load": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_float, ctypes.POINTER(ctypes.c_void_p)), ('path', 'voxel_size', 'out')),
     "aero_model_load_with_progress": (ctypes.c_uint32, (ctypes.c_char_p, ctypes.c_float, AeroVoxelizeProgressFn, ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)), ('path', 'voxel_size', 'progress', 'user', 'out')),
     "aero_model_from_mesh": (ctypes.c_uint32, (ctypes.POINTER(ctypes.c_float), ctypes.c_size_t, ctypes.POINTER(ctypes.c_uint32), ctypes.c_size_t, ctypes.c_uint32, ctypes.POINTER(ctypes.c_void_p)), ('vertices', 'vertex_count', 'indices', 'triangle_count', 'nx', 'out')),

@@ -48,7 +48,7 @@ def _call_with_progress(
 class Model(Handle):
     """A solid voxel car: column heights in metres on an `nx` × `ny` grid of `voxel_size` m.
 
-    Build one with `Model.preset`, `Model.from_heights`, `Model.from_mesh` or `Model.load`.
+    Build one with `Model.preset`, `Model.generate`, `Model.from_heights`, `Model.from_mesh` or `Model.load`.
     """
 
     _free_fn = "aero_model_free"
@@ -66,6 +66,23 @@ class Model(Handle):
             raise TypeError(f"preset name must be a str, got {type(name).__name__}")
         out = new_handle_slot()
         _lib.call("aero_model_preset", name.encode(), check_uint(nx, "nx"), ctypes.byref(out))
+        return cls(out)
+
+    @classmethod
+    def generate(cls, seed: int, kind: str | None = None, nx: int = 32) -> "Model":
+        """A car of the procedural family from its `seed` (0 to 2**64 - 1), `nx` columns along x.
+
+        `kind` is one of `racer`, `hatchback`, `saloon`, `estate`, `van`, `sports-car`,
+        `pickup`, or None for the kind the seed picks (the same car as that kind gives). Seeds
+        with `seed % 10 == 9` are held out, all others are for training.
+        """
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**64:
+            raise InvalidArgumentError(f"seed must be an int within 0..2**64-1, got {seed!r}", 1)
+        if kind is not None and not isinstance(kind, str):
+            raise TypeError(f"kind must be a str or None, got {type(kind).__name__}")
+        out = new_handle_slot()
+        name = None if kind is None else kind.encode()
+        _lib.call("aero_model_generate", seed, name, check_uint(nx, "nx"), ctypes.byref(out))
         return cls(out)
 
     @classmethod

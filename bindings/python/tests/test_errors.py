@@ -133,3 +133,24 @@ def test_null_pointers_are_reported():
     assert status == _abi.AERO_ERROR_NULL_POINTER
     assert aero.last_error()
     _lib.raw("aero_model_free")(None)  # free(NULL) is a no-op
+
+
+@requires("aero_model_generate")
+def test_generated_cars_come_from_their_seed_and_refuse_bad_input():
+    van = aero.Model.generate(17, "van", nx=32)
+    assert van.nx == 32 and van.ny > 2
+    again = aero.Model.generate(17, "van", nx=32)
+    np.testing.assert_array_equal(van.heights(), again.heights())
+    other = aero.Model.generate(18, "van", nx=32)
+    assert not np.array_equal(van.heights(), other.heights())
+    # Any kind: some car from the seed, at the given resolution.
+    assert aero.Model.generate(2**64 - 1, nx=16).nx == 16
+    with pytest.raises(aero.InvalidArgumentError, match="sports-car"):
+        aero.Model.generate(17, "boat")
+    with pytest.raises(aero.InvalidArgumentError, match="nx"):
+        aero.Model.generate(17, "van", nx=8)
+    for seed in (-1, 2**64, 1.5, True):
+        with pytest.raises(aero.InvalidArgumentError, match="seed"):
+            aero.Model.generate(seed)
+    with pytest.raises(TypeError):
+        aero.Model.generate(17, kind=3)

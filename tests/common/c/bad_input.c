@@ -131,6 +131,22 @@ static void check_named_models(void) {
     EXPECT(aero_model_preset("f1", 5, &model), AERO_ERROR_INVALID_ARGUMENT);
     EXPECT(aero_model_preset("f1", 0xFFFFFFFFu, &model), AERO_ERROR_INVALID_ARGUMENT);
 
+    EXPECT(aero_model_generate(17, NULL, 64, NULL), AERO_ERROR_NULL_POINTER);
+    EXPECT(aero_model_generate(17, "boat", 64, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT_TRUE(strstr(aero_last_error(), "sports-car") != NULL);
+    EXPECT(aero_model_generate(17, "van\xff", 64, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_generate(17, "van", 8, &model), AERO_ERROR_INVALID_ARGUMENT);
+    EXPECT(aero_model_generate(17, NULL, 0xFFFFFFFFu, &model), AERO_ERROR_INVALID_ARGUMENT);
+    {
+        AeroModel *van = NULL;
+        uint32_t nx = 0, ny = 0;
+        float dx = 0.0f;
+        EXPECT(aero_model_generate(17, "van", 32, &van), AERO_OK);
+        EXPECT(aero_model_dims(van, &nx, &ny, &dx), AERO_OK);
+        EXPECT_TRUE(nx == 32 && ny > 2 && dx > 0.0f);
+        aero_model_free(van);
+    }
+
     EXPECT(aero_model_load(NULL, 0.1f, &model), AERO_ERROR_NULL_POINTER);
     EXPECT(aero_model_load("car.png", 0.1f, NULL), AERO_ERROR_NULL_POINTER);
     EXPECT(aero_model_load("", 0.1f, &model), AERO_ERROR_INVALID_ARGUMENT);
