@@ -134,10 +134,8 @@ mod tests {
     fn input_slices_and_strings_are_checked() {
         let data = [1u32, 2, 3];
         // SAFETY: `data` is valid for 3 elements.
-        assert_eq!(
-            unsafe { input_slice(data.as_ptr(), 3, "d") }.unwrap(),
-            &data
-        );
+        let read = unsafe { input_slice(data.as_ptr(), 3, "d") };
+        assert_eq!(read.unwrap(), &data);
         // SAFETY: NULL is allowed and rejected.
         let null = unsafe { input_slice(std::ptr::null::<u32>(), 0, "d") };
         assert_eq!(null.unwrap_err().status, AERO_ERROR_NULL_POINTER);

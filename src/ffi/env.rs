@@ -1,11 +1,6 @@
 //! `AeroEnv`: the design environment from C, for hosts that run their own
 //! agent: reset, step with control-grid actions, read the heights.
 
-// The C header is the contract of these functions: each states its pointer preconditions in
-// a C-style `@pre` paragraph (cbindgen copies it into aero.h) rather than under rustdoc's
-// `# Safety` heading, which would reach C readers as a stray Markdown heading.
-#![allow(clippy::missing_safety_doc)]
-
 use crate::design::{DesignConfig, DesignEnv, EnvConfig, Objective};
 use crate::rl::Env;
 

@@ -41,6 +41,11 @@
 //! [`call_value`]. A `crate::Error` converts into a failure with `?`; [`Failure`] builds the
 //! C-only ones (NULL pointer, short buffer, uninitialised def).
 
+// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
+// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
+// Markdown.
+#![allow(clippy::missing_safety_doc)]
+
 // Version queries, then the status codes every export returns (first in the header).
 mod status;
 mod version;

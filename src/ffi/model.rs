@@ -1,10 +1,5 @@
 //! `AeroModel`: a read-only voxel car shared by any number of tunnels and threads.
 
-// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
-// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
-// Markdown.
-#![allow(clippy::missing_safety_doc)]
-
 use std::ffi::{c_char, c_void};
 
 use crate::model::mesh::{voxelize_triangles_controlled, MeshOptions};
@@ -257,7 +252,6 @@ pub unsafe extern "C" fn aero_model_from_mesh(
 /// @pre as `aero_model_from_mesh`; `progress`, when not NULL, must be safe to call with
 ///      `user` from the calling thread until this call returns.
 #[no_mangle]
-#[allow(clippy::too_many_arguments)] // the C signature: two arrays, a size, a callback, out
 pub unsafe extern "C" fn aero_model_from_mesh_with_progress(
     vertices: *const f32,
     vertex_count: usize,

@@ -1,11 +1,6 @@
 //! `AeroPolicy`: a trained policy for deterministic inference from C, over
 //! [`crate::onnx::InferencePolicy`] (native `.safetensors` or ONNX through ONNX Runtime).
 
-// The C header is the contract of these functions: each states its pointer preconditions in
-// a C-style `@pre` paragraph (cbindgen copies it into aero.h) rather than under rustdoc's
-// `# Safety` heading, which would reach C readers as a stray Markdown heading.
-#![allow(clippy::missing_safety_doc)]
-
 use std::ffi::c_char;
 use std::path::Path;
 
@@ -303,7 +298,6 @@ pub extern "C" fn aero_policy_memory_size(
 ///      `action` NULL or to `action_len` writable floats; `memory_out` and `action` overlap
 ///      neither `obs` nor each other.
 #[no_mangle]
-#[allow(clippy::too_many_arguments)]
 pub unsafe extern "C" fn aero_policy_act_recurrent(
     p: *mut AeroPolicy,
     obs: *const f32,
@@ -328,9 +322,11 @@ pub unsafe extern "C" fn aero_policy_act_recurrent(
         unsafe { write_buffer(memory_out, memory_len, "memory_out", &[]) }?;
         p.state.change(|s| {
             let (actions, new_memory) = s.compute_recurrent(obs, &memory, action_len)?;
-            // SAFETY: `action_len` / `memory_len` writable floats (header contract), not
-            // overlapping the policy.
+            // SAFETY: `action_len` writable floats (header contract), not overlapping the
+            // policy.
             unsafe { write_buffer(action, action_len, "action", actions) }?;
+            // SAFETY: `memory_len` writable floats (header contract), not overlapping the
+            // policy; `memory_in` was copied before.
             unsafe { write_buffer(memory_out, memory_len, "memory_out", new_memory) }
         })?
     })

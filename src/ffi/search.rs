@@ -2,11 +2,6 @@
 //! measure designs themselves (a thread pool, processes, a cluster): ask for a batch of
 //! height maps, measure each in a tunnel, tell the metrics back, checkpoint between batches.
 
-// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
-// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
-// Markdown.
-#![allow(clippy::missing_safety_doc)]
-
 use std::os::raw::c_char;
 
 use crate::design::{Search, SearchMethod};

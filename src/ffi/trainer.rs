@@ -1,11 +1,6 @@
 //! `AeroTrainer`: PPO on design environments from C — train with a progress callback, take
 //! the policy and the best design, checkpoint and resume.
 
-// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
-// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
-// Markdown.
-#![allow(clippy::missing_safety_doc)]
-
 use std::cell::UnsafeCell;
 use std::ffi::{c_char, c_void};
 use std::ptr;
@@ -295,12 +290,14 @@ impl AeroTrainer {
     fn read<R>(&self, body: impl FnOnce(&DesignTrainer) -> R) -> Result<R, Failure> {
         let _reading = self.in_use.read("trainer")?;
         let lent = self.lent.load(Ordering::Acquire);
-        // SAFETY: the read hold excludes every changing access until it is dropped. Inside a
-        // progress callback the training loop holds the trainer, and `lent` is the shared
-        // borrow it passed to the callback, valid until the callback returns.
+        // The read hold excludes every changing access until it is dropped. Inside a progress
+        // callback the training loop holds the trainer, and `lent` is the shared borrow it
+        // passed to the callback, valid until the callback returns.
         let trainer = if lent.is_null() {
+            // SAFETY: no callback is running, so the read hold alone guards the trainer.
             unsafe { &*self.state.get() }
         } else {
+            // SAFETY: `lent` is the training loop's live shared borrow (above).
             unsafe { &*lent }
         };
         Ok(body(trainer))

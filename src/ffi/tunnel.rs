@@ -1,10 +1,5 @@
 //! `AeroTunnel`: the per-simulation state around one car.
 
-// The safety contract of each unsafe export is its `@pre` paragraph (cbindgen copies it
-// into aero.h), not a rustdoc `# Safety` heading, which would reach C readers as stray
-// Markdown.
-#![allow(clippy::missing_safety_doc)]
-
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 

@@ -2,9 +2,6 @@
 //! boundary cells gathered one by one into a batch that collides `LANES` at a time too. It is
 //! compiled twice, for baseline x86-64 and with AVX2 and FMA ([`super::Kernel`]).
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 use super::collide::{collide_lanes, Slots, LANES};
 use super::domain::Face;
 use super::lattice::{Core, Shared, StepTally, FLUID};
@@ -42,7 +39,16 @@ pub(super) struct RowSlots<const Q: usize> {
 impl<const Q: usize> RowSlots<Q> {
     /// The slots of the bulk cells of a row in edge class `class` (offsets wrapped on the
     /// periodic faces the row lies on).
-    fn new<V: VelocitySet<Q>>(core: &Core<Q, V>, fp: Shared<f32>, class: usize, odd: bool) -> Self {
+    ///
+    /// # Safety
+    /// `fp` points at `core`'s populations, and the slots are used only at bulk cells of a
+    /// row of that class, which no other thread touches while they are (see [`Slots`]).
+    unsafe fn new<V: VelocitySet<Q>>(
+        core: &Core<Q, V>,
+        fp: Shared<f32>,
+        class: usize,
+        odd: bool,
+    ) -> Self {
         let s = V::stencil();
         let reach = &core.reach[class];
         let cells = core.cells as isize;
@@ -82,6 +88,9 @@ impl<const Q: usize> Slots<LANES> for RowSlots<Q> {
 
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// [`Self::row`] compiled with AVX2 and FMA.
+    ///
+    /// # Safety
+    /// As [`Self::row`], on a CPU with AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn row_avx2(
@@ -92,14 +101,22 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         z: usize,
         odd: bool,
     ) -> StepTally {
-        self.row::<true>(fp, up, y, z, odd)
+        // SAFETY: the caller's contract, passed on.
+        unsafe { self.row::<true>(fp, up, y, z, odd) }
     }
 
     /// One row of cells along x: bulk runs `LANES` cells at a time through fixed offsets;
     /// boundary cells and the ends of bulk runs shorter than `LANES` are gathered one by
     /// one into a batch that collides `LANES` at a time too.
+    ///
+    /// # Safety
+    /// `fp` points at this lattice's populations and `up` at its outlet velocities, valid
+    /// for reads and writes; `(y, z)` is a row of the box (padded coordinates); and while
+    /// the call runs, other threads touch these only through other rows of the same step
+    /// (which the AA pattern keeps off this row's slots). With `FMA` the CPU must have AVX2
+    /// and FMA.
     #[inline(always)]
-    pub(super) fn row<const FMA: bool>(
+    pub(super) unsafe fn row<const FMA: bool>(
         &self,
         fp: Shared<f32>,
         up: Shared<[f32; 3]>,
@@ -113,7 +130,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let base = self.pidx([0, y, z]);
         // Bulk cells lie off the x faces, so their offsets are those of the row's y and z
         // position: wrapped on a periodic face, the plain offsets inside the box.
-        let mut slots = RowSlots::new(self, fp, self.edge_class([2, y, z]) & !3, odd);
+        // SAFETY: `fp` is this lattice's populations (the caller's contract).
+        let mut slots = unsafe { RowSlots::new(self, fp, self.edge_class([2, y, z]) & !3, odd) };
         let mut x = 1;
         while x <= nx {
             let n = base + x;
@@ -122,7 +140,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 continue;
             }
             if self.near[n] {
-                self.push::<FMA>(&mut batch, fp, up, [x, y, z], odd, &mut tally);
+                // SAFETY: a fluid cell of this row (the caller's contract).
+                unsafe { self.push::<FMA>(&mut batch, fp, up, [x, y, z], odd, &mut tally) };
                 x += 1;
                 continue;
             }
@@ -130,10 +149,12 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             x = self.bulk_end(base, x);
             let done = self.bulk_run::<FMA>(&mut slots, base + start, base + x);
             for m in done - base..x {
-                self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally);
+                // SAFETY: as above.
+                unsafe { self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally) };
             }
         }
-        self.flush::<FMA>(&mut batch, fp, up, odd);
+        // SAFETY: the batch holds fluid cells of this row.
+        unsafe { self.flush::<FMA>(&mut batch, fp, up, odd) };
         tally
     }
 
@@ -182,8 +203,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
 
     /// Gathers fluid cell `p` into `batch` (boundary rules applied), colliding the batch
     /// when it is full.
+    ///
+    /// # Safety
+    /// As [`Self::row`], with `p` and the cells in `batch` fluid cells of the row.
     #[inline(always)]
-    pub(super) fn push<const FMA: bool>(
+    pub(super) unsafe fn push<const FMA: bool>(
         &self,
         batch: &mut Batch<Q>,
         fp: Shared<f32>,
@@ -192,7 +216,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         odd: bool,
         tally: &mut StepTally,
     ) {
-        let fin = self.gather(fp.0, p, odd, tally);
+        // SAFETY: `p` is a cell of this row, whose slots no other thread touches now.
+        let fin = unsafe { self.gather(fp.0, p, odd, tally) };
         let l = batch.len;
         for i in 0..Q {
             batch.f[i][l] = fin[i];
@@ -200,14 +225,18 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         batch.cell[l] = p;
         batch.len += 1;
         if batch.len == LANES {
-            self.flush::<FMA>(batch, fp, up, odd);
+            // SAFETY: the caller's contract, passed on.
+            unsafe { self.flush::<FMA>(batch, fp, up, odd) };
         }
     }
 
     /// Collides the cells in `batch` and sends their populations on; empties it. Each cell
     /// reads and writes only its own slots, so a cell's gather and scatter may be apart.
+    ///
+    /// # Safety
+    /// As [`Self::push`].
     #[inline(always)]
-    pub(super) fn flush<const FMA: bool>(
+    pub(super) unsafe fn flush<const FMA: bool>(
         &self,
         batch: &mut Batch<Q>,
         fp: Shared<f32>,
@@ -229,7 +258,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         for l in 0..len {
             let p = batch.cell[l];
             if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
-                // Only this cell reads or writes its outlet entry.
+                // SAFETY: `p` lies on the x+ face, so its entry is below `ny · nz`, and only
+                // this cell reads or writes it.
                 unsafe {
                     *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = [u[0][l], u[1][l], u[2][l]]
                 };
@@ -238,7 +268,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             for i in 0..Q {
                 fc[i] = batch.f[i][l];
             }
-            self.scatter(fp.0, p, &fc, odd);
+            // SAFETY: `p` is a cell of this row, whose slots no other thread touches now.
+            unsafe { self.scatter(fp.0, p, &fc, odd) };
         }
         batch.len = 0;
     }

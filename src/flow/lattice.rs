@@ -24,9 +24,6 @@
 //! any number of threads; they differ from each other in the last bits, because a fused
 //! multiply-add rounds once where the baseline rounds twice.
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 use rayon::prelude::*;
 
 use super::collide::{equilibrium, Relaxation};
@@ -76,7 +73,10 @@ impl StepTally {
 /// one step touch the same slot.
 #[derive(Clone, Copy)]
 pub(super) struct Shared<T>(pub(super) *mut T);
+// SAFETY: a `Shared` is only dereferenced inside the unsafe row kernel, whose contract keeps
+// the threads of a step on disjoint slots; the pointer itself is plain data.
 unsafe impl<T> Send for Shared<T> {}
+// SAFETY: as for `Send`.
 unsafe impl<T> Sync for Shared<T> {}
 
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
@@ -257,9 +257,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             .map(|r| {
                 let (y, z) = (r % ny + 1, r / ny + 1);
                 match this.kernel {
-                    Kernel::Baseline => this.row::<false>(fp, up, y, z, odd),
-                    // SAFETY: `Kernel::detect` chose this kernel only where the CPU has
-                    // AVX2 and FMA.
+                    // SAFETY: `fp` and `up` are this lattice's, held mutably by `step` for
+                    // the whole parallel loop, and each row is handed to one thread once.
+                    Kernel::Baseline => unsafe { this.row::<false>(fp, up, y, z, odd) },
+                    // SAFETY: as above; `kernel` is `Kernel::from_env`'s choice, which is this
+                    // kernel only where the CPU has AVX2 and FMA (`Kernel::fastest`).
                     #[cfg(target_arch = "x86_64")]
                     Kernel::Avx2Fma => unsafe { this.row_avx2(fp, up, y, z, odd) },
                 }
@@ -287,12 +289,16 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             }
             post
         } else {
-            self.gather(
-                self.f.as_ptr(),
-                [x + 1, y + 1, z + 1],
-                false,
-                &mut StepTally::default(),
-            )
+            // SAFETY: this lattice's populations, which `&self` keeps unchanged; the cell is
+            // inside the box.
+            unsafe {
+                self.gather(
+                    self.f.as_ptr(),
+                    [x + 1, y + 1, z + 1],
+                    false,
+                    &mut StepTally::default(),
+                )
+            }
         };
         let (rho, j) = super::collide::moments(s, &fin);
         // After collision the momentum holds the whole body force; before it, none of it.
@@ -384,7 +390,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     let fin = if collided {
                         std::array::from_fn(|i| self.f[s.opp[i] * self.cells + qi])
                     } else {
-                        self.gather(self.f.as_ptr(), q, false, &mut StepTally::default())
+                        // SAFETY: this lattice's populations, not written until the means
+                        // are taken; `q` is inside the box (`out == 0`).
+                        unsafe { self.gather(self.f.as_ptr(), q, false, &mut StepTally::default()) }
                     };
                     let (r, j) = super::collide::moments(s, &fin);
                     rho += r;

@@ -3,9 +3,6 @@
 //! take the general path (half-way and moving-wall bounce-back, specular reflection, inlet and
 //! outlet equilibria); bulk cells take the straight path with fixed offsets.
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 use super::collide::dot;
 use super::domain::Face;
 use super::lattice::{Core, StepTally, FLUID, SOLID};
@@ -229,46 +226,75 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         r
     }
 
+    /// Population slot `slot` (`i · cells + cell`) of the populations at `f`.
+    ///
+    /// # Safety
+    /// `f` points at `Q · cells` populations laid out as this lattice's, `slot` is below
+    /// `Q · cells`, and no other thread writes that slot during the read.
+    #[inline(always)]
+    pub(super) unsafe fn load(&self, f: *const f32, slot: usize) -> f32 {
+        debug_assert!(slot < Q * self.cells);
+        // SAFETY: in bounds and not written concurrently (the caller's contract).
+        unsafe { *f.add(slot) }
+    }
+
     /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
     /// previous step, on a step of parity `ODD`.
+    ///
+    /// # Safety
+    /// As [`Self::gather`], for the cell at `n` with its edge class's `reach`.
     #[inline(always)]
-    fn sent<const ODD: bool>(
+    pub(super) unsafe fn sent<const ODD: bool>(
         &self,
         f: *const f32,
         n: usize,
         reach: &[(isize, u8); Q],
         k: usize,
     ) -> f32 {
-        unsafe {
-            if ODD {
-                *f.add(V::stencil().opp[k] * self.cells + n)
-            } else {
-                *f.add(k * self.cells + (n as isize + reach[k].0) as usize)
-            }
-        }
+        let slot = if ODD {
+            V::stencil().opp[k] * self.cells + n
+        } else {
+            k * self.cells + (n as isize + reach[k].0) as usize
+        };
+        // SAFETY: one of the cell's own slots or one of a neighbour's (ghost shell included)
+        // that the AA pattern gives to this cell at this step: inside the padded box.
+        unsafe { self.load(f, slot) }
     }
 
     /// The populations entering fluid cell `p` at this step, boundary rules applied; adds
     /// what solid cells took to `tally`.
-    pub(super) fn gather(
+    ///
+    /// # Safety
+    /// `f` points at this lattice's populations (`Q · cells` floats, or a copy laid out the
+    /// same), valid for reads; `p` is a cell of the box in padded coordinates (`1..=n` along
+    /// each axis); and during the call no other thread writes the slots the AA pattern gives
+    /// `p` at a step of parity `odd` (its own and those its neighbours left pointing at it).
+    pub(super) unsafe fn gather(
         &self,
         f: *const f32,
         p: [usize; 3],
         odd: bool,
         tally: &mut StepTally,
     ) -> [f32; Q] {
-        if odd {
-            self.gather_parity::<true>(f, p, tally)
-        } else {
-            self.gather_parity::<false>(f, p, tally)
+        debug_assert!((0..3).all(|a| (1..=self.n[a]).contains(&p[a])));
+        // SAFETY: the caller's contract, passed on.
+        unsafe {
+            if odd {
+                self.gather_parity::<true>(f, p, tally)
+            } else {
+                self.gather_parity::<false>(f, p, tally)
+            }
         }
     }
 
     /// [`Self::gather`] on a step of parity `ODD`, one statement per direction: with the
     /// direction and the parity constants, the stencil's entries fold into the code and
     /// only the face rule of the link and the neighbour's flag are left to branch on.
+    ///
+    /// # Safety
+    /// As [`Self::gather`].
     #[inline(always)]
-    fn gather_parity<const ODD: bool>(
+    unsafe fn gather_parity<const ODD: bool>(
         &self,
         f: *const f32,
         p: [usize; 3],
@@ -277,13 +303,15 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let s = V::stencil();
         let n = self.pidx(p);
         if self.inner(p) {
-            return self.gather_inner::<ODD>(f, n, tally);
+            // SAFETY: the caller's contract, for a cell whose neighbours are all inside.
+            return unsafe { self.gather_inner::<ODD>(f, n, tally) };
         }
         let class = self.edge_class(p);
         let (reach, links) = (&self.reach[class], &self.links[class]);
         let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
         let mut fin = [0.0f32; Q];
-        fin[0] = unsafe { *f.add(n) };
+        // SAFETY: the rest population's slot of `p`, inside the box.
+        fin[0] = unsafe { self.load(f, n) };
         each_direction!(Q, I => {
             let back = s.opp[I];
             fin[I] = match links[I] {
@@ -291,26 +319,27 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     // The source p − c_i is the neighbour along opp(i).
                     let si = (n as isize + reach[back].0) as usize;
                     if self.flag[si] == FLUID {
-                        unsafe {
-                            if ODD {
-                                *f.add(back * self.cells + si)
-                            } else {
-                                *f.add(I * self.cells + n)
-                            }
-                        }
+                        let slot = if ODD { back * self.cells + si } else { I * self.cells + n };
+                        // SAFETY: the slot the source left pointing at `p` (odd) or `p`'s own
+                        // (even); the source is inside the box.
+                        unsafe { self.load(f, slot) }
                     } else {
                         // Half-way bounce-back on a solid cell.
-                        let v = self.sent::<ODD>(f, n, reach, back);
+                        // SAFETY: the caller's contract.
+                        let v = unsafe { self.sent::<ODD>(f, n, reach, back) };
                         tally.bounce(s, back, v);
                         v
                     }
                 }
-                Link::Wall(push) => self.sent::<ODD>(f, n, reach, back) + push,
+                // SAFETY: the caller's contract.
+                Link::Wall(push) => unsafe { self.sent::<ODD>(f, n, reach, back) + push },
                 Link::Inlet => {
                     // Velocity bounce-back: a wall moving at the inflow velocity, which
                     // pushes the inflow's mass and momentum in.
                     let u = self.inflow[face_cell];
-                    self.sent::<ODD>(f, n, reach, back) + moving_wall(s, I, u)
+                    // SAFETY: the caller's contract.
+                    let sent = unsafe { self.sent::<ODD>(f, n, reach, back) };
+                    sent + moving_wall(s, I, u)
                 }
                 Link::Outlet => {
                     // Equilibrium at density 1 with the cell's own last velocity
@@ -318,6 +347,10 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     // and is unstable at the low viscosities of the tunnel. No backflow: a
                     // wake vortex that reaches the outlet would otherwise pull air in
                     // through it and the run diverges.
+                    // Read through the pointer, not a reference to the whole vector: during a
+                    // step other threads write the other cells' entries.
+                    // SAFETY: `p` lies on the x+ face, so `face_cell` is below `ny · nz`,
+                    // and only `p`'s own collision writes its entry.
                     let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
                     u[0] = u[0].max(0.0);
                     equilibrium_one(s, I, u)
@@ -325,18 +358,21 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 Link::Mirror(m) => {
                     let from = (n as isize + m.from) as usize;
                     if self.flag[from] == FLUID {
-                        unsafe {
-                            if ODD {
-                                *f.add(s.opp[m.k] * self.cells + from)
-                            } else {
-                                *f.add(m.k * self.cells + (n as isize + m.ghost) as usize)
-                            }
-                        }
+                        let slot = if ODD {
+                            s.opp[m.k] * self.cells + from
+                        } else {
+                            m.k * self.cells + (n as isize + m.ghost) as usize
+                        };
+                        // SAFETY: the sender's slot (odd) or its ghost neighbour's (even),
+                        // both inside the padded box; the AA pattern gives either to `p`
+                        // alone at this step, the reflection being its only reader.
+                        unsafe { self.load(f, slot) }
                     } else {
                         // Nothing comes off the face from a solid cell: the population
                         // this cell sent towards it bounces back from it, as if the solid
                         // were in the way.
-                        let v = self.sent::<ODD>(f, n, reach, back);
+                        // SAFETY: the caller's contract.
+                        let v = unsafe { self.sent::<ODD>(f, n, reach, back) };
                         tally.bounce(s, back, v);
                         v
                     }
@@ -355,8 +391,11 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
 
     /// [`Self::gather`] for a cell whose neighbours are all inside the box: fluid or solid
     /// cells only, reached by the fixed offsets.
+    ///
+    /// # Safety
+    /// As [`Self::gather`], for the cell at padded index `n`, with [`Self::inner`] true.
     #[inline(always)]
-    fn gather_inner<const ODD: bool>(
+    unsafe fn gather_inner<const ODD: bool>(
         &self,
         f: *const f32,
         n: usize,
@@ -365,7 +404,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let s = V::stencil();
         let cells = self.cells;
         let mut fin = [0.0f32; Q];
-        fin[0] = unsafe { *f.add(n) };
+        // SAFETY: the rest population's slot of the cell, inside the box.
+        fin[0] = unsafe { self.load(f, n) };
         each_direction!(Q, I => {
             let si = (n as isize - self.offset[I]) as usize;
             // What arrives along i from a fluid neighbour, and (bounce-back) what this cell
@@ -373,7 +413,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             // the roles of the parities swapped: one load from the slot the flag selects.
             let (own, from_src) = (I * cells + n, s.opp[I] * cells + si);
             let fluid = self.flag[si] == FLUID;
-            let v = unsafe { *f.add(if fluid == ODD { from_src } else { own }) };
+            // SAFETY: the cell's own slot or its neighbour's, inside the box since every
+            // neighbour is; the AA pattern gives both to this cell at this step.
+            let v = unsafe { self.load(f, if fluid == ODD { from_src } else { own }) };
             fin[I] = v;
             if !fluid {
                 tally.bounce(s, s.opp[I], v);
@@ -384,10 +426,19 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
 
     /// Writes the post-collision populations `fc` of fluid cell `p` to the slots the next
     /// step reads them from.
+    ///
+    /// # Safety
+    /// `f` points at this lattice's populations (`Q · cells` floats), valid for writes; `p`
+    /// is a cell of the box in padded coordinates; and during the call no other thread
+    /// reads or writes the slots the AA pattern gives `p` at a step of parity `odd`.
     #[inline(always)]
-    pub(super) fn scatter(&self, f: *mut f32, p: [usize; 3], fc: &[f32; Q], odd: bool) {
+    pub(super) unsafe fn scatter(&self, f: *mut f32, p: [usize; 3], fc: &[f32; Q], odd: bool) {
         let s = V::stencil();
         let n = self.pidx(p);
+        debug_assert!((0..3).all(|a| (1..=self.n[a]).contains(&p[a])));
+        // SAFETY: each slot is `p`'s own (even) or the one it leaves pointing at a neighbour
+        // (odd, the ghost shell included): inside the padded box, and `p`'s alone at this
+        // step (the caller's contract).
         unsafe {
             if odd && self.inner(p) {
                 for i in 0..Q {

@@ -1,8 +1,5 @@
 //! Discrete velocity sets (D3Q19, D3Q27): directions, weights and opposites.
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 /// A discrete velocity set of `Q` directions. Directions `2k − 1` and `2k` are opposite
 /// (the collision pairs them that way).
 #[derive(Debug)]

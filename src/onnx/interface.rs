@@ -230,6 +230,7 @@ fn action_head(graph: &GraphProto, outputs: &[&str], origin: &str) -> crate::Res
 
 /// Observation inputs in index order, the action masks and the recurrent memory's width,
 /// from the graph's inputs (initializers listed as inputs by older IR versions excluded).
+// Three results named in the doc comment; a struct for one private caller would add nothing.
 #[allow(clippy::type_complexity)]
 fn inputs(
     graph: &GraphProto,

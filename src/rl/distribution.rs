@@ -125,7 +125,6 @@ pub fn log_prob_and_entropy(
 /// (`entropy_scale` = β / batch); a Gaussian's entropy depends on log σ alone, so there
 /// `log_std_grad` accumulates only the log-probability's part (`inv_std` = 1/σ). `scratch`
 /// holds `out.len()` floats.
-#[allow(clippy::too_many_arguments)]
 pub fn output_gradient(
     space: &ActionSpace,
     out: &[f32],

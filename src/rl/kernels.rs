@@ -272,7 +272,6 @@ fn backward_input_rows(dy: &[f32], weight: &[f32], inputs: usize, outputs: usize
 /// `B` consecutive output rows starting at `o` (global index `o0 + o`) of the parameter
 /// gradient; each value sums over rows in order.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn params_block<const B: usize>(
     dy: &[f32],
     x: &[f32],
@@ -340,7 +339,6 @@ fn params_block<const B: usize>(
 
 /// Output rows `o0..o0 + d_bias.len()` of `dW += dyᵀ x`, `db += Σ dy`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn backward_params_outputs(
     dy: &[f32],
     x: &[f32],
@@ -370,6 +368,10 @@ macro_rules! dispatch {
         fn $name($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             {
+                /// The body compiled for AVX2.
+                ///
+                /// # Safety
+                /// The CPU must have AVX2.
                 #[target_feature(enable = "avx,avx2")]
                 unsafe fn wide($($arg: $ty),*) {
                     $inner($($arg),*)
@@ -390,7 +392,6 @@ pub(super) use dispatch;
 dispatch!(forward_rows_fast(x: &[f32], weight: &[f32], bias: &[f32], inputs: usize, outputs: usize, y: &mut [f32]) => forward_rows);
 dispatch!(forward_t_fast(x: &[f32], wt: &[f32], bias: &[f32], inputs: usize, outputs: usize, y: &mut [f32]) => forward_t_rows);
 dispatch!(backward_input_fast(dy: &[f32], weight: &[f32], inputs: usize, outputs: usize, dx: &mut [f32]) => backward_input_rows);
-#[allow(clippy::too_many_arguments)]
 fn backward_params_fast(
     dy: &[f32],
     x: &[f32],
@@ -403,8 +404,11 @@ fn backward_params_fast(
 ) {
     #[cfg(target_arch = "x86_64")]
     {
+        /// The body compiled for AVX2.
+        ///
+        /// # Safety
+        /// The CPU must have AVX2.
         #[target_feature(enable = "avx,avx2")]
-        #[allow(clippy::too_many_arguments)]
         unsafe fn wide(
             dy: &[f32],
             x: &[f32],
@@ -519,7 +523,6 @@ pub fn linear_backward_input(
 }
 
 /// Parameter gradients accumulated over `rows` rows: `dW += dyᵀ x`, `db += Σ dy`.
-#[allow(clippy::too_many_arguments)]
 pub fn linear_backward_params(
     dy: &[f32],
     x: &[f32],

@@ -201,7 +201,6 @@ impl Lstm {
 
     /// [`Lstm::forward_sequences`] with the weights already transposed by
     /// [`Lstm::transpose_into`] (several caches can share one transposition).
-    #[allow(clippy::too_many_arguments)]
     pub fn forward_sequences_transposed(
         &self,
         wt: &LstmWeightsT,

@@ -118,6 +118,10 @@ pub(super) fn backward(s: &StepCache, d_out: &[f32], dh: &[f32], dc: &mut [f32],
     assert!(s.tanh_c.len() == dh.len() && s.c_prev.len() == dh.len());
     #[cfg(target_arch = "x86_64")]
     {
+        /// The body compiled for AVX2.
+        ///
+        /// # Safety
+        /// The CPU must have AVX2.
         #[target_feature(enable = "avx,avx2")]
         unsafe fn wide(s: &StepCache, d_out: &[f32], dh: &[f32], dc: &mut [f32], dz: &mut [f32]) {
             backward_rows(s, d_out, dh, dc, dz)

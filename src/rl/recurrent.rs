@@ -210,7 +210,6 @@ impl RecurrentCache {
 /// Forward `steps × rows` observations (time-major `[t][row][obs]`) through the encoder
 /// (every weight pre-transposed in `wt` by [`transpose_into`]), the LSTM (from `initial`, `[row][h, c]`, zeroed
 /// where `resets` is set) and the head; the result is [`RecurrentCache::output`].
-#[allow(clippy::too_many_arguments)]
 pub fn forward_sequences(
     encoder: &Mlp,
     wt: &RecurrentWeightsT,
@@ -254,7 +253,6 @@ pub fn forward_sequences(
 /// Backward pass after [`forward_sequences`] on the same inputs: `d_out` is the loss
 /// gradient with respect to the head output; gradients are added to `encoder_grad` and
 /// `rec_grad`.
-#[allow(clippy::too_many_arguments)]
 pub fn backward_sequences(
     encoder: &Mlp,
     rec: &Recurrent,

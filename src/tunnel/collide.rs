@@ -74,7 +74,6 @@ impl PairCollider {
     /// so deterministic; nearly sorted from one step to the next, so cheap and cache-friendly),
     /// then returns every pair `(i, j)`, `i < j` of the new order, closer than `2·radius` and
     /// approaching, in a fixed order.
-    #[allow(clippy::needless_range_loop)] // the indices are the output
     fn candidate_pairs(
         &mut self,
         particles: &mut [Particle],

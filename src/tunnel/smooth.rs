@@ -135,7 +135,6 @@ impl SmoothBody {
     }
 
     /// First crossing into patch `(pi, pj)`'s surface within `[c0, c1]`.
-    #[allow(clippy::too_many_arguments)]
     fn patch_hit(&self, p: Vec3, v: Vec3, pi: i64, pj: i64, c0: f64, c1: f64) -> Option<Hit> {
         let g = &self.grid;
         let (h00, h10, h01, h11) = (

@@ -71,7 +71,6 @@ impl Stepped {
     /// Advance by one step of `dt` seconds. `contact_radius` > 0 enables particle–particle
     /// contacts. Does nothing once `bursts` bursts are finished. Fails, changing nothing, when
     /// the burst's particles cannot be allocated.
-    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         scene: &Scene,

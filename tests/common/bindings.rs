@@ -1,8 +1,6 @@
 //! Shared helpers of the binding tests: locating the built library, the venv's Python and
 //! external tools, and the skip-or-fail rule for missing tools (`AERO_TEST_ALL=1` → fail).
 
-#![allow(dead_code)]
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -1,6 +1,4 @@
 // Shared helpers of the design tests: a small car made from a height profile.
-#![allow(dead_code)]
-
 use aero::design::DesignConfig;
 use aero::model::VoxelModel;
 use aero::tunnel::TunnelDef;

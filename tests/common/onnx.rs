@@ -1,7 +1,5 @@
 //! Shared helpers of the ONNX integration tests: external tools (skip, or fail under
 //! `AERO_TEST_ALL=1`), random policies with a plain-Rust reference forward pass, f32 files.
-#![allow(dead_code)]
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -285,7 +283,6 @@ pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
 
 /// A valid ONNX model (one Identity node `x → y` of float tensors shaped `dims`) that lacks
 /// every ML-Agents output: loaders must refuse it with a clear message.
-#[allow(dead_code)] // each test binary uses a different subset of this module
 pub fn identity_model_bytes(dims: &[i64]) -> Vec<u8> {
     use aero::onnx::proto::*;
     let shape = || {

@@ -8,12 +8,10 @@ use aero::ffi::*;
 
 fn model() -> *mut AeroModel {
     let mut m = ptr::null_mut();
-    // SAFETY: a valid NUL-terminated name and out pointer.
     let name = CString::new("f1").unwrap();
-    assert_eq!(
-        unsafe { aero_model_preset(name.as_ptr(), 32, Some(&mut m)) },
-        AERO_OK
-    );
+    // SAFETY: a valid NUL-terminated name and out pointer.
+    let status = unsafe { aero_model_preset(name.as_ptr(), 32, Some(&mut m)) };
+    assert_eq!(status, AERO_OK);
     m
 }
 
@@ -139,8 +137,9 @@ unsafe extern "C" fn stop_after_two(
     metrics: *const AeroMetrics,
     user: *mut c_void,
 ) -> i32 {
-    // SAFETY: `user` is the counter passed below; `metrics` is valid during the call.
+    // SAFETY: `user` is the counter passed below.
     let calls = unsafe { &mut *(user as *mut u32) };
+    // SAFETY: `metrics` is valid during the call.
     assert!(unsafe { (*metrics).drag_force } > 0.0);
     *calls += 1;
     i32::from(*calls >= 2)

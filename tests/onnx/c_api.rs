@@ -410,6 +410,7 @@ fn bad_input_gives_status_and_message() {
         );
     }
     assert_eq!(handle.act_status(&[0.0; 4], &mut action), AERO_OK);
+    // SAFETY: freeing NULL is allowed and does nothing.
     unsafe { aero_policy_free(std::ptr::null_mut()) };
 
     assert_eq!(

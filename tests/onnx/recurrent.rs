@@ -306,10 +306,8 @@ fn memoryless_policies_refuse_recurrent_acting() {
     assert!(last_error().contains("no memory"), "{}", last_error());
     let mut m = 7u32;
     // SAFETY: live handle.
-    assert_eq!(
-        aero_policy_memory_size(Some(unsafe { &*p }), Some(&mut m)),
-        AERO_OK
-    );
+    let policy = unsafe { &*p };
+    assert_eq!(aero_policy_memory_size(Some(policy), Some(&mut m)), AERO_OK);
     assert_eq!(m, 0);
     // SAFETY: a live handle, released once.
     unsafe { aero_policy_free(p) };

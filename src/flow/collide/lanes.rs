@@ -16,6 +16,7 @@ use std::arch::x86_64::{
 };
 
 /// Whether lanes `L` of kernel `FMA` run as explicit 256-bit instructions.
+// Only the x86-64 lane operations ask.
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[inline(always)]
 const fn wide<const L: usize, const FMA: bool>() -> bool {
@@ -26,7 +27,8 @@ const fn wide<const L: usize, const FMA: bool>() -> bool {
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn reg<const L: usize>(a: [f32; L]) -> __m256 {
-    debug_assert_eq!(L, 8);
+    // A constant test, folded away where it holds.
+    assert_eq!(L, 8, "a 256-bit register holds 8 lanes");
     // SAFETY: `[f32; 8]` and `__m256` are both 32 bytes of 8 floats; the read is unaligned.
     unsafe { std::mem::transmute_copy(&a) }
 }
@@ -35,8 +37,8 @@ fn reg<const L: usize>(a: [f32; L]) -> __m256 {
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn unreg<const L: usize>(r: __m256) -> [f32; L] {
-    debug_assert_eq!(L, 8);
-    // SAFETY: as in `reg`.
+    assert_eq!(L, 8, "a 256-bit register holds 8 lanes");
+    // SAFETY: as in `reg`, with `L` = 8 just checked.
     unsafe { std::mem::transmute_copy(&r) }
 }
 
@@ -49,8 +51,9 @@ macro_rules! binary {
         pub fn $name<const L: usize, const FMA: bool>(a: [f32; L], b: [f32; L]) -> [f32; L] {
             #[cfg(target_arch = "x86_64")]
             if wide::<L, FMA>() {
-                // SAFETY: `FMA` is the AVX2 + FMA kernel's collision, which runs only on CPUs
-                // with those features (`collide_lanes` checks).
+                // SAFETY: lane operations with `FMA` run only inside the AVX2 + FMA
+                // collision, which `collide_lanes` enters after checking that the CPU has
+                // those features.
                 return unreg(unsafe { $wide_op(reg(a), reg(b)) });
             }
             let mut r = [0.0f32; L];

@@ -16,9 +16,6 @@
 //! them it is the C library's `fmaf`, which Windows rounds differently). Out of line, the
 //! row kernels stay small, which keeps the optimiser's time on them (and the build) short.
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 use super::stencil::{Stencil, VelocitySet};
 
 /// Runs `body` once per pair of opposite directions `(K, K + 1)`, `K = 1, 3, 5, …` below `Q`,

@@ -214,7 +214,6 @@ struct PairParts<const L: usize> {
 impl<const L: usize> PairParts<L> {
     /// The weighted coefficients; `b3[k]` is b_ααβ of (α, β) = MIXED[k], `sum_b[β]` =
     /// Σ_{α≠β} b_ααβ.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn new<const Q: usize, const FMA: bool>(
         s: &Stencil<Q>,

@@ -7,9 +7,6 @@
 //! cases at moderate viscosity. As ν → 0 at lattice speed 0.1 it is linearly unstable (see
 //! [`super::regularised`]).
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 use super::super::stencil::VelocitySet;
 use super::{
     c_dot, dot_const, lanes, one_minus_kinetic, Moments, Operator, Relaxation, Slots, State,
