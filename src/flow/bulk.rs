@@ -2,8 +2,8 @@
 //! boundary cells gathered one by one into a batch that collides `LANES` at a time too. It is
 //! compiled twice, for baseline x86-64 and with AVX2 and FMA ([`super::Kernel`]).
 
+use super::boundary::FaceWrites;
 use super::collide::{collide_lanes, Slots, LANES};
-use super::domain::Face;
 use super::lattice::{Core, Shared, StepTally, FLUID};
 use super::stencil::VelocitySet;
 
@@ -96,7 +96,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub(super) unsafe fn row_avx2(
         &self,
         fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
+        up: FaceWrites,
         y: usize,
         z: usize,
         odd: bool,
@@ -119,7 +119,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub(super) unsafe fn row<const FMA: bool>(
         &self,
         fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
+        up: FaceWrites,
         y: usize,
         z: usize,
         odd: bool,
@@ -211,7 +211,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         &self,
         batch: &mut Batch<Q>,
         fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
+        up: FaceWrites,
         p: [usize; 3],
         odd: bool,
         tally: &mut StepTally,
@@ -240,7 +240,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         &self,
         batch: &mut Batch<Q>,
         fp: Shared<f32>,
-        up: Shared<[f32; 3]>,
+        up: FaceWrites,
         odd: bool,
     ) {
         let len = batch.len;
@@ -257,13 +257,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let (_, u) = collide_lanes::<Q, V, LANES, FMA>(&mut batch.f, &self.relax, self.force);
         for l in 0..len {
             let p = batch.cell[l];
-            if p[0] == self.n[0] && self.faces[1] == Face::Outlet {
-                // SAFETY: `p` lies on the x+ face, so its entry is below `ny · nz`, and only
-                // this cell reads or writes it.
-                unsafe {
-                    *up.0.add((p[1] - 1) + self.n[1] * (p[2] - 1)) = [u[0][l], u[1][l], u[2][l]]
-                };
-            }
+            // SAFETY: `up` is this lattice's (the caller's contract), `p` a cell of this row.
+            unsafe { up.after_collision(p, [u[0][l], u[1][l], u[2][l]]) };
             let mut fc = [0.0f32; Q];
             for i in 0..Q {
                 fc[i] = batch.f[i][l];

@@ -1,26 +1,7 @@
 //! `Domain`: the box of lattice cells, which of them are solid, and what each face of the box is.
 
+use super::boundary::{check_faces, Face};
 use crate::{Error, Result};
-
-/// What one face of the box does to the populations that would enter through it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Face {
-    /// Wraps around to the opposite face (both faces of the axis must be periodic).
-    Periodic,
-    /// Velocity inlet: velocity bounce-back, a wall moving at the inflow velocity of its cell
-    /// ([`Domain::inflow`]) that pushes the inflow's mass and momentum in. Only the x− face.
-    Inlet,
-    /// Pressure outlet: entering populations are at equilibrium with density 1 and the
-    /// velocity the cell had one step before (a zero-gradient velocity), its inflowing part
-    /// cut off (no backflow). Only the x+ face.
-    Outlet,
-    /// Free-slip wall: populations are mirrored in the wall's normal (specular reflection).
-    Slip,
-    /// No-slip wall moving at the given velocity (cells/step), half-way bounce-back. A
-    /// velocity with a part normal to the face makes it a velocity boundary that lets air in
-    /// (or out) at that speed, like the inlet (the yawed tunnel's sides).
-    Wall([f32; 3]),
-}
 
 /// Largest lattice, cells with the ghost shell: 268 435 456 (2^28), about 20 GB of
 /// populations as D3Q19 and 29 GB as D3Q27. Checked before anything is allocated, so a
@@ -102,30 +83,7 @@ impl Domain {
         if self.inflow.len() != ny * nz {
             return Err(Error::invalid("inflow needs one velocity per x− face cell"));
         }
-        for axis in 0..3 {
-            let (lo, hi) = (self.faces[2 * axis], self.faces[2 * axis + 1]);
-            if (lo == Face::Periodic) != (hi == Face::Periodic) {
-                return Err(Error::invalid(format!(
-                    "axis {axis}: a periodic face needs a periodic opposite face"
-                )));
-            }
-        }
-        for (i, face) in self.faces.iter().enumerate() {
-            match face {
-                Face::Inlet if i != 0 => {
-                    return Err(Error::invalid("only the x− face can be an inlet"))
-                }
-                Face::Outlet if i != 1 => {
-                    return Err(Error::invalid("only the x+ face can be an outlet"))
-                }
-                Face::Wall(u) if u.iter().any(|v| !v.is_finite() || v.abs() > 0.4) => {
-                    return Err(Error::invalid(
-                        "wall speed must be finite and below 0.4 cells/step",
-                    ))
-                }
-                _ => {}
-            }
-        }
+        check_faces(&self.faces)?;
         if self
             .inflow
             .iter()

@@ -14,8 +14,9 @@
 //! starts at sent (specular reflection on slip faces) or from an equilibrium
 //! (inlet, outlet). Cells that touch anything but fluid (after wrap-around on periodic
 //! axes), and the cells of the two x faces, take that general path; all others take a
-//! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). Both paths live in `links.rs`; the row
-//! kernel that drives them, `LANES` cells at a time, in `bulk.rs`.
+//! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). The
+//! face rules live in `boundary.rs`, the gathers in `links.rs`, and the row kernel that
+//! drives them, `LANES` cells at a time, in `bulk.rs`.
 //!
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
 //!
@@ -26,10 +27,10 @@
 
 use rayon::prelude::*;
 
+use super::boundary::Boundary;
 use super::collide::{equilibrium, Relaxation};
-use super::domain::{Domain, Face};
+use super::domain::Domain;
 pub use super::kernel::Kernel;
-use super::links::Link;
 use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
@@ -90,21 +91,15 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     pub(super) f: Vec<f32>,
     pub(super) flag: Vec<u8>,
     pub(super) near: Vec<bool>,
-    pub(super) faces: [Face; 6],
-    pub(super) inflow: Vec<[f32; 3]>,
-    pub(super) outlet_u: Vec<[f32; 3]>,
+    /// The face rules, their links and their state.
+    pub(super) boundary: Boundary<Q>,
     pub(super) relax: Relaxation,
     pub(super) force: Option<[f32; 3]>,
     pub(super) offset: [isize; Q],
-    /// Mirror direction per (out-of-box axes mask, direction).
-    pub(super) mirror: [[usize; Q]; 8],
     /// Per edge class ([`Self::edge_class`]) and direction `k`: the index offset from a cell
     /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
     /// and the mask of axes on which that neighbour lies in the ghost shell.
     pub(super) reach: Vec<[(isize, u8); Q]>,
-    /// Per edge class and direction `i`: where the population entering along `i` comes
-    /// from ([`Link`]), the face rules resolved once instead of at every cell.
-    pub(super) links: Vec<[Link; Q]>,
     pub(super) kernel: Kernel,
     pub(super) steps: u64,
 }
@@ -172,18 +167,6 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 + c[1] as isize * stride[1] as isize
                 + c[2] as isize * stride[2] as isize;
         }
-        let mut mirror = [[0usize; Q]; 8];
-        for (mask, row) in mirror.iter_mut().enumerate() {
-            for i in 0..Q {
-                let mut c = s.c[i];
-                for (a, v) in c.iter_mut().enumerate() {
-                    if mask & (1 << a) != 0 {
-                        *v = -*v;
-                    }
-                }
-                row[i] = (0..Q).find(|&k| s.c[k] == c).expect("stencil is symmetric");
-            }
-        }
         let mut core = Core {
             set: std::marker::PhantomData,
             n,
@@ -192,20 +175,16 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             f,
             flag: vec![GHOST; cells],
             near: vec![false; cells],
-            faces: domain.faces,
-            inflow: domain.inflow.clone(),
-            outlet_u: vec![u0; n[1] * n[2]],
+            boundary: Boundary::new(domain.faces, n, &domain.inflow, u0),
             relax,
             force: None,
             offset,
-            mirror,
             reach: Vec::new(),
-            links: Vec::new(),
             kernel: Kernel::from_env()?,
             steps: 0,
         };
         core.reach = (0..64).map(|class| core.reach_of(class)).collect();
-        core.links = (0..64).map(|class| core.links_of(class)).collect();
+        core.boundary.links = (0..64).map(|class| core.links_of(class)).collect();
         core.set_flags(&domain.solid);
         Ok(core)
     }
@@ -249,7 +228,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let odd = self.steps % 2 == 1;
         let [_, ny, nz] = self.n;
         let fp = Shared(self.f.as_mut_ptr());
-        let up = Shared(self.outlet_u.as_mut_ptr());
+        let up = self.boundary.writes();
         let this = &*self;
         let tallies: Vec<StepTally> = (0..ny * nz)
             .into_par_iter()
@@ -478,7 +457,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let bytes = self.f.capacity() * 4
             + self.flag.capacity()
             + self.near.capacity()
-            + (self.outlet_u.capacity() + self.inflow.capacity()) * 12;
+            + self.boundary.bytes();
         let interior = (self.n[0] * self.n[1] * self.n[2]) as f64;
         bytes as f64 / interior
     }
@@ -502,6 +481,7 @@ fn check_relaxation(r: &Relaxation) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::boundary::Face;
     use super::super::stencil::SetQ19;
     use super::*;
 

@@ -1,123 +1,13 @@
-//! Streaming through a cell's links: the flags and edge classes of the box, which neighbour
-//! each population comes from, and the two gathers. Cells next to a solid, a ghost or a face
-//! take the general path (half-way and moving-wall bounce-back, specular reflection, inlet and
-//! outlet equilibria); bulk cells take the straight path with fixed offsets.
+//! Streaming through a cell's links: the flags and edge classes of the box, the offsets by
+//! which each class reaches its neighbours, and the gathers and the scatter of one cell.
+//! Cells next to a face or a periodic wrap take the face rules of `boundary.rs`; cells whose
+//! neighbours all lie inside take the straight path here (streaming, half-way bounce-back on
+//! solid cells); bulk cells, the row kernel's fixed offsets (`bulk.rs`).
 
-use super::collide::dot;
-use super::domain::Face;
 use super::lattice::{Core, StepTally, FLUID, SOLID};
-use super::stencil::{Stencil, VelocitySet};
-
-/// Runs `body` once per moving direction `I = 1, 2, …` below `Q`, with `I` a constant
-/// (`unroll_below!`).
-macro_rules! each_direction {
-    ($q:expr, $i:ident => $body:block) => {
-        unroll_below!($q, $i, $body,
-            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26)
-    };
-}
-
-/// Where the population entering a cell along one direction comes from, for every cell of
-/// one edge class: the face rules depend only on the class and the direction.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Link {
-    /// From the neighbour along the opposite direction, inside the box after wrapping on
-    /// periodic axes: it streams from a fluid neighbour and bounces back from a solid one.
-    Inside,
-    /// Bounce-back on a wall, plus `6 w_i c_i·u` for the wall's velocity `u`.
-    Wall(f32),
-    /// Velocity bounce-back with the inflow velocity of the cell's inlet column.
-    Inlet,
-    /// The outlet's equilibrium at the cell's last velocity.
-    Outlet,
-    /// Specular reflection on slip faces ([`Mirror`]).
-    Mirror(Mirror),
-}
-
-/// A population that reaches its cell off one or more slip faces: what the fluid cell
-/// `from` cells away sent along `k` (the direction mirrored in those faces' normals) the
-/// step before. That cell is the cell itself only when every axis of the direction leaves
-/// through a slip face; otherwise it is the neighbour along the axes that stay inside, the
-/// exact path of a half-way reflection. Reflecting from the cell itself there would be
-/// simpler, but at an edge of two slip faces it hands one population to three links and
-/// two to none: mass and momentum appear from nothing where the side meets the top, which
-/// D3Q27's corner directions, carrying momentum along the stream, turn into a runaway
-/// backflow. When that neighbour is solid, the population bounces back from it instead.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Mirror {
-    /// The direction sent along, before the reflection.
-    k: usize,
-    /// Index offset from the cell to the sender.
-    from: isize,
-    /// Index offset from the cell to the ghost that holds the sender's population after
-    /// an odd step (the sender's neighbour along `k`).
-    ghost: isize,
-}
+use super::stencil::VelocitySet;
 
 impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
-    /// The links of edge class `class` (every direction inside for a class no cell has).
-    pub(super) fn links_of(&self, class: usize) -> [Link; Q] {
-        let s = V::stencil();
-        let reach = &self.reach[class];
-        let mut links = [Link::Inside; Q];
-        for i in 1..Q {
-            // The source p − c_i is the neighbour along opp(i).
-            let out = reach[s.opp[i]].1;
-            if out == 0 {
-                continue;
-            }
-            let mut wall = None;
-            let (mut inlet, mut outlet, mut slip) = (false, false, 0usize);
-            for a in 0..3 {
-                if out & (1 << a) == 0 {
-                    continue;
-                }
-                // Out below the first layer when c_i points up, above the last otherwise.
-                match self.faces[2 * a + usize::from(s.c[i][a] < 0)] {
-                    Face::Wall(u) => wall = Some(u),
-                    Face::Inlet => inlet = true,
-                    Face::Outlet => outlet = true,
-                    Face::Slip => slip |= 1 << a,
-                    Face::Periodic => unreachable!("periodic axes wrap"),
-                }
-            }
-            links[i] = if let Some(u) = wall {
-                Link::Wall(moving_wall(s, i, u))
-            } else if inlet {
-                Link::Inlet
-            } else if outlet {
-                Link::Outlet
-            } else {
-                Link::Mirror(self.mirror_of(class, i, slip))
-            };
-        }
-        links
-    }
-
-    /// The reflection that brings direction `i` into the cells of edge class `class` off
-    /// the slip faces of the axes in mask `slip` ([`Mirror`]).
-    fn mirror_of(&self, class: usize, i: usize, slip: usize) -> Mirror {
-        let s = V::stencil();
-        let p = self.class_cell(class).expect("a class with cells");
-        let k = self.mirror[slip][i];
-        // Along the reflected axes the population returns to the layer it left from.
-        let mut along = s.c[i];
-        for (a, v) in along.iter_mut().enumerate() {
-            if slip & (1 << a) != 0 {
-                *v = 0;
-            }
-        }
-        let (from, out) = self.neighbour(p, along, -1);
-        debug_assert_eq!(out, 0, "the sender lies inside the box");
-        let (ghost, _) = self.neighbour(from, s.c[k], 1);
-        let at = self.pidx(p) as isize;
-        Mirror {
-            k,
-            from: self.pidx(from) as isize - at,
-            ghost: self.pidx(ghost) as isize - at,
-        }
-    }
-
     pub(super) fn set_flags(&mut self, solid: &[bool]) {
         let [nx, ny, nz] = self.n;
         for z in 0..nz {
@@ -170,7 +60,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             let mut v = p[a] as i64 + (sign * c[a]) as i64;
             let n = self.n[a] as i64;
             if v < 1 || v > n {
-                if self.faces[2 * a] == Face::Periodic {
+                if self.boundary.periodic(a) {
                     v = if v < 1 { v + n } else { v - n };
                 } else {
                     out |= 1 << a;
@@ -195,7 +85,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// A cell of edge class `class` (padded coordinates), if the box has one.
-    fn class_cell(&self, class: usize) -> Option<[usize; 3]> {
+    pub(super) fn class_cell(&self, class: usize) -> Option<[usize; 3]> {
         let mut p = [0usize; 3];
         for a in 0..3 {
             let n = self.n[a];
@@ -287,9 +177,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         }
     }
 
-    /// [`Self::gather`] on a step of parity `ODD`, one statement per direction: with the
-    /// direction and the parity constants, the stencil's entries fold into the code and
-    /// only the face rule of the link and the neighbour's flag are left to branch on.
+    /// [`Self::gather`] on a step of parity `ODD`.
     ///
     /// # Safety
     /// As [`Self::gather`].
@@ -300,86 +188,15 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         p: [usize; 3],
         tally: &mut StepTally,
     ) -> [f32; Q] {
-        let s = V::stencil();
         let n = self.pidx(p);
-        if self.inner(p) {
-            // SAFETY: the caller's contract, for a cell whose neighbours are all inside.
-            return unsafe { self.gather_inner::<ODD>(f, n, tally) };
+        // SAFETY: the caller's contract, passed on.
+        unsafe {
+            if self.inner(p) {
+                self.gather_inner::<ODD>(f, n, tally)
+            } else {
+                self.gather_at_faces::<ODD>(f, p, n, tally)
+            }
         }
-        let class = self.edge_class(p);
-        let (reach, links) = (&self.reach[class], &self.links[class]);
-        let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
-        let mut fin = [0.0f32; Q];
-        // SAFETY: the rest population's slot of `p`, inside the box.
-        fin[0] = unsafe { self.load(f, n) };
-        each_direction!(Q, I => {
-            let back = s.opp[I];
-            fin[I] = match links[I] {
-                Link::Inside => {
-                    // The source p − c_i is the neighbour along opp(i).
-                    let si = (n as isize + reach[back].0) as usize;
-                    if self.flag[si] == FLUID {
-                        let slot = if ODD { back * self.cells + si } else { I * self.cells + n };
-                        // SAFETY: the slot the source left pointing at `p` (odd) or `p`'s own
-                        // (even); the source is inside the box.
-                        unsafe { self.load(f, slot) }
-                    } else {
-                        // Half-way bounce-back on a solid cell.
-                        // SAFETY: the caller's contract.
-                        let v = unsafe { self.sent::<ODD>(f, n, reach, back) };
-                        tally.bounce(s, back, v);
-                        v
-                    }
-                }
-                // SAFETY: the caller's contract.
-                Link::Wall(push) => unsafe { self.sent::<ODD>(f, n, reach, back) + push },
-                Link::Inlet => {
-                    // Velocity bounce-back: a wall moving at the inflow velocity, which
-                    // pushes the inflow's mass and momentum in.
-                    let u = self.inflow[face_cell];
-                    // SAFETY: the caller's contract.
-                    let sent = unsafe { self.sent::<ODD>(f, n, reach, back) };
-                    sent + moving_wall(s, I, u)
-                }
-                Link::Outlet => {
-                    // Equilibrium at density 1 with the cell's own last velocity
-                    // (zero-gradient velocity, fixed pressure). Anti-bounce-back was tried
-                    // and is unstable at the low viscosities of the tunnel. No backflow: a
-                    // wake vortex that reaches the outlet would otherwise pull air in
-                    // through it and the run diverges.
-                    // Read through the pointer, not a reference to the whole vector: during a
-                    // step other threads write the other cells' entries.
-                    // SAFETY: `p` lies on the x+ face, so `face_cell` is below `ny · nz`,
-                    // and only `p`'s own collision writes its entry.
-                    let mut u = unsafe { *self.outlet_u.as_ptr().add(face_cell) };
-                    u[0] = u[0].max(0.0);
-                    equilibrium_one(s, I, u)
-                }
-                Link::Mirror(m) => {
-                    let from = (n as isize + m.from) as usize;
-                    if self.flag[from] == FLUID {
-                        let slot = if ODD {
-                            s.opp[m.k] * self.cells + from
-                        } else {
-                            m.k * self.cells + (n as isize + m.ghost) as usize
-                        };
-                        // SAFETY: the sender's slot (odd) or its ghost neighbour's (even),
-                        // both inside the padded box; the AA pattern gives either to `p`
-                        // alone at this step, the reflection being its only reader.
-                        unsafe { self.load(f, slot) }
-                    } else {
-                        // Nothing comes off the face from a solid cell: the population
-                        // this cell sent towards it bounces back from it, as if the solid
-                        // were in the way.
-                        // SAFETY: the caller's contract.
-                        let v = unsafe { self.sent::<ODD>(f, n, reach, back) };
-                        tally.bounce(s, back, v);
-                        v
-                    }
-                }
-            };
-        });
-        fin
     }
 
     /// Whether every neighbour of `p` (padded coordinates) lies inside the box, so that the
@@ -456,18 +273,4 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             }
         }
     }
-}
-
-/// What a wall moving at `u` adds to the population it bounces back into direction `i`:
-/// `6 w_i c_i·u`.
-#[inline(always)]
-fn moving_wall<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
-    6.0 * s.w[i] * dot(s.c[i], u)
-}
-
-#[inline(always)]
-fn equilibrium_one<const Q: usize>(s: &Stencil<Q>, i: usize, u: [f32; 3]) -> f32 {
-    let cu = 3.0 * dot(s.c[i], u);
-    let usq = 1.5 * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-    s.w[i] * (1.0 + cu + 0.5 * cu * cu - usq)
 }

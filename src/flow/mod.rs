@@ -22,6 +22,16 @@ macro_rules! unroll_below {
     };
 }
 
+/// Runs `body` once per moving direction `I = 1, 2, …` below `Q`, with `I` a constant
+/// (`unroll_below!`): the gathers of `links` and `boundary`.
+macro_rules! each_direction {
+    ($q:expr, $i:ident => $body:block) => {
+        unroll_below!($q, $i, $body,
+            1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26)
+    };
+}
+
+mod boundary;
 mod bulk;
 pub mod cases;
 mod collide;
@@ -32,9 +42,10 @@ mod lattice;
 mod links;
 mod stencil;
 
+pub use boundary::Face;
 pub use collide::{Collision, Relaxation};
 pub use converge::Monitor;
-pub use domain::{check_size, Domain, Face, MAX_CELLS};
+pub use domain::{check_size, Domain, MAX_CELLS};
 pub use lattice::{Core, Kernel, StepTally};
 pub use stencil::{SetQ19, SetQ27, Stencil, VelocitySet, CS2, D3Q19, D3Q27};
 
