@@ -62,7 +62,7 @@ fn step(c: &mut Criterion) {
         eprintln!(
             "{name}: {:.1} bytes per cell, {} kernel",
             lattice.bytes_per_cell(),
-            lattice.kernel()
+            lattice.instruction_set()
         );
         group.bench_function(name, |b| b.iter(|| lattice.step().bounced));
     }

@@ -15,7 +15,7 @@
 //! faces take the straight paths of `links.rs`.
 
 use super::collide::dot;
-use super::lattice::{Core, Shared, StepTally, FLUID};
+use super::lattice::{LatticeOf, Shared, StepTally, FLUID};
 use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
@@ -143,7 +143,7 @@ pub(super) struct Boundary<const Q: usize> {
 
 impl<const Q: usize> Boundary<Q> {
     /// The rules of `faces` on a box of `n` cells, with the inlet's `inflow` and every
-    /// record at velocity `u0`; the links follow from the box's offsets ([`Core::new`]).
+    /// record at velocity `u0`; the links follow from the box's offsets ([`LatticeOf::new`]).
     pub(super) fn new(faces: [Face; 6], n: [usize; 3], inflow: &[[f32; 3]], u0: [f32; 3]) -> Self {
         Boundary {
             faces,
@@ -207,15 +207,15 @@ impl FaceWrites {
     }
 }
 
-impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     /// The links of edge class `class` (every direction inside for a class no cell has).
     pub(super) fn links_of(&self, class: usize) -> [Link; Q] {
         let s = V::stencil();
-        let reach = &self.reach[class];
+        let offsets = &self.class_offsets[class];
         let mut links = [Link::Inside; Q];
         for i in 1..Q {
             // The source p − c_i is the neighbour along opp(i).
-            let out = reach[s.opp[i]].1;
+            let out = offsets[s.opp[i]].1;
             if out == 0 {
                 continue;
             }
@@ -280,7 +280,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// branch on.
     ///
     /// # Safety
-    /// As [`Core::gather`].
+    /// As [`LatticeOf::gather`].
     #[inline(always)]
     pub(super) unsafe fn gather_at_faces<const ODD: bool>(
         &self,
@@ -291,7 +291,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     ) -> [f32; Q] {
         let s = V::stencil();
         let class = self.edge_class(p);
-        let (reach, links) = (&self.reach[class], &self.boundary.links[class]);
+        let (offsets, links) = (&self.class_offsets[class], &self.boundary.links[class]);
         let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
         let mut fin = [0.0f32; Q];
         // SAFETY: the rest population's slot of `p`, inside the box.
@@ -301,7 +301,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             fin[I] = match links[I] {
                 Link::Inside => {
                     // The source p − c_i is the neighbour along opp(i).
-                    let si = (n as isize + reach[back].0) as usize;
+                    let si = (n as isize + offsets[back].0) as usize;
                     if self.flag[si] == FLUID {
                         let slot = if ODD { back * self.cells + si } else { I * self.cells + n };
                         // SAFETY: the slot the source left pointing at `p` (odd) or `p`'s own
@@ -310,19 +310,19 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     } else {
                         // Half-way bounce-back on a solid cell.
                         // SAFETY: the caller's contract.
-                        let v = unsafe { self.sent::<ODD>(f, n, reach, back) };
+                        let v = unsafe { self.sent::<ODD>(f, n, offsets, back) };
                         tally.bounce(s, back, v);
                         v
                     }
                 }
                 // SAFETY: the caller's contract.
-                Link::Wall(push) => unsafe { self.sent::<ODD>(f, n, reach, back) + push },
+                Link::Wall(push) => unsafe { self.sent::<ODD>(f, n, offsets, back) + push },
                 Link::Inlet => {
                     // Velocity bounce-back: a wall moving at the inflow velocity, which
                     // pushes the inflow's mass and momentum in.
                     let u = self.boundary.inflow[face_cell];
                     // SAFETY: the caller's contract.
-                    let sent = unsafe { self.sent::<ODD>(f, n, reach, back) };
+                    let sent = unsafe { self.sent::<ODD>(f, n, offsets, back) };
                     sent + moving_wall(s, I, u)
                 }
                 Link::Outlet => {
@@ -356,7 +356,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                         // this cell sent towards it bounces back from it, as if the solid
                         // were in the way.
                         // SAFETY: the caller's contract.
-                        let v = unsafe { self.sent::<ODD>(f, n, reach, back) };
+                        let v = unsafe { self.sent::<ODD>(f, n, offsets, back) };
                         tally.bounce(s, back, v);
                         v
                     }

@@ -1,10 +1,10 @@
 //! The row kernel of a time step: bulk cells `LANES` at a time through the row's offsets,
 //! boundary cells gathered one by one into a batch that collides `LANES` at a time too. It is
-//! compiled twice, for baseline x86-64 and with AVX2 and FMA ([`super::Kernel`]).
+//! compiled twice, for baseline x86-64 and with AVX2 and FMA ([`super::InstructionSet`]).
 
 use super::boundary::FaceWrites;
 use super::collide::{collide_lanes, Slots, LANES};
-use super::lattice::{Core, Shared, StepTally, FLUID};
+use super::lattice::{LatticeOf, Shared, StepTally, FLUID};
 use super::stencil::VelocitySet;
 
 /// Up to `LANES` cells gathered one by one to collide together: populations `f[i][lane]`
@@ -41,33 +41,33 @@ impl<const Q: usize> RowSlots<Q> {
     /// periodic faces the row lies on).
     ///
     /// # Safety
-    /// `fp` points at `core`'s populations, and the slots are used only at bulk cells of a
+    /// `populations` points at `lattice`'s populations, and the slots are used only at bulk cells of a
     /// row of that class, which no other thread touches while they are (see [`Slots`]).
     unsafe fn new<V: VelocitySet<Q>>(
-        core: &Core<Q, V>,
-        fp: Shared<f32>,
+        lattice: &LatticeOf<Q, V>,
+        populations: Shared<f32>,
         class: usize,
         odd: bool,
     ) -> Self {
         let s = V::stencil();
-        let reach = &core.reach[class];
-        let cells = core.cells as isize;
+        let offsets = &lattice.class_offsets[class];
+        let cells = lattice.cells as isize;
         let mut slots = RowSlots {
-            read: [fp.0; Q],
-            write: [fp.0; Q],
+            read: [populations.0; Q],
+            write: [populations.0; Q],
             cell: 0,
         };
         for i in 0..Q {
             let (own, opp) = (i as isize * cells, s.opp[i] as isize * cells);
             // Odd steps read from the neighbour at −c_i and write to the one at +c_i.
             let (read, write) = if odd {
-                (opp + reach[s.opp[i]].0, own + reach[i].0)
+                (opp + offsets[s.opp[i]].0, own + offsets[i].0)
             } else {
                 (own, opp)
             };
             // Direction bases; only base + cell, inside the lattice, is dereferenced.
-            slots.read[i] = fp.0.wrapping_offset(read);
-            slots.write[i] = fp.0.wrapping_offset(write);
+            slots.read[i] = populations.0.wrapping_offset(read);
+            slots.write[i] = populations.0.wrapping_offset(write);
         }
         slots
     }
@@ -86,7 +86,7 @@ impl<const Q: usize> Slots<LANES> for RowSlots<Q> {
     }
 }
 
-impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     /// [`Self::row`] compiled with AVX2 and FMA.
     ///
     /// # Safety
@@ -95,14 +95,14 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn row_avx2(
         &self,
-        fp: Shared<f32>,
-        up: FaceWrites,
+        populations: Shared<f32>,
+        face_writes: FaceWrites,
         y: usize,
         z: usize,
         odd: bool,
     ) -> StepTally {
         // SAFETY: the caller's contract, passed on.
-        unsafe { self.row::<true>(fp, up, y, z, odd) }
+        unsafe { self.row::<true>(populations, face_writes, y, z, odd) }
     }
 
     /// One row of cells along x: bulk runs `LANES` cells at a time through fixed offsets;
@@ -110,7 +110,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     /// one into a batch that collides `LANES` at a time too.
     ///
     /// # Safety
-    /// `fp` points at this lattice's populations and `up` at its outlet velocities, valid
+    /// `populations` points at this lattice's populations and `face_writes` at its face records, valid
     /// for reads and writes; `(y, z)` is a row of the box (padded coordinates); and while
     /// the call runs, other threads touch these only through other rows of the same step
     /// (which the AA pattern keeps off this row's slots). With `FMA` the CPU must have AVX2
@@ -118,8 +118,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     #[inline(always)]
     pub(super) unsafe fn row<const FMA: bool>(
         &self,
-        fp: Shared<f32>,
-        up: FaceWrites,
+        populations: Shared<f32>,
+        face_writes: FaceWrites,
         y: usize,
         z: usize,
         odd: bool,
@@ -130,8 +130,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let base = self.pidx([0, y, z]);
         // Bulk cells lie off the x faces, so their offsets are those of the row's y and z
         // position: wrapped on a periodic face, the plain offsets inside the box.
-        // SAFETY: `fp` is this lattice's populations (the caller's contract).
-        let mut slots = unsafe { RowSlots::new(self, fp, self.edge_class([2, y, z]) & !3, odd) };
+        // SAFETY: `populations` is this lattice's populations (the caller's contract).
+        let mut slots =
+            unsafe { RowSlots::new(self, populations, self.edge_class([2, y, z]) & !3, odd) };
         let mut x = 1;
         while x <= nx {
             let n = base + x;
@@ -139,9 +140,18 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 x += 1;
                 continue;
             }
-            if self.near[n] {
+            if self.gathers[n] {
                 // SAFETY: a fluid cell of this row (the caller's contract).
-                unsafe { self.push::<FMA>(&mut batch, fp, up, [x, y, z], odd, &mut tally) };
+                unsafe {
+                    self.push::<FMA>(
+                        &mut batch,
+                        populations,
+                        face_writes,
+                        [x, y, z],
+                        odd,
+                        &mut tally,
+                    )
+                };
                 x += 1;
                 continue;
             }
@@ -150,11 +160,20 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             let done = self.bulk_run::<FMA>(&mut slots, base + start, base + x);
             for m in done - base..x {
                 // SAFETY: as above.
-                unsafe { self.push::<FMA>(&mut batch, fp, up, [m, y, z], odd, &mut tally) };
+                unsafe {
+                    self.push::<FMA>(
+                        &mut batch,
+                        populations,
+                        face_writes,
+                        [m, y, z],
+                        odd,
+                        &mut tally,
+                    )
+                };
             }
         }
         // SAFETY: the batch holds fluid cells of this row.
-        unsafe { self.flush::<FMA>(&mut batch, fp, up, odd) };
+        unsafe { self.flush::<FMA>(&mut batch, populations, face_writes, odd) };
         tally
     }
 
@@ -164,19 +183,19 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     fn bulk_end(&self, base: usize, mut x: usize) -> usize {
         let nx = self.n[0];
         // SAFETY: `bool` is one byte, 0 or 1.
-        let near: &[u8] =
-            unsafe { std::slice::from_raw_parts(self.near.as_ptr().cast(), self.near.len()) };
+        let gathers: &[u8] =
+            unsafe { std::slice::from_raw_parts(self.gathers.as_ptr().cast(), self.gathers.len()) };
         while x + 8 <= nx + 1 {
             let at = base + x..base + x + 8;
             let flags = u64::from_ne_bytes(self.flag[at.clone()].try_into().expect("8 bytes"));
-            let nears = u64::from_ne_bytes(near[at].try_into().expect("8 bytes"));
-            // FLUID is 0 and bulk cells are not near: all 16 bytes 0.
-            if flags | nears != 0 {
+            let gathered = u64::from_ne_bytes(gathers[at].try_into().expect("8 bytes"));
+            // FLUID is 0 and bulk cells are not gathered: all 16 bytes 0.
+            if flags | gathered != 0 {
                 break;
             }
             x += 8;
         }
-        while x <= nx && self.flag[base + x] == FLUID && !self.near[base + x] {
+        while x <= nx && self.flag[base + x] == FLUID && !self.gathers[base + x] {
             x += 1;
         }
         x
@@ -210,14 +229,14 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub(super) unsafe fn push<const FMA: bool>(
         &self,
         batch: &mut Batch<Q>,
-        fp: Shared<f32>,
-        up: FaceWrites,
+        populations: Shared<f32>,
+        face_writes: FaceWrites,
         p: [usize; 3],
         odd: bool,
         tally: &mut StepTally,
     ) {
         // SAFETY: `p` is a cell of this row, whose slots no other thread touches now.
-        let fin = unsafe { self.gather(fp.0, p, odd, tally) };
+        let fin = unsafe { self.gather(populations.0, p, odd, tally) };
         let l = batch.len;
         for i in 0..Q {
             batch.f[i][l] = fin[i];
@@ -226,7 +245,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         batch.len += 1;
         if batch.len == LANES {
             // SAFETY: the caller's contract, passed on.
-            unsafe { self.flush::<FMA>(batch, fp, up, odd) };
+            unsafe { self.flush::<FMA>(batch, populations, face_writes, odd) };
         }
     }
 
@@ -239,8 +258,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub(super) unsafe fn flush<const FMA: bool>(
         &self,
         batch: &mut Batch<Q>,
-        fp: Shared<f32>,
-        up: FaceWrites,
+        populations: Shared<f32>,
+        face_writes: FaceWrites,
         odd: bool,
     ) {
         let len = batch.len;
@@ -257,14 +276,14 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         let (_, u) = collide_lanes::<Q, V, LANES, FMA>(&mut batch.f, &self.relax, self.force);
         for l in 0..len {
             let p = batch.cell[l];
-            // SAFETY: `up` is this lattice's (the caller's contract), `p` a cell of this row.
-            unsafe { up.after_collision(p, [u[0][l], u[1][l], u[2][l]]) };
+            // SAFETY: `face_writes` is this lattice's (the caller's contract), `p` a cell of this row.
+            unsafe { face_writes.after_collision(p, [u[0][l], u[1][l], u[2][l]]) };
             let mut fc = [0.0f32; Q];
             for i in 0..Q {
                 fc[i] = batch.f[i][l];
             }
             // SAFETY: `p` is a cell of this row, whose slots no other thread touches now.
-            unsafe { self.scatter(fp.0, p, &fc, odd) };
+            unsafe { self.scatter(populations.0, p, &fc, odd) };
         }
         batch.len = 0;
     }

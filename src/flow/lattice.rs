@@ -21,7 +21,7 @@
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
 //!
 //! **Kernels.** The step is compiled twice: for baseline x86-64 (SSE2) and with AVX2 and FMA,
-//! and the lattice picks one when it is built ([`Kernel`]). Both give the same result for
+//! and the lattice picks one when it is built ([`InstructionSet`]). Both give the same result for
 //! any number of threads; they differ from each other in the last bits, because a fused
 //! multiply-add rounds once where the baseline rounds twice.
 
@@ -30,7 +30,7 @@ use rayon::prelude::*;
 use super::boundary::Boundary;
 use super::collide::{equilibrium, Relaxation};
 use super::domain::Domain;
-pub use super::kernel::Kernel;
+pub use super::instruction_set::InstructionSet;
 use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
@@ -83,14 +83,16 @@ unsafe impl<T> Sync for Shared<T> {}
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
 /// the compiler sees the directions and weights as constants and folds them into the kernel.
 #[derive(Clone)]
-pub struct Core<const Q: usize, V: VelocitySet<Q>> {
+pub struct LatticeOf<const Q: usize, V: VelocitySet<Q>> {
     pub(super) set: std::marker::PhantomData<V>,
     pub(super) n: [usize; 3],
     pub(super) stride: [usize; 3],
     pub(super) cells: usize,
     pub(super) f: Vec<f32>,
     pub(super) flag: Vec<u8>,
-    pub(super) near: Vec<bool>,
+    /// Per cell: whether it is a fluid cell that takes the gathered path rather than the
+    /// bulk path (`update_gathers`).
+    pub(super) gathers: Vec<bool>,
     /// The face rules, their links and their state.
     pub(super) boundary: Boundary<Q>,
     pub(super) relax: Relaxation,
@@ -99,8 +101,8 @@ pub struct Core<const Q: usize, V: VelocitySet<Q>> {
     /// Per edge class ([`Self::edge_class`]) and direction `k`: the index offset from a cell
     /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
     /// and the mask of axes on which that neighbour lies in the ghost shell.
-    pub(super) reach: Vec<[(isize, u8); Q]>,
-    pub(super) kernel: Kernel,
+    pub(super) class_offsets: Vec<[(isize, u8); Q]>,
+    pub(super) instruction_set: InstructionSet,
     pub(super) steps: u64,
 }
 
@@ -135,7 +137,7 @@ fn advise_huge_pages(f: &mut Vec<f32>) {
     let _ = f;
 }
 
-impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
     pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
         domain.validate(Q)?;
@@ -167,26 +169,28 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 + c[1] as isize * stride[1] as isize
                 + c[2] as isize * stride[2] as isize;
         }
-        let mut core = Core {
+        let mut lattice = LatticeOf {
             set: std::marker::PhantomData,
             n,
             stride,
             cells,
             f,
             flag: vec![GHOST; cells],
-            near: vec![false; cells],
+            gathers: vec![false; cells],
             boundary: Boundary::new(domain.faces, n, &domain.inflow, u0),
             relax,
             force: None,
             offset,
-            reach: Vec::new(),
-            kernel: Kernel::from_env()?,
+            class_offsets: Vec::new(),
+            instruction_set: InstructionSet::from_env()?,
             steps: 0,
         };
-        core.reach = (0..64).map(|class| core.reach_of(class)).collect();
-        core.boundary.links = (0..64).map(|class| core.links_of(class)).collect();
-        core.set_flags(&domain.solid);
-        Ok(core)
+        lattice.class_offsets = (0..64)
+            .map(|class| lattice.class_offsets_of(class))
+            .collect();
+        lattice.boundary.links = (0..64).map(|class| lattice.links_of(class)).collect();
+        lattice.set_flags(&domain.solid);
+        Ok(lattice)
     }
 
     /// Cells along x, y, z (without the ghost shell).
@@ -205,8 +209,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// The compiled step this lattice runs (chosen for the CPU when it was built).
-    pub fn kernel(&self) -> Kernel {
-        self.kernel
+    pub fn instruction_set(&self) -> InstructionSet {
+        self.instruction_set
     }
 
     /// Sets a uniform body force per unit volume (lattice units), e.g. to drive a channel.
@@ -227,22 +231,27 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub fn step(&mut self) -> StepTally {
         let odd = self.steps % 2 == 1;
         let [_, ny, nz] = self.n;
-        let fp = Shared(self.f.as_mut_ptr());
-        let up = self.boundary.writes();
+        let populations = Shared(self.f.as_mut_ptr());
+        let face_writes = self.boundary.writes();
         let this = &*self;
         let tallies: Vec<StepTally> = (0..ny * nz)
             .into_par_iter()
             .with_min_len(8)
             .map(|r| {
                 let (y, z) = (r % ny + 1, r / ny + 1);
-                match this.kernel {
-                    // SAFETY: `fp` and `up` are this lattice's, held mutably by `step` for
+                match this.instruction_set {
+                    // SAFETY: `populations` and `face_writes` are this lattice's, held mutably by `step` for
                     // the whole parallel loop, and each row is handed to one thread once.
-                    Kernel::Baseline => unsafe { this.row::<false>(fp, up, y, z, odd) },
-                    // SAFETY: as above; `kernel` is `Kernel::from_env`'s choice, which is this
-                    // kernel only where the CPU has AVX2 and FMA (`Kernel::fastest`).
+                    InstructionSet::Baseline => unsafe {
+                        this.row::<false>(populations, face_writes, y, z, odd)
+                    },
+                    // SAFETY: as above; `instruction_set` is `InstructionSet::from_env`'s
+                    // choice, which is this one only where the CPU has AVX2 and FMA
+                    // (`InstructionSet::fastest`).
                     #[cfg(target_arch = "x86_64")]
-                    Kernel::Avx2Fma => unsafe { this.row_avx2(fp, up, y, z, odd) },
+                    InstructionSet::Avx2Fma => unsafe {
+                        this.row_avx2(populations, face_writes, y, z, odd)
+                    },
                 }
             })
             .collect();
@@ -412,7 +421,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 }
             }
         }
-        self.update_near();
+        self.update_gathers();
         for (&p, &(rho, u)) in opened.iter().zip(&starts) {
             let feq = equilibrium(s, rho, u);
             let n = self.pidx(p);
@@ -456,7 +465,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub fn bytes_per_cell(&self) -> f64 {
         let bytes = self.f.capacity() * 4
             + self.flag.capacity()
-            + self.near.capacity()
+            + self.gathers.capacity()
             + self.boundary.bytes();
         let interior = (self.n[0] * self.n[1] * self.n[2]) as f64;
         bytes as f64 / interior
@@ -486,7 +495,7 @@ mod tests {
     use super::*;
 
     /// A small tunnel: inlet, outlet, slip sides, a solid block in the stream.
-    fn tunnel(kernel: Kernel) -> Core<19, SetQ19> {
+    fn tunnel(kernel: InstructionSet) -> LatticeOf<19, SetQ19> {
         let n = [24, 12, 12];
         let mut d = Domain::periodic(n);
         d.faces = [
@@ -505,12 +514,13 @@ mod tests {
                 }
             }
         }
-        let mut c = Core::new(&d, Relaxation::for_viscosity(2e-3, 0.16), [0.05, 0.0, 0.0]).unwrap();
-        c.kernel = kernel;
+        let mut c =
+            LatticeOf::new(&d, Relaxation::for_viscosity(2e-3, 0.16), [0.05, 0.0, 0.0]).unwrap();
+        c.instruction_set = kernel;
         c
     }
 
-    fn run(kernel: Kernel, threads: usize) -> (Vec<u32>, Vec<u64>) {
+    fn run(kernel: InstructionSet, threads: usize) -> (Vec<u32>, Vec<u64>) {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -537,38 +547,38 @@ mod tests {
         }
         let relax = Relaxation::for_viscosity(5e-3, 0.16);
         for k in kernels() {
-            let mut fast = Core::<19, SetQ19>::new(&d, relax, [0.04, -0.02, 0.01]).unwrap();
-            fast.kernel = k;
+            let mut fast = LatticeOf::<19, SetQ19>::new(&d, relax, [0.04, -0.02, 0.01]).unwrap();
+            fast.instruction_set = k;
             fast.set_body_force([1e-5, 0.0, 2e-6]);
-            let mut gathered = fast.clone();
+            let mut general = fast.clone();
             let face_bulk = (0..n[2])
                 .flat_map(|z| (0..n[1]).map(move |y| (y, z)))
                 .filter(|&(y, z)| y == 0 || y == n[1] - 1 || z == 0 || z == n[2] - 1)
                 .flat_map(|(y, z)| (0..n[0]).map(move |x| (x, y, z)))
                 .filter(|&(x, y, z)| {
-                    !fast.near[fast.idx(x, y, z)] && fast.flag[fast.idx(x, y, z)] == FLUID
+                    !fast.gathers[fast.idx(x, y, z)] && fast.flag[fast.idx(x, y, z)] == FLUID
                 })
                 .count();
             assert!(face_bulk > 100, "{face_bulk} face cells on the bulk path");
             // Cells next to the body across a face see it after wrap-around.
-            assert!(fast.near[fast.idx(6, 0, 0)] && fast.near[fast.idx(12, 4, 0)]);
-            for (i, near) in gathered.near.iter_mut().enumerate() {
-                *near = gathered.flag[i] == FLUID;
+            assert!(fast.gathers[fast.idx(6, 0, 0)] && fast.gathers[fast.idx(12, 4, 0)]);
+            for (i, gathers) in general.gathers.iter_mut().enumerate() {
+                *gathers = general.flag[i] == FLUID;
             }
             for step in 0..12 {
-                let (a, b) = (fast.step(), gathered.step());
+                let (a, b) = (fast.step(), general.step());
                 assert_eq!(a, b, "{k} step {step}");
             }
             assert!(fast
                 .f
                 .iter()
-                .zip(&gathered.f)
+                .zip(&general.f)
                 .all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
 
     /// Total mass of the fluid cells, from their moments.
-    fn mass<const Q: usize, V: VelocitySet<Q>>(c: &Core<Q, V>) -> f64 {
+    fn mass<const Q: usize, V: VelocitySet<Q>>(c: &LatticeOf<Q, V>) -> f64 {
         let [nx, ny, nz] = c.n;
         let cells =
             (0..nz).flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, z))));
@@ -584,7 +594,7 @@ mod tests {
         let mut d = Domain::periodic([7, 6, 5]);
         d.faces = [Face::Slip; 6];
         let relax = Relaxation::for_viscosity(0.02, 0.0);
-        let mut c = Core::<Q, V>::new(&d, relax, [0.0; 3]).unwrap();
+        let mut c = LatticeOf::<Q, V>::new(&d, relax, [0.0; 3]).unwrap();
         c.set_equilibrium(&|x, y, z| {
             let (x, y, z) = (x as f32, y as f32, z as f32);
             [
@@ -634,7 +644,7 @@ mod tests {
         for before in [1, 3] {
             let d = Domain::periodic(n);
             let relax = Relaxation::for_viscosity(0.01, 0.16);
-            let mut c = Core::<19, SetQ19>::new(&d, relax, u0).unwrap();
+            let mut c = LatticeOf::<19, SetQ19>::new(&d, relax, u0).unwrap();
             for _ in 0..before {
                 c.step();
             }
@@ -653,10 +663,10 @@ mod tests {
         }
     }
 
-    fn kernels() -> Vec<Kernel> {
-        let mut k = vec![Kernel::Baseline];
-        if Kernel::fastest() != Kernel::Baseline {
-            k.push(Kernel::fastest());
+    fn kernels() -> Vec<InstructionSet> {
+        let mut k = vec![InstructionSet::Baseline];
+        if InstructionSet::fastest() != InstructionSet::Baseline {
+            k.push(InstructionSet::fastest());
         }
         k
     }

@@ -4,10 +4,10 @@
 //! neighbours all lie inside take the straight path here (streaming, half-way bounce-back on
 //! solid cells); bulk cells, the row kernel's fixed offsets (`bulk.rs`).
 
-use super::lattice::{Core, StepTally, FLUID, SOLID};
+use super::lattice::{LatticeOf, StepTally, FLUID, SOLID};
 use super::stencil::VelocitySet;
 
-impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     pub(super) fn set_flags(&mut self, solid: &[bool]) {
         let [nx, ny, nz] = self.n;
         for z in 0..nz {
@@ -22,29 +22,29 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 }
             }
         }
-        self.update_near();
+        self.update_gathers();
     }
 
-    /// A fluid cell is "near", and takes the gathered path, when any neighbour is not fluid
+    /// A fluid cell takes the gathered path (its `gathers` flag) when any neighbour is not fluid
     /// after wrap-around on periodic axes (a solid cell, or the ghost shell of a face with a
     /// boundary rule), or when it lies on the first or last layer along x: the bulk path loads
     /// `LANES` consecutive cells along x, which cannot wrap. Cells on the y and z faces of a
     /// periodic box are bulk cells; the row kernel reaches their neighbours by the wrapped
     /// offsets of the row's edge class.
-    pub(super) fn update_near(&mut self) {
+    pub(super) fn update_gathers(&mut self) {
         let [nx, ny, nz] = self.n;
         for z in 1..=nz {
             for y in 1..=ny {
                 for x in 1..=nx {
                     let i = self.pidx([x, y, z]);
-                    let mut near = x == 1 || x == nx;
-                    if self.flag[i] == FLUID && !near {
-                        let reach = &self.reach[self.edge_class([x, y, z])];
-                        near = reach[1..].iter().any(|&(delta, out)| {
+                    let mut gathered = x == 1 || x == nx;
+                    if self.flag[i] == FLUID && !gathered {
+                        let offsets = &self.class_offsets[self.edge_class([x, y, z])];
+                        gathered = offsets[1..].iter().any(|&(delta, out)| {
                             out != 0 || self.flag[(i as isize + delta) as usize] != FLUID
                         });
                     }
-                    self.near[i] = near && self.flag[i] == FLUID;
+                    self.gathers[i] = gathered && self.flag[i] == FLUID;
                 }
             }
         }
@@ -72,7 +72,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// Where padded coordinate `p` lies along each axis, two bits per axis: bit 0 on the
-    /// first layer, bit 1 on the last. All cells of one class reach their neighbours by the
+    /// first layer, bit 1 on the last. All cells of one class offsets their neighbours by the
     /// same offsets.
     #[inline(always)]
     pub(super) fn edge_class(&self, p: [usize; 3]) -> usize {
@@ -103,7 +103,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
 
     /// The offsets and ghost masks of edge class `class` (zeros for a class no cell of this
     /// box has).
-    pub(super) fn reach_of(&self, class: usize) -> [(isize, u8); Q] {
+    pub(super) fn class_offsets_of(&self, class: usize) -> [(isize, u8); Q] {
         let Some(p) = self.class_cell(class) else {
             return [(0, 0); Q];
         };
@@ -128,23 +128,23 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
         unsafe { *f.add(slot) }
     }
 
-    /// What the cell at padded index `n` (neighbour offsets `reach`) sent along `k` in the
+    /// What the cell at padded index `n` (neighbour offsets `offsets`) sent along `k` in the
     /// previous step, on a step of parity `ODD`.
     ///
     /// # Safety
-    /// As [`Self::gather`], for the cell at `n` with its edge class's `reach`.
+    /// As [`Self::gather`], for the cell at `n` with its edge class's `offsets`.
     #[inline(always)]
     pub(super) unsafe fn sent<const ODD: bool>(
         &self,
         f: *const f32,
         n: usize,
-        reach: &[(isize, u8); Q],
+        offsets: &[(isize, u8); Q],
         k: usize,
     ) -> f32 {
         let slot = if ODD {
             V::stencil().opp[k] * self.cells + n
         } else {
-            k * self.cells + (n as isize + reach[k].0) as usize
+            k * self.cells + (n as isize + offsets[k].0) as usize
         };
         // SAFETY: one of the cell's own slots or one of a neighbour's (ghost shell included)
         // that the AA pattern gives to this cell at this step: inside the padded box.
@@ -200,7 +200,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// Whether every neighbour of `p` (padded coordinates) lies inside the box, so that the
-    /// fixed offsets reach it without wrapping or a face rule.
+    /// fixed offsets offsets it without wrapping or a face rule.
     #[inline(always)]
     pub(super) fn inner(&self, p: [usize; 3]) -> bool {
         (0..3).all(|a| p[a] > 1 && p[a] < self.n[a])
@@ -262,9 +262,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     *f.add(i * self.cells + (n as isize + self.offset[i]) as usize) = fc[i];
                 }
             } else if odd {
-                let reach = &self.reach[self.edge_class(p)];
+                let offsets = &self.class_offsets[self.edge_class(p)];
                 for i in 0..Q {
-                    *f.add(i * self.cells + (n as isize + reach[i].0) as usize) = fc[i];
+                    *f.add(i * self.cells + (n as isize + offsets[i].0) as usize) = fc[i];
                 }
             } else {
                 for i in 0..Q {

@@ -3,7 +3,7 @@
 //! The solver knows nothing of cars. It takes a general 3-D solid mask and six face
 //! conditions ([`Domain`]), advances the populations in place ([`Lattice`]) and reports the
 //! momentum the solid cells receive each step. The wind tunnel builds its mask from the
-//! column heights (`tunnel::lattice`); the validation cases ([`cases`]) build channels,
+//! column heights (`tunnel::lattice_tunnel`); the validation cases ([`cases`]) build channels,
 //! spheres and cylinders and compare with closed forms and published benchmarks.
 //!
 //! Everything here is in lattice units: one cell is 1 long, one step lasts 1, the rest
@@ -37,7 +37,7 @@ pub mod cases;
 mod collide;
 mod converge;
 mod domain;
-mod kernel;
+mod instruction_set;
 mod lattice;
 mod links;
 mod stencil;
@@ -46,7 +46,7 @@ pub use boundary::Face;
 pub use collide::{Collision, Relaxation};
 pub use converge::Monitor;
 pub use domain::{check_size, Domain, MAX_CELLS};
-pub use lattice::{Core, Kernel, StepTally};
+pub use lattice::{InstructionSet, LatticeOf, StepTally};
 pub use stencil::{SetQ19, SetQ27, Stencil, VelocitySet, CS2, D3Q19, D3Q27};
 
 use serde::{Deserialize, Serialize};
@@ -78,9 +78,9 @@ impl Velocities {
 #[derive(Clone)]
 pub enum Lattice {
     /// D3Q19 populations.
-    Q19(Box<Core<19, SetQ19>>),
+    Q19(Box<LatticeOf<19, SetQ19>>),
     /// D3Q27 populations.
-    Q27(Box<Core<27, SetQ27>>),
+    Q27(Box<LatticeOf<27, SetQ27>>),
 }
 
 macro_rules! each {
@@ -101,8 +101,8 @@ impl Lattice {
         u0: [f32; 3],
     ) -> Result<Self> {
         Ok(match velocities {
-            Velocities::D3Q19 => Lattice::Q19(Box::new(Core::new(domain, relax, u0)?)),
-            Velocities::D3Q27 => Lattice::Q27(Box::new(Core::new(domain, relax, u0)?)),
+            Velocities::D3Q19 => Lattice::Q19(Box::new(LatticeOf::new(domain, relax, u0)?)),
+            Velocities::D3Q27 => Lattice::Q27(Box::new(LatticeOf::new(domain, relax, u0)?)),
         })
     }
     /// The velocity set.
@@ -128,15 +128,15 @@ impl Lattice {
     pub fn relaxation(&self) -> Relaxation {
         each!(self, c => c.relaxation())
     }
-    /// The compiled step in use (see [`Kernel`]).
-    pub fn kernel(&self) -> Kernel {
-        each!(self, c => c.kernel())
+    /// The compiled step in use (see [`InstructionSet`]).
+    pub fn instruction_set(&self) -> InstructionSet {
+        each!(self, c => c.instruction_set())
     }
     /// Uniform body force per unit volume, lattice units.
     pub fn set_body_force(&mut self, g: [f32; 3]) {
         each!(self, c => c.set_body_force(g))
     }
-    /// Density and velocity of a cell (see [`Core::moments`]).
+    /// Density and velocity of a cell (see [`LatticeOf::moments`]).
     pub fn moments(&self, x: usize, y: usize, z: usize) -> Option<(f32, [f32; 3])> {
         each!(self, c => c.moments(x, y, z))
     }
@@ -144,7 +144,7 @@ impl Lattice {
     pub fn health(&self) -> (f32, f32, f32) {
         each!(self, c => c.health())
     }
-    /// Replaces the solid mask, keeping the flow (see [`Core::set_solid`]).
+    /// Replaces the solid mask, keeping the flow (see [`LatticeOf::set_solid`]).
     pub fn set_solid(&mut self, solid: &[bool]) -> Result<usize> {
         each!(self, c => c.set_solid(solid))
     }

@@ -9,12 +9,12 @@
 //! shared by many.
 
 mod body;
-mod collide;
 mod def;
 mod flight;
-mod lattice;
+mod lattice_tunnel;
 mod layout;
 mod metrics;
+mod particle_collisions;
 mod scene;
 mod smooth;
 mod solve;
@@ -27,7 +27,7 @@ pub use def::{
     MAX_BURSTS, MAX_COLLISIONAL_PARTICLES, MAX_LATTICE_CELLS_PER_VOXEL, MAX_MARGIN, MAX_PARTICLES,
     MAX_PARTICLE_FLIGHTS, MAX_RADIUS_VOXELS, MAX_THREADS, MPH,
 };
-pub use lattice::{LatticeProgress, AIR_VISCOSITY, MIN_MARGINS};
+pub use lattice_tunnel::{LatticeProgress, AIR_VISCOSITY, MIN_MARGINS};
 pub use layout::{FaceRule, Faces, LatticeLayout};
 pub use metrics::Metrics;
 
@@ -68,7 +68,7 @@ pub struct Tunnel {
     last_particle_steps: u64,
     /// Set (from any thread) to stop the running evaluation; see [`Self::cancel_flag`].
     cancel: Arc<AtomicBool>,
-    lattice: Option<lattice::LatticeTunnel>,
+    lattice: Option<lattice_tunnel::LatticeTunnel>,
     flow_plane: Option<FlowPlane>,
     last_cell_updates: u64,
     /// Lattice steps the last lattice run's averages cover.
@@ -78,7 +78,7 @@ pub struct Tunnel {
 /// A snapshot of a lattice tunnel's flow ([`Tunnel::flow_state`]); cheap to clone (shared).
 #[derive(Clone)]
 pub struct FlowState {
-    lattice: Arc<lattice::LatticeTunnel>,
+    lattice: Arc<lattice_tunnel::LatticeTunnel>,
 }
 
 impl FlowState {
@@ -247,7 +247,7 @@ impl Tunnel {
             domain_height,
         );
         if self.def.solver == Solver::Lattice && scene.domain_height > self.scene.domain_height {
-            let g = lattice::Geometry::new(
+            let g = lattice_tunnel::Geometry::new(
                 &self.def,
                 self.nx,
                 self.ny,
@@ -461,8 +461,8 @@ impl Tunnel {
     }
 
     /// Where the car sits in a lattice for the current settings and domain.
-    fn lattice_geometry(&self) -> Result<lattice::Geometry> {
-        lattice::Geometry::new(
+    fn lattice_geometry(&self) -> Result<lattice_tunnel::Geometry> {
+        lattice_tunnel::Geometry::new(
             &self.def,
             self.nx,
             self.ny,
@@ -481,7 +481,7 @@ impl Tunnel {
     ) -> Result<&Metrics> {
         if self.lattice.is_none() {
             let g = self.lattice_geometry()?;
-            self.lattice = Some(lattice::LatticeTunnel::new(
+            self.lattice = Some(lattice_tunnel::LatticeTunnel::new(
                 &self.def,
                 g,
                 &self.heights,
@@ -528,7 +528,11 @@ impl Tunnel {
     }
 
     /// Metrics in physical units from a lattice run.
-    fn assemble_lattice(&self, lt: &lattice::LatticeTunnel, r: &lattice::LatticeResult) -> Metrics {
+    fn assemble_lattice(
+        &self,
+        lt: &lattice_tunnel::LatticeTunnel,
+        r: &lattice_tunnel::LatticeResult,
+    ) -> Metrics {
         let g = &lt.geometry;
         let u = self.def.air_speed();
         let rho = self.def.air_density as f64;

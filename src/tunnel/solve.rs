@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 use rayon::prelude::*;
 
-use super::collide::PairCollider;
 use super::flight::{emit, fly, Fate, Particle, Tally};
+use super::particle_collisions::PairCollider;
 use super::scene::Scene;
 
 /// Particles per parallel task; partial sums are combined in task order (determinism).

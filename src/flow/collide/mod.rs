@@ -11,7 +11,7 @@
 //! needs no finite differences (Hou et al. 1996).
 //!
 //! **Compiled variants.** [`collide_lanes`] calls one out-of-line function per collision,
-//! velocity set and kernel ([`super::Kernel`]); the AVX2 + FMA one carries those target
+//! velocity set and kernel ([`super::InstructionSet`]); the AVX2 + FMA one carries those target
 //! features itself, so its `mul_add` is one instruction wherever it is called from (without
 //! them it is the C library's `fmaf`, which Windows rounds differently). Out of line, the
 //! row kernels stay small, which keeps the optimiser's time on them (and the build) short.
@@ -228,7 +228,7 @@ pub type State<const L: usize> = ([f32; L], [[f32; L]; 3]);
 /// Returns each cell's density and velocity before collision.
 ///
 /// `FMA` fuses multiply-adds. It is the AVX2 + FMA kernel's collision on x86-64, which
-/// panics where the CPU lacks those features ([`super::Kernel`] never picks it there).
+/// panics where the CPU lacks those features ([`super::InstructionSet`] never picks it there).
 #[inline(always)]
 pub fn collide_lanes<const Q: usize, V: VelocitySet<Q>, const L: usize, const FMA: bool>(
     f: &mut impl Slots<L>,
@@ -491,7 +491,8 @@ mod tests {
     /// fused multiply-adds where the CPU has them and without.
     #[test]
     fn lanes_give_the_bits_of_the_one_cell_collision() {
-        let fused = super::super::Kernel::fastest() != super::super::Kernel::Baseline;
+        let fused =
+            super::super::InstructionSet::fastest() != super::super::InstructionSet::Baseline;
         for collision in [Collision::Trt, Collision::Regularised] {
             check_lanes::<19, SetQ19, false>(collision);
             check_lanes::<27, SetQ27, false>(collision);

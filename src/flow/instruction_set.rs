@@ -11,7 +11,7 @@ use crate::{Error, Result};
 
 /// A compiled variant of the lattice step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kernel {
+pub enum InstructionSet {
     /// Baseline x86-64 (SSE2) or the target's default instruction set; separate multiply
     /// and add (`AERO_LATTICE_KERNEL=baseline`).
     Baseline,
@@ -21,10 +21,10 @@ pub enum Kernel {
     Avx2Fma,
 }
 
-impl Kernel {
+impl InstructionSet {
     /// The kernel `AERO_LATTICE_KERNEL` asks for: unset, empty or `auto` for the fastest
     /// this CPU runs, `baseline`, or `avx2` (an error where the CPU lacks AVX2 or FMA).
-    pub fn from_env() -> Result<Kernel> {
+    pub fn from_env() -> Result<InstructionSet> {
         match std::env::var("AERO_LATTICE_KERNEL") {
             Err(_) => Ok(Self::fastest()),
             Ok(v) => Self::named(&v),
@@ -32,12 +32,12 @@ impl Kernel {
     }
 
     /// The kernel called `name` (`auto`, `baseline`, `avx2`; empty means `auto`).
-    pub fn named(name: &str) -> Result<Kernel> {
+    pub fn named(name: &str) -> Result<InstructionSet> {
         match name.trim() {
             "" | "auto" => Ok(Self::fastest()),
-            "baseline" => Ok(Kernel::Baseline),
+            "baseline" => Ok(InstructionSet::Baseline),
             "avx2" => match Self::fastest() {
-                Kernel::Baseline => Err(Error::Unsupported(
+                InstructionSet::Baseline => Err(Error::Unsupported(
                     "AERO_LATTICE_KERNEL=avx2: this CPU lacks AVX2 or FMA; use baseline or auto"
                         .into(),
                 )),
@@ -50,21 +50,21 @@ impl Kernel {
     }
 
     /// The fastest kernel this CPU runs.
-    pub fn fastest() -> Kernel {
+    pub fn fastest() -> InstructionSet {
         #[cfg(target_arch = "x86_64")]
         if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-            return Kernel::Avx2Fma;
+            return InstructionSet::Avx2Fma;
         }
-        Kernel::Baseline
+        InstructionSet::Baseline
     }
 }
 
-impl fmt::Display for Kernel {
+impl fmt::Display for InstructionSet {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
-            Kernel::Baseline => "baseline",
+            InstructionSet::Baseline => "baseline",
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2Fma => "avx2+fma",
+            InstructionSet::Avx2Fma => "avx2+fma",
         })
     }
 }
@@ -75,13 +75,22 @@ mod tests {
 
     #[test]
     fn kernel_names_are_checked() {
-        assert_eq!(Kernel::named("baseline").unwrap(), Kernel::Baseline);
-        assert_eq!(Kernel::named("").unwrap(), Kernel::fastest());
-        assert_eq!(Kernel::named("auto").unwrap(), Kernel::fastest());
-        let e = Kernel::named("avx512").unwrap_err().to_string();
+        assert_eq!(
+            InstructionSet::named("baseline").unwrap(),
+            InstructionSet::Baseline
+        );
+        assert_eq!(
+            InstructionSet::named("").unwrap(),
+            InstructionSet::fastest()
+        );
+        assert_eq!(
+            InstructionSet::named("auto").unwrap(),
+            InstructionSet::fastest()
+        );
+        let e = InstructionSet::named("avx512").unwrap_err().to_string();
         assert!(e.contains("auto, baseline or avx2"), "{e}");
-        match Kernel::named("avx2") {
-            Ok(k) => assert_ne!(k, Kernel::Baseline),
+        match InstructionSet::named("avx2") {
+            Ok(k) => assert_ne!(k, InstructionSet::Baseline),
             Err(e) => assert!(e.to_string().contains("lacks AVX2")),
         }
     }
