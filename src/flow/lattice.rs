@@ -14,25 +14,23 @@
 //! starts at sent (specular reflection on slip faces) or from an equilibrium
 //! (inlet, outlet). Cells that touch anything but fluid (after wrap-around on periodic
 //! axes), and the cells of the two x faces, take that general path; all others take a
-//! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). Both paths live in `links.rs`; the row
-//! kernel that drives them, `LANES` cells at a time, in `bulk.rs`.
+//! straight path with the fixed offsets of their row (wrapped on a periodic y or z face). The
+//! face rules live in `boundary.rs`, the gathers in `links.rs`, and the row kernel that
+//! drives them, `LANES` cells at a time, in `bulk.rs`.
 //!
 //! **Forces** come from momentum exchange on the links between fluid and solid cells.
 //!
 //! **Kernels.** The step is compiled twice: for baseline x86-64 (SSE2) and with AVX2 and FMA,
-//! and the lattice picks one when it is built ([`Kernel`]). Both give the same result for
+//! and the lattice picks one when it is built ([`InstructionSet`]). Both give the same result for
 //! any number of threads; they differ from each other in the last bits, because a fused
 //! multiply-add rounds once where the baseline rounds twice.
 
-// Kernels index several per-direction arrays with one direction index.
-#![allow(clippy::needless_range_loop)]
-
 use rayon::prelude::*;
 
+use super::boundary::Boundary;
 use super::collide::{equilibrium, Relaxation};
-use super::domain::{Domain, Face};
-pub use super::kernel::Kernel;
-use super::links::Link;
+use super::domain::Domain;
+pub use super::instruction_set::InstructionSet;
 use super::stencil::{Stencil, VelocitySet};
 use crate::{Error, Result};
 
@@ -76,36 +74,35 @@ impl StepTally {
 /// one step touch the same slot.
 #[derive(Clone, Copy)]
 pub(super) struct Shared<T>(pub(super) *mut T);
+// SAFETY: a `Shared` is only dereferenced inside the unsafe row kernel, whose contract keeps
+// the threads of a step on disjoint slots; the pointer itself is plain data.
 unsafe impl<T> Send for Shared<T> {}
+// SAFETY: as for `Send`.
 unsafe impl<T> Sync for Shared<T> {}
 
 /// The lattice of one velocity set `V` of `Q` directions. The set is a type, not a value, so
 /// the compiler sees the directions and weights as constants and folds them into the kernel.
 #[derive(Clone)]
-pub struct Core<const Q: usize, V: VelocitySet<Q>> {
+pub struct LatticeOf<const Q: usize, V: VelocitySet<Q>> {
     pub(super) set: std::marker::PhantomData<V>,
     pub(super) n: [usize; 3],
     pub(super) stride: [usize; 3],
     pub(super) cells: usize,
     pub(super) f: Vec<f32>,
     pub(super) flag: Vec<u8>,
-    pub(super) near: Vec<bool>,
-    pub(super) faces: [Face; 6],
-    pub(super) inflow: Vec<[f32; 3]>,
-    pub(super) outlet_u: Vec<[f32; 3]>,
+    /// Per cell: whether it is a fluid cell that takes the gathered path rather than the
+    /// bulk path (`update_gathers`).
+    pub(super) gathers: Vec<bool>,
+    /// The face rules, their links and their state.
+    pub(super) boundary: Boundary<Q>,
     pub(super) relax: Relaxation,
     pub(super) force: Option<[f32; 3]>,
     pub(super) offset: [isize; Q],
-    /// Mirror direction per (out-of-box axes mask, direction).
-    pub(super) mirror: [[usize; Q]; 8],
     /// Per edge class ([`Self::edge_class`]) and direction `k`: the index offset from a cell
     /// to its neighbour `p + c_k` (wrapped on periodic axes, in the ghost shell otherwise)
     /// and the mask of axes on which that neighbour lies in the ghost shell.
-    pub(super) reach: Vec<[(isize, u8); Q]>,
-    /// Per edge class and direction `i`: where the population entering along `i` comes
-    /// from ([`Link`]), the face rules resolved once instead of at every cell.
-    pub(super) links: Vec<[Link; Q]>,
-    pub(super) kernel: Kernel,
+    pub(super) class_offsets: Vec<[(isize, u8); Q]>,
+    pub(super) instruction_set: InstructionSet,
     pub(super) steps: u64,
 }
 
@@ -140,7 +137,7 @@ fn advise_huge_pages(f: &mut Vec<f32>) {
     let _ = f;
 }
 
-impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
+impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     /// A lattice over `domain` at rest density 1 and velocity `u0` everywhere.
     pub fn new(domain: &Domain, relax: Relaxation, u0: [f32; 3]) -> Result<Self> {
         domain.validate(Q)?;
@@ -172,42 +169,28 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 + c[1] as isize * stride[1] as isize
                 + c[2] as isize * stride[2] as isize;
         }
-        let mut mirror = [[0usize; Q]; 8];
-        for (mask, row) in mirror.iter_mut().enumerate() {
-            for i in 0..Q {
-                let mut c = s.c[i];
-                for (a, v) in c.iter_mut().enumerate() {
-                    if mask & (1 << a) != 0 {
-                        *v = -*v;
-                    }
-                }
-                row[i] = (0..Q).find(|&k| s.c[k] == c).expect("stencil is symmetric");
-            }
-        }
-        let mut core = Core {
+        let mut lattice = LatticeOf {
             set: std::marker::PhantomData,
             n,
             stride,
             cells,
             f,
             flag: vec![GHOST; cells],
-            near: vec![false; cells],
-            faces: domain.faces,
-            inflow: domain.inflow.clone(),
-            outlet_u: vec![u0; n[1] * n[2]],
+            gathers: vec![false; cells],
+            boundary: Boundary::new(domain.faces, n, &domain.inflow, u0),
             relax,
             force: None,
             offset,
-            mirror,
-            reach: Vec::new(),
-            links: Vec::new(),
-            kernel: Kernel::from_env()?,
+            class_offsets: Vec::new(),
+            instruction_set: InstructionSet::from_env()?,
             steps: 0,
         };
-        core.reach = (0..64).map(|class| core.reach_of(class)).collect();
-        core.links = (0..64).map(|class| core.links_of(class)).collect();
-        core.set_flags(&domain.solid);
-        Ok(core)
+        lattice.class_offsets = (0..64)
+            .map(|class| lattice.class_offsets_of(class))
+            .collect();
+        lattice.boundary.links = (0..64).map(|class| lattice.links_of(class)).collect();
+        lattice.set_flags(&domain.solid);
+        Ok(lattice)
     }
 
     /// Cells along x, y, z (without the ghost shell).
@@ -226,8 +209,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     }
 
     /// The compiled step this lattice runs (chosen for the CPU when it was built).
-    pub fn kernel(&self) -> Kernel {
-        self.kernel
+    pub fn instruction_set(&self) -> InstructionSet {
+        self.instruction_set
     }
 
     /// Sets a uniform body force per unit volume (lattice units), e.g. to drive a channel.
@@ -248,20 +231,27 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub fn step(&mut self) -> StepTally {
         let odd = self.steps % 2 == 1;
         let [_, ny, nz] = self.n;
-        let fp = Shared(self.f.as_mut_ptr());
-        let up = Shared(self.outlet_u.as_mut_ptr());
+        let populations = Shared(self.f.as_mut_ptr());
+        let face_writes = self.boundary.writes();
         let this = &*self;
         let tallies: Vec<StepTally> = (0..ny * nz)
             .into_par_iter()
             .with_min_len(8)
             .map(|r| {
                 let (y, z) = (r % ny + 1, r / ny + 1);
-                match this.kernel {
-                    Kernel::Baseline => this.row::<false>(fp, up, y, z, odd),
-                    // SAFETY: `Kernel::detect` chose this kernel only where the CPU has
-                    // AVX2 and FMA.
+                match this.instruction_set {
+                    // SAFETY: `populations` and `face_writes` are this lattice's, held mutably by `step` for
+                    // the whole parallel loop, and each row is handed to one thread once.
+                    InstructionSet::Baseline => unsafe {
+                        this.row::<false>(populations, face_writes, y, z, odd)
+                    },
+                    // SAFETY: as above; `instruction_set` is `InstructionSet::from_env`'s
+                    // choice, which is this one only where the CPU has AVX2 and FMA
+                    // (`InstructionSet::fastest`).
                     #[cfg(target_arch = "x86_64")]
-                    Kernel::Avx2Fma => unsafe { this.row_avx2(fp, up, y, z, odd) },
+                    InstructionSet::Avx2Fma => unsafe {
+                        this.row_avx2(populations, face_writes, y, z, odd)
+                    },
                 }
             })
             .collect();
@@ -287,12 +277,16 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
             }
             post
         } else {
-            self.gather(
-                self.f.as_ptr(),
-                [x + 1, y + 1, z + 1],
-                false,
-                &mut StepTally::default(),
-            )
+            // SAFETY: this lattice's populations, which `&self` keeps unchanged; the cell is
+            // inside the box.
+            unsafe {
+                self.gather(
+                    self.f.as_ptr(),
+                    [x + 1, y + 1, z + 1],
+                    false,
+                    &mut StepTally::default(),
+                )
+            }
         };
         let (rho, j) = super::collide::moments(s, &fin);
         // After collision the momentum holds the whole body force; before it, none of it.
@@ -384,7 +378,9 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                     let fin = if collided {
                         std::array::from_fn(|i| self.f[s.opp[i] * self.cells + qi])
                     } else {
-                        self.gather(self.f.as_ptr(), q, false, &mut StepTally::default())
+                        // SAFETY: this lattice's populations, not written until the means
+                        // are taken; `q` is inside the box (`out == 0`).
+                        unsafe { self.gather(self.f.as_ptr(), q, false, &mut StepTally::default()) }
                     };
                     let (r, j) = super::collide::moments(s, &fin);
                     rho += r;
@@ -425,7 +421,7 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
                 }
             }
         }
-        self.update_near();
+        self.update_gathers();
         for (&p, &(rho, u)) in opened.iter().zip(&starts) {
             let feq = equilibrium(s, rho, u);
             let n = self.pidx(p);
@@ -469,8 +465,8 @@ impl<const Q: usize, V: VelocitySet<Q>> Core<Q, V> {
     pub fn bytes_per_cell(&self) -> f64 {
         let bytes = self.f.capacity() * 4
             + self.flag.capacity()
-            + self.near.capacity()
-            + (self.outlet_u.capacity() + self.inflow.capacity()) * 12;
+            + self.gathers.capacity()
+            + self.boundary.bytes();
         let interior = (self.n[0] * self.n[1] * self.n[2]) as f64;
         bytes as f64 / interior
     }
@@ -494,11 +490,12 @@ fn check_relaxation(r: &Relaxation) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::boundary::Face;
     use super::super::stencil::SetQ19;
     use super::*;
 
     /// A small tunnel: inlet, outlet, slip sides, a solid block in the stream.
-    fn tunnel(kernel: Kernel) -> Core<19, SetQ19> {
+    fn tunnel(kernel: InstructionSet) -> LatticeOf<19, SetQ19> {
         let n = [24, 12, 12];
         let mut d = Domain::periodic(n);
         d.faces = [
@@ -517,12 +514,13 @@ mod tests {
                 }
             }
         }
-        let mut c = Core::new(&d, Relaxation::for_viscosity(2e-3, 0.16), [0.05, 0.0, 0.0]).unwrap();
-        c.kernel = kernel;
+        let mut c =
+            LatticeOf::new(&d, Relaxation::for_viscosity(2e-3, 0.16), [0.05, 0.0, 0.0]).unwrap();
+        c.instruction_set = kernel;
         c
     }
 
-    fn run(kernel: Kernel, threads: usize) -> (Vec<u32>, Vec<u64>) {
+    fn run(kernel: InstructionSet, threads: usize) -> (Vec<u32>, Vec<u64>) {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -549,38 +547,38 @@ mod tests {
         }
         let relax = Relaxation::for_viscosity(5e-3, 0.16);
         for k in kernels() {
-            let mut fast = Core::<19, SetQ19>::new(&d, relax, [0.04, -0.02, 0.01]).unwrap();
-            fast.kernel = k;
+            let mut fast = LatticeOf::<19, SetQ19>::new(&d, relax, [0.04, -0.02, 0.01]).unwrap();
+            fast.instruction_set = k;
             fast.set_body_force([1e-5, 0.0, 2e-6]);
-            let mut gathered = fast.clone();
+            let mut general = fast.clone();
             let face_bulk = (0..n[2])
                 .flat_map(|z| (0..n[1]).map(move |y| (y, z)))
                 .filter(|&(y, z)| y == 0 || y == n[1] - 1 || z == 0 || z == n[2] - 1)
                 .flat_map(|(y, z)| (0..n[0]).map(move |x| (x, y, z)))
                 .filter(|&(x, y, z)| {
-                    !fast.near[fast.idx(x, y, z)] && fast.flag[fast.idx(x, y, z)] == FLUID
+                    !fast.gathers[fast.idx(x, y, z)] && fast.flag[fast.idx(x, y, z)] == FLUID
                 })
                 .count();
             assert!(face_bulk > 100, "{face_bulk} face cells on the bulk path");
             // Cells next to the body across a face see it after wrap-around.
-            assert!(fast.near[fast.idx(6, 0, 0)] && fast.near[fast.idx(12, 4, 0)]);
-            for (i, near) in gathered.near.iter_mut().enumerate() {
-                *near = gathered.flag[i] == FLUID;
+            assert!(fast.gathers[fast.idx(6, 0, 0)] && fast.gathers[fast.idx(12, 4, 0)]);
+            for (i, gathers) in general.gathers.iter_mut().enumerate() {
+                *gathers = general.flag[i] == FLUID;
             }
             for step in 0..12 {
-                let (a, b) = (fast.step(), gathered.step());
+                let (a, b) = (fast.step(), general.step());
                 assert_eq!(a, b, "{k} step {step}");
             }
             assert!(fast
                 .f
                 .iter()
-                .zip(&gathered.f)
+                .zip(&general.f)
                 .all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
 
     /// Total mass of the fluid cells, from their moments.
-    fn mass<const Q: usize, V: VelocitySet<Q>>(c: &Core<Q, V>) -> f64 {
+    fn mass<const Q: usize, V: VelocitySet<Q>>(c: &LatticeOf<Q, V>) -> f64 {
         let [nx, ny, nz] = c.n;
         let cells =
             (0..nz).flat_map(|z| (0..ny).flat_map(move |y| (0..nx).map(move |x| (x, y, z))));
@@ -596,7 +594,7 @@ mod tests {
         let mut d = Domain::periodic([7, 6, 5]);
         d.faces = [Face::Slip; 6];
         let relax = Relaxation::for_viscosity(0.02, 0.0);
-        let mut c = Core::<Q, V>::new(&d, relax, [0.0; 3]).unwrap();
+        let mut c = LatticeOf::<Q, V>::new(&d, relax, [0.0; 3]).unwrap();
         c.set_equilibrium(&|x, y, z| {
             let (x, y, z) = (x as f32, y as f32, z as f32);
             [
@@ -646,7 +644,7 @@ mod tests {
         for before in [1, 3] {
             let d = Domain::periodic(n);
             let relax = Relaxation::for_viscosity(0.01, 0.16);
-            let mut c = Core::<19, SetQ19>::new(&d, relax, u0).unwrap();
+            let mut c = LatticeOf::<19, SetQ19>::new(&d, relax, u0).unwrap();
             for _ in 0..before {
                 c.step();
             }
@@ -665,10 +663,10 @@ mod tests {
         }
     }
 
-    fn kernels() -> Vec<Kernel> {
-        let mut k = vec![Kernel::Baseline];
-        if Kernel::fastest() != Kernel::Baseline {
-            k.push(Kernel::fastest());
+    fn kernels() -> Vec<InstructionSet> {
+        let mut k = vec![InstructionSet::Baseline];
+        if InstructionSet::fastest() != InstructionSet::Baseline {
+            k.push(InstructionSet::fastest());
         }
         k
     }

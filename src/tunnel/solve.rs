@@ -6,8 +6,8 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 use rayon::prelude::*;
 
-use super::collide::PairCollider;
 use super::flight::{emit, fly, Fate, Particle, Tally};
+use super::particle_collisions::PairCollider;
 use super::scene::Scene;
 
 /// Particles per parallel task; partial sums are combined in task order (determinism).
@@ -71,7 +71,6 @@ impl Stepped {
     /// Advance by one step of `dt` seconds. `contact_radius` > 0 enables particle–particle
     /// contacts. Does nothing once `bursts` bursts are finished. Fails, changing nothing, when
     /// the burst's particles cannot be allocated.
-    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         scene: &Scene,
