@@ -7,7 +7,7 @@ use std::path::Path;
 pub enum Error {
     /// A caller-supplied value is out of range, inconsistent or not finite.
     #[error("invalid argument: {0}")]
-    InvalidArgument(String),
+    InvalidArgument(Invalid),
     /// A file could not be opened, read or written.
     #[error("{path}: {message}")]
     Io { path: String, message: String },
@@ -32,13 +32,51 @@ pub enum Error {
     Busy(String),
 }
 
+/// What an [`Error::InvalidArgument`] says, and which settings are at fault when the input
+/// was a setting, so that a front end can name its own flag or field for them.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Invalid {
+    /// What is wrong, for people.
+    pub message: String,
+    /// The settings at fault, as the field names of the struct that holds them
+    /// (`lattice_reynolds` of `TunnelDef`; `heldout.seeds`, a table's field, of a design
+    /// configuration); empty when the input was not a setting.
+    pub fields: Vec<&'static str>,
+}
+
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
 /// `Result` with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
 impl Error {
     /// An [`Error::InvalidArgument`] from anything printable.
     pub fn invalid(message: impl Into<String>) -> Self {
-        Error::InvalidArgument(message.into())
+        Error::InvalidArgument(Invalid {
+            message: message.into(),
+            fields: Vec::new(),
+        })
+    }
+
+    /// This error naming the setting `field` as the one at fault when it is an
+    /// [`Error::InvalidArgument`]; any other error unchanged.
+    pub fn with_field(self, field: &'static str) -> Self {
+        self.with_fields(&[field])
+    }
+
+    /// [`Self::with_field`] for settings `fields` that do not fit together.
+    pub fn with_fields(self, fields: &[&'static str]) -> Self {
+        match self {
+            Error::InvalidArgument(Invalid { message, .. }) => Error::InvalidArgument(Invalid {
+                message,
+                fields: fields.to_vec(),
+            }),
+            other => other,
+        }
     }
 
     /// An [`Error::Io`] for `path`.
@@ -55,5 +93,22 @@ impl Error {
             path: path.display().to_string(),
             message: message.into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_invalid_arguments_name_fields() {
+        let e = Error::invalid("lattice_speed must be small").with_field("lattice_speed");
+        assert!(matches!(&e, Error::InvalidArgument(i) if i.fields == ["lattice_speed"]));
+        assert_eq!(
+            e.to_string(),
+            "invalid argument: lattice_speed must be small"
+        );
+        let e = Error::Numerical("NaN".into()).with_field("lattice_speed");
+        assert!(matches!(e, Error::Numerical(_)));
     }
 }

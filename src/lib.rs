@@ -47,7 +47,7 @@ pub mod rng;
 pub mod safe_file;
 pub mod tunnel;
 
-pub use error::{Error, Result};
+pub use error::{Error, Invalid, Result};
 
 /// Library version as `MAJOR.MINOR.PATCH`.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

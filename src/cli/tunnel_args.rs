@@ -90,7 +90,7 @@ pub(crate) fn parse_solver(text: &str) -> Result<Solver, String> {
 /// Parses `--collision` for clap.
 pub(crate) fn parse_collision(text: &str) -> Result<Collision, String> {
     Collision::from_name(text).map_err(|e| match e {
-        aero::Error::InvalidArgument(m) => m,
+        aero::Error::InvalidArgument(m) => m.message,
         other => other.to_string(),
     })
 }
@@ -218,48 +218,58 @@ impl TunnelArgs {
         if let Some(v) = self.velocity_set {
             def.lattice_velocity_set = v;
         }
-        def.validate().map_err(|err| {
-            let text = err.to_string();
-            let text = text.trim_start_matches("invalid argument: ");
-            let flag = flag_of(text).unwrap_or("--config");
-            CliError::usage(format!("{flag}: {text}"))
+        def.validate().map_err(|err| match err {
+            aero::Error::InvalidArgument(invalid) => {
+                let flags = flags_of(&invalid.fields).unwrap_or_else(|| "--config".to_string());
+                CliError::usage(format!("{flags}: {invalid}"))
+            }
+            other => CliError::from(other),
         })?;
         Ok(def)
     }
 }
 
-/// The flag(s) setting the `TunnelDef` field an error message starts with.
-fn flag_of(text: &str) -> Option<&'static str> {
-    FIELD_FLAGS
+/// The flags that set the `TunnelDef` fields `fields`, joined by commas; `--config` when no
+/// flag sets any of them, `None` when there are none.
+fn flags_of(fields: &[&str]) -> Option<String> {
+    if fields.is_empty() {
+        return None;
+    }
+    let flags: Vec<&str> = fields
         .iter()
-        .find(|(field, _)| text.starts_with(field))
-        .map(|(_, flag)| *flag)
+        .filter_map(|field| {
+            FIELD_FLAGS
+                .iter()
+                .find(|(name, _)| name == field)
+                .map(|(_, flag)| *flag)
+        })
+        .collect();
+    Some(if flags.is_empty() {
+        "--config".to_string()
+    } else {
+        flags.join(", ")
+    })
 }
 
-/// `err` from making or running a tunnel, naming the flag(s) at fault when it is about a
-/// tunnel field: settings valid alone can fail together on a given car (a lattice viscosity
+/// `err` from making or running a tunnel, naming the flag(s) at fault when it is about
+/// tunnel fields: settings valid alone can fail together on a given car (a lattice viscosity
 /// too small for the car's length in cells).
 pub fn tunnel_error(err: aero::Error) -> CliError {
-    if let aero::Error::InvalidArgument(text) = &err {
-        if let Some(flag) = flag_of(text) {
-            return CliError::usage(format!("{flag}: {text}"));
+    if let aero::Error::InvalidArgument(invalid) = &err {
+        if let Some(flags) = flags_of(&invalid.fields) {
+            return CliError::usage(format!("{flags}: {invalid}"));
         }
     }
     CliError::from(err)
 }
 
-/// `TunnelDef` field → the flag that sets it (for error messages); the first match counts.
-const FIELD_FLAGS: [(&str, &str); 19] = [
-    (
-        "lattice_reynolds and lattice_speed",
-        "--lattice-reynolds, --lattice-speed",
-    ),
+/// `TunnelDef` field → the flag that sets it (fields without one are set in `--config`).
+const FIELD_FLAGS: [(&str, &str); 14] = [
     ("lattice_cells_per_voxel", "--lattice-cells-per-voxel"),
     ("lattice_speed", "--lattice-speed"),
     ("lattice_reynolds", "--lattice-reynolds"),
     ("lattice_tolerance", "--lattice-tolerance"),
     ("lattice_max_steps", "--lattice-max-steps"),
-    ("the lattice solver", "--lattice-reynolds"),
     ("air_speed_mph", "--speed-mph"),
     ("particles", "--particles"),
     ("bursts", "--bursts"),
@@ -269,7 +279,4 @@ const FIELD_FLAGS: [(&str, &str); 19] = [
     ("jitter", "--jitter"),
     ("yaw_deg", "--yaw-deg"),
     ("threads", "--threads"),
-    ("air_density", "--config"),
-    ("base_cycle_count", "--config"),
-    ("time_step", "--config"),
 ];

@@ -94,7 +94,7 @@ pub fn run(args: Args) -> CliResult {
     let v = pool
         .install(|| cases::run(&args.case, &options))
         .map_err(|e| match e {
-            aero::Error::InvalidArgument(m) => CliError::usage(m),
+            aero::Error::InvalidArgument(m) => CliError::usage(m.message),
             other => CliError::from(other),
         })?;
     if args.json {

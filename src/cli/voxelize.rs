@@ -64,7 +64,7 @@ pub struct Args {
 /// A value parser for clap from a `FromStr` with the library's error (clap names the flag).
 fn parse<T: FromStr<Err = aero::Error>>(text: &str) -> Result<T, String> {
     text.parse::<T>().map_err(|e| match e {
-        aero::Error::InvalidArgument(m) => m,
+        aero::Error::InvalidArgument(m) => m.message,
         other => other.to_string(),
     })
 }

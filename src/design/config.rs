@@ -46,28 +46,34 @@ impl EnvConfig {
             return Err(Error::invalid(format!(
                 "control grid must be 1..256 cells per side, got {} x {}",
                 self.grid_x, self.grid_y
-            )));
+            ))
+            .with_fields(&["grid_x", "grid_y"]));
         }
         if !(self.max_step.is_finite() && self.max_step > 0.0) {
             return Err(Error::invalid(format!(
                 "max_step must be a positive number of voxels, got {}",
                 self.max_step
-            )));
+            ))
+            .with_field("max_step"));
         }
         for (name, v) in [("max_cut", self.max_cut), ("max_add", self.max_add)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::invalid(format!(
                     "{name} must be a finite number of voxels >= 0, got {v}"
-                )));
+                ))
+                .with_field(name));
             }
         }
         if self.max_cut + self.max_add <= 0.0 {
-            return Err(Error::invalid(
-                "max_cut and max_add are both 0: the design cannot change",
-            ));
+            return Err(
+                Error::invalid("max_cut and max_add are both 0: the design cannot change")
+                    .with_fields(&["max_cut", "max_add"]),
+            );
         }
         if self.time_horizon == 0 {
-            return Err(Error::invalid("time_horizon must be at least 1 step"));
+            return Err(
+                Error::invalid("time_horizon must be at least 1 step").with_field("time_horizon")
+            );
         }
         Ok(())
     }
@@ -243,37 +249,43 @@ impl DesignConfig {
             return Err(Error::invalid(format!(
                 "heldout.seeds must be within 2..={MAX_HELDOUT_SEEDS} (a standard error needs two measurements), got {}",
                 self.heldout.seeds
-            )));
+            ))
+            .with_field("heldout.seeds"));
         }
         if !(1..=crate::tunnel::MAX_BURSTS).contains(&self.heldout.bursts) {
             return Err(Error::invalid(format!(
                 "heldout.bursts must be within 1..={}, got {}",
                 crate::tunnel::MAX_BURSTS,
                 self.heldout.bursts
-            )));
+            ))
+            .with_field("heldout.bursts"));
         }
         if !(1..=MAX_CANDIDATES).contains(&self.selection.candidates) {
             return Err(Error::invalid(format!(
                 "selection.candidates must be within 1..={MAX_CANDIDATES}, got {}",
                 self.selection.candidates
-            )));
+            ))
+            .with_field("selection.candidates"));
         }
         if !(1..=MAX_HELDOUT_SEEDS).contains(&self.selection.seeds) {
             return Err(Error::invalid(format!(
                 "selection.seeds must be within 1..={MAX_HELDOUT_SEEDS}, got {}",
                 self.selection.seeds
-            )));
+            ))
+            .with_field("selection.seeds"));
         }
         let sigma = self.multifidelity.refine_sigma;
         if !(sigma.is_finite() && sigma > 0.0 && sigma <= 1.0) {
             return Err(Error::invalid(format!(
                 "multifidelity.refine_sigma must be within (0, 1], got {sigma}"
-            )));
+            ))
+            .with_field("multifidelity.refine_sigma"));
         }
         if self.multifidelity.refine_evaluations == 1 {
             return Err(Error::invalid(
                 "multifidelity.refine_evaluations must be 0 (no refinement) or at least 2",
-            ));
+            )
+            .with_field("multifidelity.refine_evaluations"));
         }
         self.ppo.validate()
     }
@@ -373,6 +385,9 @@ mod tests {
     fn bad_toml_is_an_error() {
         assert!(DesignConfig::from_toml_str("[env]\ngrid_xx = 4\n").is_err());
         assert!(DesignConfig::from_toml_str("[env]\nmax_step = -1.0\n").is_err());
-        assert!(DesignConfig::from_toml_str("[heldout]\nseeds = 1\n").is_err());
+        match DesignConfig::from_toml_str("[heldout]\nseeds = 1\n") {
+            Err(Error::InvalidArgument(e)) => assert_eq!(e.fields, ["heldout.seeds"]),
+            other => panic!("expected an invalid heldout.seeds, got {other:?}"),
+        }
     }
 }

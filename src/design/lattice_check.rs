@@ -112,6 +112,7 @@ pub fn compare_finer_grid(
         .map_err(|e| match e {
             Error::InvalidArgument(m) => {
                 Error::invalid(format!("finer-grid check ({nx} columns): {m}"))
+                    .with_fields(&m.fields)
             }
             other => other,
         })?;

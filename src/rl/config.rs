@@ -224,7 +224,9 @@ impl TrainerConfig {
 
     /// Check every value; errors name the field.
     pub fn validate(&self) -> crate::Result<()> {
-        let bad = |field: &str, why: &str| Err(crate::Error::invalid(format!("{field}: {why}")));
+        let bad = |field: &'static str, why: &str| {
+            Err(crate::Error::invalid(format!("{field}: {why}")).with_field(field))
+        };
         if self.batch_size == 0 {
             return bad("batch_size", "must be positive");
         }

@@ -205,14 +205,16 @@ impl TunnelDef {
             return Err(Error::invalid(format!(
                 "air_speed_mph must be within {lo}..{hi} mph, got {}",
                 self.air_speed_mph
-            )));
+            ))
+            .with_field("air_speed_mph"));
         }
         positive("air_density", self.air_density)?;
         if self.air_density > MAX_AIR_DENSITY {
             return Err(Error::invalid(format!(
                 "air_density must be at most {MAX_AIR_DENSITY} kg/m^3, got {}",
                 self.air_density
-            )));
+            ))
+            .with_field("air_density"));
         }
         let max_particles = match self.solver {
             Solver::Collisional => MAX_COLLISIONAL_PARTICLES,
@@ -222,19 +224,21 @@ impl TunnelDef {
             return Err(Error::invalid(format!(
                 "particles must be within 1..={max_particles} for the {:?} solver, got {}",
                 self.solver, self.particles
-            )));
+            ))
+            .with_field("particles"));
         }
         if !(1..=MAX_BURSTS).contains(&self.bursts) {
             return Err(Error::invalid(format!(
                 "bursts must be within 1..={MAX_BURSTS}, got {}",
                 self.bursts
-            )));
+            ))
+            .with_field("bursts"));
         }
         let flights = self.particles as u64 * self.bursts as u64;
         if flights > MAX_PARTICLE_FLIGHTS {
             return Err(Error::invalid(format!(
                 "particles x bursts = {flights} exceeds the limit of {MAX_PARTICLE_FLIGHTS} particle flights per evaluation"
-            )));
+            )).with_fields(&["particles", "bursts"]));
         }
         positive("base_cycle_count", self.base_cycle_count)?;
         non_negative("particle_radius", self.particle_radius)?;
@@ -245,20 +249,23 @@ impl TunnelDef {
             return Err(Error::invalid(format!(
                 "jitter is a fraction of the air speed and must be within 0..1, got {}",
                 self.jitter
-            )));
+            ))
+            .with_field("jitter"));
         }
         if !(self.yaw_deg.is_finite() && self.yaw_deg.abs() <= 45.0) {
             return Err(Error::invalid(format!(
                 "yaw_deg must be within -45..45 degrees, got {}",
                 self.yaw_deg
-            )));
+            ))
+            .with_field("yaw_deg"));
         }
         non_negative("time_step", self.time_step)?;
         if self.threads > MAX_THREADS {
             return Err(Error::invalid(format!(
                 "threads must be within 0..={MAX_THREADS} (0 = all cores), got {}",
                 self.threads
-            )));
+            ))
+            .with_field("threads"));
         }
         non_negative("margin_upstream", self.margin_upstream)?;
         non_negative("margin_downstream", self.margin_downstream)?;
@@ -268,33 +275,38 @@ impl TunnelDef {
             return Err(Error::invalid(format!(
                 "lattice_cells_per_voxel must be within 1..={MAX_LATTICE_CELLS_PER_VOXEL}, got {}",
                 self.lattice_cells_per_voxel
-            )));
+            ))
+            .with_field("lattice_cells_per_voxel"));
         }
         let (lo, hi) = LATTICE_SPEED_RANGE;
         if !(self.lattice_speed >= lo && self.lattice_speed <= hi) {
             return Err(Error::invalid(format!(
                 "lattice_speed must be within {lo}..{hi} cells/step, got {}",
                 self.lattice_speed
-            )));
+            ))
+            .with_field("lattice_speed"));
         }
         non_negative("lattice_reynolds", self.lattice_reynolds)?;
         if !(self.lattice_smagorinsky >= 0.0 && self.lattice_smagorinsky <= 0.5) {
             return Err(Error::invalid(format!(
                 "lattice_smagorinsky must be within 0..0.5, got {}",
                 self.lattice_smagorinsky
-            )));
+            ))
+            .with_field("lattice_smagorinsky"));
         }
         if !(self.lattice_tolerance > 0.0 && self.lattice_tolerance < 1.0) {
             return Err(Error::invalid(format!(
                 "lattice_tolerance must be within 0..1 (exclusive), got {}",
                 self.lattice_tolerance
-            )));
+            ))
+            .with_field("lattice_tolerance"));
         }
         if self.lattice_max_steps < 2 {
             return Err(Error::invalid(format!(
                 "lattice_max_steps must be at least 2, got {}",
                 self.lattice_max_steps
-            )));
+            ))
+            .with_field("lattice_max_steps"));
         }
         if self.solver == Solver::Lattice
             && self.lattice_reynolds == 0.0
@@ -302,7 +314,8 @@ impl TunnelDef {
         {
             return Err(Error::invalid(
                 "the lattice solver at the car's real Reynolds number needs the subgrid model: set lattice_smagorinsky > 0 or a finite lattice_reynolds",
-            ));
+            )
+            .with_fields(&["lattice_reynolds", "lattice_smagorinsky"]));
         }
         for (name, margin) in [
             ("margin_upstream", self.margin_upstream),
@@ -313,7 +326,8 @@ impl TunnelDef {
             if margin > MAX_MARGIN {
                 return Err(Error::invalid(format!(
                     "{name} must be at most {MAX_MARGIN} m, got {margin}"
-                )));
+                ))
+                .with_field(name));
             }
         }
         Ok(())
@@ -327,38 +341,32 @@ impl TunnelDef {
             return Err(Error::invalid(format!(
                 "particle_radius {} m exceeds {MAX_RADIUS_VOXELS} voxels of {voxel_size} m ({max_radius} m)",
                 self.particle_radius
-            )));
+            )).with_field("particle_radius"));
         }
         Ok(())
     }
 }
 
-fn positive(name: &str, v: f32) -> Result<()> {
+fn positive(name: &'static str, v: f32) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(Error::invalid(format!(
-            "{name} must be a positive number, got {v}"
-        )))
+        Err(Error::invalid(format!("{name} must be a positive number, got {v}")).with_field(name))
     }
 }
 
-fn non_negative(name: &str, v: f32) -> Result<()> {
+fn non_negative(name: &'static str, v: f32) -> Result<()> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(Error::invalid(format!(
-            "{name} must be finite and >= 0, got {v}"
-        )))
+        Err(Error::invalid(format!("{name} must be finite and >= 0, got {v}")).with_field(name))
     }
 }
 
-fn unit_interval(name: &str, v: f32) -> Result<()> {
+fn unit_interval(name: &'static str, v: f32) -> Result<()> {
     if (0.0..=1.0).contains(&v) {
         Ok(())
     } else {
-        Err(Error::invalid(format!(
-            "{name} must be within 0..1, got {v}"
-        )))
+        Err(Error::invalid(format!("{name} must be within 0..1, got {v}")).with_field(name))
     }
 }

@@ -125,7 +125,7 @@ impl Geometry {
                  small to resolve (relaxation time {tau}, must be above 1/2): lower \
                  lattice_reynolds, or raise lattice_speed or lattice_cells_per_voxel",
                 def.lattice_speed
-            )));
+            )).with_fields(&["lattice_reynolds", "lattice_speed"]));
         }
         Ok(Geometry {
             n,

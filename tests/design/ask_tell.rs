@@ -95,7 +95,9 @@ fn a_checkpoint_of_another_search_or_a_damaged_one_is_refused() {
     host_loop(&mut search, 1);
     let bytes = search.checkpoint().unwrap();
     let other_seed = Search::restore(&model, &config, SearchMethod::Cmaes, 100, 2, &bytes);
-    assert!(matches!(other_seed, Err(Error::InvalidArgument(m)) if m.contains("another search")));
+    assert!(
+        matches!(other_seed, Err(Error::InvalidArgument(m)) if m.message.contains("another search"))
+    );
     let other_car = Search::restore(&small_car(32), &config, SearchMethod::Cmaes, 100, 1, &bytes);
     assert!(other_car.is_err());
     let mut damaged = bytes.clone();

@@ -150,16 +150,16 @@ fn preset_frontal_area_is_plausible() {
 fn preset_errors_are_clear() {
     match VoxelModel::preset("beetle", 64) {
         Err(Error::InvalidArgument(msg)) => {
-            assert!(msg.contains("beetle"));
+            assert!(msg.message.contains("beetle"));
             for name in PRESETS {
-                assert!(msg.contains(name), "{msg}");
+                assert!(msg.message.contains(name), "{msg}");
             }
         }
         other => panic!("expected InvalidArgument, got {other:?}"),
     }
     for nx in [0, 1, 15, 2049, 100_000] {
         match VoxelModel::preset("f1", nx) {
-            Err(Error::InvalidArgument(msg)) => assert!(msg.contains(&nx.to_string())),
+            Err(Error::InvalidArgument(msg)) => assert!(msg.message.contains(&nx.to_string())),
             other => panic!("nx={nx}: expected InvalidArgument, got {other:?}"),
         }
     }

@@ -532,7 +532,7 @@ fn broken_files_give_clear_errors() {
     std::fs::write(&huge, "v 0 0 0\nv 1e30 0 0\nv 0 1 1\nf 1 2 3\n").unwrap();
     let mesh = load_mesh(&huge).unwrap();
     match voxelize(&mesh, &options(64)) {
-        Err(Error::InvalidArgument(m)) => assert!(m.contains("--unit"), "{m}"),
+        Err(Error::InvalidArgument(m)) => assert!(m.message.contains("--unit"), "{m}"),
         other => panic!("expected InvalidArgument, got {other:?}"),
     }
 }
