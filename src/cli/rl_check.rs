@@ -154,8 +154,7 @@ pub fn run(args: Args) -> CliResult {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| CliError::from(aero::Error::io(path, e)))?;
-            toml::from_str::<TrainerConfig>(&text)
-                .map_err(|e| CliError::from(aero::Error::format(path, e.to_string())))?
+            TrainerConfig::from_toml_file_text(&text, path)?
         }
         None => {
             let own = match args.env {

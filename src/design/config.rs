@@ -192,6 +192,20 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
+/// Renames the deprecated keys of a design config file read from `source` (see
+/// [`crate::rl::upgrade_deprecated_keys`] for `[ppo.trainer]`).
+fn upgrade_deprecated_keys(file: &mut toml::Table, source: &Path) -> Result<()> {
+    let trainer = file
+        .get_mut("ppo")
+        .and_then(|ppo| ppo.as_table_mut())
+        .and_then(|ppo| ppo.get_mut("trainer"))
+        .and_then(|trainer| trainer.as_table_mut());
+    match trainer {
+        Some(t) => crate::rl::upgrade_deprecated_keys(t, source, "[ppo.trainer]"),
+        None => Ok(()),
+    }
+}
+
 /// Most candidates `[selection] candidates` may name.
 pub const MAX_CANDIDATES: usize = 64;
 
@@ -292,8 +306,10 @@ impl DesignConfig {
 
     /// Parses TOML text (missing tables and fields take their defaults) and validates it.
     pub fn from_toml_str(text: &str) -> Result<DesignConfig> {
-        let config: DesignConfig =
-            toml::from_str(text).map_err(|e| Error::invalid(format!("design config: {e}")))?;
+        let bad = |e: &dyn std::fmt::Display| Error::invalid(format!("design config: {e}"));
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| bad(&e))?;
+        upgrade_deprecated_keys(&mut table, Path::new("design config"))?;
+        let config: DesignConfig = table.try_into().map_err(|e| bad(&e))?;
         config.validate()?;
         Ok(config)
     }
@@ -313,6 +329,7 @@ impl DesignConfig {
         // A bad key or value is the user's input, like a bad flag (exit code 2 in the CLI).
         let bad = |e: &dyn std::fmt::Display| Error::invalid(format!("{}: {e}", path.display()));
         let mut file: toml::Table = toml::from_str(&text).map_err(|e| bad(&e))?;
+        upgrade_deprecated_keys(&mut file, path)?;
         if let Some(s) = solver {
             let tunnel = file
                 .entry("tunnel")

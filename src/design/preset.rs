@@ -102,7 +102,7 @@ pub fn trainer_preset(name: &str, steps: u64, time_horizon: usize) -> Result<Tra
             epsilon: 0.5,
             epsilon_schedule: crate::rl::Schedule::Constant,
             gamma: 0.0,
-            lambd: 0.0,
+            gae_lambda: 0.0,
             beta: 1e-3,
             num_epoch: 8,
             hidden_units: 64,

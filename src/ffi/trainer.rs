@@ -141,7 +141,7 @@ impl AeroTrainerDef {
             learning_rate: self.learning_rate,
             beta: self.beta,
             epsilon: self.epsilon,
-            lambd: self.gae_lambda,
+            gae_lambda: self.gae_lambda,
             gamma: self.gamma,
             num_epoch: self.num_epoch as usize,
             num_layers: self.num_layers as usize,
@@ -199,7 +199,7 @@ impl AeroTrainerDef {
             learning_rate: c.learning_rate,
             beta: c.beta,
             epsilon: c.epsilon,
-            gae_lambda: c.lambd,
+            gae_lambda: c.gae_lambda,
             gamma: c.gamma,
             num_epoch: c.num_epoch as u32,
             num_layers: c.num_layers as u32,
@@ -221,8 +221,8 @@ impl AeroTrainerDef {
     }
 }
 
-/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
-/// 0.95, gamma 0.99, 5 epochs, 2 x 128 swish units, time horizon 64, max steps 5000), 8
+/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, GAE
+/// lambda 0.95, gamma 0.99, 5 epochs, 2 x 128 swish units, time horizon 64, max steps 5000), 8
 /// environments, seed 1.
 #[no_mangle]
 pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {

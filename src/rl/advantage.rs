@@ -6,14 +6,14 @@ use super::rollout::Segment;
 /// Advantages and returns (`advantages + values`) of the first `steps` steps of `s`. A
 /// trajectory stops at an episode end, at every `horizon` steps and at the segment's end;
 /// the bootstrap values at cuts are already in `s.next_values`.
-pub(super) fn gae(s: &mut Segment, steps: usize, gamma: f32, lambda: f32, horizon: usize) {
+pub(super) fn gae(s: &mut Segment, steps: usize, gamma: f32, gae_lambda: f32, horizon: usize) {
     let mut last = 0.0f32;
     for t in (0..steps).rev() {
         let delta = s.rewards[t] + gamma * s.next_values[t] - s.values[t];
         let continues = s.ends[t] == 0 && (t + 1) % horizon != 0 && t + 1 < steps;
         last = delta
             + if continues {
-                gamma * lambda * last
+                gamma * gae_lambda * last
             } else {
                 0.0
             };

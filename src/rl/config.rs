@@ -57,8 +57,10 @@ pub struct TrainerConfig {
     pub epsilon: f64,
     /// Epsilon schedule (floor 0.1).
     pub epsilon_schedule: Schedule,
-    /// GAE λ.
-    pub lambd: f64,
+    /// λ of generalised advantage estimation (0 = one-step TD, 1 = Monte Carlo). Files
+    /// and checkpoints that call it `lambd` still load ([`upgrade_deprecated_keys`]).
+    #[serde(alias = "lambd")]
+    pub gae_lambda: f64,
     /// Discount γ.
     pub gamma: f64,
     /// Passes over the buffer per update.
@@ -104,7 +106,7 @@ impl Default for TrainerConfig {
             beta_schedule: Schedule::Constant,
             epsilon: 0.2,
             epsilon_schedule: Schedule::Linear,
-            lambd: 0.95,
+            gae_lambda: 0.95,
             gamma: 0.99,
             num_epoch: 5,
             num_layers: 2,
@@ -122,6 +124,41 @@ impl Default for TrainerConfig {
             sequence_length: 0,
         }
     }
+}
+
+/// What GAE λ was called before it was `gae_lambda`.
+const DEPRECATED_GAE_LAMBDA: &str = "lambd";
+
+/// Renames the deprecated keys of a trainer table read from a file (`lambd`, now
+/// `gae_lambda`), with a warning on standard error naming the new key; `table_name` says
+/// where the table sits in `source` (`[ppo.trainer]`, or empty for the top level). Both the
+/// old and the new key at once is an error.
+pub fn upgrade_deprecated_keys(
+    table: &mut toml::Table,
+    source: &std::path::Path,
+    table_name: &str,
+) -> crate::Result<()> {
+    let Some(value) = table.remove(DEPRECATED_GAE_LAMBDA) else {
+        return Ok(());
+    };
+    let at = if table_name.is_empty() {
+        String::new()
+    } else {
+        format!(" in {table_name}")
+    };
+    if table.contains_key("gae_lambda") {
+        return Err(crate::Error::invalid(format!(
+            "{}: both gae_lambda and its deprecated name lambd are set{at}; keep gae_lambda",
+            source.display()
+        ))
+        .with_field("gae_lambda"));
+    }
+    eprintln!(
+        "aero: warning: {}: lambd{at} is deprecated: rename it gae_lambda",
+        source.display()
+    );
+    table.insert("gae_lambda".to_string(), value);
+    Ok(())
 }
 
 /// Names accepted by [`TrainerConfig::preset`].
@@ -166,7 +203,7 @@ impl TrainerConfig {
                 beta_schedule: Schedule::Constant,
                 epsilon: 0.2,
                 epsilon_schedule: Schedule::Linear,
-                lambd: 0.95,
+                gae_lambda: 0.95,
                 gamma: 0.98,
                 num_epoch: 20,
                 num_layers: 2,
@@ -183,7 +220,7 @@ impl TrainerConfig {
             "cartpole-lstm" => Ok(TrainerConfig {
                 num_layers: 1,
                 hidden_units: 64,
-                lambd: 0.8,
+                gae_lambda: 0.8,
                 normalize: true,
                 memory_size: 128,
                 sequence_length: 32,
@@ -201,7 +238,7 @@ impl TrainerConfig {
                 beta_schedule: Schedule::Constant,
                 epsilon: 0.2,
                 epsilon_schedule: Schedule::Constant,
-                lambd: 0.95,
+                gae_lambda: 0.95,
                 gamma: 0.9,
                 num_epoch: 10,
                 num_layers: 2,
@@ -242,8 +279,8 @@ impl TrainerConfig {
         if !(self.epsilon.is_finite() && self.epsilon > 0.0 && self.epsilon < 1.0) {
             return bad("epsilon", "must be in (0, 1)");
         }
-        if !(0.0..=1.0).contains(&self.lambd) {
-            return bad("lambd", "must be in [0, 1]");
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            return bad("gae_lambda", "must be in [0, 1]");
         }
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad("gamma", "must be in [0, 1]");
@@ -326,6 +363,15 @@ impl TrainerConfig {
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("config serialises")
     }
+
+    /// Reads a trainer configuration from the TOML text of file `source` (missing fields take
+    /// the defaults; the deprecated `lambd` is read as `gae_lambda`).
+    pub fn from_toml_file_text(text: &str, source: &std::path::Path) -> crate::Result<Self> {
+        let format = |e: &dyn std::fmt::Display| crate::Error::format(source, e.to_string());
+        let mut table: toml::Table = text.parse().map_err(|e| format(&e))?;
+        upgrade_deprecated_keys(&mut table, source, "")?;
+        table.try_into().map_err(|e| format(&e))
+    }
 }
 
 #[cfg(test)]
@@ -338,7 +384,7 @@ mod tests {
         assert_eq!((c.batch_size, c.buffer_size, c.num_epoch), (1024, 10240, 5));
         assert_eq!((c.learning_rate, c.beta, c.epsilon), (3e-4, 9e-3, 0.2));
         assert_eq!(
-            (c.lambd, c.gamma, c.time_horizon, c.max_steps),
+            (c.gae_lambda, c.gamma, c.time_horizon, c.max_steps),
             (0.95, 0.99, 64, 5000)
         );
         assert_eq!((c.num_layers, c.hidden_units), (2, 128));
@@ -381,5 +427,25 @@ mod tests {
         assert_eq!(partial.batch_size, 64);
         assert_eq!(partial.gamma, 0.99);
         assert!(toml::from_str::<TrainerConfig>("batchsize = 3").is_err());
+    }
+
+    #[test]
+    fn the_old_name_of_gae_lambda_still_loads_but_not_beside_the_new_one() {
+        let file = std::path::Path::new("old.toml");
+        let old = TrainerConfig::from_toml_file_text("lambd = 0.5", file).unwrap();
+        assert_eq!(old.gae_lambda, 0.5);
+        let new = TrainerConfig::from_toml_file_text("gae_lambda = 0.5", file).unwrap();
+        assert_eq!(new, old);
+        let both = TrainerConfig::from_toml_file_text("lambd = 0.5\ngae_lambda = 0.6", file);
+        assert!(both
+            .unwrap_err()
+            .to_string()
+            .contains("both gae_lambda and"));
+        // Checkpoints written before the rename hold the old name in their JSON.
+        let json = TrainerConfig::default()
+            .to_json()
+            .replace("gae_lambda", "lambd");
+        let read: TrainerConfig = serde_json::from_str(&json).unwrap();
+        assert_eq!(read, TrainerConfig::default());
     }
 }

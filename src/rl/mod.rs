@@ -31,7 +31,8 @@ pub use adam::{clip_global_norm, global_norm, Adam, ADAM_EPSILON};
 pub use cartpole::{CartPole, CartPoleNoVel};
 pub use checkpoint::CHECKPOINT_FORMAT;
 pub use config::{
-    Schedule, TrainerConfig, BETA_FLOOR, EPSILON_FLOOR, LEARNING_RATE_FLOOR, PRESETS,
+    upgrade_deprecated_keys, Schedule, TrainerConfig, BETA_FLOOR, EPSILON_FLOOR,
+    LEARNING_RATE_FLOOR, PRESETS,
 };
 pub use distribution::{gaussian_entropy, gaussian_log_prob, log_softmax};
 pub use env::{ActionSpace, Env, Transition};

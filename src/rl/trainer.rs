@@ -368,10 +368,16 @@ impl<E: Env> Trainer<E> {
     /// GAE(γ, λ) per segment; returns the explained variance of the values.
     fn compute_advantages(&mut self) -> f64 {
         let gamma = self.config.gamma as f32;
-        let lambda = self.config.lambd as f32;
+        let gae_lambda = self.config.gae_lambda as f32;
         let horizon = self.config.time_horizon;
         for w in &mut self.workers {
-            advantage::gae(&mut w.segment, self.steps_per_env, gamma, lambda, horizon);
+            advantage::gae(
+                &mut w.segment,
+                self.steps_per_env,
+                gamma,
+                gae_lambda,
+                horizon,
+            );
         }
         advantage::explained_variance(self.workers.iter().map(|w| &w.segment))
     }
