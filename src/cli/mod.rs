@@ -5,7 +5,6 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub mod car;
-mod crosscheck;
 mod evaluate;
 mod export_onnx;
 mod reproduce;

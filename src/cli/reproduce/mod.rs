@@ -6,10 +6,12 @@
 //! assembly step ([`assemble`]) that reads the folders and writes the tables. `aero
 //! reproduce` runs every cell and then the assembly; `--cell` runs one cell and `--assemble`
 //! only the assembly, so a scheduler (`aero.ray.reproduce`) can run the cells on other
-//! machines and the tables come out of the same code.
+//! machines and the tables come out of the same code. `--solver lattice` runs the
+//! cross-check between the tunnels instead ([`crosscheck`]).
 
 mod assemble;
 mod cells;
+mod crosscheck;
 mod nan_json;
 
 use std::path::PathBuf;
@@ -127,7 +129,7 @@ fn plan() -> CliResult {
 /// Entry point of `aero reproduce`.
 pub fn run(args: Args) -> CliResult {
     match args.solver {
-        Some(aero::tunnel::Solver::Lattice) => return super::crosscheck::run(&args),
+        Some(aero::tunnel::Solver::Lattice) => return crosscheck::run(&args),
         Some(other) => {
             return Err(CliError::usage(format!(
                 "--solver {}: the paper's matrix runs in the particle tunnel of --config; \

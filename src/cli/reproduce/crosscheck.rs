@@ -9,9 +9,9 @@ use std::sync::atomic::AtomicBool;
 
 use serde::Serialize;
 
-use super::reproduce::Args;
-use super::train::{optimise, prepare_out_dir, DEFAULT_STEPS};
-use super::{print_json, CliError, CliResult};
+use super::super::train::{interrupt_flag, optimise, prepare_out_dir, DEFAULT_STEPS};
+use super::super::{print_json, CliError, CliResult};
+use super::Args;
 use aero::design::{
     self, compare_finer_grid, compare_heldout, design_domain_height, lattice_design_config,
     DesignConfig, Improvement, Method, Objective, RunSpec, LATTICE_DESIGN_EVALUATIONS,
@@ -130,7 +130,7 @@ pub fn run(args: &Args) -> CliResult {
     prepare_out_dir(&args.out)?;
     let started = std::time::Instant::now();
     let never = AtomicBool::new(false);
-    let cancel = super::train::interrupt_flag();
+    let cancel = interrupt_flag();
     let cancelled = |e: Error| match e {
         Error::Cancelled(m) => CliError {
             message: format!("interrupted: {m}"),
