@@ -6,7 +6,7 @@ use super::config::{DesignConfig, EnvConfig};
 use super::grid::ControlGrid;
 use super::measure::{design_domain_height, training_seed, Probe};
 use super::objective::{Objective, Ratios};
-use super::snapshot::{Reader, Writer};
+use super::snapshot::{truncated, Reader, Writer};
 use crate::model::VoxelModel;
 use crate::rl::{ActionSpace, Env, Transition};
 use crate::tunnel::Metrics;
@@ -219,6 +219,48 @@ impl DesignEnv {
 /// Tag at the start of a snapshot (format version 1).
 const SNAPSHOT_TAG: u64 = 0x4145_524F_4445_5631;
 
+fn write_best(w: &mut Writer, best: &Option<BestDesign>) {
+    match best {
+        None => w.u64(0),
+        Some(b) => {
+            w.u64(1);
+            w.f64(b.improvement);
+            w.f32s(&b.offsets);
+            w.f32s(&b.heights);
+            w.ratios(&b.ratios);
+            w.u64(b.seed);
+        }
+    }
+}
+
+fn read_best(r: &mut Reader, cells: usize, columns: usize) -> Result<Option<BestDesign>> {
+    match r.u64()? {
+        0 => Ok(None),
+        1 => Ok(Some(BestDesign {
+            improvement: r.f64()?,
+            offsets: r.f32s(cells)?,
+            heights: r.f32s(columns)?,
+            ratios: r.ratios()?,
+            seed: r.u64()?,
+        })),
+        _ => Err(truncated()),
+    }
+}
+
+fn write_summary(w: &mut Writer, s: &EpisodeSummary) {
+    w.ratios(&s.ratios);
+    w.metrics(&s.metrics);
+    w.f64(s.improvement);
+}
+
+fn read_summary(r: &mut Reader) -> Result<EpisodeSummary> {
+    Ok(EpisodeSummary {
+        ratios: r.ratios()?,
+        metrics: r.metrics()?,
+        improvement: r.f64()?,
+    })
+}
+
 impl Env for DesignEnv {
     fn save_state(&self) -> Option<Vec<u8>> {
         let mut w = Writer::default();
@@ -234,10 +276,10 @@ impl Env for DesignEnv {
         w.f64(self.potential);
         w.u64(self.elapsed as u64);
         w.u64(self.started as u64);
-        w.best(&self.best);
+        write_best(&mut w, &self.best);
         w.u64(self.completed.len() as u64);
         for c in &self.completed {
-            w.summary(c);
+            write_summary(&mut w, c);
         }
         Some(w.0)
     }
@@ -260,10 +302,10 @@ impl Env for DesignEnv {
         let potential = r.f64()?;
         let elapsed = r.u64()? as usize;
         let started = r.u64()? == 1;
-        let best = r.best(cells, columns)?;
+        let best = read_best(&mut r, cells, columns)?;
         let n = r.u64()? as usize;
         let completed = (0..n.min(1 << 20))
-            .map(|_| r.summary())
+            .map(|_| read_summary(&mut r))
             .collect::<Result<Vec<_>>>()?;
         r.finish()?;
         self.offsets = offsets;

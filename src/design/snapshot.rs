@@ -1,6 +1,6 @@
-//! Bit-exact binary snapshots of the design environment's state (for checkpoint resume).
+//! Bit-exact little-endian encoding of the design layer's state (the design environment's
+//! snapshots, the search checkpoints), for checkpoints that resume exactly.
 
-use super::env::{BestDesign, EpisodeSummary};
 use super::objective::Ratios;
 use crate::tunnel::Metrics;
 use crate::{Error, Result};
@@ -53,24 +53,6 @@ impl Writer {
         self.f64(m.heightmap_sum);
         self.f64(m.simulated_time);
     }
-    pub fn best(&mut self, b: &Option<BestDesign>) {
-        match b {
-            None => self.u64(0),
-            Some(b) => {
-                self.u64(1);
-                self.f64(b.improvement);
-                self.f32s(&b.offsets);
-                self.f32s(&b.heights);
-                self.ratios(&b.ratios);
-                self.u64(b.seed);
-            }
-        }
-    }
-    pub fn summary(&mut self, s: &EpisodeSummary) {
-        self.ratios(&s.ratios);
-        self.metrics(&s.metrics);
-        self.f64(s.improvement);
-    }
 }
 
 /// Little-endian reader; every read checks the length.
@@ -79,7 +61,8 @@ pub(super) struct Reader<'a> {
     at: usize,
 }
 
-fn truncated() -> Error {
+/// The error of a snapshot that ends early or holds what no writer wrote.
+pub(super) fn truncated() -> Error {
     Error::invalid("design environment snapshot is truncated or corrupt")
 }
 
@@ -145,26 +128,6 @@ impl<'a> Reader<'a> {
             lattice_steps: 0,
             converged: true,
             blockage_ratio: 0.0,
-        })
-    }
-    pub fn best(&mut self, cells: usize, columns: usize) -> Result<Option<BestDesign>> {
-        match self.u64()? {
-            0 => Ok(None),
-            1 => Ok(Some(BestDesign {
-                improvement: self.f64()?,
-                offsets: self.f32s(cells)?,
-                heights: self.f32s(columns)?,
-                ratios: self.ratios()?,
-                seed: self.u64()?,
-            })),
-            _ => Err(truncated()),
-        }
-    }
-    pub fn summary(&mut self) -> Result<EpisodeSummary> {
-        Ok(EpisodeSummary {
-            ratios: self.ratios()?,
-            metrics: self.metrics()?,
-            improvement: self.f64()?,
         })
     }
     pub fn finish(&self) -> Result<()> {
