@@ -28,8 +28,8 @@
 //! let mut config = aero::design::DesignConfig::default();
 //! config.tunnel = def;
 //! config.heldout.seeds = 2;
-//! let spec = aero::design::RunSpec::new(aero::design::Method::Cmaes, 64, 1, config);
-//! let outcome = aero::design::run_baseline_design(&car, &spec, &mut |_| true)?;
+//! let spec = aero::design::RunSpec::for_evaluations(aero::design::Method::Cmaes, 65, 1, config);
+//! let outcome = aero::design::run(&car, &spec, &mut |_| true)?;
 //! println!("drag change {:+.1} %", outcome.report.improvement_pct.drag_force);
 //! # Ok::<(), aero::Error>(())
 //! ```

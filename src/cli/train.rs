@@ -45,10 +45,8 @@ pub struct Args {
     /// Seed of the run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Optimiser: ppo, cmaes, random or multifidelity (CMA-ES in the particle tunnel, the best
-    /// candidates re-ranked and refined in the lattice tunnel). Default: ppo in the particle
-    /// tunnels, cmaes in the lattice (it does more with a few hundred evaluations).
-    #[arg(long)]
+    // The help lists every method of `Method::ALL`.
+    #[arg(long, help = method_help())]
     pub method: Option<String>,
     /// Tunnel that scores designs: free or collisional (particles, the paper's model) or
     /// lattice (lattice Boltzmann: sees the nose, the tail and the wake). Default: the config
@@ -82,6 +80,19 @@ pub struct Args {
     /// Print report.json on standard output.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The help of `--method`: every method with what it does, and the defaults.
+fn method_help() -> String {
+    let methods: Vec<String> = Method::ALL
+        .iter()
+        .map(|m| format!("{} ({})", m.name(), m.summary()))
+        .collect();
+    format!(
+        "Optimiser: {}. Default: ppo in the particle tunnels, cmaes in the lattice (it does \
+         more with a few hundred evaluations)",
+        methods.join(", ")
+    )
 }
 
 /// Loads the car named by the arguments (built-in cars at `nx` columns), with the mask applied.
@@ -210,11 +221,7 @@ pub fn optimise(model: &VoxelModel, spec: &RunSpec, label: &str) -> aero::Result
         ));
         !stop.load(Ordering::SeqCst)
     };
-    let outcome = match spec.method {
-        Method::Ppo => design::run_ppo_design(model, spec, &mut observer),
-        Method::Cmaes | Method::Random => design::run_baseline_design(model, spec, &mut observer),
-        Method::MultiFidelity => design::run_multifidelity_design(model, spec, &mut observer),
-    };
+    let outcome = design::run(model, spec, &mut observer);
     bar.finish_and_clear();
     outcome
 }
@@ -238,45 +245,42 @@ pub fn run(args: Args) -> CliResult {
         64
     });
     let model = load_car(&args, nx)?;
-    let horizon = config.env.time_horizon as u64;
-    let (steps, evaluations) = match (args.steps, args.evaluations) {
+    let horizon = config.env.time_horizon;
+    let spec = match (args.steps, args.evaluations) {
         (Some(0), _) => return Err(CliError::usage("--steps must be at least 1")),
         (_, Some(n)) if n < 2 => {
             return Err(CliError::usage(
                 "--evaluations must be at least 2 (the original and one design)",
             ))
         }
-        (Some(steps), _) => (steps, None),
-        (None, Some(n)) => (n * horizon / (horizon + 1), Some(n)),
-        (None, None) if lattice => {
-            let n = design::LATTICE_DESIGN_EVALUATIONS;
-            (n * horizon / (horizon + 1), Some(n))
-        }
-        (None, None) => (DEFAULT_STEPS, None),
+        (Some(steps), _) => RunSpec::new(method, steps, args.seed, config),
+        (None, Some(n)) => RunSpec::for_evaluations(method, n, args.seed, config),
+        (None, None) if lattice => RunSpec::for_evaluations(
+            method,
+            design::LATTICE_DESIGN_EVALUATIONS,
+            args.seed,
+            config,
+        ),
+        (None, None) => RunSpec::new(method, DEFAULT_STEPS, args.seed, config),
     };
-    if steps == 0 {
+    if spec.steps == 0 {
         return Err(CliError::usage(format!(
             "--evaluations {} leaves no PPO step with episodes of {horizon} steps",
-            evaluations.unwrap_or(0)
+            spec.evaluations.unwrap_or(0)
         )));
     }
     let spec = RunSpec {
-        method,
-        steps,
-        seed: args.seed,
-        config,
         checkpoint_dir: Some(args.out.join("checkpoint")),
         resume: args.resume,
         cancel: Some(interrupt_flag()),
-        evaluations,
         lattice_check: !args.no_lattice_check,
+        ..spec
     };
-    if spec.method != Method::Ppo {
-        let smallest = design::smallest_baseline_budget(&model, &spec)?;
+    if let Some(smallest) = design::smallest_budget(&model, &spec)? {
         if spec.budget() < smallest {
-            let flag = match evaluations {
+            let flag = match spec.evaluations {
                 Some(n) => format!("--evaluations {n}"),
-                None => format!("--steps {steps} ({} evaluations)", spec.budget()),
+                None => format!("--steps {} ({} evaluations)", spec.steps, spec.budget()),
             };
             return Err(CliError::usage(format!(
                 "{flag} is too small for {}: its first batch needs {smallest} tunnel \

@@ -14,9 +14,8 @@ mod grid;
 mod lattice_check;
 pub mod manifest;
 mod measure;
-mod multifidelity;
+mod method;
 mod objective;
-mod ppo;
 mod preset;
 mod report;
 mod run;
@@ -48,18 +47,17 @@ pub use measure::{
     compare_heldout, design_domain_height, measure_on_seeds, Comparison, HeldOutMetrics,
     Improvement, Probe,
 };
-pub use multifidelity::run_multifidelity_design;
+pub use method::Method;
 pub use objective::{Objective, Ratios, DEFAULT_HEIGHT_WEIGHT, OBJECTIVE_PRESETS};
-pub use ppo::{design_trainer, run_ppo_design};
 pub use preset::{trainer_preset, PpoSettings, MAX_ENVS, PPO_PRESETS};
 pub use report::{Report, CURVES_HEADER};
 pub use run::{
-    run_baseline_design, smallest_baseline_budget, write_design_files, write_policy_files,
-    write_report_files, Method, Progress, RunOutcome, RunSpec, METHODS,
+    design_trainer, evaluation_budget, run, smallest_budget, write_design_files,
+    write_policy_files, write_report_files, Progress, RunOutcome, RunSpec,
 };
 pub use search::{
-    cmaes_search, cmaes_search_from, random_search, Batch, CurvePoint, Search, SearchMethod,
-    SearchResult, CMAES_SIGMA, TOP_KEPT,
+    cmaes_search, cmaes_search_from, random_search, Batch, CurvePoint, Search, SearchResult,
+    CMAES_SIGMA, TOP_KEPT,
 };
 pub use select::{select, Selection};
 pub use training::DesignTrainer;

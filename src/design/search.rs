@@ -12,15 +12,31 @@ use serde::{Deserialize, Serialize};
 use super::config::{DesignConfig, EnvConfig};
 use super::env::BestDesign;
 use super::measure::{mix64, Probe};
+use super::method::Method;
 use super::objective::Ratios;
 use crate::model::VoxelModel;
 use crate::tunnel::Metrics;
-use crate::Result;
+use crate::{Error, Result};
 
 mod ask_tell;
 mod checkpoint;
+mod cmaes;
+mod random;
 
-pub use ask_tell::{Batch, Search, SearchMethod};
+pub use ask_tell::{Batch, Search};
+
+/// The proposer of `method`'s ask/tell search: each search method is one arm here (and its
+/// module above); the other methods have none.
+fn proposer(method: Method, start: &ask_tell::Start) -> Result<Box<dyn ask_tell::Proposer>> {
+    match method {
+        Method::Cmaes => Ok(Box::new(cmaes::Cmaes::new(start))),
+        Method::Random => Ok(Box::new(random::Random)),
+        other => Err(Error::invalid(format!(
+            "{} is not an ask/tell search method",
+            other.name()
+        ))),
+    }
+}
 
 /// One point of a learning curve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -195,7 +211,7 @@ pub fn random_search(
     let search = Search::continuing(
         model,
         config,
-        SearchMethod::Random,
+        Method::Random,
         budget,
         seed,
         start,
@@ -242,15 +258,7 @@ pub fn cmaes_search_from(
     sigma: f64,
     progress: &mut dyn FnMut(&SearchResult) -> bool,
 ) -> Result<SearchResult> {
-    let search = Search::continuing(
-        model,
-        config,
-        SearchMethod::Cmaes,
-        budget,
-        seed,
-        start,
-        sigma,
-    )?;
+    let search = Search::continuing(model, config, Method::Cmaes, budget, seed, start, sigma)?;
     drive(search, progress)
 }
 

@@ -9,7 +9,7 @@
 
 use std::os::raw::c_char;
 
-use crate::design::{Search, SearchMethod};
+use crate::design::{Method, Search};
 use crate::tunnel::Metrics;
 
 use super::in_use::{change_live, read_live, Guarded};
@@ -98,7 +98,7 @@ pub struct AeroSearchBest {
 }
 
 impl AeroSearchDef {
-    fn parts(self) -> Result<(crate::design::DesignConfig, SearchMethod), Failure> {
+    fn parts(self) -> Result<(crate::design::DesignConfig, Method), Failure> {
         if self.internal_cookie != SEARCH_DEF_COOKIE {
             return Err(Failure::new(
                 AERO_ERROR_UNINITIALIZED,
@@ -106,8 +106,8 @@ impl AeroSearchDef {
             ));
         }
         let method = match self.method {
-            AERO_SEARCH_CMAES => SearchMethod::Cmaes,
-            AERO_SEARCH_RANDOM => SearchMethod::Random,
+            AERO_SEARCH_CMAES => Method::Cmaes,
+            AERO_SEARCH_RANDOM => Method::Random,
             other => {
                 return Err(Failure::invalid(format!(
                     "method {other} is not AERO_SEARCH_CMAES (0) or AERO_SEARCH_RANDOM (1)"

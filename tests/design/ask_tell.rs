@@ -4,7 +4,7 @@
 
 use crate::common::design as design_common;
 
-use aero::design::{cmaes_search, random_search, Search, SearchMethod, SearchResult};
+use aero::design::{cmaes_search, random_search, Method, Search, SearchResult};
 use aero::model::VoxelModel;
 use aero::tunnel::{Metrics, Tunnel};
 use aero::Error;
@@ -38,7 +38,7 @@ fn host_loop(search: &mut Search, batches: usize) {
     }
 }
 
-fn run_host(model: &VoxelModel, method: SearchMethod, budget: u64, seed: u64) -> SearchResult {
+fn run_host(model: &VoxelModel, method: Method, budget: u64, seed: u64) -> SearchResult {
     let mut search = Search::new(model, &quick_config(), method, budget, seed).unwrap();
     host_loop(&mut search, usize::MAX);
     search.into_result()
@@ -49,7 +49,7 @@ fn host_measuring_in_order_matches_the_built_in_cmaes_loop() {
     let model = small_car(24);
     // 600 evaluations: the run stalls and restarts with twice the population (IPOP) on the way.
     let built_in = cmaes_search(&model, &quick_config(), 600, 4, None, &mut |_| true).unwrap();
-    let host = run_host(&model, SearchMethod::Cmaes, 600, 4);
+    let host = run_host(&model, Method::Cmaes, 600, 4);
     assert_eq!(host, built_in);
     let steps: Vec<u64> = built_in.curve.iter().map(|p| p.step).collect();
     let sizes: Vec<u64> = steps.windows(2).map(|w| w[1] - w[0]).collect();
@@ -63,7 +63,7 @@ fn host_measuring_in_order_matches_the_built_in_cmaes_loop() {
 fn host_measuring_in_order_matches_the_built_in_random_search() {
     let model = small_car(24);
     let built_in = random_search(&model, &quick_config(), 70, 9, None, &mut |_| true).unwrap();
-    let host = run_host(&model, SearchMethod::Random, 70, 9);
+    let host = run_host(&model, Method::Random, 70, 9);
     assert_eq!(host, built_in);
     assert_eq!(host.evaluations, 70);
 }
@@ -72,7 +72,7 @@ fn host_measuring_in_order_matches_the_built_in_random_search() {
 fn a_restored_checkpoint_continues_exactly() {
     let model = small_car(24);
     let config = quick_config();
-    for method in [SearchMethod::Cmaes, SearchMethod::Random] {
+    for method in [Method::Cmaes, Method::Random] {
         let mut whole = Search::new(&model, &config, method, 150, 11).unwrap();
         host_loop(&mut whole, usize::MAX);
         let mut first = Search::new(&model, &config, method, 150, 11).unwrap();
@@ -91,23 +91,23 @@ fn a_restored_checkpoint_continues_exactly() {
 fn a_checkpoint_of_another_search_or_a_damaged_one_is_refused() {
     let model = small_car(24);
     let config = quick_config();
-    let mut search = Search::new(&model, &config, SearchMethod::Cmaes, 100, 1).unwrap();
+    let mut search = Search::new(&model, &config, Method::Cmaes, 100, 1).unwrap();
     host_loop(&mut search, 1);
     let bytes = search.checkpoint().unwrap();
-    let other_seed = Search::restore(&model, &config, SearchMethod::Cmaes, 100, 2, &bytes);
+    let other_seed = Search::restore(&model, &config, Method::Cmaes, 100, 2, &bytes);
     assert!(
         matches!(other_seed, Err(Error::InvalidArgument(m)) if m.message.contains("another search"))
     );
-    let other_car = Search::restore(&small_car(32), &config, SearchMethod::Cmaes, 100, 1, &bytes);
+    let other_car = Search::restore(&small_car(32), &config, Method::Cmaes, 100, 1, &bytes);
     assert!(other_car.is_err());
     let mut damaged = bytes.clone();
     let k = damaged.len() / 2;
     damaged[k] ^= 1;
-    let err = Search::restore(&model, &config, SearchMethod::Cmaes, 100, 1, &damaged).unwrap_err();
+    let err = Search::restore(&model, &config, Method::Cmaes, 100, 1, &damaged).unwrap_err();
     assert!(matches!(&err, Error::Format { message, .. } if message.contains("checksum")));
     let truncated = &bytes[..bytes.len() - 9];
-    assert!(Search::restore(&model, &config, SearchMethod::Cmaes, 100, 1, truncated).is_err());
-    assert!(Search::restore(&model, &config, SearchMethod::Cmaes, 100, 1, b"junk").is_err());
+    assert!(Search::restore(&model, &config, Method::Cmaes, 100, 1, truncated).is_err());
+    assert!(Search::restore(&model, &config, Method::Cmaes, 100, 1, b"junk").is_err());
 }
 
 #[test]
@@ -117,19 +117,12 @@ fn a_checkpoint_file_round_trips() {
     let dir = std::env::temp_dir().join(format!("aero-ask-tell-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("search.ckpt");
-    let mut search = Search::new(&model, &config, SearchMethod::Random, 60, 3).unwrap();
+    let mut search = Search::new(&model, &config, Method::Random, 60, 3).unwrap();
     host_loop(&mut search, 2);
     search.save(&path).unwrap();
-    let loaded = Search::load(&model, &config, SearchMethod::Random, 60, 3, &path).unwrap();
+    let loaded = Search::load(&model, &config, Method::Random, 60, 3, &path).unwrap();
     assert_eq!(loaded.result(), search.result());
-    let missing = Search::load(
-        &model,
-        &config,
-        SearchMethod::Random,
-        60,
-        3,
-        &dir.join("no"),
-    );
+    let missing = Search::load(&model, &config, Method::Random, 60, 3, &dir.join("no"));
     assert!(matches!(missing, Err(Error::Io { .. })));
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -137,7 +130,7 @@ fn a_checkpoint_file_round_trips() {
 #[test]
 fn telling_out_of_turn_or_the_wrong_count_is_an_error_and_changes_nothing() {
     let model = small_car(24);
-    let mut search = Search::new(&model, &quick_config(), SearchMethod::Cmaes, 40, 5).unwrap();
+    let mut search = Search::new(&model, &quick_config(), Method::Cmaes, 40, 5).unwrap();
     let err = search.tell(&[]).unwrap_err();
     assert!(err.to_string().contains("ask for one first"), "{err}");
     let asked = search.ask().unwrap().unwrap().clone();
@@ -164,16 +157,15 @@ fn telling_out_of_turn_or_the_wrong_count_is_an_error_and_changes_nothing() {
 }
 
 #[test]
-fn unknown_method_names_are_refused() {
-    assert_eq!(
-        SearchMethod::from_name("CMA-ES").unwrap(),
-        SearchMethod::Cmaes
-    );
-    assert_eq!(
-        SearchMethod::from_name("random").unwrap(),
-        SearchMethod::Random
-    );
-    assert!(SearchMethod::from_name("ppo").is_err());
+fn only_search_methods_have_an_ask_tell_search() {
+    let model = small_car(16);
+    let config = quick_config();
+    for method in [Method::Ppo, Method::MultiFidelity] {
+        let err = Search::new(&model, &config, method, 40, 1).unwrap_err();
+        assert!(err.to_string().contains("not an ask/tell search"), "{err}");
+    }
+    assert_eq!(Method::from_name("CMA-ES").unwrap(), Method::Cmaes);
+    assert!(Method::from_name("sgd").is_err());
 }
 
 #[test]
@@ -181,7 +173,7 @@ fn a_tunnel_sized_after_creation_measures_as_one_sized_at_creation() {
     // C and Python hosts make a tunnel, then reserve the batch's domain height
     // (aero_tunnel_new, aero_tunnel_reserve_height); the built-in loop does both at once.
     let model = small_car(24);
-    let mut search = Search::new(&model, &quick_config(), SearchMethod::Cmaes, 40, 2).unwrap();
+    let mut search = Search::new(&model, &quick_config(), Method::Cmaes, 40, 2).unwrap();
     let batch = search.ask().unwrap().unwrap().clone();
     let def = search.tunnel_def(&batch);
     for heights in &batch.designs[..3] {

@@ -83,7 +83,7 @@ fn cmaes_on_the_lattice_reports_the_training_and_the_finer_grid() {
         evaluations: Some(22),
         ..RunSpec::new(Method::Cmaes, 22, 1, lattice_config())
     };
-    let outcome = design::run_baseline_design(&model, &spec, &mut |_| true).unwrap();
+    let outcome = design::run(&model, &spec, &mut |_| true).unwrap();
     let r = &outcome.report;
     assert_eq!(r.solver, "lattice");
     assert!(r.tunnel_evaluations <= 22, "{}", r.tunnel_evaluations);
@@ -120,13 +120,13 @@ fn cmaes_on_the_lattice_reports_the_training_and_the_finer_grid() {
         ..spec
     };
     let mut calls = 0;
-    let stopped = design::run_baseline_design(&model, &stopped_spec, &mut |_| {
+    let stopped = design::run(&model, &stopped_spec, &mut |_| {
         calls += 1;
         calls < 2
     });
     assert!(matches!(stopped, Err(aero::Error::Cancelled(_))));
     stopped_spec.resume = true;
-    let resumed = design::run_baseline_design(&model, &stopped_spec, &mut |_| true).unwrap();
+    let resumed = design::run(&model, &stopped_spec, &mut |_| true).unwrap();
     assert_eq!(resumed.curve, outcome.curve);
     assert_eq!(resumed.best, outcome.best);
     let q = &resumed.report;
@@ -149,7 +149,7 @@ fn multifidelity_ranks_particle_candidates_in_the_lattice() {
         evaluations: Some(40),
         ..RunSpec::new(Method::MultiFidelity, 40, 3, config.clone())
     };
-    let outcome = design::run_multifidelity_design(&model, &spec, &mut |_| true).unwrap();
+    let outcome = design::run(&model, &spec, &mut |_| true).unwrap();
     let r = &outcome.report;
     assert_eq!(
         (r.method.as_str(), r.solver.as_str()),
@@ -166,7 +166,7 @@ fn multifidelity_ranks_particle_candidates_in_the_lattice() {
     // A lattice tunnel for the search is refused with the reason.
     let mut wrong = spec.clone();
     wrong.config.tunnel.solver = Solver::Lattice;
-    match design::run_multifidelity_design(&model, &wrong, &mut |_| true) {
+    match design::run(&model, &wrong, &mut |_| true) {
         Err(e) => assert!(e.to_string().contains("particle tunnel"), "{e}"),
         Ok(_) => panic!("multifidelity accepted a lattice search tunnel"),
     }
@@ -181,7 +181,7 @@ fn particle_runs_choose_among_candidates_and_cross_check_in_the_lattice() {
         lattice_check: true,
         ..RunSpec::new(Method::Random, 40, 5, config)
     };
-    let outcome = design::run_baseline_design(&model, &spec, &mut |_| true).unwrap();
+    let outcome = design::run(&model, &spec, &mut |_| true).unwrap();
     let r = &outcome.report;
     assert_eq!(r.solver, "free");
     let s = r.selection.as_ref().unwrap();

@@ -3,7 +3,7 @@
 
 use crate::common::design as design_common;
 
-use aero::design::{apply_policy, run_ppo_design, Method, RunSpec};
+use aero::design::{apply_policy, run, Method, RunSpec};
 use aero::onnx::InferencePolicy;
 use aero::Error;
 use design_common::{quick_config, small_car};
@@ -42,7 +42,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 #[test]
 fn interrupted_ppo_resumes_exactly() {
     let model = small_car(24);
-    let full = run_ppo_design(&model, &spec(&scratch("ppo_full"), false), &mut |_| true).unwrap();
+    let full = run(&model, &spec(&scratch("ppo_full"), false), &mut |_| true).unwrap();
     assert_eq!(full.report.env_steps, 96);
     assert_eq!(full.curve.len(), 3);
     assert!(full.policy.is_some());
@@ -50,7 +50,7 @@ fn interrupted_ppo_resumes_exactly() {
 
     let dir = scratch("ppo_resume");
     let mut calls = 0;
-    let err = run_ppo_design(&model, &spec(&dir, false), &mut |_| {
+    let err = run(&model, &spec(&dir, false), &mut |_| {
         calls += 1;
         calls < 2
     })
@@ -58,7 +58,7 @@ fn interrupted_ppo_resumes_exactly() {
     .expect("stopped");
     assert!(matches!(err, Error::Cancelled(_)), "{err}");
     assert!(aero::design::manifest::exists(&dir));
-    let resumed = run_ppo_design(&model, &spec(&dir, true), &mut |_| true).unwrap();
+    let resumed = run(&model, &spec(&dir, true), &mut |_| true).unwrap();
     // The curve and best design saved as JSON round-trip to within an ulp or so; the policy,
     // the environments and the designs themselves resume bit for bit.
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
@@ -94,13 +94,13 @@ fn interrupted_ppo_resumes_exactly() {
 fn resume_of_another_run_is_refused() {
     let model = small_car(24);
     let dir = scratch("ppo_mismatch");
-    run_ppo_design(&model, &spec(&dir, false), &mut |_| true).unwrap();
+    run(&model, &spec(&dir, false), &mut |_| true).unwrap();
     let mut other = spec(&dir, true);
     other.seed = 4;
-    let err = run_ppo_design(&model, &other, &mut |_| true).err().unwrap();
+    let err = run(&model, &other, &mut |_| true).err().unwrap();
     assert!(err.to_string().contains("seed"), "{err}");
     let missing = spec(&scratch("ppo_missing"), true);
-    assert!(run_ppo_design(&model, &missing, &mut |_| true).is_err());
+    assert!(run(&model, &missing, &mut |_| true).is_err());
 }
 
 /// Final `Φ − Φ₀` of one deterministic episode of `policy` under a fixed training seed.

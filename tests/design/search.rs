@@ -67,11 +67,11 @@ fn cmaes_uses_its_budget_repeats_and_stops_on_request() {
     assert_eq!(stopped.curve.len(), 2);
     // A run whose budget holds no generation is refused, naming the smallest that runs
     // (8 cells: the original and 4 + ⌊3 ln 8⌋ = 10 candidates).
-    use aero::design::{run_baseline_design, smallest_baseline_budget, Method, RunSpec};
+    use aero::design::{run, smallest_budget, Method, RunSpec};
     let mut spec = RunSpec::new(Method::Cmaes, 8, 4, config);
     spec.evaluations = Some(10);
-    assert_eq!(smallest_baseline_budget(&model, &spec).unwrap(), 11);
-    let Err(err) = run_baseline_design(&model, &spec, &mut |_| true) else {
+    assert_eq!(smallest_budget(&model, &spec).unwrap(), Some(11));
+    let Err(err) = run(&model, &spec, &mut |_| true) else {
         panic!("a run of no generation was accepted");
     };
     assert!(
@@ -120,19 +120,19 @@ fn heldout_comparison_is_paired_and_honest() {
 /// the run stopped after.
 #[test]
 fn baseline_checkpoint_is_checked_and_resumes() {
-    use aero::design::{run_baseline_design, Method, RunSpec};
+    use aero::design::{run, Method, RunSpec};
     let model = small_car(24);
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("baseline_checkpoint");
     for method in [Method::Random, Method::Cmaes] {
         let mut spec = RunSpec::new(method, 64, 4, quick_config());
         spec.evaluations = Some(60);
-        let whole = run_baseline_design(&model, &spec, &mut |_| true).unwrap();
+        let whole = run(&model, &spec, &mut |_| true).unwrap();
         for stop_after in [1, 3] {
             let _ = std::fs::remove_dir_all(&dir);
             spec.checkpoint_dir = Some(dir.clone());
             spec.resume = false;
             let mut calls = 0;
-            let stopped = run_baseline_design(&model, &spec, &mut |_| {
+            let stopped = run(&model, &spec, &mut |_| {
                 calls += 1;
                 calls < stop_after
             });
@@ -154,13 +154,13 @@ fn baseline_checkpoint_is_checked_and_resumes() {
                 let mut flipped = intact.clone();
                 flipped[intact.len() / 2] ^= 0x20;
                 std::fs::write(&part, &flipped).unwrap();
-                let Err(refused) = run_baseline_design(&model, &spec, &mut |_| true) else {
+                let Err(refused) = run(&model, &spec, &mut |_| true) else {
                     panic!("a corrupted checkpoint was accepted");
                 };
                 assert!(refused.to_string().contains("damaged"), "{refused}");
                 std::fs::write(&part, &intact).unwrap();
             }
-            let resumed = run_baseline_design(&model, &spec, &mut |_| true).unwrap();
+            let resumed = run(&model, &spec, &mut |_| true).unwrap();
             let at = format!("{method:?} stopped after {stop_after} batches");
             assert_eq!(resumed.best, whole.best, "{at}");
             assert_eq!(resumed.curve, whole.curve, "{at}");

@@ -151,10 +151,9 @@ pub fn run(args: &Args) -> CliResult {
         runs.push(("multifidelity", Method::MultiFidelity, &particle, None));
         for (tunnel, method, config, evaluations) in runs {
             let run_started = std::time::Instant::now();
-            let horizon = config.env.time_horizon as u64;
-            let steps = match evaluations {
-                Some(n) => n * horizon / (horizon + 1),
-                None => b.particle_steps,
+            let spec = match evaluations {
+                Some(n) => RunSpec::for_evaluations(method, n, args.seed, config.clone()),
+                None => RunSpec::new(method, b.particle_steps, args.seed, config.clone()),
             };
             let dir = args
                 .out
@@ -163,9 +162,8 @@ pub fn run(args: &Args) -> CliResult {
             let spec = RunSpec {
                 checkpoint_dir: Some(dir.join("checkpoint")),
                 cancel: Some(cancel.clone()),
-                evaluations,
                 lattice_check: true,
-                ..RunSpec::new(method, steps, args.seed, config.clone())
+                ..spec
             };
             let label = format!("{car} {tunnel} {}", method.name());
             let outcome = optimise(&model, &spec, &label).map_err(cancelled)?;

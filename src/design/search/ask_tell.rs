@@ -1,61 +1,96 @@
-//! The ask/tell face of random search and CMA-ES: the search proposes a batch of designs
+//! The ask/tell face of the searches: the search proposes a batch of designs
 //! ([`Search::ask`]), the host measures them wherever it likes (threads, processes, a cluster)
 //! and tells the metrics back in the same order ([`Search::tell`]). The built-in loops
 //! ([`super::random_search`], [`super::cmaes_search`]) drive this same type, so a host that
 //! measures each design as they do gets their result bit for bit.
 //!
-//! The `cmaes` crate only runs generations against an objective function it calls itself, so
-//! the distribution is rebuilt by replay: the crate is deterministic for a seed, and feeding
-//! it the objective values already told reproduces its state exactly. Each generation costs
-//! one replay of the generations before it in the current restart (cheap next to a tunnel
-//! evaluation), and a checkpoint is just the told metrics.
-
-use cmaes::{CMAESOptions, DVector, Mode, ObjectiveFunction};
-use serde::{Deserialize, Serialize};
+//! [`Search`] does what every method shares (the original's measurements, scoring, the
+//! budget, the curve and the best designs); a [`Proposer`] per method chooses the candidates
+//! and learns from their scores.
 
 use super::{
-    best_value, curve_point, mix_restart, offsets_from_unit, resume_from, unit_from_offsets,
-    Scored, SearchResult, CMAES_SIGMA, CMAES_STALL, RANDOM_BATCH,
+    curve_point, offsets_from_unit, proposer, resume_from, Scored, SearchResult, CMAES_SIGMA,
 };
-use crate::design::config::DesignConfig;
+use crate::design::config::{DesignConfig, EnvConfig};
 use crate::design::env::BestDesign;
 use crate::design::grid::ControlGrid;
-use crate::design::measure::{design_domain_height, mix64, training_seed};
+use crate::design::measure::{design_domain_height, training_seed};
+use crate::design::method::Method;
 use crate::design::objective::Ratios;
-use crate::design::rng::SplitMix;
 use crate::model::VoxelModel;
 use crate::tunnel::{Metrics, Solver, TunnelDef};
 use crate::{Error, Result};
 
-/// The searches with an ask/tell face.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SearchMethod {
-    /// CMA-ES with IPOP restarts ([`super::cmaes_search`]).
-    Cmaes,
-    /// Uniform random search in batches of [`RANDOM_BATCH`] ([`super::random_search`]).
-    Random,
+/// The method's own part of an ask/tell search: which candidates to measure next, and what
+/// to learn from their scores. Candidates are points of the unit box `[-1, 1]^cells`
+/// ([`offsets_from_unit`]).
+pub(super) trait Proposer: std::fmt::Debug + Send + Sync {
+    /// Salt of the batches' tunnel seeds, so that each method measures under its own seeds.
+    fn seed_salt(&self) -> u64;
+
+    /// Candidates in the first batch of a fresh search.
+    fn first_batch(&self, round: &Round) -> Result<u64>;
+
+    /// The candidates of the next batch, or `None` when they do not fit in `room` tunnel
+    /// evaluations (then it may be asked again, with the same answer).
+    fn propose(&mut self, round: &Round, room: u64) -> Result<Option<Vec<Vec<f64>>>>;
+
+    /// Learns from the scores of the batch it proposed, in the order proposed; it may reorder
+    /// `scored`, which is the order the curve and the best designs then see them in.
+    fn learn(&mut self, scored: &mut [Scored]);
+
+    /// Called once the told batch is recorded in `result`.
+    fn recorded(&mut self, _result: &SearchResult, _round: &Round) -> Result<()> {
+        Ok(())
+    }
+
+    /// A copy, for `Search: Clone`.
+    fn boxed_clone(&self) -> Box<dyn Proposer>;
 }
 
-impl SearchMethod {
-    /// `"cmaes"` or `"random"`.
-    pub fn from_name(name: &str) -> Result<SearchMethod> {
-        match name.trim().to_ascii_lowercase().as_str() {
-            "cmaes" | "cma-es" => Ok(SearchMethod::Cmaes),
-            "random" => Ok(SearchMethod::Random),
-            _ => Err(Error::invalid(format!(
-                "unknown search method {name:?}; expected cmaes or random"
-            ))),
-        }
+impl Clone for Box<dyn Proposer> {
+    fn clone(&self) -> Self {
+        self.boxed_clone()
     }
+}
 
-    /// The method's name, as [`Self::from_name`] reads it.
-    pub fn name(self) -> &'static str {
-        match self {
-            SearchMethod::Cmaes => "cmaes",
-            SearchMethod::Random => "random",
+/// What a proposer may know about the search when it proposes or learns.
+pub(super) struct Round<'a> {
+    /// The run seed.
+    pub seed: u64,
+    /// Number of the batch to propose (batches told so far).
+    pub index: u64,
+    /// Control cells, the dimension of a candidate.
+    pub cells: usize,
+    /// The edit range, for turning designs back into candidates.
+    pub env: &'a EnvConfig,
+}
+
+impl<'a> Round<'a> {
+    /// The round after the batches recorded in `result`.
+    fn after(seed: u64, result: &SearchResult, cells: usize, env: &'a EnvConfig) -> Self {
+        Round {
+            seed,
+            index: result.curve.len() as u64,
+            cells,
+            env,
         }
     }
+}
+
+/// Where a new proposer starts.
+pub(super) struct Start<'a> {
+    /// Control cells, the dimension of a candidate.
+    pub cells: usize,
+    /// True when the search continues an earlier result (`result`) rather than starting
+    /// from the original.
+    pub continued: bool,
+    /// The result the search starts from (empty for a fresh search).
+    pub result: &'a SearchResult,
+    /// The edit range.
+    pub env: &'a EnvConfig,
+    /// CMA-ES initial step size, unit box.
+    pub sigma: f64,
 }
 
 /// One batch of designs the search wants measured, all under one tunnel seed.
@@ -74,113 +109,14 @@ pub struct Batch {
     offsets: Vec<Vec<f32>>,
 }
 
-/// CMA-ES state of the current restart, as the inputs that rebuild it.
-#[derive(Debug, Clone)]
-struct Restart {
-    /// Restart number (seeds the crate's sampler).
-    index: u64,
-    /// Population size; 0 = the crate's default.
-    population: usize,
-    /// Initial mean, unit box.
-    mean: Vec<f64>,
-    /// Objective values told for each generation of this restart, in sample order.
-    told: Vec<Vec<f64>>,
-    /// Best value when the restart began or last improved.
-    best_then: f64,
-    /// Generations without a better design.
-    stalled: u64,
-    /// Candidates of the next generation, when the last replay sampled them.
-    next: Option<(usize, Vec<Vec<f64>>)>,
-}
-
-/// What a replay of a restart gives.
-struct Replayed {
-    /// Population size.
-    lambda: usize,
-    /// True when the crate's stopping tests fired on the last told generation.
-    stopped: bool,
-    /// The next generation's candidates.
-    next: Vec<Vec<f64>>,
-}
-
-/// The crate's objective during a replay: the told values in order, then it records the
-/// points of the next generation.
-struct Tape {
-    values: std::vec::IntoIter<f64>,
-    sampled: Vec<Vec<f64>>,
-}
-
-impl ObjectiveFunction for Tape {
-    fn evaluate(&mut self, x: &DVector<f64>) -> f64 {
-        match self.values.next() {
-            Some(v) => v,
-            None => {
-                self.sampled.push(x.as_slice().to_vec());
-                0.0
-            }
-        }
-    }
-}
-
-impl Restart {
-    fn new(index: u64, population: usize, mean: Vec<f64>, best_then: f64) -> Restart {
-        Restart {
-            index,
-            population,
-            mean,
-            told: Vec::new(),
-            best_then,
-            stalled: 0,
-            next: None,
-        }
-    }
-
-    /// Rebuilds the crate's state from the told generations and samples the next one.
-    fn replay(&self, seed: u64, sigma: f64) -> Result<Replayed> {
-        let mut options = CMAESOptions::new(self.mean.clone(), sigma).mode(Mode::Maximize);
-        if self.population > 0 {
-            options = options.population_size(self.population);
-        }
-        let tape = Tape {
-            values: self.told.concat().into_iter(),
-            sampled: Vec::new(),
-        };
-        let mut state = options
-            .seed(mix_restart(seed, self.index))
-            .tol_stagnation(1_000_000)
-            .tol_fun_hist(0.0)
-            .build(tape)
-            .map_err(|e| Error::invalid(format!("CMA-ES options: {e:?}")))?;
-        let lambda = state.parameters().lambda();
-        let mut stopped = false;
-        for _ in &self.told {
-            stopped = state.next().is_some();
-        }
-        let _ = state.next();
-        let next = state.into_objective_function().sampled;
-        debug_assert_eq!(next.len(), lambda);
-        Ok(Replayed {
-            lambda,
-            stopped,
-            next,
-        })
-    }
-}
-
-#[derive(Debug, Clone)]
-enum State {
-    Random,
-    Cmaes(Restart),
-}
-
-/// A random or CMA-ES search over one car's control cells, driven from outside: ask for a
-/// batch, measure its designs, tell their metrics. Not thread-safe; one host drives it.
+/// A search over one car's control cells (CMA-ES, random search), driven from outside: ask
+/// for a batch, measure its designs, tell their metrics. Not thread-safe; one host drives it.
 #[derive(Debug, Clone)]
 pub struct Search {
     model: VoxelModel,
     config: DesignConfig,
     grid: ControlGrid,
-    method: SearchMethod,
+    method: Method,
     budget: u64,
     seed: u64,
     sigma: f64,
@@ -188,7 +124,7 @@ pub struct Search {
     result: SearchResult,
     /// The original's metrics where they are measured once (the lattice).
     original: Option<Metrics>,
-    state: State,
+    proposer: Box<dyn Proposer>,
     pending: Option<Batch>,
     /// Metrics told for each batch, in order (what a checkpoint stores).
     told: Vec<Vec<Metrics>>,
@@ -199,12 +135,13 @@ pub struct Search {
 }
 
 impl Search {
-    /// A fresh search of `model` with `config`, spending at most `budget` tunnel evaluations
-    /// (the original's measurements included), seeded by `seed`.
+    /// A fresh search of `model` with `config` by `method` (an ask/tell method: CMA-ES or
+    /// random search), spending at most `budget` tunnel evaluations (the original's
+    /// measurements included), seeded by `seed`.
     pub fn new(
         model: &VoxelModel,
         config: &DesignConfig,
-        method: SearchMethod,
+        method: Method,
         budget: u64,
         seed: u64,
     ) -> Result<Search> {
@@ -217,7 +154,7 @@ impl Search {
     pub fn continuing(
         model: &VoxelModel,
         config: &DesignConfig,
-        method: SearchMethod,
+        method: Method,
         budget: u64,
         seed: u64,
         start: Option<SearchResult>,
@@ -238,20 +175,16 @@ impl Search {
             None => None,
         };
         let result = resume_from(start);
-        let state = match method {
-            SearchMethod::Random => State::Random,
-            SearchMethod::Cmaes => {
-                let mut restart = Restart::new(0, 0, vec![0.0; grid.cells()], 0.0);
-                if continued {
-                    restart.index = 1 + result.curve.len() as u64;
-                    if let Some(best) = &result.best {
-                        restart.mean = unit_from_offsets(&best.offsets, &config.env);
-                    }
-                }
-                restart.best_then = best_value(&result);
-                State::Cmaes(restart)
-            }
-        };
+        let proposer = proposer(
+            method,
+            &Start {
+                cells: grid.cells(),
+                continued,
+                result: &result,
+                env: &config.env,
+                sigma,
+            },
+        )?;
         Ok(Search {
             domain_height: design_domain_height(model, &config.env),
             model: model.clone(),
@@ -263,7 +196,7 @@ impl Search {
             sigma,
             result,
             original: None,
-            state,
+            proposer,
             pending: None,
             told: Vec::new(),
             start_crc,
@@ -274,15 +207,12 @@ impl Search {
     /// Smallest budget (tunnel evaluations) in which this search, fresh, measures any design:
     /// the original and one batch (CMA-ES: a whole generation; random search: one candidate).
     pub fn smallest_budget(&self) -> Result<u64> {
-        let batch = match &self.state {
-            State::Random => 1,
-            State::Cmaes(restart) => restart.replay(self.seed, self.sigma)?.lambda as u64,
-        };
-        Ok(1 + batch)
+        let round = Round::after(self.seed, &self.result, self.grid.cells(), &self.config.env);
+        Ok(1 + self.proposer.first_batch(&round)?)
     }
 
     /// The method.
-    pub fn method(&self) -> SearchMethod {
+    pub fn method(&self) -> Method {
         self.method
     }
 
@@ -374,37 +304,15 @@ impl Search {
     }
 
     fn next_batch(&mut self) -> Result<Option<Batch>> {
-        let used = self.result.evaluations;
         let original_cost = self.original_cost();
-        let index = self.result.curve.len() as u64;
-        let (candidates, seed) = match &mut self.state {
-            State::Random => {
-                if used + original_cost >= self.budget {
-                    return Ok(None);
-                }
-                let size = (RANDOM_BATCH as u64).min(self.budget - used - original_cost) as usize;
-                let mut rng = SplitMix::new(mix64(self.seed ^ 0x5241_4E44_4F4D) ^ mix64(index));
-                let cells = self.grid.cells();
-                let candidates: Vec<Vec<f64>> = (0..size)
-                    .map(|_| (0..cells).map(|_| rng.uniform(-1.0, 1.0)).collect())
-                    .collect();
-                (candidates, training_seed(self.seed ^ 0x5EA2C4, index))
-            }
-            State::Cmaes(restart) => {
-                let (lambda, next) = match restart.next.take() {
-                    Some(cached) => cached,
-                    None => {
-                        let r = restart.replay(self.seed, self.sigma)?;
-                        (r.lambda, r.next)
-                    }
-                };
-                if used + lambda as u64 + original_cost > self.budget {
-                    restart.next = Some((lambda, next));
-                    return Ok(None);
-                }
-                (next, training_seed(self.seed ^ 0x000C_3AE5, index))
-            }
+        let room = self
+            .budget
+            .saturating_sub(self.result.evaluations + original_cost);
+        let round = Round::after(self.seed, &self.result, self.grid.cells(), &self.config.env);
+        let Some(candidates) = self.proposer.propose(&round, room)? else {
+            return Ok(None);
         };
+        let seed = training_seed(self.seed ^ self.proposer.seed_salt(), round.index);
         let lattice = self.config.tunnel.solver == Solver::Lattice;
         // A continued lattice search measures its original once more, uncounted.
         let original = !lattice || self.original.is_none();
@@ -489,21 +397,10 @@ impl Search {
         }
         let cost = batch.original_cost + scored.len() as u64;
         self.told.push(metrics.to_vec());
-        match &mut self.state {
-            State::Random => self.record(cost, &scored),
-            State::Cmaes(restart) => {
-                restart
-                    .told
-                    .push(scored.iter().map(|s| s.design.improvement).collect());
-                // The curve and the top list see a generation in a fixed order.
-                let mut sorted: Vec<&Scored> = scored.iter().collect();
-                sorted.sort_by(|a, b| a.design.offsets.partial_cmp(&b.design.offsets).unwrap());
-                let sorted: Vec<Scored> = sorted.into_iter().cloned().collect();
-                self.record(cost, &sorted);
-                self.after_generation()?;
-            }
-        }
-        Ok(())
+        self.proposer.learn(&mut scored);
+        self.record(cost, &scored);
+        let round = Round::after(self.seed, &self.result, self.grid.cells(), &self.config.env);
+        self.proposer.recorded(&self.result, &round)
     }
 
     fn record(&mut self, cost: u64, scored: &[Scored]) {
@@ -514,30 +411,5 @@ impl Search {
         let refs: Vec<&Scored> = scored.iter().collect();
         let point = curve_point(self.result.evaluations, &refs, &self.result.best);
         self.result.curve.push(point);
-    }
-
-    /// CMA-ES bookkeeping after a told generation: stall count, stopping tests, IPOP restart.
-    fn after_generation(&mut self) -> Result<()> {
-        let best_now = best_value(&self.result);
-        let State::Cmaes(restart) = &mut self.state else {
-            return Ok(());
-        };
-        let replayed = restart.replay(self.seed, self.sigma)?;
-        restart.stalled = if best_now > restart.best_then {
-            0
-        } else {
-            restart.stalled + 1
-        };
-        restart.best_then = restart.best_then.max(best_now);
-        if replayed.stopped || restart.stalled >= CMAES_STALL {
-            let mean = match &self.result.best {
-                Some(best) => unit_from_offsets(&best.offsets, &self.config.env),
-                None => restart.mean.clone(),
-            };
-            *restart = Restart::new(restart.index + 1, 2 * replayed.lambda, mean, best_now);
-        } else {
-            restart.next = Some((replayed.lambda, replayed.next));
-        }
-        Ok(())
     }
 }

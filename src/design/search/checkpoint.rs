@@ -10,8 +10,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::ask_tell::{Search, SearchMethod};
+use super::ask_tell::Search;
 use crate::design::config::DesignConfig;
+use crate::design::method::Method;
 use crate::design::snapshot::{Reader, Writer};
 use crate::model::VoxelModel;
 use crate::tunnel::Metrics;
@@ -29,7 +30,7 @@ const MAX_BATCH_DESIGNS: u64 = 1 << 20;
 /// What makes two searches the same one.
 #[derive(Serialize)]
 struct Identity<'a> {
-    method: SearchMethod,
+    method: Method,
     budget: u64,
     seed: u64,
     sigma_bits: u64,
@@ -60,7 +61,7 @@ fn identity(search: &Search) -> Result<String> {
 fn identity_of(
     model: &VoxelModel,
     config: &DesignConfig,
-    method: SearchMethod,
+    method: Method,
     budget: u64,
     seed: u64,
     sigma: f64,
@@ -146,7 +147,7 @@ impl Search {
     pub fn restore(
         model: &VoxelModel,
         config: &DesignConfig,
-        method: SearchMethod,
+        method: Method,
         budget: u64,
         seed: u64,
         bytes: &[u8],
@@ -166,7 +167,7 @@ impl Search {
     pub fn load(
         model: &VoxelModel,
         config: &DesignConfig,
-        method: SearchMethod,
+        method: Method,
         budget: u64,
         seed: u64,
         path: &Path,
@@ -180,7 +181,7 @@ impl Search {
 fn restore_from(
     model: &VoxelModel,
     config: &DesignConfig,
-    method: SearchMethod,
+    method: Method,
     budget: u64,
     seed: u64,
     bytes: &[u8],

@@ -6,13 +6,15 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::config::DesignConfig;
-use super::env::BestDesign;
-use super::lattice_check::lattice_def;
-use super::measure::{design_domain_height, Probe};
-use super::objective::Ratios;
-use super::run::{candidates_of, finish, run_baseline, Method, Progress, RunOutcome, RunSpec};
-use super::search::{keep_top, SearchResult, CMAES_SIGMA, TOP_KEPT};
+use super::baseline::{candidates_of, run_search};
+use super::finish::finish;
+use super::{Method, Progress, RunOutcome, RunSpec};
+use crate::design::config::DesignConfig;
+use crate::design::env::BestDesign;
+use crate::design::lattice_check::lattice_def;
+use crate::design::measure::{design_domain_height, Probe};
+use crate::design::objective::Ratios;
+use crate::design::search::{keep_top, SearchResult, CMAES_SIGMA, TOP_KEPT};
 use crate::model::VoxelModel;
 use crate::tunnel::Solver;
 use crate::{Error, Result};
@@ -21,16 +23,11 @@ use crate::{Error, Result};
 /// `checkpoint/particle` and `checkpoint/lattice`; the report is the lattice's (training
 /// grid and finer grid). `observer` sees both searches' curve points, with evaluations
 /// counted over the whole run.
-pub fn run_multifidelity_design(
+pub(super) fn run_multifidelity_design(
     model: &VoxelModel,
     spec: &RunSpec,
     observer: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<RunOutcome> {
-    if spec.method != Method::MultiFidelity {
-        return Err(Error::invalid(
-            "run_multifidelity_design needs method multifidelity",
-        ));
-    }
     spec.config.validate()?;
     if spec.config.tunnel.solver == Solver::Lattice {
         return Err(Error::invalid(
@@ -49,7 +46,7 @@ pub fn run_multifidelity_design(
     let refine = spec.config.multifidelity.refine_evaluations;
     let particle_budget = particle_spec.budget();
     let total = particle_budget + k as u64 + refine;
-    let (particle, _) = run_baseline(model, &particle_spec, None, CMAES_SIGMA, observer)?;
+    let (particle, _) = run_search(model, &particle_spec, None, CMAES_SIGMA, observer)?;
 
     let lattice_config = DesignConfig {
         tunnel: lattice_def(&spec.config.tunnel),
@@ -64,7 +61,9 @@ pub fn run_multifidelity_design(
     if refine >= 2 && !ranked.is_empty() {
         let dir = stage("lattice");
         // A run stopped before the refinement's first checkpoint starts the refinement afresh.
-        let saved = dir.as_ref().is_some_and(|d| super::manifest::exists(d));
+        let saved = dir
+            .as_ref()
+            .is_some_and(|d| crate::design::manifest::exists(d));
         let refine_spec = RunSpec {
             method: Method::Cmaes,
             config: lattice_config.clone(),
@@ -92,7 +91,7 @@ pub fn run_multifidelity_design(
             })
         };
         let sigma = spec.config.multifidelity.refine_sigma;
-        let (refined, _) = run_baseline(model, &refine_spec, Some(fresh), sigma, &mut shifted)?;
+        let (refined, _) = run_search(model, &refine_spec, Some(fresh), sigma, &mut shifted)?;
         lattice_evaluations += refined.evaluations;
         for d in candidates_of(&refined) {
             keep_top(&mut top, &d, TOP_KEPT);

@@ -6,18 +6,19 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::env::EpisodeSummary;
-use super::manifest;
-use super::objective::Ratios;
-use super::preset::PpoSettings;
-use super::run::{finish, Method, Progress, RunOutcome, RunSpec, CHECKPOINT_PERIOD};
-use super::search::CurvePoint;
-use super::training::DesignTrainer;
+use super::finish::finish;
+use super::{Progress, RunOutcome, RunSpec, CHECKPOINT_PERIOD};
+use crate::design::env::EpisodeSummary;
+use crate::design::manifest;
+use crate::design::objective::Ratios;
+use crate::design::preset::PpoSettings;
+use crate::design::search::CurvePoint;
+use crate::design::training::DesignTrainer;
 use crate::model::VoxelModel;
 use crate::tunnel::Metrics;
 use crate::{Error, Result};
 
-/// Roles of the checkpoint's parts (see [`super::manifest`]).
+/// Roles of the checkpoint's parts (see [`manifest`]).
 const TRAINER_PART: &str = "trainer";
 const STATE_PART: &str = "ppo";
 
@@ -138,14 +139,11 @@ pub fn design_trainer(
 /// held-out seeds and returns the outcome with the policy. `observer` sees a curve point after
 /// every update that finished an episode; returning false saves a checkpoint and returns
 /// `Err(Cancelled)`; `spec.resume` continues from that checkpoint exactly.
-pub fn run_ppo_design(
+pub(super) fn run_ppo_design(
     model: &VoxelModel,
     spec: &RunSpec,
     observer: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<RunOutcome> {
-    if spec.method != Method::Ppo {
-        return Err(Error::invalid("run_ppo_design needs method ppo"));
-    }
     spec.config.validate()?;
     let mut trainer = design_trainer(model, spec, &spec.config.ppo)?;
     let mut state = PpoState {
