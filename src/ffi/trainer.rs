@@ -221,8 +221,8 @@ impl AeroTrainerDef {
     }
 }
 
-/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, GAE
-/// lambda 0.95, gamma 0.99, 5 epochs, 2 x 128 swish units, time horizon 64, max steps 5000), 8
+/// The paper's Table I (batch 1024, buffer 10240, lr 3e-4, beta 9e-3, epsilon 0.2, lambda
+/// 0.95, gamma 0.99, 5 epochs, 2 x 128 swish units, time horizon 64, max steps 5000), 8
 /// environments, seed 1.
 #[no_mangle]
 pub extern "C" fn aero_trainer_def_default() -> AeroTrainerDef {
