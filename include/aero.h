@@ -255,6 +255,12 @@ typedef uint32_t AeroVelocities;
 typedef uint32_t AeroCollision;
 
 /**
+ * What bounds the lattice tunnel's air at its sides and top, one of the `AERO_FAR_FIELD_*`
+ * values.
+ */
+typedef uint32_t AeroFarField;
+
+/**
  * Configuration of a wind-tunnel evaluation. Get one from `aero_tunnel_def_default()`,
  * then change the fields you need; every value is checked by `aero_tunnel_new`.
  */
@@ -377,6 +383,10 @@ typedef struct AeroTunnelDef {
      * Lattice solver: `AERO_COLLISION_REGULARISED` (default) or `AERO_COLLISION_TRT`.
      */
     AeroCollision lattice_collision;
+    /**
+     * Lattice solver: `AERO_FAR_FIELD_OPEN` (default) or `AERO_FAR_FIELD_SLIP`.
+     */
+    AeroFarField lattice_far_field;
     /**
      * Set by `aero_tunnel_def_default()`; do not change.
      */
@@ -812,6 +822,16 @@ typedef struct AeroSearchBest {
  * `lattice_reynolds` (a fast low-viscosity stream goes unstable).
  */
 #define AERO_COLLISION_TRT 1
+
+/**
+ * Open (default): the free stream's pressure; the air the car displaces may cross them.
+ */
+#define AERO_FAR_FIELD_OPEN 0
+
+/**
+ * Free-slip walls: a closed test section, which the car blocks.
+ */
+#define AERO_FAR_FIELD_SLIP 1
 
 /**
  * `swish(x) = x · sigmoid(x)` (ML-Agents' default, the paper's).

@@ -24,7 +24,10 @@ The OpenFOAM case (OpenFOAM v1912, incompressible `pimpleFoam`):
   cell for cell, the faces between fluid and solid cells becoming the patch `car`. (aero's
   half-way bounce-back puts its walls on exactly those faces.)
 - Boundaries, from each face's rule: inlet `fixedValue` U, zero-gradient p; outlet p = 0
-  with U `inletOutlet` (zero gradient out, no backflow, as aero's outlet); `slip` faces;
+  with U `inletOutlet` (zero gradient out, no backflow, as aero's outlet); an open side or
+  top (aero's outlet rule on a face along the stream) p = 0 with U
+  `pressureInletOutletVelocity` (zero gradient out; in, the flux's normal velocity and the
+  free stream's tangential one, as aero's open faces); `slip` faces;
   a moving wall (the rolling road, or a yawed tunnel's sides) `fixedValue` at its velocity,
   zero-gradient p; car `noSlip`, zero-gradient p.
 - Air: ν is the kinematic viscosity the lattice represents (|U| L / Re from aero), ρ only
@@ -326,8 +329,17 @@ def write_fields(case, lat):
         if f["rule"] == "inlet":
             u[face] = f"type fixedValue; value uniform {vec(f['velocity'])};"
             p[face] = "type zeroGradient;"
-        elif f["rule"] == "outlet":
+        elif f["rule"] == "outlet" and face == "x_max":
             u[face] = f"type inletOutlet; inletValue uniform (0 0 0); value uniform {vec(inflow)};"
+            p[face] = "type fixedValue; value uniform 0;"
+        elif f["rule"] == "outlet":
+            # An open side or top, as aero's: the free stream's pressure; air leaves with a
+            # zero-gradient velocity and enters with the flux's normal velocity and the
+            # free stream's along the face.
+            u[face] = (
+                "type pressureInletOutletVelocity; "
+                f"tangentialVelocity uniform {vec(inflow)}; value uniform {vec(inflow)};"
+            )
             p[face] = "type fixedValue; value uniform 0;"
         elif f["rule"] == "slip":
             u[face] = p[face] = "type slip;"

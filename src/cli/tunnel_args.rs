@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use super::CliError;
 use aero::flow::{Collision, Velocities};
-use aero::tunnel::{Solver, Surface, TunnelDef};
+use aero::tunnel::{FarField, Solver, Surface, TunnelDef};
 
 /// Tunnel settings; each flag overrides the same field of `--config`.
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -63,6 +63,10 @@ pub struct TunnelArgs {
     /// walls; needs a finite --lattice-reynolds).
     #[arg(long, value_parser = parse_collision)]
     pub collision: Option<Collision>,
+    /// Lattice solver: the tunnel's sides and top, open (default: the free stream's pressure,
+    /// air may cross them) or slip (free-slip walls, a closed test section).
+    #[arg(long, value_parser = parse_far_field)]
+    pub far_field: Option<FarField>,
     /// Seed of the particle streams.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -90,6 +94,14 @@ pub(crate) fn parse_solver(text: &str) -> Result<Solver, String> {
 /// Parses `--collision` for clap.
 pub(crate) fn parse_collision(text: &str) -> Result<Collision, String> {
     Collision::from_name(text).map_err(|e| match e {
+        aero::Error::InvalidArgument(m) => m.message,
+        other => other.to_string(),
+    })
+}
+
+/// Parses `--far-field` for clap.
+pub(crate) fn parse_far_field(text: &str) -> Result<FarField, String> {
+    FarField::from_name(text).map_err(|e| match e {
         aero::Error::InvalidArgument(m) => m.message,
         other => other.to_string(),
     })
@@ -214,6 +226,9 @@ impl TunnelArgs {
         }
         if let Some(c) = self.collision {
             def.lattice_collision = c;
+        }
+        if let Some(f) = self.far_field {
+            def.lattice_far_field = f;
         }
         if let Some(v) = self.velocity_set {
             def.lattice_velocity_set = v;

@@ -1,7 +1,7 @@
 //! `AeroTunnelDef`: the C mirror of [`TunnelDef`], with a validity cookie (Box2D style).
 
 use crate::flow::{Collision, Velocities};
-use crate::tunnel::{Solver, Surface, TunnelDef};
+use crate::tunnel::{FarField, Solver, Surface, TunnelDef};
 
 use super::status::{Failure, AERO_ERROR_UNINITIALIZED};
 
@@ -36,6 +36,14 @@ pub const AERO_COLLISION_REGULARISED: AeroCollision = 0;
 /// Two relaxation times: walls exactly half-way at any viscosity; needs a finite
 /// `lattice_reynolds` (a fast low-viscosity stream goes unstable).
 pub const AERO_COLLISION_TRT: AeroCollision = 1;
+
+/// What bounds the lattice tunnel's air at its sides and top, one of the `AERO_FAR_FIELD_*`
+/// values.
+pub type AeroFarField = u32;
+/// Open (default): the free stream's pressure; the air the car displaces may cross them.
+pub const AERO_FAR_FIELD_OPEN: AeroFarField = 0;
+/// Free-slip walls: a closed test section, which the car blocks.
+pub const AERO_FAR_FIELD_SLIP: AeroFarField = 1;
 
 /// Marks a def made by `aero_tunnel_def_default()`; a zeroed or stack-garbage struct is then
 /// rejected with `AERO_ERROR_UNINITIALIZED` instead of being used.
@@ -108,6 +116,8 @@ pub struct AeroTunnelDef {
     pub lattice_velocity_set: AeroVelocities,
     /// Lattice solver: `AERO_COLLISION_REGULARISED` (default) or `AERO_COLLISION_TRT`.
     pub lattice_collision: AeroCollision,
+    /// Lattice solver: `AERO_FAR_FIELD_OPEN` (default) or `AERO_FAR_FIELD_SLIP`.
+    pub lattice_far_field: AeroFarField,
     /// Set by `aero_tunnel_def_default()`; do not change.
     pub internal_cookie: u32,
 }
@@ -155,6 +165,10 @@ impl From<&TunnelDef> for AeroTunnelDef {
             lattice_collision: match def.lattice_collision {
                 Collision::Regularised => AERO_COLLISION_REGULARISED,
                 Collision::Trt => AERO_COLLISION_TRT,
+            },
+            lattice_far_field: match def.lattice_far_field {
+                FarField::Open => AERO_FAR_FIELD_OPEN,
+                FarField::Slip => AERO_FAR_FIELD_SLIP,
             },
             internal_cookie: TUNNEL_DEF_COOKIE,
         }
@@ -209,6 +223,15 @@ impl AeroTunnelDef {
                 )))
             }
         };
+        let lattice_far_field = match self.lattice_far_field {
+            AERO_FAR_FIELD_OPEN => FarField::Open,
+            AERO_FAR_FIELD_SLIP => FarField::Slip,
+            other => {
+                return Err(Failure::invalid(format!(
+                    "lattice_far_field {other} is not AERO_FAR_FIELD_OPEN (0) or AERO_FAR_FIELD_SLIP (1)"
+                )))
+            }
+        };
         // A garbage value must be an error, not an attempt to start billions of threads.
         if self.threads > crate::tunnel::MAX_THREADS {
             return Err(Failure::invalid(format!(
@@ -246,6 +269,7 @@ impl AeroTunnelDef {
             lattice_max_steps: self.lattice_max_steps,
             lattice_velocity_set,
             lattice_collision,
+            lattice_far_field,
         };
         def.validate()?;
         Ok(def)

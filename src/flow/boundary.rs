@@ -29,8 +29,10 @@ pub enum Face {
     /// face.
     Inlet,
     /// Pressure outlet: entering populations are at equilibrium with density 1 and the
-    /// velocity the cell had one step before (a zero-gradient velocity), its inflowing part
-    /// cut off (no backflow). Only the x+ face.
+    /// velocity the cell had one step before (a zero-gradient velocity), its part against the
+    /// stream (−x) cut off (no backflow). On the x+ face it lets the air out; on a face along
+    /// the stream it is an open far field at the free stream's pressure, which air may cross
+    /// both ways. Any face but x−.
     Outlet,
     /// Free-slip wall: populations are mirrored in the wall's normal (specular reflection).
     Slip,
@@ -72,8 +74,8 @@ pub(super) fn check_faces(faces: &[Face; 6]) -> Result<()> {
             Face::Inlet if i != 0 => {
                 return Err(Error::invalid("only the x− face can be an inlet"))
             }
-            Face::Outlet if i != 1 => {
-                return Err(Error::invalid("only the x+ face can be an outlet"))
+            Face::Outlet if i == 0 => {
+                return Err(Error::invalid("the x− face cannot be an outlet"))
             }
             Face::Wall(u) if u.iter().any(|v| !v.is_finite() || v.abs() > 0.4) => {
                 return Err(Error::invalid(
@@ -97,8 +99,9 @@ pub(super) enum Link {
     Wall(f32),
     /// Velocity bounce-back with the inflow velocity of the cell's inlet column.
     Inlet,
-    /// The outlet's equilibrium at the cell's last velocity.
-    Outlet,
+    /// The outlet's equilibrium at the cell's last velocity, through face `.0` (0..6:
+    /// x−, x+, y−, y+, z−, z+).
+    Outlet(u8),
     /// Specular reflection on slip faces ([`Mirror`]).
     Mirror(Mirror),
 }
@@ -133,25 +136,66 @@ pub(super) struct Boundary<const Q: usize> {
     pub(super) links: Vec<[Link; Q]>,
     /// The inlet's inflow velocity, cells/step, per cell of the x− face (index `y + ny z`).
     inflow: Vec<[f32; 3]>,
-    /// The outlet's record: the velocity each cell of the x+ face had after its last
-    /// collision (index `y + ny z`).
+    /// The outlets' record: the velocity each cell next to an outlet face had after its
+    /// last collision ([`OutletSlots`]).
     outlet_u: Vec<[f32; 3]>,
-    /// Cells along x and y.
-    nx: usize,
-    ny: usize,
+    /// Where each cell's entry of `outlet_u` is.
+    slots: OutletSlots,
+}
+
+/// Where the cells next to outlet faces keep their last velocity in [`Boundary::outlet_u`]:
+/// each outlet face's cells in a block, numbered across the face.
+#[derive(Clone, Copy)]
+struct OutletSlots {
+    /// First entry of each face's block; `usize::MAX` for a face that is not an outlet.
+    base: [usize; 6],
+    /// Cells along x, y, z.
+    n: [usize; 3],
+}
+
+impl OutletSlots {
+    /// The blocks of the outlet faces among `faces` on a box of `n` cells, and how many
+    /// entries they hold.
+    fn new(faces: &[Face; 6], n: [usize; 3]) -> (Self, usize) {
+        let (mut base, mut entries) = ([usize::MAX; 6], 0);
+        for (face, b) in base.iter_mut().enumerate() {
+            if faces[face] == Face::Outlet {
+                let a = face / 2;
+                *b = entries;
+                entries += n[(a + 1) % 3] * n[(a + 2) % 3];
+            }
+        }
+        (OutletSlots { base, n }, entries)
+    }
+
+    /// The entry of fluid cell `p` (padded coordinates), if it lies next to an outlet face:
+    /// the first such face's, so that a cell on an edge of two outlet faces keeps one
+    /// velocity, which both faces' links read.
+    #[inline(always)]
+    fn of(&self, p: [usize; 3]) -> Option<usize> {
+        for face in 0..6 {
+            let a = face / 2;
+            let layer = if face % 2 == 0 { 1 } else { self.n[a] };
+            if self.base[face] != usize::MAX && p[a] == layer {
+                let (b, c) = ((a + 1) % 3, (a + 2) % 3);
+                return Some(self.base[face] + (p[b] - 1) + self.n[b] * (p[c] - 1));
+            }
+        }
+        None
+    }
 }
 
 impl<const Q: usize> Boundary<Q> {
     /// The rules of `faces` on a box of `n` cells, with the inlet's `inflow` and every
     /// record at velocity `u0`; the links follow from the box's offsets ([`LatticeOf::new`]).
     pub(super) fn new(faces: [Face; 6], n: [usize; 3], inflow: &[[f32; 3]], u0: [f32; 3]) -> Self {
+        let (slots, entries) = OutletSlots::new(&faces, n);
         Boundary {
             faces,
             links: Vec::new(),
             inflow: inflow.to_vec(),
-            outlet_u: vec![u0; n[1] * n[2]],
-            nx: n[0],
-            ny: n[1],
+            outlet_u: vec![u0; entries],
+            slots,
         }
     }
 
@@ -172,9 +216,7 @@ impl<const Q: usize> Boundary<Q> {
     pub(super) fn writes(&mut self) -> FaceWrites {
         FaceWrites {
             outlet_u: Shared(self.outlet_u.as_mut_ptr()),
-            outlet: self.faces[1] == Face::Outlet,
-            nx: self.nx,
-            ny: self.ny,
+            slots: self.slots,
         }
     }
 }
@@ -185,10 +227,8 @@ impl<const Q: usize> Boundary<Q> {
 pub(super) struct FaceWrites {
     /// [`Boundary::outlet_u`].
     outlet_u: Shared<[f32; 3]>,
-    /// Whether the x+ face is an outlet.
-    outlet: bool,
-    nx: usize,
-    ny: usize,
+    /// Where each cell's entry is.
+    slots: OutletSlots,
 }
 
 impl FaceWrites {
@@ -199,10 +239,10 @@ impl FaceWrites {
     /// cell of its box; and no other thread records `p` during the call.
     #[inline(always)]
     pub(super) unsafe fn after_collision(self, p: [usize; 3], u: [f32; 3]) {
-        if p[0] == self.nx && self.outlet {
-            // SAFETY: `p` lies on the x+ face, so its entry is below `ny · nz`, and only this
-            // cell reads or writes it.
-            unsafe { *self.outlet_u.0.add((p[1] - 1) + self.ny * (p[2] - 1)) = u };
+        if let Some(entry) = self.slots.of(p) {
+            // SAFETY: `p` lies next to an outlet face, so its entry is inside `outlet_u`,
+            // and only this cell reads or writes it.
+            unsafe { *self.outlet_u.0.add(entry) = u };
         }
     }
 }
@@ -219,24 +259,26 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
             if out == 0 {
                 continue;
             }
-            let (mut rule, mut slip) = (None::<Face>, 0usize);
+            let (mut rule, mut slip) = (None::<(Face, usize)>, 0usize);
             for a in 0..3 {
                 if out & (1 << a) == 0 {
                     continue;
                 }
                 // Out below the first layer when c_i points up, above the last otherwise.
-                let face = self.boundary.faces[2 * a + usize::from(s.c[i][a] < 0)];
+                let index = 2 * a + usize::from(s.c[i][a] < 0);
+                let face = self.boundary.faces[index];
                 if face == Face::Slip {
                     slip |= 1 << a;
                 }
-                if rule.is_none_or(|r| face.precedence() >= r.precedence()) {
-                    rule = Some(face);
+                if rule.is_none_or(|(r, _)| face.precedence() >= r.precedence()) {
+                    rule = Some((face, index));
                 }
             }
-            links[i] = match rule.expect("the direction leaves the box") {
+            let (rule, index) = rule.expect("the direction leaves the box");
+            links[i] = match rule {
                 Face::Wall(u) => Link::Wall(moving_wall(s, i, u)),
                 Face::Inlet => Link::Inlet,
-                Face::Outlet => Link::Outlet,
+                Face::Outlet => Link::Outlet(index as u8),
                 Face::Slip => Link::Mirror(self.mirror_of(class, i, slip)),
                 Face::Periodic => unreachable!("periodic axes wrap"),
             };
@@ -325,18 +367,32 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
                     let sent = unsafe { self.sent::<ODD>(f, n, offsets, back) };
                     sent + moving_wall(s, I, u)
                 }
-                Link::Outlet => {
+                Link::Outlet(face) => {
                     // Equilibrium at density 1 with the cell's own last velocity
                     // (zero-gradient velocity, fixed pressure). Anti-bounce-back was tried
-                    // and is unstable at the low viscosities of the tunnel. No backflow: a
-                    // wake vortex that reaches the outlet would otherwise pull air in
-                    // through it and the run diverges.
+                    // and is unstable at the low viscosities of the tunnel. No backflow
+                    // against the stream: a wake vortex that reaches the outlet would
+                    // otherwise pull air in through it and the run diverges. Air may enter
+                    // across an open side or top (the wake draws it in), but with the free
+                    // stream's velocity along the face: zero-gradient there too diverged at
+                    // the car's real Reynolds number.
+                    let entry = self.boundary.slots.of(p).expect("an outlet link's cell has an entry");
                     // Read through the pointer, not a reference to the whole vector: during a
                     // step other threads write the other cells' entries.
-                    // SAFETY: `p` lies on the x+ face, so `face_cell` is below `ny · nz`,
-                    // and only `p`'s own collision writes its entry.
-                    let mut u = unsafe { *self.boundary.outlet_u.as_ptr().add(face_cell) };
+                    // SAFETY: `entry` is inside `outlet_u` (`OutletSlots::of`), and only
+                    // `p`'s own collision writes it.
+                    let mut u = unsafe { *self.boundary.outlet_u.as_ptr().add(entry) };
                     u[0] = u[0].max(0.0);
+                    let a = usize::from(face / 2);
+                    let inward = if face % 2 == 1 { u[a] < 0.0 } else { u[a] > 0.0 };
+                    if a > 0 && inward {
+                        let far = self.boundary.inflow[face_cell];
+                        for (b, v) in u.iter_mut().enumerate() {
+                            if b != a {
+                                *v = far[b];
+                            }
+                        }
+                    }
                     equilibrium_one(s, I, u)
                 }
                 Link::Mirror(m) => {

@@ -40,6 +40,39 @@ pub enum Surface {
     Smooth,
 }
 
+/// What bounds the lattice tunnel's air at its sides and top.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FarField {
+    /// Open: the free stream's pressure, the velocity zero-gradient, so the air the car
+    /// displaces may leave (and enter) across them. The drag of the F1 at the default
+    /// margins is within about 2 % of an unbounded stream's, against 10–20 % above it
+    /// with slip walls.
+    #[default]
+    Open,
+    /// Free-slip walls: the air cannot cross them, as in a closed test section, and the car
+    /// blocks the tunnel (the blockage ratio in `Metrics`).
+    Slip,
+}
+
+impl FarField {
+    /// `open` or `slip`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FarField::Open => "open",
+            FarField::Slip => "slip",
+        }
+    }
+
+    /// The far field called `name` (`open` or `slip`).
+    pub fn from_name(name: &str) -> Result<FarField> {
+        [FarField::Open, FarField::Slip]
+            .into_iter()
+            .find(|f| f.name() == name)
+            .ok_or_else(|| Error::invalid(format!("'{name}' is not a far field; use open or slip")))
+    }
+}
+
 /// How particles move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -155,6 +188,11 @@ pub struct TunnelDef {
     /// stream at low viscosity goes unstable: use it with a finite `lattice_reynolds`).
     /// Default `regularised`.
     pub lattice_collision: Collision,
+    /// Lattice solver: the tunnel's sides and top, `open` (the free stream's pressure; air
+    /// may cross them) or `slip` (free-slip walls, a closed test section). Under yaw the
+    /// sides hold the far-field velocity and the top is a slip face either way. Default
+    /// `open`.
+    pub lattice_far_field: FarField,
 }
 
 impl Default for TunnelDef {
@@ -188,6 +226,7 @@ impl Default for TunnelDef {
             lattice_max_steps: 20_000,
             lattice_velocity_set: Velocities::D3Q19,
             lattice_collision: Collision::Regularised,
+            lattice_far_field: FarField::Open,
         }
     }
 }

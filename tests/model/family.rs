@@ -214,7 +214,7 @@ fn training_and_held_out_seeds_are_disjoint_and_no_seed_is_a_preset() {
 #[test]
 fn bad_input_is_refused_with_a_clear_error() {
     let invalid = |r: aero::Result<_>| match r {
-        Err(Error::InvalidArgument(m)) => m,
+        Err(Error::InvalidArgument(m)) => m.message,
         Err(e) => panic!("wrong error {e}"),
         Ok(_) => panic!("accepted"),
     };

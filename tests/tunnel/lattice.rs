@@ -6,7 +6,7 @@
 use aero::flow::Collision;
 use aero::flow::Velocities;
 use aero::model::VoxelModel;
-use aero::tunnel::{Solver, Tunnel, TunnelDef};
+use aero::tunnel::{FarField, Solver, Tunnel, TunnelDef};
 
 const VOXEL: f32 = 0.25;
 const NX: usize = 24;
@@ -221,6 +221,52 @@ fn the_collision_is_a_tunnel_setting_and_trt_reaches_the_lattice() {
     let def: TunnelDef =
         toml::from_str("solver = \"lattice\"\nlattice_collision = \"trt\"\n").unwrap();
     assert_eq!(def.lattice_collision, Collision::Trt);
+}
+
+#[test]
+fn an_open_far_field_frees_the_drag_from_the_tunnel_size() {
+    // The blunt box in its default tunnel (margins of 0.5, 1, 0.75 and 1.5 times its
+    // length, length, width and height upstream, downstream, at each side and above) and in
+    // one with every margin doubled, a steady laminar flow at Re 200.
+    let model = blunt();
+    let run = |far_field, scale: f32| {
+        let (length, width, height) = (6.5, 2.5, 1.5);
+        let def = TunnelDef {
+            lattice_reynolds: 200.0,
+            lattice_collision: Collision::Trt,
+            lattice_far_field: far_field,
+            margin_upstream: scale * 0.5 * length,
+            margin_downstream: scale * length,
+            margin_side: scale * 0.75 * width,
+            margin_top: scale * 1.5 * height,
+            ..laminar_def(0)
+        };
+        let m = *Tunnel::new(&model, &def).unwrap().run().unwrap();
+        eprintln!(
+            "{far_field:?} x{scale}: drag {:.1} ± {:.1} N, blockage {:.3}",
+            m.drag_force, m.drag_force_stderr, m.blockage_ratio
+        );
+        m
+    };
+    assert_eq!(TunnelDef::default().lattice_far_field, FarField::Open);
+    let change = |a: &aero::tunnel::Metrics, b: &aero::tunnel::Metrics| {
+        (a.drag_force - b.drag_force) / b.drag_force
+    };
+    let (open, open2) = (run(FarField::Open, 1.0), run(FarField::Open, 2.0));
+    let (slip, slip2) = (run(FarField::Slip, 1.0), run(FarField::Slip, 2.0));
+    assert!(open.blockage_ratio > 0.1 && open2.blockage_ratio < 0.06);
+    // Slip walls crowd the box: its drag falls by over 10 % when they move away. Open
+    // faces let the displaced air out: a few per cent.
+    assert!(change(&slip, &slip2) > 0.10, "slip {slip:?} vs {slip2:?}");
+    assert!(
+        change(&open, &open2).abs() < 0.04,
+        "open {open:?} vs {open2:?}"
+    );
+    // Both head for the same unbounded stream, from either side.
+    assert!(open.drag_force < slip2.drag_force && slip2.drag_force < slip.drag_force);
+    let def: TunnelDef =
+        toml::from_str("solver = \"lattice\"\nlattice_far_field = \"slip\"\n").unwrap();
+    assert_eq!(def.lattice_far_field, FarField::Slip);
 }
 
 #[test]

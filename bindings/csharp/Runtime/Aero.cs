@@ -63,6 +63,13 @@ namespace Aero
         Trt = 1,
     }
 
+    /// <summary>What bounds the lattice tunnel's air at its sides and top (AERO_FAR_FIELD_*).</summary>
+    public enum FarField : uint
+    {
+        Open = 0,
+        Slip = 1,
+    }
+
     /// <summary>Hidden-layer activation of the policy networks (AERO_ACTIVATION_*).</summary>
     public enum Activation : uint
     {
@@ -141,6 +148,8 @@ namespace Aero
         public uint lattice_velocity_set;
         /// <summary>Collision operator (AERO_COLLISION_*); TRT needs a finite lattice_reynolds.</summary>
         public uint lattice_collision;
+        /// <summary>Sides and top (AERO_FAR_FIELD_*): open (default) or free-slip walls.</summary>
+        public uint lattice_far_field;
         public uint internal_cookie;
 
         /// <summary>The library's defaults (aero_tunnel_def_default()).</summary>
