@@ -384,14 +384,21 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
                     let mut u = unsafe { *self.boundary.outlet_u.as_ptr().add(entry) };
                     u[0] = u[0].max(0.0);
                     let a = usize::from(face / 2);
-                    let inward = if face % 2 == 1 { u[a] < 0.0 } else { u[a] > 0.0 };
-                    if a > 0 && inward {
+                    if a > 0 {
                         let far = self.boundary.inflow[face_cell];
-                        for (b, v) in u.iter_mut().enumerate() {
-                            if b != a {
-                                *v = far[b];
+                        let inward = if face % 2 == 1 { u[a] < 0.0 } else { u[a] > 0.0 };
+                        if inward {
+                            for (b, v) in u.iter_mut().enumerate() {
+                                if b != a {
+                                    *v = far[b];
+                                }
                             }
                         }
+                        // The air crosses an open face slowly (the car's displacement and
+                        // its wake's entrainment, a few per cent of the stream); bounding
+                        // that keeps an eddy leaving through it from feeding on itself.
+                        let bound = OPEN_FACE_CROSSING * far[0].abs();
+                        u[a] = u[a].clamp(-bound, bound);
                     }
                     equilibrium_one(s, I, u)
                 }
@@ -422,6 +429,10 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
         fin
     }
 }
+
+/// Largest speed across an open face (an outlet along the stream), as a fraction of the
+/// stream's.
+const OPEN_FACE_CROSSING: f32 = 0.5;
 
 /// What a wall moving at `u` adds to the population it bounces back into direction `i`:
 /// `6 w_i c_i·u`.

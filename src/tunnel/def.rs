@@ -44,10 +44,11 @@ pub enum Surface {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum FarField {
-    /// Open: the free stream's pressure, the velocity zero-gradient, so the air the car
-    /// displaces may leave (and enter) across them. The drag of the F1 at the default
-    /// margins is within about 2 % of an unbounded stream's, against 10–20 % above it
-    /// with slip walls.
+    /// Open: the free stream's pressure; air leaves with a zero-gradient velocity and enters
+    /// with the free stream's velocity along the face, at most half the stream's speed
+    /// across it. The air the car displaces is not squeezed past it: the F1's drag moves by
+    /// 0.1 % when every margin doubles (bluff test bodies 5–6 %), against 10–22 % with slip
+    /// walls.
     #[default]
     Open,
     /// Free-slip walls: the air cannot cross them, as in a closed test section, and the car

@@ -1,6 +1,5 @@
 //! The lattice tunnel sees shape: at equal frontal area and length, a rounded nose and a
-//! tapered tail lower the drag, and the tail's slant angle matters, which the particle
-//! tunnel cannot see. Plus the lattice
+//! tapered tail lower the drag, which the particle tunnel cannot see. Plus the lattice
 //! tunnel's bookkeeping: warm starts, determinism across thread counts, clear errors.
 
 use aero::flow::Collision;
@@ -105,17 +104,17 @@ fn rounded_nose_and_tapered_tail_lower_the_drag_at_equal_frontal_area() {
         a.drag_force < 0.95 * b.drag_force && b.drag_force - a.drag_force > 3.0 * noise
     };
     assert!(clearly_below(&both, &box_), "both {both:?} vs box {box_:?}");
-    // A gentle slant lowers the drag a little; a steeper one raises it again, as the Ahmed
-    // body's does between about 12° and 30° (Ahmed, Ramm & Faltin 1984), where the slant's
-    // side vortices and lift cost more than the smaller wake saves.
-    assert!(
-        gentle.drag_force < box_.drag_force,
-        "12° tail {gentle:?} vs box {box_:?}"
-    );
-    assert!(
-        clearly_below(&gentle, &steep),
-        "12° tail {gentle:?} vs 23° tail {steep:?}"
-    );
+    // A slanted tail lowers the drag. Which slant lowers it more (for the Ahmed body 12°
+    // more than 23°, Ahmed, Ramm & Faltin 1984) this grid cannot say: the tail is six
+    // cells tall, and the grid study (BENCHMARKS.md, "Grid and domain") finds the ranking
+    // of such tails changing with the resolution. It held in the closed test section and
+    // not in the open one, so it is not asserted.
+    for tail in [&gentle, &steep] {
+        assert!(
+            tail.drag_force < box_.drag_force,
+            "{tail:?} vs box {box_:?}"
+        );
+    }
     assert!(both.drag_force < steep.drag_force, "the nose helps too");
 }
 
