@@ -335,6 +335,8 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
         let class = self.edge_class(p);
         let (offsets, links) = (&self.class_offsets[class], &self.boundary.links[class]);
         let face_cell = (p[1] - 1) + self.n[1] * (p[2] - 1);
+        // Once per cell, not per outlet link: every link of the cell reads the same entry.
+        let outlet_entry = self.boundary.slots.of(p);
         let mut fin = [0.0f32; Q];
         // SAFETY: the rest population's slot of `p`, inside the box.
         fin[0] = unsafe { self.load(f, n) };
@@ -376,7 +378,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
                     // across an open side or top (the wake draws it in), but with the free
                     // stream's velocity along the face: zero-gradient there too diverged at
                     // the car's real Reynolds number.
-                    let entry = self.boundary.slots.of(p).expect("an outlet link's cell has an entry");
+                    let entry = outlet_entry.expect("an outlet link's cell has an entry");
                     // Read through the pointer, not a reference to the whole vector: during a
                     // step other threads write the other cells' entries.
                     // SAFETY: `entry` is inside `outlet_u` (`OutletSlots::of`), and only
