@@ -212,7 +212,10 @@ def run_aero(args, car_flags, case_dir):
         raise Failure(f"aero evaluate failed ({' '.join(cmd)}):\n{out.stderr.strip()}")
     (case_dir / "aero.json").write_text(out.stdout)
     lat = check_layout(json.loads(case_json.read_text()), case_json)
-    lat["drag_force_stderr"] = json.loads(out.stdout).get("drag_force_stderr", float("nan"))
+    report = json.loads(out.stdout)
+    lat["drag_force_stderr"] = report.get("drag_force_stderr", float("nan"))
+    # Where aero's drag acts; its face pressure drag is what OpenFOAM calls pressure drag.
+    lat["drag_breakdown"] = report.get("drag_breakdown", {})
     return lat, seconds
 
 
@@ -383,13 +386,22 @@ def write_solver_dicts(case, lat, np):
         "        patches (car);\n        rho rhoInf;\n"
         f"        rhoInf {lat['air_density']:.10g};\n        CofR (0 0 0);\n    }}\n"
     )
+    # The time-mean pressure over aero's averaging window, for the pressure on the faces
+    # across the stream (`face_pressures`).
+    average = (
+        "    pressureMean\n    {\n        type fieldAverage;\n"
+        "        libs (\"libfieldFunctionObjects.so\");\n"
+        f"        timeStart {end - lat['averaging_time']:.10g};\n"
+        "        writeControl writeTime;\n"
+        "        fields (p { mean on; prime2Mean off; base time; });\n    }\n"
+    )
     control = (
         "application pimpleFoam;\n\nstartFrom startTime;\nstartTime 0;\nstopAt endTime;\n"
         f"endTime {end:.10g};\ndeltaT {dt0:.10g};\nadjustTimeStep yes;\n"
         f"maxCo {MAX_COURANT};\nmaxDeltaT 1;\n"
         f"writeControl adjustableRunTime;\nwriteInterval {end:.10g};\npurgeWrite 0;\n"
         "writeFormat ascii;\nwritePrecision 8;\ntimeFormat general;\ntimePrecision 10;\n"
-        f"runTimeModifiable false;\n\nfunctions\n{{\n{forces}}}\n"
+        f"runTimeModifiable false;\n\nfunctions\n{{\n{forces}{average}}}\n"
     )
     foam_file(case / "system" / "controlDict", "dictionary", control, "system")
     convection = "Gauss LUST grad(U)" if lat["smagorinsky"] != 0 else "Gauss limitedLinearV 1"
@@ -523,6 +535,55 @@ def read_forces(case):
     return sorted(rows, key=lambda r: r[0])
 
 
+def patch_values(path, patch):
+    """The face values of `patch` in an ascii field file: floats or (x, y, z) tuples."""
+    text = path.read_text(errors="replace")
+    block = re.search(r"\b" + re.escape(patch) + r"\s*\{(.*?)\n    \}", text, re.S)
+    if block is None:
+        raise Failure(f"{path}: no patch {patch}")
+    m = re.search(r"value\s+nonuniform\s+List<(scalar|vector)>\s*(\d+)\s*\(", block.group(1))
+    if m is None:
+        raise Failure(f"{path}: patch {patch} has no list of values")
+    body = block.group(1)[m.end():]
+    count = int(m.group(2))
+    if m.group(1) == "scalar":
+        values = [float(v) for v in body.split(")")[0].split()]
+    else:
+        values = [tuple(map(float, t.split())) for t in re.findall(r"\(([^()]*)\)", body)]
+    if len(values) < count:
+        raise Failure(f"{path}: patch {patch} lists {len(values)} of {count} values")
+    return values[:count]
+
+
+def face_pressures(case, lat):
+    """Σ p A over the car's faces towards −x and towards +x (N), p the time-mean pressure
+    on each face (zero-gradient: the pressure of the cell before it), as aero's
+    `drag_breakdown` takes them."""
+    latest = max(
+        (d for d in case.iterdir() if d.is_dir() and re.fullmatch(r"[0-9.eE+-]+", d.name)),
+        key=lambda d: float(d.name),
+    )
+    pressure = patch_values(latest / "pMean", "car")
+    centres = patch_values(latest / "C", "car")
+    if len(pressure) != len(centres):
+        raise Failure(f"{latest}: {len(pressure)} pressures against {len(centres)} faces")
+    dx, rows = lat["dx"], lat["solid_height"]
+    nx = lat["cells"][0]
+    area = dx * dx * lat["air_density"]  # kinematic pressure → N
+    front = rear = 0.0
+    for p, (x, y, z) in zip(pressure, centres):
+        i = x / dx
+        if abs(i - round(i)) > 1e-3:
+            continue  # a face across y or z
+        i, j, k = round(i), int(y / dx), int(z / dx)
+        solid = lambda col: 0 <= col < nx and k < rows[j][col]
+        if solid(i):
+            front += p * area  # air at i − 1, car at i: the face looks upstream
+        elif solid(i - 1):
+            rear += p * area
+    return front, rear
+
+
 def window_mean(rows, start):
     """Time-weighted means of the pressure and viscous drag (x) over t > start."""
     p = v = w = 0.0
@@ -574,7 +635,13 @@ def run_foam(args, env, lat, case_dir, label):
         read_forces(case), lat["simulated_time"] - lat["averaging_time"]
     )
     steps = len(re.findall(r"^Time = ", (case / "log.pimpleFoam").read_text(), re.M))
+    if args.np > 1:
+        foam(env, case, "reconstructPar", "-latestTime")
+    foam(env, case, "postProcess", "-func", "writeCellCentres", "-latestTime")
+    front, rear = face_pressures(case, lat)
     return {
+        "foam_front_face_pressure_N": front,
+        "foam_rear_face_pressure_N": rear,
         "foam_cells": len(cells),
         "foam_steps": steps,
         "foam_drag_pressure_N": pressure,
@@ -610,9 +677,10 @@ def case_list(args):
 
 def markdown(rows):
     head = (
-        "| case | cells (fluid) | Re | C_s | aero drag (N) | OpenFOAM drag (N): pressure + viscous "
+        "| case | cells (fluid) | Re | C_s | aero drag (N) | aero face pressure drag (N) "
+        "| OpenFOAM drag (N): pressure + viscous "
         "| OpenFOAM / aero | Δ drag aero / OpenFOAM | wall aero / OpenFOAM (s) |\n"
-        "|---|---|---|---|---|---|---|---|---|\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for r in rows:
@@ -624,11 +692,24 @@ def markdown(rows):
         lines.append(
             f"| {r['case']} | {r['cells']} ({r['foam_cells']}) | {r['reynolds']:.4g} "
             f"| {r['smagorinsky']:.3g} | {r['aero_drag_N']:.4g} ± {r['aero_drag_stderr_N']:.2g} "
+            f"| {r['aero_face_pressure_drag_N']:.4g} "
             f"| {r['foam_drag_N']:.4g} = {r['foam_drag_pressure_N']:.4g} + "
             f"{r['foam_drag_viscous_N']:.4g} | {r['ratio']:.3f} | {change} "
             f"| {r['aero_s']:.1f} / {r['foam_mesh_s'] + r['foam_solve_s']:.1f} |"
         )
-    return head + "\n".join(lines) + "\n"
+    faces = (
+        "\nPressure on the faces across the stream (each face with the time-mean pressure of "
+        "the cell before it), N:\n\n"
+        "| case | aero front | OpenFOAM front | aero rear | OpenFOAM rear |\n"
+        "|---|---|---|---|---|\n"
+    )
+    faces += "".join(
+        f"| {r['case']} | {r['aero_front_face_pressure_N']:.4g} "
+        f"| {r['foam_front_face_pressure_N']:.4g} | {r['aero_rear_face_pressure_N']:.4g} "
+        f"| {r['foam_rear_face_pressure_N']:.4g} |\n"
+        for r in rows
+    )
+    return head + "\n".join(lines) + "\n" + faces
 
 
 def main(argv):
@@ -657,6 +738,15 @@ def main(argv):
             "aero_drag_N": lat["drag_force"],
             "aero_drag_stderr_N": lat["drag_force_stderr"],
             "aero_converged": lat["converged"],
+            "aero_face_pressure_drag_N": lat["drag_breakdown"].get(
+                "face_pressure_drag", float("nan")
+            ),
+            "aero_front_face_pressure_N": lat["drag_breakdown"].get(
+                "front_face_pressure", float("nan")
+            ),
+            "aero_rear_face_pressure_N": lat["drag_breakdown"].get(
+                "rear_face_pressure", float("nan")
+            ),
             "aero_s": aero_seconds,
         }
         row.update(run_foam(args, env, lat, case_dir, label))

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use super::train::{interrupt_flag, progress_bar};
 use super::{print_json, CliError, CliResult};
 use aero::design::{plot_column_map, plot_flow_plane, ColumnField};
-use aero::tunnel::{LatticeProgress, Metrics, Solver, Tunnel};
+use aero::tunnel::{DragBreakdown, LatticeProgress, Metrics, Solver, Tunnel};
 
 /// Arguments of `aero evaluate`.
 #[derive(clap::Args, Debug)]
@@ -34,7 +34,7 @@ pub struct Args {
     #[arg(long)]
     pub lattice_case: Option<PathBuf>,
     /// Print one JSON object (the Metrics fields plus particles_per_second and, for the
-    /// lattice solver, cells_per_second).
+    /// lattice solver, cells_per_second and drag_breakdown: where the drag acts, N).
     #[arg(long)]
     pub json: bool,
 }
@@ -46,6 +46,8 @@ struct Output {
     particles_per_second: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     cells_per_second: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    drag_breakdown: Option<DragBreakdown>,
 }
 
 /// Cells along the car from which the presets' lattice drag is within about 5 % of its
@@ -169,6 +171,7 @@ pub fn run(args: Args) -> CliResult {
             metrics,
             particles_per_second,
             cells_per_second,
+            drag_breakdown: tunnel.drag_breakdown().copied(),
         });
     }
     println!(
@@ -255,6 +258,9 @@ pub fn run(args: Args) -> CliResult {
     for (name, value) in rows {
         println!("  {name:<22} {value}");
     }
+    if let Some(b) = tunnel.drag_breakdown() {
+        print_drag_breakdown(b);
+    }
     if let Some(path) = &args.heatmap {
         println!("heat map -> {}", path.display());
     }
@@ -265,6 +271,27 @@ pub fn run(args: Args) -> CliResult {
         println!("lattice case -> {}", path.display());
     }
     Ok(())
+}
+
+/// Where the drag acts, by the kind of cell that takes it, with shares of the whole.
+fn print_drag_breakdown(b: &DragBreakdown) {
+    let total = b.total();
+    let share = |value: f64| {
+        if total != 0.0 {
+            format!("{:5.1} %", 100.0 * value / total)
+        } else {
+            String::new()
+        }
+    };
+    println!("where the drag acts (by where the air cell that gives it touches the car):");
+    for (name, value) in b.rows() {
+        println!("  {name:<22} {value:10.3} N {}", share(value));
+    }
+    println!(
+        "  face pressure drag     {:10.3} N {} (each face with the pressure of the cell before it, as a cell-centred solver takes it)",
+        b.face_pressure_drag,
+        share(b.face_pressure_drag)
+    );
 }
 
 /// A figure's title: the car, what is drawn, and the drag (with the lattice's Reynolds number).

@@ -339,6 +339,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
         let outlet_entry = self.boundary.slots.of(p);
         let mut fin = [0.0f32; Q];
         let mut solid = 0u32;
+        let before = tally.force[0];
         // SAFETY: the rest population's slot of `p`, inside the box.
         fin[0] = unsafe { self.load(f, n) };
         each_direction!(Q, I => {
@@ -433,6 +434,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
             };
         });
         self.slip_at_walls(&mut fin, solid, tally);
+        tally.book(self.wall_kind[n], before);
         fin
     }
 }

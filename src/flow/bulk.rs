@@ -159,7 +159,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
             }
             if self.gathers[n] {
                 let (into, relax) = match wall_relax {
-                    Some(w) if self.at_wall[n] => (&mut wall_batch, w),
+                    Some(w) if self.wall_kind[n].at_wall() => (&mut wall_batch, w),
                     _ => (&mut batch, &self.relax),
                 };
                 // SAFETY: a fluid cell of this row (the caller's contract).

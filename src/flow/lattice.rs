@@ -36,6 +36,7 @@ pub use super::instruction_set::InstructionSet;
 use super::stencil::VelocitySet;
 pub use super::tally::StepTally;
 use super::wall_function::WallFunction;
+use super::wall_kind::WallKind;
 use crate::{Error, Result};
 
 pub(super) const FLUID: u8 = 0;
@@ -65,8 +66,9 @@ pub struct LatticeOf<const Q: usize, V: VelocitySet<Q>> {
     /// Per cell: whether it is a fluid cell that takes the gathered path rather than the
     /// bulk path (`update_gathers`).
     pub(super) gathers: Vec<bool>,
-    /// Per cell: whether it is a fluid cell with a solid neighbour (`update_gathers`).
-    pub(super) at_wall: Vec<bool>,
+    /// Per cell: where a fluid cell touches the solid, [`WallKind::Away`] if it does not
+    /// (`update_gathers`).
+    pub(super) wall_kind: Vec<WallKind>,
     /// The face rules, their links and their state.
     pub(super) boundary: Boundary<Q>,
     pub(super) relax: Relaxation,
@@ -156,7 +158,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
             f,
             flag: vec![GHOST; cells],
             gathers: vec![false; cells],
-            at_wall: vec![false; cells],
+            wall_kind: vec![WallKind::Away; cells],
             boundary: Boundary::new(domain.faces, n, &domain.inflow, u0),
             relax,
             wall_relax: None,
@@ -453,7 +455,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
         let bytes = self.f.capacity() * 4
             + self.flag.capacity()
             + self.gathers.capacity()
-            + self.at_wall.capacity()
+            + self.wall_kind.capacity()
             + self.boundary.bytes();
         let interior = (self.n[0] * self.n[1] * self.n[2]) as f64;
         bytes as f64 / interior

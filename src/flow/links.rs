@@ -6,6 +6,7 @@
 
 use super::lattice::{LatticeOf, StepTally, FLUID, SOLID};
 use super::stencil::VelocitySet;
+use super::wall_kind::WallKind;
 
 impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     pub(super) fn set_flags(&mut self, solid: &[bool]) {
@@ -30,7 +31,8 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
     /// boundary rule), or when it lies on the first or last layer along x: the bulk path loads
     /// `LANES` consecutive cells along x, which cannot wrap. Cells on the y and z faces of a
     /// periodic box are bulk cells; the row kernel reaches their neighbours by the wrapped
-    /// offsets of the row's edge class. A cell with a solid neighbour is also `at_wall`.
+    /// offsets of the row's edge class. A fluid cell with a solid neighbour gets its
+    /// [`WallKind`].
     pub(super) fn update_gathers(&mut self) {
         let [nx, ny, nz] = self.n;
         for z in 1..=nz {
@@ -39,10 +41,14 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
                     let i = self.pidx([x, y, z]);
                     let fluid = self.flag[i] == FLUID;
                     let offsets = &self.class_offsets[self.edge_class([x, y, z])];
-                    let at_wall = fluid
-                        && offsets[1..].iter().any(|&(delta, out)| {
+                    let kind = if fluid {
+                        WallKind::classify(V::stencil(), |k| {
+                            let (delta, out) = offsets[k];
                             out == 0 && self.flag[(i as isize + delta) as usize] == SOLID
-                        });
+                        })
+                    } else {
+                        WallKind::Away
+                    };
                     let gathered = fluid
                         && (x == 1
                             || x == nx
@@ -50,7 +56,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
                                 out != 0 || self.flag[(i as isize + delta) as usize] != FLUID
                             }));
                     self.gathers[i] = gathered;
-                    self.at_wall[i] = at_wall;
+                    self.wall_kind[i] = kind;
                 }
             }
         }
@@ -228,6 +234,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
         let cells = self.cells;
         let mut fin = [0.0f32; Q];
         let mut solid = 0u32;
+        let before = tally.force[0];
         // SAFETY: the rest population's slot of the cell, inside the box.
         fin[0] = unsafe { self.load(f, n) };
         each_direction!(Q, I => {
@@ -247,6 +254,7 @@ impl<const Q: usize, V: VelocitySet<Q>> LatticeOf<Q, V> {
             }
         });
         self.slip_at_walls(&mut fin, solid, tally);
+        tally.book(self.wall_kind[n], before);
         fin
     }
 

@@ -43,6 +43,7 @@ mod links;
 mod stencil;
 mod tally;
 mod wall_function;
+mod wall_kind;
 
 pub use boundary::Face;
 pub use collide::{Collision, Relaxation};
@@ -51,6 +52,7 @@ pub use domain::{check_size, Domain, MAX_CELLS};
 pub use lattice::{InstructionSet, LatticeOf, StepTally};
 pub use stencil::{SetQ19, SetQ27, Stencil, VelocitySet, CS2, D3Q19, D3Q27};
 pub use wall_function::WallFunction;
+pub use wall_kind::WallKind;
 
 use serde::{Deserialize, Serialize};
 

@@ -1,6 +1,7 @@
 //! `StepTally`: what the solid cells of a lattice received during one step.
 
 use super::stencil::Stencil;
+use super::wall_kind::WallKind;
 
 /// What the solid cells received during one step, lattice units.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -10,6 +11,9 @@ pub struct StepTally {
     pub force: [f64; 3],
     /// Population mass bounced back by solid cells.
     pub bounced: f64,
+    /// `force[0]` (along the stream) by the kind of fluid cell whose links gave it, indexed
+    /// by `WallKind as usize`; the kinds sum to `force[0]`.
+    pub drag_by_kind: [f64; WallKind::COUNT],
 }
 
 impl StepTally {
@@ -18,6 +22,15 @@ impl StepTally {
             self.force[a] += o.force[a];
         }
         self.bounced += o.bounced;
+        for (mine, theirs) in self.drag_by_kind.iter_mut().zip(&o.drag_by_kind) {
+            *mine += theirs;
+        }
+    }
+
+    /// Books what `force[0]` gained since it was `before` (one cell's links) to `kind`.
+    #[inline(always)]
+    pub(super) fn book(&mut self, kind: WallKind, before: f64) {
+        self.drag_by_kind[kind as usize] += self.force[0] - before;
     }
 
     /// Counts population `v` that a solid cell bounced back along direction `k` (the

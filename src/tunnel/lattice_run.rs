@@ -6,7 +6,7 @@ use std::sync::atomic::Ordering;
 use std::sync::Arc;
 
 use super::lattice_tunnel::{self, LatticeProgress};
-use super::{Metrics, Solver, Tunnel};
+use super::{DragBreakdown, Metrics, Solver, Tunnel};
 use crate::{Error, Result};
 
 /// A snapshot of a lattice tunnel's flow ([`Tunnel::flow_state`]); cheap to clone (shared).
@@ -109,6 +109,12 @@ impl Tunnel {
         let metrics = self.assemble_lattice(lt, &r);
         metrics.check_finite()?;
         self.metrics = metrics;
+        let newtons = self.force_scale(&lt.geometry);
+        self.drag_breakdown = Some(DragBreakdown::new(
+            r.drag_by_kind.map(|f| f * newtons),
+            r.front_pressure * newtons,
+            r.rear_pressure * newtons,
+        ));
         self.heatmap.copy_from_slice(&r.cp);
         let g = &lt.geometry;
         self.flow_plane = Some(FlowPlane {
@@ -136,7 +142,7 @@ impl Tunnel {
         let u = self.def.air_speed();
         let rho = self.def.air_density as f64;
         let speed_ratio = u / g.u_lat;
-        let force = rho * g.dx * g.dx * speed_ratio * speed_ratio;
+        let force = self.force_scale(g);
         let power = force * speed_ratio;
         let drag = r.force[0] * force;
         let frontal_area = self.scene.body.frontal_area();
@@ -203,6 +209,17 @@ impl Tunnel {
         lt.set_heights(&self.heights, self.voxel_size)?;
         self.lattice = Some(lt);
         Ok(())
+    }
+
+    /// Newtons per lattice unit of force: `ρ Δx² (U / u_lat)²`.
+    fn force_scale(&self, g: &lattice_tunnel::Geometry) -> f64 {
+        let speed_ratio = self.def.air_speed() / g.u_lat;
+        self.def.air_density as f64 * g.dx * g.dx * speed_ratio * speed_ratio
+    }
+
+    /// Where the last lattice run's drag acted on the car ([`DragBreakdown`]), if any.
+    pub fn drag_breakdown(&self) -> Option<&DragBreakdown> {
+        self.drag_breakdown.as_ref()
     }
 
     /// The time-averaged centre-plane flow of the last lattice run (side view), if any.

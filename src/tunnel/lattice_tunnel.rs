@@ -25,7 +25,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally};
+use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally, WallKind};
 use crate::model::round_to_voxels;
 use crate::{Error, Result};
 
@@ -250,6 +250,12 @@ pub struct LatticeProgress {
 pub(crate) struct LatticeResult {
     /// Mean force on the car over the last (up to four) windows.
     pub force: [f64; 3],
+    /// `force[0]` by the kind of fluid cell that gave it (`WallKind as usize`).
+    pub drag_by_kind: [f64; WallKind::COUNT],
+    /// Σ over the car's faces towards −x (`front`) and +x (`rear`) of the time-mean gauge
+    /// pressure in the fluid cell before the face (faces of one cell², so a force).
+    pub front_pressure: f64,
+    pub rear_pressure: f64,
     pub drag_stderr: f64,
     /// Mass bounced back by the car per step.
     pub bounced: f64,
@@ -270,6 +276,26 @@ pub(crate) struct LatticeResult {
     pub converged: bool,
 }
 
+/// A fluid cell before one face of a car cell, where the surface pressure is sampled.
+#[derive(Debug, Clone, Copy)]
+struct Probe {
+    cell: [usize; 3],
+    /// The car's column of the solid cell.
+    column: usize,
+    side: FaceSide,
+}
+
+/// Which way a car cell's face looks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FaceSide {
+    /// Towards −x, into the oncoming air.
+    Front,
+    /// Towards +x, downstream.
+    Rear,
+    /// Across y or up.
+    Other,
+}
+
 /// Sums over one convergence window.
 #[derive(Debug, Clone, Default)]
 struct Window {
@@ -287,8 +313,9 @@ struct Window {
 pub(crate) struct LatticeTunnel {
     pub geometry: Geometry,
     lattice: Lattice,
-    /// Fluid cells next to a car cell (x, y, z) and that cell's column.
-    probes: Vec<([usize; 3], usize)>,
+    /// Fluid cells next to a car cell (x, y, z), that cell's column, and which face of it
+    /// the fluid cell is before.
+    probes: Vec<Probe>,
     /// The fluid cell on top of each lattice column under the car (x, y, z) and the car's
     /// column it belongs to: where the near-wall speed is sampled.
     tops: Vec<([usize; 3], usize)>,
@@ -356,7 +383,7 @@ impl LatticeTunnel {
         self.near_wall_speed.as_deref()
     }
 
-    fn find_probes(&self, solid: &[bool]) -> Vec<([usize; 3], usize)> {
+    fn find_probes(&self, solid: &[bool]) -> Vec<Probe> {
         let [nx, ny, nz] = self.geometry.n;
         let at = |x: usize, y: usize, z: usize| solid[x + nx * (y + ny * z)];
         let mut probes = Vec::new();
@@ -370,15 +397,19 @@ impl LatticeTunnel {
                         continue;
                     };
                     let faces = [
-                        (x.wrapping_sub(1), y, z),
-                        (x + 1, y, z),
-                        (x, y.wrapping_sub(1), z),
-                        (x, y + 1, z),
-                        (x, y, z + 1),
+                        ((x.wrapping_sub(1), y, z), FaceSide::Front),
+                        ((x + 1, y, z), FaceSide::Rear),
+                        ((x, y.wrapping_sub(1), z), FaceSide::Other),
+                        ((x, y + 1, z), FaceSide::Other),
+                        ((x, y, z + 1), FaceSide::Other),
                     ];
-                    for (a, b, c) in faces {
+                    for ((a, b, c), side) in faces {
                         if a < nx && b < ny && c < nz && !at(a, b, c) {
-                            probes.push(([a, b, c], col));
+                            probes.push(Probe {
+                                cell: [a, b, c],
+                                column: col,
+                                side,
+                            });
                         }
                     }
                 }
@@ -561,7 +592,8 @@ impl LatticeTunnel {
     fn sample(&self, w: &mut Window) {
         let [nx, ny, nz] = self.geometry.n;
         w.samples += 1;
-        for (k, (p, _)) in self.probes.iter().enumerate() {
+        for (k, probe) in self.probes.iter().enumerate() {
+            let p = probe.cell;
             if let Some((rho, _)) = self.lattice.moments(p[0], p[1], p[2]) {
                 w.probe_rho[k] += rho as f64;
             }
@@ -600,9 +632,13 @@ impl LatticeTunnel {
         let [nx, _, nz] = g.n;
         let count = w.tallies.len().max(1) as f64;
         let mut force = [0.0; 3];
+        let mut drag_by_kind = [0.0; WallKind::COUNT];
         let mut bounced = 0.0;
         for t in &w.tallies {
             for (sum, f) in force.iter_mut().zip(t.force) {
+                *sum += f / count;
+            }
+            for (sum, f) in drag_by_kind.iter_mut().zip(t.drag_by_kind) {
                 *sum += f / count;
             }
             bounced += t.bounced / count;
@@ -611,10 +647,18 @@ impl LatticeTunnel {
         let columns = g.columns[0] * g.columns[1];
         let (mut cp_sum, mut cp_n) = (vec![0.0f64; columns], vec![0u32; columns]);
         let q_lat = 0.5 * g.u_lat * g.u_lat;
-        for (k, (_, col)) in self.probes.iter().enumerate() {
-            let rho = w.probe_rho[k] / samples;
-            cp_sum[*col] += (rho - 1.0) * flow::CS2 as f64 / q_lat;
-            cp_n[*col] += 1;
+        // The pressure a cell-centred solver puts on the faces across the stream: each
+        // face carries the time-mean gauge pressure of the fluid cell before it.
+        let (mut front_pressure, mut rear_pressure) = (0.0, 0.0);
+        for (k, probe) in self.probes.iter().enumerate() {
+            let p = (w.probe_rho[k] / samples - 1.0) * flow::CS2 as f64;
+            cp_sum[probe.column] += p / q_lat;
+            cp_n[probe.column] += 1;
+            match probe.side {
+                FaceSide::Front => front_pressure += p,
+                FaceSide::Rear => rear_pressure += p,
+                FaceSide::Other => {}
+            }
         }
         let cp = cp_sum
             .iter()
@@ -639,6 +683,9 @@ impl LatticeTunnel {
         }
         LatticeResult {
             force,
+            drag_by_kind,
+            front_pressure,
+            rear_pressure,
             drag_stderr: mon.stderr(),
             bounced,
             ke_flux_in: w.ke_in / samples,

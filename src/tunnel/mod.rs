@@ -10,6 +10,7 @@
 
 mod body;
 mod def;
+mod drag_breakdown;
 mod flight;
 mod lattice_run;
 mod lattice_tunnel;
@@ -28,6 +29,7 @@ pub use def::{
     MAX_AIR_DENSITY, MAX_BURSTS, MAX_COLLISIONAL_PARTICLES, MAX_LATTICE_CELLS_PER_VOXEL,
     MAX_MARGIN, MAX_PARTICLES, MAX_PARTICLE_FLIGHTS, MAX_RADIUS_VOXELS, MAX_THREADS, MPH,
 };
+pub use drag_breakdown::DragBreakdown;
 pub use lattice_run::{FlowPlane, FlowState};
 pub use lattice_tunnel::{LatticeProgress, AIR_VISCOSITY, MIN_MARGINS};
 pub use layout::{FaceRule, Faces, LatticeLayout};
@@ -72,6 +74,7 @@ pub struct Tunnel {
     cancel: Arc<AtomicBool>,
     lattice: Option<lattice_tunnel::LatticeTunnel>,
     flow_plane: Option<FlowPlane>,
+    drag_breakdown: Option<DragBreakdown>,
     last_cell_updates: u64,
     /// Lattice steps the last lattice run's averages cover.
     last_window_steps: u64,
@@ -129,6 +132,7 @@ impl Tunnel {
             last_particle_steps: 0,
             lattice: None,
             flow_plane: None,
+            drag_breakdown: None,
             last_cell_updates: 0,
             last_window_steps: 0,
             cancel: Arc::new(AtomicBool::new(false)),

@@ -78,6 +78,18 @@ fn a_small_box_runs_in_both_solvers() {
     let ratio = row["ratio"].as_f64().unwrap();
     assert!((0.5..2.0).contains(&ratio), "{row}");
     assert!(row["foam_drag_viscous_N"].as_f64().unwrap() > 0.0, "{row}");
+    // The faces across the stream carry all of OpenFOAM's pressure drag (the sides and the
+    // top push across it), so summing them face by face must give its forces' figure.
+    let num = |k: &str| row[k].as_f64().unwrap_or_else(|| panic!("{k} in {row}"));
+    let faces = num("foam_front_face_pressure_N") - num("foam_rear_face_pressure_N");
+    let pressure = num("foam_drag_pressure_N");
+    assert!((faces - pressure).abs() <= 0.01 * pressure.abs(), "{row}");
+    let aero_faces = num("aero_front_face_pressure_N") - num("aero_rear_face_pressure_N");
+    assert!(
+        (aero_faces - num("aero_face_pressure_drag_N")).abs() <= 1e-9 * aero_faces.abs(),
+        "{row}"
+    );
+    assert!((0.5..2.0).contains(&(aero_faces / pressure)), "{row}");
     let table = std::fs::read_to_string(out_dir.join("results.md")).unwrap();
     assert!(table.contains("| box-8x4x3 |"), "{table}");
     assert!(Path::new(&out_dir.join("results.csv")).is_file());

@@ -273,7 +273,8 @@ fn the_law_of_the_wall_takes_the_excess_friction_off_a_long_flat_body() {
     // A slab one voxel tall and 24 long at the car's own Reynolds number (about 5·10⁶):
     // its drag is mostly the friction on its top. No-slip bounce-back feeds that the
     // subgrid model's eddy viscosity, tens of times a turbulent layer's stress; the law of
-    // the wall sets it to the layer's (888 against 1105 N measured).
+    // the wall sets it to the layer's (732 against 1016 N measured; the top's share, 201
+    // against 503 N).
     let model = body(|_| 0.0);
     let run = |wall_model| {
         let def = TunnelDef {
@@ -286,14 +287,31 @@ fn the_law_of_the_wall_takes_the_excess_friction_off_a_long_flat_body() {
         let m = *tunnel.run().unwrap();
         let layout = tunnel.lattice_layout().unwrap();
         assert_eq!(layout.wall_model, wall_model);
+        let parts = *tunnel
+            .drag_breakdown()
+            .expect("a lattice run has a breakdown");
         eprintln!(
-            "{wall_model:?}: drag {:.2} ± {:.2} N at Re {:.3e}",
+            "{wall_model:?}: drag {:.2} ± {:.2} N at Re {:.3e}, {parts:?}",
             m.drag_force, m.drag_force_stderr, layout.reynolds_number
         );
-        m
+        // Every link the car takes momentum from belongs to one kind of cell.
+        assert!(
+            (parts.total() - m.drag_force).abs() <= 1e-9 * m.drag_force.abs(),
+            "{parts:?} against {m:?}"
+        );
+        (m, parts)
     };
     assert_eq!(TunnelDef::default().lattice_wall_model, WallModel::Spalding);
-    let (law, no_slip) = (run(WallModel::Spalding), run(WallModel::NoSlip));
+    let ((law, law_parts), (no_slip, no_slip_parts)) =
+        (run(WallModel::Spalding), run(WallModel::NoSlip));
+    // The law of the wall acts on the friction of the slab's top, not on the pressure
+    // before and behind it.
+    let top = |p: &aero::tunnel::DragBreakdown| p.flat + p.flat_at_edge;
+    assert!(
+        top(&law_parts) < 0.5 * top(&no_slip_parts),
+        "{law_parts:?} against {no_slip_parts:?}"
+    );
+    assert!(law_parts.front > 0.0 && law_parts.face_pressure_drag > 0.0);
     assert!(law.converged && no_slip.converged);
     assert!(
         law.drag_force < 0.9 * no_slip.drag_force,
