@@ -128,3 +128,34 @@ fn cancel_stops_with_cancelled() {
         .unwrap();
     assert!(matches!(err, Error::Cancelled(_)), "{err}");
 }
+
+#[test]
+fn more_proposals_fall_back_to_an_earlier_design_that_holds_from_rest() {
+    // A held-out sports car on which the shipped policy's first proposal takes drag off from
+    // rest, but with 8 proposals the best warm one does not (measured: −0.5 % at K = 1, and
+    // the original was reported at K = 8 before the fallback).
+    let never = AtomicBool::new(false);
+    let model = VoxelModel::generate(89, &Family::all(), 24).unwrap();
+    let run = |k| {
+        let spec = ImproveSpec {
+            evaluations: k,
+            ..ImproveSpec::new(ImprovePolicy::shipped().unwrap())
+        };
+        improve(&model, &spec, &mut |_| {}, &never).unwrap()
+    };
+    let (first, more) = (run(1), run(8));
+    eprintln!("K = 1: {:?}\nK = 8: {:?}", first.policy, more.policy);
+    assert!(
+        !first.policy.kept_original,
+        "the case needs a gain at K = 1"
+    );
+    assert!(
+        (2..=3).contains(&more.policy.improvements),
+        "the case needs 2 or 3 improving proposals at K = 8: {:?}",
+        more.policy
+    );
+    // Proposal 1 is the same design in both runs, so the fallback reaches it.
+    assert!(!more.policy.kept_original, "{:?}", more.policy);
+    let r = &more.run.report;
+    assert!(r.optimised.drag_force < r.original.drag_force, "{r:?}");
+}

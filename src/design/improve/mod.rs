@@ -26,8 +26,10 @@
 //! 5. The best design and the original are then re-measured from rest on the training grid
 //!    and on a grid [`crate::design::FINER_GRID`] times finer (`aero train`'s lattice
 //!    report); those are the reported numbers. When no proposal beat the warm reference, or
-//!    the best one has more drag than the original from rest, the original is reported
-//!    (`kept_original`), so the reported design never has more drag than the car given.
+//!    the best one has more drag than the original from rest, the improving proposals before
+//!    it are re-measured, newest first, up to 3 in all; when none has less drag than the
+//!    original from rest, the original is reported (`kept_original`), so the reported design
+//!    never has more drag than the car given.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -64,6 +66,11 @@ pub const IMPROVE_EXTRA_RUNS: u64 = 6;
 
 /// Noisy draws of one proposal that may round back to the best design before it is skipped.
 const REDRAWS: usize = 8;
+
+/// Improving proposals re-measured from rest, newest first, until one has less drag than the
+/// original: a warm run ranks a design with the flow of the one before it, and the best warm
+/// design can lose from rest where an earlier one wins.
+const FROM_REST_TRIES: usize = 3;
 
 /// What to improve a car with.
 #[derive(Debug, Clone, PartialEq)]
@@ -145,12 +152,13 @@ pub struct PolicyImprovement {
     pub improvements: u64,
     /// Drag of the original's warm reference run, N.
     pub warm_reference_drag: f64,
-    /// Drag of the best proposal's warm run, N (the reference's when none was better).
+    /// Drag of the reported design's warm run, N (the reference's when the original is
+    /// reported).
     pub warm_best_drag: f64,
     /// `H_s / H_s₀ − 1` of the reported design (0 for the original).
     pub heightmap_sum_change: f64,
-    /// True when the original is reported: no proposal beat it warm, or the best had more
-    /// drag than it from rest.
+    /// True when the original is reported: no proposal beat it warm, or none of the newest
+    /// improving ones re-measured from rest had less drag than it.
     pub kept_original: bool,
 }
 
@@ -215,7 +223,8 @@ pub fn improve(
         seed: 0,
     };
     let mut best_maps = FlowMaps::from_tunnel(&tunnel)?;
-    let mut best_hs_change = 0.0;
+    // Every design that beat the best before it: (design, ΔH_s, warm drag in N).
+    let mut improving: Vec<(BestDesign, f64, f64)> = Vec::new();
     let (mut improvements, mut fresh_best) = (0u64, true);
     let std = policy.std();
     let mut curve = Vec::with_capacity(k_total as usize);
@@ -287,7 +296,7 @@ pub fn improve(
                 seed: 0,
             };
             best_maps = FlowMaps::from_tunnel(&tunnel)?;
-            best_hs_change = edit.heightmap_sum_change;
+            improving.push((best.clone(), edit.heightmap_sum_change, metrics.drag_force));
             state.best_drag = metrics.drag_force;
         }
         curve.push(CurvePoint {
@@ -303,16 +312,39 @@ pub fn improve(
     drop(tunnel);
     let optimisation_runs = state.runs_done;
 
-    // From rest, as `aero train` reports a lattice design.
-    let (mut comparison, mut heatmaps) =
-        compare_lattice(model, &config.tunnel, domain, &best.heights, cancel)?;
-    state.runs_done += 2;
-    progress(&state);
-    let found = improvements > 0;
-    let kept_original =
-        !found || comparison.optimised.mean.drag_force > comparison.original.mean.drag_force;
-    let warm_best_drag = best.ratios.drag * reference.drag_force;
-    if kept_original {
+    // From rest, as `aero train` reports a lattice design: the newest improving design first,
+    // then the ones before it while they lose to the original.
+    let mut verified = None;
+    let mut last = None;
+    for (tried, (design, hs_change, warm_drag)) in
+        improving.iter().rev().take(FROM_REST_TRIES).enumerate()
+    {
+        if tried > 0 {
+            state.runs_total += 2;
+        }
+        let (comparison, heatmaps) =
+            compare_lattice(model, &config.tunnel, domain, &design.heights, cancel)?;
+        state.runs_done += 2;
+        progress(&state);
+        if comparison.optimised.mean.drag_force <= comparison.original.mean.drag_force {
+            verified = Some((design.clone(), *hs_change, *warm_drag, comparison, heatmaps));
+            break;
+        }
+        last = Some((comparison.original.mean, heatmaps));
+    }
+    if improving.is_empty() {
+        let (comparison, heatmaps) =
+            compare_lattice(model, &config.tunnel, domain, model.heights(), cancel)?;
+        state.runs_done += 2;
+        progress(&state);
+        last = Some((comparison.original.mean, heatmaps));
+    }
+    let kept_original = verified.is_none();
+    let (best_hs_change, warm_best_drag, comparison, heatmaps);
+    if let Some((design, hs_change, warm_drag, c, maps)) = verified {
+        best = design;
+        (best_hs_change, warm_best_drag, comparison, heatmaps) = (hs_change, warm_drag, c, maps);
+    } else {
         best = BestDesign {
             improvement: 0.0,
             offsets: vec![0.0; cells],
@@ -320,10 +352,11 @@ pub fn improve(
             ratios: Ratios::ONE,
             seed: 0,
         };
+        let (original, [before, _]) = last.expect("the original was measured from rest");
         best_hs_change = 0.0;
-        let original = comparison.original.mean;
+        warm_best_drag = reference.drag_force;
         comparison = Comparison::single(original, original);
-        heatmaps[1] = heatmaps[0].clone();
+        heatmaps = [before.clone(), before];
     }
     let finer = compare_finer_grid(model, &config.tunnel, domain, &best.heights, cancel)?;
     state.runs_done += 2;
@@ -348,11 +381,7 @@ pub fn improve(
         proposals: k_total,
         improvements,
         warm_reference_drag: reference.drag_force,
-        warm_best_drag: if found {
-            warm_best_drag
-        } else {
-            reference.drag_force
-        },
+        warm_best_drag,
         heightmap_sum_change: best_hs_change,
         kept_original,
     };
