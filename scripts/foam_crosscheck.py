@@ -65,6 +65,8 @@ import shutil
 import struct
 import subprocess
 import sys
+
+from foam_results import ResultError, face_pressures, markdown, read_forces, window_mean
 import time
 import zlib
 from pathlib import Path
@@ -519,87 +521,6 @@ def mesh_cells(case):
     return int(m.group(1))
 
 
-def read_forces(case):
-    """(time, pressure force, viscous force) rows of the forces function object, N."""
-    files = sorted((case / "postProcessing" / "forces").glob("*/force*.dat"))
-    if not files:
-        raise Failure(f"no forces output under {case}/postProcessing/forces")
-    rows = []
-    for path in files:
-        for line in path.read_text().splitlines():
-            if line.startswith("#") or not line.strip():
-                continue
-            v = [float(x) for x in line.replace("(", " ").replace(")", " ").split()]
-            # Time, total (3), pressure (3), viscous (3).
-            rows.append((v[0], v[4:7], v[7:10]))
-    return sorted(rows, key=lambda r: r[0])
-
-
-def patch_values(path, patch):
-    """The face values of `patch` in an ascii field file: floats or (x, y, z) tuples."""
-    text = path.read_text(errors="replace")
-    block = re.search(r"\b" + re.escape(patch) + r"\s*\{(.*?)\n    \}", text, re.S)
-    if block is None:
-        raise Failure(f"{path}: no patch {patch}")
-    m = re.search(r"value\s+nonuniform\s+List<(scalar|vector)>\s*(\d+)\s*\(", block.group(1))
-    if m is None:
-        raise Failure(f"{path}: patch {patch} has no list of values")
-    body = block.group(1)[m.end():]
-    count = int(m.group(2))
-    if m.group(1) == "scalar":
-        values = [float(v) for v in body.split(")")[0].split()]
-    else:
-        values = [tuple(map(float, t.split())) for t in re.findall(r"\(([^()]*)\)", body)]
-    if len(values) < count:
-        raise Failure(f"{path}: patch {patch} lists {len(values)} of {count} values")
-    return values[:count]
-
-
-def face_pressures(case, lat):
-    """Σ p A over the car's faces towards −x and towards +x (N), p the time-mean pressure
-    on each face (zero-gradient: the pressure of the cell before it), as aero's
-    `drag_breakdown` takes them."""
-    latest = max(
-        (d for d in case.iterdir() if d.is_dir() and re.fullmatch(r"[0-9.eE+-]+", d.name)),
-        key=lambda d: float(d.name),
-    )
-    pressure = patch_values(latest / "pMean", "car")
-    centres = patch_values(latest / "C", "car")
-    if len(pressure) != len(centres):
-        raise Failure(f"{latest}: {len(pressure)} pressures against {len(centres)} faces")
-    dx, rows = lat["dx"], lat["solid_height"]
-    nx = lat["cells"][0]
-    area = dx * dx * lat["air_density"]  # kinematic pressure → N
-    front = rear = 0.0
-    for p, (x, y, z) in zip(pressure, centres):
-        i = x / dx
-        if abs(i - round(i)) > 1e-3:
-            continue  # a face across y or z
-        i, j, k = round(i), int(y / dx), int(z / dx)
-        solid = lambda col: 0 <= col < nx and k < rows[j][col]
-        if solid(i):
-            front += p * area  # air at i − 1, car at i: the face looks upstream
-        elif solid(i - 1):
-            rear += p * area
-    return front, rear
-
-
-def window_mean(rows, start):
-    """Time-weighted means of the pressure and viscous drag (x) over t > start."""
-    p = v = w = 0.0
-    prev = None
-    for t, fp, fv in rows:
-        if prev is not None and t > start:
-            dt = t - max(prev, start)
-            p += fp[0] * dt
-            v += fv[0] * dt
-            w += dt
-        prev = t
-    if w <= 0:
-        raise Failure("OpenFOAM wrote no forces within the averaging window")
-    return p / w, v / w
-
-
 def run_foam(args, env, lat, case_dir, label):
     """Builds and runs the OpenFOAM case for `lat`; returns its results."""
     case = case_dir / "foam"
@@ -631,14 +552,20 @@ def run_foam(args, env, lat, case_dir, label):
         flush=True,
     )
     solve_seconds = run_solver(env, case, solver, lat["simulated_time"], label)
-    pressure, viscous = window_mean(
-        read_forces(case), lat["simulated_time"] - lat["averaging_time"]
-    )
+    try:
+        pressure, viscous = window_mean(
+            read_forces(case), lat["simulated_time"] - lat["averaging_time"]
+        )
+    except ResultError as e:
+        raise Failure(str(e)) from e
     steps = len(re.findall(r"^Time = ", (case / "log.pimpleFoam").read_text(), re.M))
     if args.np > 1:
         foam(env, case, "reconstructPar", "-latestTime")
     foam(env, case, "postProcess", "-func", "writeCellCentres", "-latestTime")
-    front, rear = face_pressures(case, lat)
+    try:
+        front, rear = face_pressures(case, lat)
+    except ResultError as e:
+        raise Failure(str(e)) from e
     return {
         "foam_front_face_pressure_N": front,
         "foam_rear_face_pressure_N": rear,
@@ -673,43 +600,6 @@ def case_list(args):
     if len(set(labels)) != len(labels):
         raise Failure(f"--heightmap: two cases share a file name ({', '.join(labels)})")
     return cases
-
-
-def markdown(rows):
-    head = (
-        "| case | cells (fluid) | Re | C_s | aero drag (N) | aero face pressure drag (N) "
-        "| OpenFOAM drag (N): pressure + viscous "
-        "| OpenFOAM / aero | Δ drag aero / OpenFOAM | wall aero / OpenFOAM (s) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|\n"
-    )
-    lines = []
-    for r in rows:
-        change = (
-            f"{r['aero_change_pct']:+.1f} % / {r['foam_change_pct']:+.1f} %"
-            if "aero_change_pct" in r
-            else "—"
-        )
-        lines.append(
-            f"| {r['case']} | {r['cells']} ({r['foam_cells']}) | {r['reynolds']:.4g} "
-            f"| {r['smagorinsky']:.3g} | {r['aero_drag_N']:.4g} ± {r['aero_drag_stderr_N']:.2g} "
-            f"| {r['aero_face_pressure_drag_N']:.4g} "
-            f"| {r['foam_drag_N']:.4g} = {r['foam_drag_pressure_N']:.4g} + "
-            f"{r['foam_drag_viscous_N']:.4g} | {r['ratio']:.3f} | {change} "
-            f"| {r['aero_s']:.1f} / {r['foam_mesh_s'] + r['foam_solve_s']:.1f} |"
-        )
-    faces = (
-        "\nPressure on the faces across the stream (each face with the time-mean pressure of "
-        "the cell before it), N:\n\n"
-        "| case | aero front | OpenFOAM front | aero rear | OpenFOAM rear |\n"
-        "|---|---|---|---|---|\n"
-    )
-    faces += "".join(
-        f"| {r['case']} | {r['aero_front_face_pressure_N']:.4g} "
-        f"| {r['foam_front_face_pressure_N']:.4g} | {r['aero_rear_face_pressure_N']:.4g} "
-        f"| {r['foam_rear_face_pressure_N']:.4g} |\n"
-        for r in rows
-    )
-    return head + "\n".join(lines) + "\n" + faces
 
 
 def main(argv):

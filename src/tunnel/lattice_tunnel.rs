@@ -29,6 +29,7 @@ use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally, W
 use crate::model::round_to_voxels;
 use crate::{Error, Result};
 
+use super::surface_probes::{find_probes, find_tops, FaceSide, Probe};
 use super::{FarField, TunnelDef, WallModel};
 
 /// Dynamic viscosity of air at 15 °C, Pa·s.
@@ -181,7 +182,7 @@ impl Geometry {
     }
 
     /// The car's column at cell `(x, y)`, if any.
-    fn column(&self, x: usize, y: usize) -> Option<usize> {
+    pub(super) fn column(&self, x: usize, y: usize) -> Option<usize> {
         let (i, j) = (
             x.checked_sub(self.offset[0])?,
             y.checked_sub(self.offset[1])?,
@@ -276,26 +277,6 @@ pub(crate) struct LatticeResult {
     pub converged: bool,
 }
 
-/// A fluid cell before one face of a car cell, where the surface pressure is sampled.
-#[derive(Debug, Clone, Copy)]
-struct Probe {
-    cell: [usize; 3],
-    /// The car's column of the solid cell.
-    column: usize,
-    side: FaceSide,
-}
-
-/// Which way a car cell's face looks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum FaceSide {
-    /// Towards −x, into the oncoming air.
-    Front,
-    /// Towards +x, downstream.
-    Rear,
-    /// Across y or up.
-    Other,
-}
-
 /// Sums over one convergence window.
 #[derive(Debug, Clone, Default)]
 struct Window {
@@ -349,30 +330,9 @@ impl LatticeTunnel {
             plane_y,
             near_wall_speed: None,
         };
-        t.probes = t.find_probes(&domain.solid);
-        t.tops = t.find_tops(&domain.solid);
+        t.probes = find_probes(&t.geometry, &domain.solid);
+        t.tops = find_tops(&t.geometry, &domain.solid);
         Ok(t)
-    }
-
-    /// The lowest fluid cell above each lattice column under the car, with its car column;
-    /// a column that fills the lattice to the top has none.
-    fn find_tops(&self, solid: &[bool]) -> Vec<([usize; 3], usize)> {
-        let [nx, ny, nz] = self.geometry.n;
-        let k = self.geometry.per_voxel;
-        let [x0, y0] = self.geometry.offset;
-        let mut tops =
-            Vec::with_capacity(self.geometry.columns[0] * self.geometry.columns[1] * k * k);
-        for y in y0..y0 + self.geometry.columns[1] * k {
-            for x in x0..x0 + self.geometry.columns[0] * k {
-                let Some(col) = self.geometry.column(x, y) else {
-                    continue;
-                };
-                if let Some(z) = (0..nz).find(|&z| !solid[x + nx * (y + ny * z)]) {
-                    tops.push(([x, y, z], col));
-                }
-            }
-        }
-        tops
     }
 
     /// Time-averaged air speed over the inflow speed in the fluid cells just above each
@@ -383,48 +343,13 @@ impl LatticeTunnel {
         self.near_wall_speed.as_deref()
     }
 
-    fn find_probes(&self, solid: &[bool]) -> Vec<Probe> {
-        let [nx, ny, nz] = self.geometry.n;
-        let at = |x: usize, y: usize, z: usize| solid[x + nx * (y + ny * z)];
-        let mut probes = Vec::new();
-        for z in 0..nz {
-            for y in 0..ny {
-                for x in 0..nx {
-                    if !at(x, y, z) {
-                        continue;
-                    }
-                    let Some(col) = self.geometry.column(x, y) else {
-                        continue;
-                    };
-                    let faces = [
-                        ((x.wrapping_sub(1), y, z), FaceSide::Front),
-                        ((x + 1, y, z), FaceSide::Rear),
-                        ((x, y.wrapping_sub(1), z), FaceSide::Other),
-                        ((x, y + 1, z), FaceSide::Other),
-                        ((x, y, z + 1), FaceSide::Other),
-                    ];
-                    for ((a, b, c), side) in faces {
-                        if a < nx && b < ny && c < nz && !at(a, b, c) {
-                            probes.push(Probe {
-                                cell: [a, b, c],
-                                column: col,
-                                side,
-                            });
-                        }
-                    }
-                }
-            }
-        }
-        probes
-    }
-
     /// Replaces the car's heights, keeping the flow; returns the cells that changed.
     pub fn set_heights(&mut self, heights: &[f32], voxel_size: f32) -> Result<usize> {
         let solid = self.geometry.mask(heights, voxel_size)?;
         let changed = self.lattice.set_solid(&solid)?;
         if changed > 0 {
-            self.probes = self.find_probes(&solid);
-            self.tops = self.find_tops(&solid);
+            self.probes = find_probes(&self.geometry, &solid);
+            self.tops = find_tops(&self.geometry, &solid);
             self.near_wall_speed = None;
         }
         Ok(changed)

@@ -20,6 +20,7 @@ mod particle_collisions;
 mod scene;
 mod smooth;
 mod solve;
+mod surface_probes;
 mod vec3;
 mod voxel;
 mod walk;
