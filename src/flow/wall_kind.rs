@@ -37,32 +37,6 @@ impl WallKind {
     /// Number of kinds.
     pub const COUNT: usize = 8;
 
-    /// Every kind, in the order of their `u8` values.
-    pub const ALL: [WallKind; Self::COUNT] = [
-        WallKind::Away,
-        WallKind::Front,
-        WallKind::Rear,
-        WallKind::Flat,
-        WallKind::FlatAtEdge,
-        WallKind::Convex,
-        WallKind::Concave,
-        WallKind::Gap,
-    ];
-
-    /// The kind's name in reports (`"front"`, `"flat_at_edge"`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            WallKind::Away => "away",
-            WallKind::Front => "front",
-            WallKind::Rear => "rear",
-            WallKind::Flat => "flat",
-            WallKind::FlatAtEdge => "flat_at_edge",
-            WallKind::Convex => "convex",
-            WallKind::Concave => "concave",
-            WallKind::Gap => "gap",
-        }
-    }
-
     /// Whether the cell has a solid neighbour inside the box.
     #[inline(always)]
     pub fn at_wall(self) -> bool {

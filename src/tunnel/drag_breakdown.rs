@@ -61,14 +61,7 @@ impl DragBreakdown {
 
     /// The drag of every kind of cell, N: the lattice's whole drag.
     pub fn total(&self) -> f64 {
-        self.front
-            + self.rear
-            + self.flat
-            + self.flat_at_edge
-            + self.convex
-            + self.concave
-            + self.gap
-            + self.across_faces
+        self.rows().iter().map(|(_, n)| n).sum()
     }
 
     /// `(name, N)` of each kind of cell, for reports.
