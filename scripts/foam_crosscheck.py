@@ -216,7 +216,8 @@ def run_aero(args, car_flags, case_dir):
     lat = check_layout(json.loads(case_json.read_text()), case_json)
     report = json.loads(out.stdout)
     lat["drag_force_stderr"] = report.get("drag_force_stderr", float("nan"))
-    # Where aero's drag acts; its face pressure drag is what OpenFOAM calls pressure drag.
+    # Where aero's drag acts, and the drag on its faces (pressure and wall stress, as
+    # OpenFOAM takes them) beside its momentum exchange.
     lat["drag_breakdown"] = report.get("drag_breakdown", {})
     return lat, seconds
 
@@ -636,6 +637,12 @@ def main(argv):
             ),
             "aero_rear_face_pressure_N": lat["drag_breakdown"].get(
                 "rear_face_pressure", float("nan")
+            ),
+            "aero_face_friction_N": lat["drag_breakdown"].get(
+                "face_friction", float("nan")
+            ),
+            "aero_momentum_exchange_N": lat["drag_breakdown"].get(
+                "momentum_exchange", float("nan")
             ),
             "aero_s": aero_seconds,
         }

@@ -95,8 +95,8 @@ def window_mean(rows, start):
 
 def markdown(rows):
     head = (
-        "| case | cells (fluid) | Re | C_s | aero drag (N) | aero face pressure drag (N) "
-        "| OpenFOAM drag (N): pressure + viscous "
+        "| case | cells (fluid) | Re | C_s | aero drag (N) "
+        "| aero face drag (N): pressure + friction | OpenFOAM drag (N): pressure + viscous "
         "| OpenFOAM / aero | Δ drag aero / OpenFOAM | wall aero / OpenFOAM (s) |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n"
     )
@@ -110,7 +110,8 @@ def markdown(rows):
         lines.append(
             f"| {r['case']} | {r['cells']} ({r['foam_cells']}) | {r['reynolds']:.4g} "
             f"| {r['smagorinsky']:.3g} | {r['aero_drag_N']:.4g} ± {r['aero_drag_stderr_N']:.2g} "
-            f"| {r['aero_face_pressure_drag_N']:.4g} "
+            f"| {r['aero_face_pressure_drag_N'] + r['aero_face_friction_N']:.4g} = "
+            f"{r['aero_face_pressure_drag_N']:.4g} + {r['aero_face_friction_N']:.3g} "
             f"| {r['foam_drag_N']:.4g} = {r['foam_drag_pressure_N']:.4g} + "
             f"{r['foam_drag_viscous_N']:.4g} | {r['ratio']:.3f} | {change} "
             f"| {r['aero_s']:.1f} / {r['foam_mesh_s'] + r['foam_solve_s']:.1f} |"

@@ -273,9 +273,10 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-/// Where the drag acts, by the kind of cell that takes it, with shares of the whole.
+/// Where the drag acts: the momentum exchange by the kind of cell that takes it, with shares
+/// of the whole, and the drag on the faces beside it.
 fn print_drag_breakdown(b: &DragBreakdown) {
-    let total = b.total();
+    let total = b.momentum_exchange;
     let share = |value: f64| {
         if total != 0.0 {
             format!("{:5.1} %", 100.0 * value / total)
@@ -288,9 +289,15 @@ fn print_drag_breakdown(b: &DragBreakdown) {
         println!("  {name:<22} {value:10.3} N {}", share(value));
     }
     println!(
-        "  face pressure drag     {:10.3} N {} (each face with the pressure of the cell before it, as a cell-centred solver takes it)",
-        b.face_pressure_drag,
-        share(b.face_pressure_drag)
+        "drag on the faces (each face with the pressure and the wall stress of the cell before it, as a cell-centred solver takes them):"
+    );
+    println!("  {:<22} {:10.3} N", "pressure", b.face_pressure_drag);
+    println!("  {:<22} {:10.3} N", "friction", b.face_friction);
+    println!(
+        "  {:<22} {:10.3} N {}",
+        "face drag",
+        b.face_drag,
+        share(b.face_drag)
     );
 }
 

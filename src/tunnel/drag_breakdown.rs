@@ -1,19 +1,31 @@
-//! `DragBreakdown`: where on the car the lattice's drag acts.
+//! `DragBreakdown`: where on the car the lattice's drag acts, by both of its estimates.
 
 use serde::Serialize;
 
+use super::surface_probes::FaceForces;
 use crate::flow::WallKind;
 
-/// The lattice's time-mean drag on the car, N, split by where the fluid cell whose links
-/// gave it touches the car ([`WallKind`]; the kinds sum to `Metrics::drag_force`), with the
-/// pressure drag a cell-centred solver would report on the same cells.
+/// The lattice's time-mean drag on the car, N, two ways: the momentum its bounce-back links
+/// exchange with the car (`Metrics::drag_force`), split by where the fluid cell whose links
+/// gave it touches the car ([`WallKind`]), and the forces on the car's faces (pressure across
+/// the stream, the law of the wall's stress along it), as a cell-centred finite-volume solver
+/// with a wall function takes them on the same cells.
 ///
-/// On a voxel car at a coarse lattice much of the drag is taken before the faces that meet
-/// the air (more than the pressure in the cell there: the air half a cell from the face still
-/// carries momentum into it) and at edges and corners; as the lattice is refined those shares
-/// fall. BENCHMARKS "Where the drag acts" has the measurements.
+/// On a voxel car at a coarse lattice the momentum exchange takes much more before the faces
+/// that meet the air (the air half a cell from the face still carries momentum into it) and
+/// at edges and corners; that excess falls as 1/k with the cells per voxel k. The face drag
+/// has no such term and is within 30 % of OpenFOAM's on the same cells where the momentum
+/// exchange is twice it, but it is not the tunnel's drag: a design loop run on it finds
+/// shapes that lower the lattice's face pressures and not OpenFOAM's (−29 % against −3 %, where
+/// the momentum exchange's loop gets −15 % against −7 %). BENCHMARKS "Where the drag acts" and
+/// "The face drag as the design loop's objective" have the measurements.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct DragBreakdown {
+    /// The momentum the bounce-back links exchange with the car along x, N: the sum of the
+    /// kinds below, and `Metrics::drag_force`.
+    pub momentum_exchange: f64,
+    /// The drag on the faces: `face_pressure_drag + face_friction`, N.
+    pub face_drag: f64,
     /// Before faces that meet the oncoming air (solid straight downstream only).
     pub front: f64,
     /// Behind faces that look downstream (solid straight upstream only).
@@ -38,13 +50,19 @@ pub struct DragBreakdown {
     pub front_face_pressure: f64,
     /// Σ p A over the faces towards +x, N (a suction is negative).
     pub rear_face_pressure: f64,
+    /// Σ τ_x A over the faces along the stream (sides and tops), each with Spalding's law of
+    /// the wall for the speed of the fluid cell before it: the friction drag, N.
+    pub face_friction: f64,
 }
 
 impl DragBreakdown {
-    /// From the drag per kind (`WallKind as usize`) and the face pressures, all in N.
-    pub(super) fn new(by_kind: [f64; WallKind::COUNT], front: f64, rear: f64) -> Self {
+    /// From the drag per kind (`WallKind as usize`) and the face forces, all in N.
+    pub(super) fn new(by_kind: [f64; WallKind::COUNT], faces: FaceForces) -> Self {
+        let (front, rear) = (faces.front, faces.rear);
         let of = |k: WallKind| by_kind[k as usize];
         DragBreakdown {
+            momentum_exchange: by_kind.iter().sum(),
+            face_drag: faces.drag(),
             front: of(WallKind::Front),
             rear: of(WallKind::Rear),
             flat: of(WallKind::Flat),
@@ -56,12 +74,8 @@ impl DragBreakdown {
             face_pressure_drag: front - rear,
             front_face_pressure: front,
             rear_face_pressure: rear,
+            face_friction: faces.friction,
         }
-    }
-
-    /// The drag of every kind of cell, N: the lattice's whole drag.
-    pub fn total(&self) -> f64 {
-        self.rows().iter().map(|(_, n)| n).sum()
     }
 
     /// `(name, N)` of each kind of cell, for reports.

@@ -112,8 +112,7 @@ impl Tunnel {
         let newtons = self.force_scale(&lt.geometry);
         self.drag_breakdown = Some(DragBreakdown::new(
             r.drag_by_kind.map(|f| f * newtons),
-            r.front_pressure * newtons,
-            r.rear_pressure * newtons,
+            r.faces.scaled(newtons),
         ));
         self.heatmap.copy_from_slice(&r.cp);
         let g = &lt.geometry;

@@ -29,7 +29,7 @@ use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally, W
 use crate::model::round_to_voxels;
 use crate::{Error, Result};
 
-use super::surface_probes::{find_probes, find_tops, FaceSide, Probe};
+use super::surface_probes::{face_forces, find_probes, find_tops, FaceForces, Probe};
 use super::{FarField, TunnelDef, WallModel};
 
 /// Dynamic viscosity of air at 15 °C, Pa·s.
@@ -249,14 +249,12 @@ pub struct LatticeProgress {
 /// Averages of one run, lattice units unless said otherwise.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct LatticeResult {
-    /// Mean force on the car over the last (up to four) windows.
+    /// Mean force on the car over the last (up to four) windows: the momentum exchange.
     pub force: [f64; 3],
     /// `force[0]` by the kind of fluid cell that gave it (`WallKind as usize`).
     pub drag_by_kind: [f64; WallKind::COUNT],
-    /// Σ over the car's faces towards −x (`front`) and +x (`rear`) of the time-mean gauge
-    /// pressure in the fluid cell before the face (faces of one cell², so a force).
-    pub front_pressure: f64,
-    pub rear_pressure: f64,
+    /// Time-mean forces on the car's faces over the same windows (sampled).
+    pub faces: FaceForces,
     pub drag_stderr: f64,
     /// Mass bounced back by the car per step.
     pub bounced: f64,
@@ -283,6 +281,8 @@ struct Window {
     samples: u64,
     ke_in: f64,
     ke_out: f64,
+    /// Σ of the face forces over the samples.
+    faces: FaceForces,
     probe_rho: Vec<f64>,
     near_wall: Vec<f64>,
     plane: Vec<f64>,
@@ -491,6 +491,7 @@ impl LatticeTunnel {
             all.samples += w.samples;
             all.ke_in += w.ke_in;
             all.ke_out += w.ke_out;
+            all.faces.add(&w.faces);
             for (a, b) in all.probe_rho.iter_mut().zip(&w.probe_rho) {
                 *a += b;
             }
@@ -517,6 +518,11 @@ impl LatticeTunnel {
     fn sample(&self, w: &mut Window) {
         let [nx, ny, nz] = self.geometry.n;
         w.samples += 1;
+        let wall = flow::WallFunction {
+            nu: self.geometry.nu,
+        };
+        w.faces
+            .add(&face_forces(&self.lattice, &self.probes, &wall));
         for (k, probe) in self.probes.iter().enumerate() {
             let p = probe.cell;
             if let Some((rho, _)) = self.lattice.moments(p[0], p[1], p[2]) {
@@ -572,18 +578,10 @@ impl LatticeTunnel {
         let columns = g.columns[0] * g.columns[1];
         let (mut cp_sum, mut cp_n) = (vec![0.0f64; columns], vec![0u32; columns]);
         let q_lat = 0.5 * g.u_lat * g.u_lat;
-        // The pressure a cell-centred solver puts on the faces across the stream: each
-        // face carries the time-mean gauge pressure of the fluid cell before it.
-        let (mut front_pressure, mut rear_pressure) = (0.0, 0.0);
         for (k, probe) in self.probes.iter().enumerate() {
             let p = (w.probe_rho[k] / samples - 1.0) * flow::CS2 as f64;
             cp_sum[probe.column] += p / q_lat;
             cp_n[probe.column] += 1;
-            match probe.side {
-                FaceSide::Front => front_pressure += p,
-                FaceSide::Rear => rear_pressure += p,
-                FaceSide::Other => {}
-            }
         }
         let cp = cp_sum
             .iter()
@@ -609,8 +607,7 @@ impl LatticeTunnel {
         LatticeResult {
             force,
             drag_by_kind,
-            front_pressure,
-            rear_pressure,
+            faces: w.faces.scaled(1.0 / samples),
             drag_stderr: mon.stderr(),
             bounced,
             ke_flux_in: w.ke_in / samples,

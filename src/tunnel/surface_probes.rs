@@ -1,8 +1,9 @@
 //! Where the lattice tunnel samples the flow beside the car: the air cell before each exposed
-//! face of a car cell (the surface pressure, and which way the face looks) and the air cell on
-//! top of each column (the near-wall speed).
+//! face of a car cell (the surface pressure and the wall's stress, and which way the face
+//! looks) and the air cell on top of each column (the near-wall speed).
 
 use super::lattice_tunnel::Geometry;
+use crate::flow::{self, Lattice, WallFunction};
 
 /// A fluid cell before one face of a car cell, where the surface pressure is sampled.
 #[derive(Debug, Clone, Copy)]
@@ -20,8 +21,81 @@ pub(super) enum FaceSide {
     Front,
     /// Towards +x, downstream.
     Rear,
-    /// Across y or up.
-    Other,
+    /// Towards ±y.
+    Side,
+    /// Up.
+    Top,
+}
+
+/// The forces on the car's exposed faces in one flow state, lattice units (faces of one
+/// cell², so pressures and stresses are forces), as a cell-centred finite-volume solver with
+/// a wall function takes them: each face carries the pressure and the wall stress of the
+/// fluid cell before it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct FaceForces {
+    /// Σ of the gauge pressure over the faces towards −x.
+    pub front: f64,
+    /// Σ of the gauge pressure over the faces towards +x (a suction is negative).
+    pub rear: f64,
+    /// Σ of the wall stress's x part over the faces along the stream (sides and tops).
+    pub friction: f64,
+}
+
+impl FaceForces {
+    /// The drag these forces make: pressure on the faces across the stream, friction on
+    /// the faces along it.
+    pub fn drag(&self) -> f64 {
+        self.front - self.rear + self.friction
+    }
+
+    pub fn add(&mut self, o: &FaceForces) {
+        self.front += o.front;
+        self.rear += o.rear;
+        self.friction += o.friction;
+    }
+
+    pub fn scaled(&self, by: f64) -> FaceForces {
+        FaceForces {
+            front: self.front * by,
+            rear: self.rear * by,
+            friction: self.friction * by,
+        }
+    }
+}
+
+/// Distance from a car face to the centre of the fluid cell before it, cells.
+const FACE_DISTANCE: f64 = 0.5;
+
+/// The [`FaceForces`] of the flow in `lattice` at `probes`. The wall stress is Spalding's
+/// law of the wall (`wall`, the lattice's molecular viscosity) for the cell's speed along
+/// the face half a cell from it, pointing along that velocity: in the viscous sublayer it
+/// is the laminar `ρ ν U / y`, in the log layer the turbulent stress the grid cannot resolve.
+pub(super) fn face_forces(lattice: &Lattice, probes: &[Probe], wall: &WallFunction) -> FaceForces {
+    let mut f = FaceForces::default();
+    for probe in probes {
+        let [x, y, z] = probe.cell;
+        let Some((rho, u)) = lattice.moments(x, y, z) else {
+            continue;
+        };
+        let (rho, u) = (rho as f64, u.map(|v| v as f64));
+        let across = match probe.side {
+            FaceSide::Front => {
+                f.front += (rho - 1.0) * flow::CS2 as f64;
+                continue;
+            }
+            FaceSide::Rear => {
+                f.rear += (rho - 1.0) * flow::CS2 as f64;
+                continue;
+            }
+            FaceSide::Side => u[2],
+            FaceSide::Top => u[1],
+        };
+        let along = (u[0] * u[0] + across * across).sqrt();
+        if along > 1e-12 {
+            f.friction += rho * wall.stress(along, FACE_DISTANCE) * u[0] / along;
+        }
+    }
+    f
 }
 
 /// The lowest fluid cell above each lattice column under the car, with its car column;
@@ -62,9 +136,9 @@ pub(super) fn find_probes(g: &Geometry, solid: &[bool]) -> Vec<Probe> {
                 let faces = [
                     ((x.wrapping_sub(1), y, z), FaceSide::Front),
                     ((x + 1, y, z), FaceSide::Rear),
-                    ((x, y.wrapping_sub(1), z), FaceSide::Other),
-                    ((x, y + 1, z), FaceSide::Other),
-                    ((x, y, z + 1), FaceSide::Other),
+                    ((x, y.wrapping_sub(1), z), FaceSide::Side),
+                    ((x, y + 1, z), FaceSide::Side),
+                    ((x, y, z + 1), FaceSide::Top),
                 ];
                 for ((a, b, c), side) in faces {
                     if a < nx && b < ny && c < nz && !at(a, b, c) {

@@ -90,6 +90,13 @@ fn a_small_box_runs_in_both_solvers() {
         "{row}"
     );
     assert!((0.5..2.0).contains(&(aero_faces / pressure)), "{row}");
+    // aero's drag is the momentum exchange; the faces' pressure and friction come beside it.
+    let aero_drag = num("aero_drag_N");
+    assert!(
+        (aero_drag - num("aero_momentum_exchange_N")).abs() <= 1e-9 * aero_drag.abs(),
+        "{row}"
+    );
+    assert!(num("aero_face_friction_N") > 0.0, "{row}");
     let table = std::fs::read_to_string(out_dir.join("results.md")).unwrap();
     assert!(table.contains("| box-8x4x3 |"), "{table}");
     assert!(Path::new(&out_dir.join("results.csv")).is_file());

@@ -294,11 +294,17 @@ fn the_law_of_the_wall_takes_the_excess_friction_off_a_long_flat_body() {
             "{wall_model:?}: drag {:.2} ± {:.2} N at Re {:.3e}, {parts:?}",
             m.drag_force, m.drag_force_stderr, layout.reynolds_number
         );
-        // Every link the car takes momentum from belongs to one kind of cell.
+        // Every link the car takes momentum from belongs to one kind of cell; the faces'
+        // drag is their pressure and their friction.
+        let kinds: f64 = parts.rows().iter().map(|(_, n)| n).sum();
         assert!(
-            (parts.total() - m.drag_force).abs() <= 1e-9 * m.drag_force.abs(),
+            (kinds - m.drag_force).abs() <= 1e-9 * m.drag_force.abs()
+                && (parts.momentum_exchange - m.drag_force).abs() <= 1e-9 * m.drag_force.abs(),
             "{parts:?} against {m:?}"
         );
+        let faces = parts.face_pressure_drag + parts.face_friction;
+        assert!((parts.face_drag - faces).abs() <= 1e-9 * faces.abs());
+        assert!(parts.face_friction > 0.0, "{parts:?}");
         (m, parts)
     };
     assert_eq!(TunnelDef::default().lattice_wall_model, WallModel::Spalding);
