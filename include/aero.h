@@ -1824,9 +1824,10 @@ struct AeroImproveDef aero_improve_def_default(void);
  * action, or the mean plus noise at the policy's standard deviation), each verified by a
  * lattice run warm from the design before and compared with a warm run of the original.
  * The best design and the original are then re-measured from rest on the car's grid and
- * on a grid 1.5 times finer. When no proposal beats the original (warm, then from rest),
- * the original heights are returned with `kept_original` = 1, so `drag_after` never
- * exceeds `drag_before`. Takes seconds per proposal; runs on the library's worker threads.
+ * on a grid 1.5 times finer; when the best loses to the original from rest, the improving
+ * proposals before it are re-measured from rest, newest first (3 designs in all), and the
+ * first that beats the original is returned. When none does, the original heights are
+ * returned with `kept_original` = 1, so `drag_after` never exceeds `drag_before`. Takes seconds per proposal; runs on the library's worker threads.
  *
  * @param m            the car (its editable mask decides which columns may change); only
  *                     read.

@@ -14,7 +14,7 @@ use crate::flow::WallKind;
 /// On a voxel car at a coarse lattice the momentum exchange takes much more before the faces
 /// that meet the air (the air half a cell from the face still carries momentum into it) and
 /// at edges and corners; that excess falls as 1/k with the cells per voxel k. The face drag
-/// has no such term and is within 30 % of OpenFOAM's on the same cells where the momentum
+/// has no such term and is 7–22 % from OpenFOAM's on the same cells where the momentum
 /// exchange is twice it, but it is not the tunnel's drag: a design loop run on it finds
 /// shapes that lower the lattice's face pressures and not OpenFOAM's (−29 % against −3 %, where
 /// the momentum exchange's loop gets −15 % against −7 %). BENCHMARKS "Where the drag acts" and

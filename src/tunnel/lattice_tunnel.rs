@@ -29,7 +29,7 @@ use crate::flow::{self, Domain, Face, Lattice, Monitor, Relaxation, StepTally, W
 use crate::model::round_to_voxels;
 use crate::{Error, Result};
 
-use super::surface_probes::{face_forces, find_probes, find_tops, FaceForces, Probe};
+use super::surface_probes::{find_probes, find_tops, FaceForces, Probe};
 use super::{FarField, TunnelDef, WallModel};
 
 /// Dynamic viscosity of air at 15 °C, Pa·s.
@@ -521,12 +521,12 @@ impl LatticeTunnel {
         let wall = flow::WallFunction {
             nu: self.geometry.nu,
         };
-        w.faces
-            .add(&face_forces(&self.lattice, &self.probes, &wall));
         for (k, probe) in self.probes.iter().enumerate() {
             let p = probe.cell;
-            if let Some((rho, _)) = self.lattice.moments(p[0], p[1], p[2]) {
+            if let Some((rho, u)) = self.lattice.moments(p[0], p[1], p[2]) {
                 w.probe_rho[k] += rho as f64;
+                w.faces
+                    .add_face(probe, rho as f64, u.map(|v| v as f64), &wall);
             }
         }
         for (k, (p, _)) in self.tops.iter().enumerate() {

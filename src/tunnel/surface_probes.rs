@@ -3,7 +3,7 @@
 //! looks) and the air cell on top of each column (the near-wall speed).
 
 use super::lattice_tunnel::Geometry;
-use crate::flow::{self, Lattice, WallFunction};
+use crate::flow::{self, WallFunction};
 
 /// A fluid cell before one face of a car cell, where the surface pressure is sampled.
 #[derive(Debug, Clone, Copy)]
@@ -26,6 +26,9 @@ pub(super) enum FaceSide {
     /// Up.
     Top,
 }
+
+/// Distance from a car face to the centre of the fluid cell before it, cells.
+const FACE_DISTANCE: f64 = 0.5;
 
 /// The forces on the car's exposed faces in one flow state, lattice units (faces of one
 /// cell², so pressures and stresses are forces), as a cell-centred finite-volume solver with
@@ -61,41 +64,30 @@ impl FaceForces {
             friction: self.friction * by,
         }
     }
-}
 
-/// Distance from a car face to the centre of the fluid cell before it, cells.
-const FACE_DISTANCE: f64 = 0.5;
-
-/// The [`FaceForces`] of the flow in `lattice` at `probes`. The wall stress is Spalding's
-/// law of the wall (`wall`, the lattice's molecular viscosity) for the cell's speed along
-/// the face half a cell from it, pointing along that velocity: in the viscous sublayer it
-/// is the laminar `ρ ν U / y`, in the log layer the turbulent stress the grid cannot resolve.
-pub(super) fn face_forces(lattice: &Lattice, probes: &[Probe], wall: &WallFunction) -> FaceForces {
-    let mut f = FaceForces::default();
-    for probe in probes {
-        let [x, y, z] = probe.cell;
-        let Some((rho, u)) = lattice.moments(x, y, z) else {
-            continue;
-        };
-        let (rho, u) = (rho as f64, u.map(|v| v as f64));
+    /// Adds the face before which `probe`'s air cell, of density `rho` and velocity `u`
+    /// (lattice units), sits. The wall stress is Spalding's law of the wall (`wall`, the
+    /// lattice's molecular viscosity) for the cell's speed along the face half a cell from
+    /// it, pointing along that velocity: in the viscous sublayer the laminar `ρ ν U / y`,
+    /// in the log layer the turbulent stress the grid cannot resolve.
+    pub fn add_face(&mut self, probe: &Probe, rho: f64, u: [f64; 3], wall: &WallFunction) {
         let across = match probe.side {
             FaceSide::Front => {
-                f.front += (rho - 1.0) * flow::CS2 as f64;
-                continue;
+                self.front += (rho - 1.0) * flow::CS2 as f64;
+                return;
             }
             FaceSide::Rear => {
-                f.rear += (rho - 1.0) * flow::CS2 as f64;
-                continue;
+                self.rear += (rho - 1.0) * flow::CS2 as f64;
+                return;
             }
             FaceSide::Side => u[2],
             FaceSide::Top => u[1],
         };
         let along = (u[0] * u[0] + across * across).sqrt();
         if along > 1e-12 {
-            f.friction += rho * wall.stress(along, FACE_DISTANCE) * u[0] / along;
+            self.friction += rho * wall.stress(along, FACE_DISTANCE) * u[0] / along;
         }
     }
-    f
 }
 
 /// The lowest fluid cell above each lattice column under the car, with its car column;
@@ -153,4 +145,50 @@ pub(super) fn find_probes(g: &Geometry, solid: &[bool]) -> Vec<Probe> {
         }
     }
     probes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn probe(side: FaceSide) -> Probe {
+        Probe {
+            cell: [0, 0, 0],
+            column: 0,
+            side,
+        }
+    }
+
+    #[test]
+    fn a_face_takes_the_gauge_pressure_across_the_stream_and_the_wall_stress_along_it() {
+        // Deep in the viscous sublayer the law of the wall is the laminar stress ρ ν U / y,
+        // y half a cell.
+        let wall = WallFunction { nu: 0.1 };
+        let mut f = FaceForces::default();
+        f.add_face(&probe(FaceSide::Front), 1.03, [0.0; 3], &wall);
+        f.add_face(&probe(FaceSide::Rear), 0.97, [0.05; 3], &wall);
+        assert!(
+            (f.front - 0.01).abs() < 1e-6 && (f.rear + 0.01).abs() < 1e-6,
+            "{f:?}"
+        );
+        assert_eq!(f.friction, 0.0);
+        assert!((f.drag() - 0.02).abs() < 1e-6);
+        // A top face in air at 1e-3 along x and as much across y: the stress lies along the
+        // air's velocity along the face, so x takes 1/√2 of it.
+        let mut top = FaceForces::default();
+        top.add_face(&probe(FaceSide::Top), 1.0, [1e-3, 1e-3, 0.5], &wall);
+        let speed = 2f64.sqrt() * 1e-3;
+        let laminar = 0.1 * speed / 0.5;
+        let want = laminar / 2f64.sqrt();
+        assert!(
+            (top.friction - want).abs() < 0.02 * want,
+            "{top:?} against {want}"
+        );
+        // A side face reads the speed along x and z; air running upstream pulls the car
+        // forward.
+        let mut side = FaceForces::default();
+        side.add_face(&probe(FaceSide::Side), 1.0, [-1e-3, 0.5, 0.0], &wall);
+        let laminar = 0.1 * 1e-3 / 0.5;
+        assert!((side.friction + laminar).abs() < 0.02 * laminar, "{side:?}");
+    }
 }
