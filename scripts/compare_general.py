@@ -47,8 +47,8 @@ TRAIN_METHODS = ("cmaes", "random", "ppo")
 POLICY_METHODS = ("shipped", "trained")
 PRESETS = ("f1", "duesen-bayern", "corvette-c8")
 LABELS = {
-    "shipped": "policy, shipped (2-update placeholder)",
-    "trained": "policy, 300-update training (not shipped)",
+    "shipped": "policy, shipped",
+    "trained": "policy, --policy file",
     "cmaes": "CMA-ES",
     "random": "random search",
     "ppo": "PPO from scratch",
